@@ -24,3 +24,17 @@ def prefect_harness():
 
     with prefect_test_harness(server_startup_timeout=180):
         yield
+
+
+@pytest.fixture(scope="module")
+def one_torch_thread():
+    """One intra-op thread: deterministic, and fast on a busy 2-core machine (threads contend badly).
+
+    Modules that train networks use it: ``pytestmark = pytest.mark.usefixtures("one_torch_thread")``.
+    """
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)

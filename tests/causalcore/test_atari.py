@@ -21,13 +21,7 @@ from causalcore.tables import ResultsError
 GAMES = ("pong", "enduro", "upndown")
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_torch_thread():
-    # On a small shared machine several intra-op threads fight over the cores: 1 is much faster.
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 @pytest.fixture(scope="module")

@@ -5,7 +5,6 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
-import torch
 
 from causalcore.bc import BCConfig
 from causalcore.dagger import DAggerConfig, run_dagger
@@ -36,12 +35,7 @@ def expert(states: np.ndarray) -> np.ndarray:
     return (states[:, 0] < 0).astype(np.int64)  # walk towards 0
 
 
-@pytest.fixture(autouse=True)
-def one_torch_thread():
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def demos(n: int = 30) -> tuple[np.ndarray, np.ndarray]:

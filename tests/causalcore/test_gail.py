@@ -19,14 +19,7 @@ from causalcore.gail import (
 )
 from causalcore.intervention_study import StudyContext
 
-
-@pytest.fixture(scope="module", autouse=True)
-def one_torch_thread():
-    """One thread: deterministic, and fast on a busy 2-core machine (threads contend badly)."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 TINY = GAILConfig(n_envs=2, n_steps=64, batch_size=64, n_epochs=2, disc_updates=2, disc_batch_size=64)

@@ -12,7 +12,6 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
-import torch
 
 from causalcore.bc import BCConfig, graph_losses, train_bc
 from causalcore.disagreement import most_disputed
@@ -44,13 +43,7 @@ from causalcore.intervention import (
 TEST_BC = BCConfig(graphs="uniform", steps=1500, batch_size=64, hidden=32, n_layers=3, learning_rate=3e-3)
 
 
-@pytest.fixture(scope="module", autouse=True)
-def one_torch_thread():
-    """One thread: deterministic, and fast on a busy 2-core machine (threads contend badly)."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 # --- the regression ---------------------------------------------------------------

@@ -11,14 +11,7 @@ from flows.cli import main
 TINY_GAIL = dict(n_envs=2, n_steps=64, batch_size=64, n_epochs=1, disc_updates=2, disc_batch_size=64)
 
 
-@pytest.fixture(scope="module", autouse=True)
-def one_torch_thread():
-    import torch
-
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 @pytest.fixture(scope="module")
