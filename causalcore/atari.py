@@ -138,6 +138,7 @@ class AtariObs(NamedTuple):
     expert_frames: np.ndarray | None  # uint8 [B, 84, 84, 4], newest frame last (None: imitator-only runs)
     frames: np.ndarray  # uint8 [B, 2, 32, 32], (previous, current), un-drawn
     prev_action: np.ndarray  # int64 [B]
+    episode: np.ndarray | None = None  # int64 [B], each game's index in its run (a policy per game: pi_mix)
 
 
 AtariActFn = Callable[[AtariObs], np.ndarray]
@@ -244,6 +245,7 @@ def _drive(
                 expert_frames=np.stack([s.stack for s in active]).transpose(0, 2, 3, 1) if expert_view else None,
                 frames=np.stack([np.stack([s.previous, s.current]) for s in active]),  # [B, 2, 32, 32]
                 prev_action=np.array([s.prev_action for s in active], dtype=np.int64),  # [B]
+                episode=np.array([s.episode for s in active], dtype=np.int64),  # [B]
             )
             actions = np.asarray(act(obs)).reshape(-1)  # [B]
             if len(actions) != len(active):

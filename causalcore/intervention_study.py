@@ -8,12 +8,19 @@ each unit of budget spent: environment episodes for policy execution
 DAgger. Rewards are measured on separate evaluation episodes that never count
 as interventions; every answer of a seed meets the same evaluation start
 states (common random numbers).
+
+On Atari the state variables are VAE latents (``causalcore.latents``):
+``StudyContext.latents`` then plays the episodes (full games, the 32x32 frames
+encoded as the policy acts), the expert labels its own view of the queried
+states, and ``graph_hamming`` is missing (null): where the digit sits among
+the latents is not known, so there is no true graph to count errors against.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -37,6 +44,9 @@ from causalcore.intervention import (
 from causalcore.policy import GraphConditionalMLP, GraphPolicy
 from causalcore.rollout import random_policy, run_episodes
 
+if TYPE_CHECKING:
+    from causalcore.latents import LatentAtari
+
 METHODS = ("policy-execution", "expert-query", "dagger", "dropout", "gail")
 # What "all" runs: GAIL (causalcore.gail; rows "gail-original", "gail-confounded") costs
 # thousands of episodes and hundreds of thousands of steps (Hopper: ~6 CPU-minutes per
@@ -47,6 +57,8 @@ EXACT_MAX_VARS = 12  # Algorithm 1 enumerates 2^N graphs up to here, else Algori
 # "uniform": unif-intervention; "disc": disc-intervention, the searches' MAP prior and pi_mix
 # from the q(G) of variational causal discovery (causalcore.discovery, eq. 4.2).
 PRIORS = ("uniform", "disc")
+# What runs over Atari latents: the searches and dropout (DAgger and GAIL there would need image imitators).
+LATENT_METHODS = ("policy-execution", "expert-query", "dropout")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -59,17 +71,57 @@ class StudyContext:
     start: str = "standard"
     n_eval_episodes: int = 20
     prior: str = "uniform"
+    latents: LatentAtari | None = None  # Atari: the state variables are this VAE's latents
 
     def make_env(self) -> Callable:
         return lambda: make_env(self.env, "confounded", start=self.start)
+
+    def episode_return(self, model: GraphConditionalMLP) -> Callable[[np.ndarray], float]:
+        """Algorithm 3's interventions: the j-th call plays one episode of pi_G (seeds apart from evaluation)."""
+        seed = 30_000 + self.seed
+        if self.latents is not None:
+            return self.latents.episode_return(model, seed)
+        return make_episode_return(self.make_env(), model, seed=seed)
+
+    def evaluate_graphs(self, model: GraphConditionalMLP, graphs) -> dict[str, float]:
+        """Each distinct graph's mean return over the evaluation episodes (not interventions)."""
+        if self.latents is not None:
+            return self.latents.evaluate_graphs(model, graphs, self.n_eval_episodes, self.eval_seed)
+        return evaluate_graphs(self.make_env(), model, graphs, self.n_eval_episodes, self.eval_seed)
+
+    def disputed_labels(
+        self,
+        model: GraphConditionalMLP,
+        mix: GraphDistribution,
+        n_mix_episodes: int,
+        m: int,
+        expert_act: Callable[[np.ndarray], np.ndarray],
+        rng: np.random.Generator,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The (at most) ``m`` most disputed states pi_mix visits, most disputed first, and the expert's labels.
+
+        Vector states: the expert sees the original variables. Atari: it sees its own
+        84x84x4 view of the very same steps.
+        """
+        seed = 40_000 + self.seed
+        if self.latents is not None:
+            from causalcore.latents import expert_labels
+
+            found = self.latents.disputed_states(model, mix, n_mix_episodes, m, seed, rng)
+            return found.latents, expert_labels(expert_act, found.expert_frames)
+        states = collect_pi_mix_states(self.make_env(), model, mix, n_mix_episodes, seed, rng)
+        order = most_disputed(model, states, min(m, len(states)), mix, rng)
+        n_original = model.n_vars - state_dims(self.env, "confounded")[1]
+        return states[order], expert_on_original_states(expert_act, n_original)(states[order])
 
     @property
     def eval_seed(self) -> int:
         return 20_000 + self.seed  # the diagnosis' evaluation seed: BC rows are comparable
 
     @property
-    def truth(self) -> np.ndarray:
-        return true_graph(self.env, "confounded")
+    def truth(self) -> np.ndarray | None:
+        """The expert's graph; None over latents (unknown)."""
+        return None if self.latents is not None else true_graph(self.env, "confounded")
 
     def row(self, method: str, n_episodes: int, n_queries: int, reward: float, graph: np.ndarray | None) -> dict:
         bits = "" if graph is None else to_bits(graph)
@@ -83,8 +135,14 @@ class StudyContext:
             n_queries=int(n_queries),
             reward=float(reward),
             graph=bits,
-            graph_hamming=-1 if graph is None else hamming(graph, self.truth),
+            graph_hamming=self._hamming(graph),
         )
+
+
+    def _hamming(self, graph: np.ndarray | None) -> int | None:
+        if self.latents is not None:
+            return None  # no true graph over latents: missing, not a number
+        return -1 if graph is None else hamming(graph, self.truth)
 
 
 def _prior(
@@ -124,7 +182,7 @@ def policy_execution_rows(
     instead of ridge regression (or under ``prior`` when given)."""
     rng = np.random.default_rng(ctx.seed)
     history = policy_execution_search(
-        make_episode_return(ctx.make_env(), model, seed=30_000 + ctx.seed),
+        ctx.episode_return(model),
         model.n_vars,
         budget,
         rng,
@@ -132,7 +190,7 @@ def policy_execution_rows(
         progress=progress,
     )
     answers = [history.initial_graph] + [s.best_graph for s in history.steps]
-    rewards = evaluate_graphs(ctx.make_env(), model, answers, ctx.n_eval_episodes, ctx.eval_seed)
+    rewards = ctx.evaluate_graphs(model, answers)
     return [ctx.row("policy-execution", i, 0, rewards[to_bits(g)], g) for i, g in enumerate(answers)]
 
 
@@ -156,22 +214,21 @@ def expert_query_rows(
     the answer is Algorithm 2's under the MAP prior from ``q`` even for small N
     (the exact argmin of Algorithm 1 has no place for a prior).
     """
+    if not query_counts:
+        raise ValueError("expert query needs at least one query budget")
     rng = np.random.default_rng(ctx.seed)
     mix = _mix(ctx, model.n_vars, q)
-    states = collect_pi_mix_states(ctx.make_env(), model, mix, n_mix_episodes, 40_000 + ctx.seed, rng)
+    states, labels = ctx.disputed_labels(model, mix, n_mix_episodes, max(int(c) for c in query_counts), expert_act, rng)
     counts = sorted({min(int(c), len(states)) for c in query_counts})
-    order = most_disputed(model, states, counts[-1], mix, rng)
-    n_original = model.n_vars - state_dims(ctx.env, "confounded")[1]
-    labels = expert_on_original_states(expert_act, n_original)(states[order])
     if model.n_vars <= EXACT_MAX_VARS and ctx.prior == "uniform":
-        answers = [s.best_graph for s in expert_query_exact_incremental(model, states[order], labels, counts)]
-    else:
+        answers = [s.best_graph for s in expert_query_exact_incremental(model, states, labels, counts)]
+    else:  # Algorithm 2 (over 30 latents: 2^30 graphs cannot be enumerated)
         answers = [
-            expert_query_linear(model, states[order[:n]], labels[:n], budget=200, rng=np.random.default_rng(ctx.seed),
+            expert_query_linear(model, states[:n], labels[:n], budget=200, rng=np.random.default_rng(ctx.seed),
                                 prior=_prior(ctx, prior, q, LOSS_TEMPERATURE)).best_graph
             for n in counts
         ]
-    rewards = evaluate_graphs(ctx.make_env(), model, answers, ctx.n_eval_episodes, ctx.eval_seed)
+    rewards = ctx.evaluate_graphs(model, answers)
     return [ctx.row("expert-query", n_mix_episodes, n, rewards[to_bits(g)], g) for n, g in zip(counts, answers, strict=True)]
 
 
@@ -188,6 +245,8 @@ def dagger_rows(
     rounds: int,
 ) -> list[dict]:
     """DAgger on the confounded states: one row per round, queries counted per labelled state."""
+    if ctx.latents is not None:
+        raise ValueError(f"DAgger over Atari latents is not implemented; on {ctx.env} choose from {', '.join(LATENT_METHODS)}")
     n_original = demo_states.shape[1] - state_dims(ctx.env, "confounded")[1]
     history = run_dagger(
         ctx.make_env(),
@@ -209,12 +268,25 @@ def dagger_rows(
 def dropout_rows(ctx: StudyContext, model: GraphConditionalMLP) -> list[dict]:
     """The dropout baseline (Bansal et al.): the graph-conditional policy with every variable a cause."""
     graph = AllOnes(model.n_vars).mode()
-    reward = evaluate_graphs(ctx.make_env(), model, [graph], ctx.n_eval_episodes, ctx.eval_seed)[to_bits(graph)]
+    reward = ctx.evaluate_graphs(model, [graph])[to_bits(graph)]
     return [ctx.row("dropout", 0, 0, reward, graph)]
 
 
-def random_return(env: str, n_episodes: int, seed: int, start: str = "standard") -> float:
-    """R_random: the mean return of a uniformly random policy under the same evaluation."""
+def random_return(env: str, n_episodes: int, seed: int, start: str = "standard", *, max_steps: int | None = None) -> float:
+    """R_random: the mean return of a uniformly random policy under the same evaluation.
+
+    Atari: full games of the evaluation environment (``causalcore.atari``), capped at ``max_steps``.
+    """
+    from causalcore.envs import get_spec
+
+    if get_spec(env).state == "image":
+        from causalcore.atari import MAX_EPISODE_STEPS, check_start, n_actions, run_atari_episodes
+
+        check_start(start)
+        rng = np.random.default_rng(seed)
+        act = lambda obs: rng.integers(0, n_actions(env), size=len(obs.frames))  # noqa: E731
+        steps = MAX_EPISODE_STEPS if max_steps is None else max_steps
+        return float(run_atari_episodes(env, act, n_episodes, 20_000 + seed, max_steps=steps, expert_view=False).returns.mean())
     space = make_env(env).action_space
     return run_episodes(lambda: make_env(env, start=start), random_policy(space, seed), n_episodes, 20_000 + seed).mean_return
 
@@ -240,7 +312,8 @@ def curves(rows, random: float, expert: float):
         gail = df.method.str.startswith("gail") & df.n_steps.notna()
         df.loc[gail, "budget"] = df.n_steps[gail]
     df["normalized"] = normalized(df.reward, random, expert)
-    df["true_graph"] = (df.graph_hamming == 0).astype(float)
+    # Over Atari latents there is no true graph: graph_hamming is missing and so is true_graph.
+    df["true_graph"] = (df.graph_hamming == 0).astype(float).where(df.graph_hamming.notna())
     # DAgger's query counts differ by seed (a round labels one whole episode): average per
     # round (n_episodes) and place the point at the seeds' mean number of queries.
     dagger = df.method == "dagger"
@@ -262,10 +335,11 @@ def curves(rows, random: float, expert: float):
 
 def budget_to_reach(curve, method: str, target: float) -> float:
     """The smallest budget at which ``method``'s mean normalized score reaches ``target`` and
-    every seed answers the true graph (dagger, GAIL: score only); NaN if never."""
+    every seed answers the true graph (dagger, GAIL, and any method over latents, where
+    the true graph is unknown: score only); NaN if never."""
     part = curve[curve.method == method].sort_values("budget")
     ok = part.normalized_mean >= target
-    if method != "dagger" and not method.startswith("gail"):
+    if method != "dagger" and not method.startswith("gail") and part.true_graph.notna().all():
         ok &= part.true_graph >= 1.0
     hits = part.budget[ok]
     return float(hits.iloc[0]) if len(hits) else float("nan")

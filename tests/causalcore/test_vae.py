@@ -22,12 +22,7 @@ from causalcore.vae import (
 TINY = dict(latent_dim=8, channels=(16, 32, 32), hidden=128, batch_size=32, lr=1e-3)
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_torch_thread():
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def moving_squares(n: int, seed: int, size: int = 8) -> np.ndarray:
@@ -151,3 +146,22 @@ def test_bad_frames_are_refused():
         train_vae(np.zeros((4, 32, 32), np.uint8), VAEConfig(steps=1, **TINY))
     with pytest.raises(ValueError, match="at least one state"):
         train_vae(np.zeros((0, 2, 32, 32), np.uint8), VAEConfig(steps=1, **TINY))
+
+
+def test_figures_show_reconstructions_and_traversals(tmp_path, squares, trained):
+    import pandas as pd
+
+    from causalcore.plots import save_figure
+    from causalcore.vae_plots import reconstruction_figure, traversal_figure
+
+    decoded = decode(trained.model, encode(trained.model, squares[:4]))
+    recon = save_figure(reconstruction_figure(squares[:4], decoded, title="squares"), tmp_path / "recon.png")
+    grid, offsets = latent_traversal(trained.model, squares[0], steps=5)
+    info = pd.DataFrame({"dim": range(8), "mi": np.linspace(0, 1, 8)})
+    trav = save_figure(traversal_figure(grid, offsets, information=info, title="squares"), tmp_path / "traversal.png")
+    for path in (recon, trav):
+        assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with pytest.raises(ValueError, match="one shape"):
+        reconstruction_figure(squares[:4], decoded[:3])
+    with pytest.raises(ValueError, match="one offset per step"):
+        traversal_figure(grid, offsets[:2])
