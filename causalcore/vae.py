@@ -248,39 +248,45 @@ def decode(model: FrameVAE, latents: np.ndarray, batch_size: int = 1024) -> np.n
         model.train(was_training)
 
 
-def reconstruction_mse(model: FrameVAE, frames: np.ndarray, batch_size: int = 1024, **draw) -> float:
-    """Mean squared error per pixel, on the [0, 1] scale, of decode(encode(s)) against s.
-
-    ``draw``: ``prev_action`` and ``n_actions`` as in :func:`encode` (the target then shows the digit too).
-    """
+def _drawn_batches(frames, batch_size: int, prev_action, n_actions: int | None):
+    """uint8 batches [b, 2, 32, 32] of the states, the digit drawn when ``prev_action`` is given."""
     source = _frames_tensor(frames)
-    prev = _prev_tensor(draw.get("prev_action"), draw.get("n_actions"), len(source))
-    total = 0.0
+    prev = _prev_tensor(prev_action, n_actions, len(source))
     for lo in range(0, len(source), batch_size):
         x = source[lo : lo + batch_size]
-        if prev is not None:
-            x = imitator_states(x, prev[lo : lo + batch_size], "confounded", draw["n_actions"])
+        yield x if prev is None else imitator_states(x, prev[lo : lo + batch_size], "confounded", n_actions)
+
+
+def reconstruction_mse(
+    model: FrameVAE, frames: np.ndarray, batch_size: int = 1024, *, prev_action=None, n_actions: int | None = None
+) -> float:
+    """Mean squared error per pixel, on the [0, 1] scale, of decode(encode(s)) against s.
+
+    ``prev_action`` draws the digit as in :func:`encode` (on the target too).
+    """
+    total = 0.0
+    for x in _drawn_batches(frames, batch_size, prev_action, n_actions):
         target = x.numpy().astype(np.float32) / 255.0  # [b, 2, 32, 32]
         recon = decode(model, encode(model, x.numpy(), batch_size))
         total += float(((recon - target) ** 2).sum(dtype=np.float64))
-    return total / (len(source) * math.prod(STATE_SHAPE))
+    return total / (len(frames) * math.prod(STATE_SHAPE))
 
 
-def pixel_variance(frames: np.ndarray, batch_size: int = 4096) -> float:
+def pixel_variance(frames: np.ndarray, batch_size: int = 4096, *, prev_action=None, n_actions: int | None = None) -> float:
     """The mean over pixels of each pixel's variance across states, on the [0, 1] scale.
 
     The MSE of the best constant reconstruction (the mean image): a VAE that
     ignores its input scores exactly this, so a working one must beat it.
+    ``prev_action`` draws the digit first, as for :func:`reconstruction_mse`.
     """
-    source = _frames_tensor(frames)
     total = torch.zeros(STATE_SHAPE, dtype=torch.float64)
     total_sq = torch.zeros(STATE_SHAPE, dtype=torch.float64)
-    for lo in range(0, len(source), batch_size):
-        x = source[lo : lo + batch_size].to(torch.float64) / 255.0  # [b, 2, 32, 32]
+    for batch in _drawn_batches(frames, batch_size, prev_action, n_actions):
+        x = batch.to(torch.float64) / 255.0  # [b, 2, 32, 32]
         total += x.sum(0)
         total_sq += (x * x).sum(0)
-    mean = total / len(source)
-    return float((total_sq / len(source) - mean * mean).clamp_min(0).mean())
+    mean = total / len(frames)
+    return float((total_sq / len(frames) - mean * mean).clamp_min(0).mean())
 
 
 @torch.no_grad()

@@ -78,6 +78,9 @@ def test_previous_action_is_drawn_per_batch_without_touching_the_frames(squares,
     drawn = encode(trained.model, frames, prev_action=prev, n_actions=6)
     np.testing.assert_array_equal(frames, squares)  # the array is never drawn on
     assert not np.allclose(drawn, encode(trained.model, frames)), "the digit changes the encoding"
+    # The baseline is measured on what the VAE reconstructs: the drawn states (the digit's pixels vary too).
+    assert pixel_variance(frames, prev_action=prev, n_actions=6) > pixel_variance(frames)
+    assert np.isfinite(reconstruction_mse(trained.model, frames, prev_action=prev, n_actions=6))
     with pytest.raises(ValueError, match="needs the game's n_actions"):
         encode(trained.model, frames, prev_action=prev)
     with pytest.raises(ValueError, match="got 3 previous actions for 256 states"):
