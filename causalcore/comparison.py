@@ -182,10 +182,12 @@ def _intervention_row(env: str, m: Method, interventions: pd.DataFrame, n_demos:
         if len(graphs):
             counts = graphs.value_counts()
             best = sorted(counts.index[counts == counts.max()])[0]  # ties: the smallest bit string
+            hamming = final.graph_hamming[final.graph == best].iloc[0]
+            known = final.graph_hamming.notna().all()  # over Atari latents there is no true graph: missing
             row.update(
                 graph=best,
-                graph_hamming=int(final.graph_hamming[final.graph == best].iloc[0]),
-                true_graph=float((final.groupby("seed").graph_hamming.min() == 0).mean()),
+                graph_hamming=int(hamming) if known else None,
+                true_graph=float((final.groupby("seed").graph_hamming.min() == 0).mean()) if known else None,
             )
     return row
 
@@ -197,6 +199,10 @@ def _count(value) -> str:
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return "—"
     return f"{value:.0f}" if float(value).is_integer() else f"{value:.1f}"
+
+
+def _hamming_text(value) -> str:
+    return "no true graph" if value is None or pd.isna(value) else f"hamming {int(value)}"
 
 
 def format_reward(mean, se) -> str:
@@ -216,7 +222,7 @@ def markdown_table(table: pd.DataFrame) -> str:
             lines.append(f"| {r.method} | 0 | missing | — | — | — | — | — | — |")
             continue
         budget = "—" if pd.isna(r.budget) else f"{_count(r.budget)} {r.budget_unit}"
-        graph = "—" if pd.isna(r.graph) or r.graph is None else f"`{r.graph}` (hamming {int(r.graph_hamming)})"
+        graph = "—" if pd.isna(r.graph) or r.graph is None else f"`{r.graph}` ({_hamming_text(r.graph_hamming)})"
         true = "—" if pd.isna(r.true_graph) else f"{r.true_graph:.0%}"
         seeds = "—" if pd.isna(r.n_seeds) else f"{int(r.n_seeds)}"
         lines.append(

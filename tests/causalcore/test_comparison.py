@@ -100,3 +100,15 @@ def test_markdown_and_rows_round_trip_nulls():
     import pyarrow as pa
 
     pa.Table.from_pylist(rows, schema=SCHEMAS["comparison"])  # the schema accepts them as they are
+
+
+def test_latent_graphs_have_no_hamming_distance():
+    """Over Atari latents graph_hamming is missing (no true graph): the table says so instead of inventing one."""
+    rows = pd.DataFrame([
+        dict(_row("policy-execution", s, 3, 0, r, "0110", None), env="pong") for s, r in [(0, -20.0), (1, -18.0)]
+    ])
+    empty = pd.DataFrame(columns=SCHEMAS["diagnosis"].names)
+    t = comparison_table("pong", rows, empty, empty).set_index("method")
+    pe = t.loc["policy execution (unif)"]
+    assert pe.graph == "0110" and pd.isna(pe.graph_hamming) and pd.isna(pe.true_graph)
+    assert "`0110` (no true graph)" in markdown_table(t.reset_index())
