@@ -4,6 +4,10 @@ expert -> confounded demonstrations per seed -> graph-conditional policy
 (uniform graphs, eq. 4.1) -> each method's rows (policy execution, expert
 query, DAgger, dropout) -> interventions table, figures and artifacts, with
 the expert, original-BC and confounded-BC levels from the same demonstrations.
+
+Atari (thesis 4.4): a VAE per game and setting, trained once on its own expert
+games, turns the confounded frames into latents; the graph-conditional policy,
+policy execution, expert query and dropout then run over the latents.
 """
 
 from __future__ import annotations
@@ -22,11 +26,21 @@ from prefect.artifacts import (
 )
 from prefect.futures import as_completed
 
+from causalcore.atari import MAX_EPISODE_STEPS
 from causalcore.bc import bc_config
 from causalcore.discovery import discovery_config
-from causalcore.intervention_study import DEFAULT_METHODS, METHODS, PRIORS, budget_to_reach, curves
+from causalcore.envs import get_spec
+from causalcore.intervention_study import (
+    DEFAULT_METHODS,
+    LATENT_METHODS,
+    METHODS,
+    PRIORS,
+    budget_to_reach,
+    curves,
+)
 from causalcore.paths import experts_dir as default_experts_dir
 from causalcore.plots import intervention_figure, save_figure
+from causalcore.vae import VAEConfig
 from flows.gail import submit_gail
 from flows.shared import artifact_key, demos_path, expert_sha
 from tasks.bc import clone_and_score_task
@@ -34,8 +48,10 @@ from tasks.cache import short_hash, under
 from tasks.demos import generate_demos
 from tasks.experts import evaluate_expert, verify_expert
 from tasks.interventions import fit_discovery, intervention_rows, random_return, train_graph_policy
+from tasks.vae import encode_demos, fit_vae, vae_figures
 
 HELD_OUT_SEED = 10_000
+VAE_SEED = 10_001  # the VAE's own expert games, apart from every seed's demonstrations and the held-out set
 
 # Per environment: demonstrations, budgets and how long the graph-conditional policy trains.
 DEFAULTS: dict[str, dict] = {
@@ -50,6 +66,15 @@ DEFAULTS: dict[str, dict] = {
         graph_bc=dict(steps=20000),
     ),
 }
+# Atari over VAE latents: full games (capped at max_steps agent steps) cost far more than a
+# MountainCar episode, so fewer episodes; "vae" is the representation's frames and VAEConfig.
+ATARI = dict(
+    n_demos=10_000,
+    budget=dict(episodes=20, query_counts=[10, 20, 50, 100, 200, 500], mix_episodes=4, max_steps=MAX_EPISODE_STEPS),
+    graph_bc=dict(steps=10_000, hidden=256),
+    vae=dict(n_frames=20_000, config=dict(steps=5000)),
+)
+DEFAULTS.update({game: ATARI for game in ("pong", "enduro", "upndown")})
 GENERIC = dict(
     n_demos=2000,
     budget=dict(episodes=30, query_counts=[10, 20, 50, 100, 200, 500], mix_episodes=10, dagger_queries=5000, dagger_rounds=20),
@@ -84,18 +109,24 @@ def intervention_flow(
     gail_steps: int | None = None,
     gail: dict | None = None,
     discovery: dict | None = None,
+    latent_dim: int = 30,
+    vae: dict | None = None,
 ) -> dict:
     """Run the chosen intervention methods on the confounded setting of ``env``; write the table and figures.
 
     "gail" runs GAIL in both settings for ``gail_steps`` environment steps (``gail``: GAILConfig overrides).
     ``prior="disc"``: the policy and q(G) come from variational causal discovery (eq. 4.2;
     ``discovery``: DiscoveryConfig overrides) and q(G) is the searches' prior.
+    Atari: the state variables are ``latent_dim`` VAE latents (``vae``: VAEConfig overrides).
     """
     unknown = sorted(set(methods) - set(METHODS))
     if unknown:
         raise ValueError(f"unknown methods {unknown}; expected some of {', '.join(METHODS)}")
     if prior not in PRIORS:
         raise ValueError(f"unknown prior {prior!r}; expected one of {', '.join(PRIORS)}")
+    image = get_spec(env).state == "image"
+    if image:
+        check_latent_study(env, methods, prior)
     defaults = study_defaults(env, budget)
     n_demos = n_demos or defaults["n_demos"]
     root = Path(out)
@@ -103,19 +134,32 @@ def intervention_flow(
     demos_task, expert_eval_task, clone_task, policy_task, rows_task, random_task, discovery_task = under(
         root, generate_demos, evaluate_expert, clone_and_score_task, train_graph_policy, intervention_rows, random_return, fit_discovery
     )
+    vae_task, vae_figures_task, encode_task = under(root, fit_vae, vae_figures, encode_demos)
 
     # 1. The expert and the random policy: the two ends of the normalized score.
     sha = expert_sha(verify_expert(env, experts_path))
     expert_reward = expert_eval_task(env, experts_path, sha, n_eval_episodes, HELD_OUT_SEED, start)["mean"]
-    random_reward = float(np.mean([random_task(env, n_eval_episodes, s, start) for s in range(seeds)]))
+    capped = dict(max_steps=defaults["budget"]["max_steps"]) if image else {}  # Atari: games as long as the imitator's
+    random_reward = float(np.mean([random_task(env, n_eval_episodes, s, start, **capped) for s in range(seeds)]))
+
+    # 1b. Atari: the representation, one VAE for the game's confounded frames (every seed shares it).
+    vae_record = vae_report = None
+    vae_tag = ""
+    if image:
+        n_frames = defaults["vae"]["n_frames"]
+        vae_cfg = VAEConfig(**{**defaults["vae"]["config"], **(vae or {}), "latent_dim": latent_dim}).to_dict()
+        vae_tag = short_hash(vae_cfg, n_frames, start, sha)
+        frames = demos_task.submit(env, "vae", n_frames, VAE_SEED, start, experts_path, sha, demos_path(root, env, start, "vae", VAE_SEED, n_frames, sha))
+        vae_record = vae_task.submit(env, "confounded", frames, n_frames, vae_cfg, str(root / "models" / env / f"vae-confounded-{vae_tag}.pt"))
+        vae_report = vae_figures_task.submit(env, "confounded", vae_record, frames, n_frames, str(root / "figures"))
 
     # 2. Per seed: demonstrations, the two BC references, and the graph-conditional policy.
     bc = asdict(bc_config(env))
     graph_bc = {**bc, **defaults["graph_bc"]}  # every graph at once needs more capacity and steps
     test = demos_task.submit(env, "test", 5000, HELD_OUT_SEED, start, experts_path, sha, demos_path(root, env, start, "test", HELD_OUT_SEED, 5000, sha))
-    model_tag = short_hash(graph_bc, start, sha)  # the policy and the references do not depend on the budgets
+    model_tag = short_hash(graph_bc, start, sha, *([vae_tag] if image else []))  # the policy and the references do not depend on the budgets
     ref_tag = short_hash(bc, n_eval_episodes, start, sha)
-    tag = short_hash(bc, graph_bc, defaults["budget"], n_eval_episodes, start, sha)
+    tag = short_hash(bc, graph_bc, defaults["budget"], n_eval_episodes, start, sha, *([vae_tag] if image else []))
     references, policies, pools = [], {}, {}
     for seed in range(seeds):
         pools[seed] = demos_task.submit(env, "train", n_demos, seed, start, experts_path, sha, demos_path(root, env, start, "train", seed, n_demos, sha))
@@ -127,6 +171,10 @@ def intervention_flow(
                 disc = discovery_config(env, discovery).to_dict()
                 stem = root / "models" / env / f"n{n_demos}-seed{seed}-{short_hash(tag, disc)}"
                 policies[seed] = discovery_task.submit(env, n_demos, seed, pools[seed], disc, f"{stem}-disc-policy.pt", f"{stem}-discovery.pt")
+            elif image:  # the policy over the latents of the confounded frames
+                latent_path = root / "latents" / env / f"train-n{n_demos}-seed{seed}-{vae_tag}.parquet"
+                latent_pool = encode_task.submit(env, "confounded", n_demos, seed, pools[seed], vae_record, str(latent_path))
+                policies[seed] = policy_task.submit(env, n_demos, seed, latent_pool, graph_bc, str(root / "models" / env / f"latent-graph-policy-n{n_demos}-seed{seed}-{model_tag}.pt"), latent=True)
             else:
                 policies[seed] = policy_task.submit(env, n_demos, seed, pools[seed], graph_bc, str(root / "models" / env / f"graph-policy-n{n_demos}-seed{seed}-{model_tag}.pt"))
 
@@ -135,6 +183,7 @@ def intervention_flow(
         rows_task.submit(
             env, method, prior, seed, n_demos, policies[seed], pools[seed], experts_path, sha, defaults["budget"], bc,
             n_eval_episodes, start, str(root / "interventions" / env / f"{method}-{prior}-n{n_demos}-seed{seed}-{tag}.parquet"),
+            **({"vae": vae_record} if image else {}),
         )
         for seed in range(seeds)
         for method in methods
@@ -167,11 +216,30 @@ def intervention_flow(
         if chosen:
             fig = intervention_figure(curve[curve.method.isin(chosen + (["dropout"] if "dropout" in methods else []))], levels, axis, title=env)
             figures.append(save_figure(fig, root / "figures" / f"interventions_{env}_{axis}_{prior}.png"))
-    publish(env, curve, levels, reach, target, figures, seeds, prior, n_demos)
-    return {"rows": len(df), "curve": curve, "levels": levels, "reach": reach, "target": target, "figures": [str(f) for f in figures]}
+    representation = None
+    if image:
+        representation = {**vae_record.result(), **vae_report.result()}
+        figures += [Path(f) for f in representation["figures"]]
+    publish(env, curve, levels, reach, target, figures, seeds, prior, n_demos, representation)
+    return {"rows": len(df), "curve": curve, "levels": levels, "reach": reach, "target": target, "figures": [str(f) for f in figures],
+            "vae": representation}
 
 
-def publish(env, curve, levels, reach, target, figures, seeds, prior, n_demos) -> None:
+def check_latent_study(env: str, methods: list[str], prior: str) -> None:
+    """Atari runs over VAE latents: the methods that can, with the uniform prior."""
+    other = [m for m in methods if m not in LATENT_METHODS]
+    if other:
+        raise ValueError(f"{env}: {', '.join(other)} cannot run over Atari latents; choose from {', '.join(LATENT_METHODS)}")
+    if prior != "uniform":
+        raise ValueError(f"{env}: prior {prior!r} is not available over Atari latents; use the uniform prior")
+
+
+def true_graph_text(share: float) -> str:
+    """The share of seeds on the true graph; over latents there is none to be on."""
+    return "unknown" if share != share else f"{share:.0%}"
+
+
+def publish(env, curve, levels, reach, target, figures, seeds, prior, n_demos, representation=None) -> None:
     table = [
         {
             "method": r.method,
@@ -180,17 +248,28 @@ def publish(env, curve, levels, reach, target, figures, seeds, prior, n_demos) -
             "seeds": int(r.n_seeds),
             "reward": f"{r.reward_mean:.1f} ± {r.reward_se:.1f}",
             "normalized": f"{r.normalized_mean:.2f} ± {r.normalized_se:.2f}",
-            "true graph": f"{r.true_graph:.0%}",
+            "true graph": true_graph_text(r.true_graph),
         }
         for r in curve.itertuples()
     ]
     create_table_artifact(table, key=artifact_key("interventions", env, prior), description=f"Interventions on confounded {env}: mean ± standard error over seeds")
     lines = "\n".join(f"- {k}: {v:.1f}" for k, v in levels.items())
     reached = "\n".join(f"- {m}: {'not within the budget' if np.isnan(b) else int(b)}" for m, b in reach.items())
-    images = "\n".join(f"![{f.stem}]({f.as_uri()})\n\n`{f}`" for f in figures)
+    images = "\n".join(f"![{f.stem}]({f.resolve().as_uri()})\n\n`{f}`" for f in figures)
+    latents, flag, how = "", "", "with the true graph"
+    if representation is not None:
+        how = "by the score alone (no true graph over latents)"
+        r = representation
+        latents = (
+            f"State variables: {r['latent_dim']} VAE latents (reconstruction MSE {r['recon_mse']:.4f}, "
+            f"mean-image MSE {r['pixel_variance']:.4f}). The previous action is best predicted by z{r['digit_dim']} "
+            f"(I = {r['digit_mi']:.2f} nats, accuracy {r['digit_accuracy']:.0%}, chance {r['chance']:.0%}); "
+            "Figures: reconstructions and latent traversals below.\n\n"
+        )
+        flag = f" --latent-dim {r['latent_dim']}"
     create_markdown_artifact(
-        f"# Interventions: {env} ({prior} prior)\n\nReference levels:\n{lines}\n\n"
-        f"Budget to reach 95% of original-BC's normalized score ({target:.2f}) with the true graph:\n{reached}\n\n{images}\n\n"
-        f"Reproduce: `ccil intervene --env {env} --seeds {seeds} --n-demos {n_demos} --prior {prior}`\n",
+        f"# Interventions: {env} ({prior} prior)\n\n{latents}Reference levels:\n{lines}\n\n"
+        f"Budget to reach 95% of original-BC's normalized score ({target:.2f}) {how}:\n{reached}\n\n{images}\n\n"
+        f"Reproduce: `ccil intervene --env {env} --seeds {seeds} --n-demos {n_demos} --prior {prior}{flag}`\n",
         key=artifact_key("interventions", env, prior, "report"),
     )

@@ -11,14 +11,18 @@ from flows.runners import RUNNERS, check_task_runner
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("intervene", help="targeted intervention on the confounded setting (thesis chapters 4-5)")
-    p.add_argument("--env", default="mountaincar", help="mountaincar, hopper or gym:ENV_ID")
-    p.add_argument("--method", default="all", help="policy-execution, expert-query, dagger, dropout, gail, a comma list, or all (all but gail)")
+    p.add_argument("--env", default="mountaincar", help="mountaincar, hopper, pong, enduro, upndown or gym:ENV_ID")
+    p.add_argument("--method", default="all",
+                   help="policy-execution, expert-query, dagger, dropout, gail, a comma list, or all (all but gail; "
+                        "Atari: policy-execution, expert-query, dropout)")
     p.add_argument("--budget", type=positive_int, default=None, help="episodes (policy execution) or expert queries (the others); with --method gail alone: GAIL's environment steps")
     p.add_argument("--gail-steps", type=positive_int, default=None, help="GAIL's budget of environment steps beside other methods (default: mountaincar 200000, hopper 1000000)")
     p.add_argument("--seeds", type=positive_int, default=5)
     p.add_argument("--n-demos", type=positive_int, default=None, help="confounded demonstration samples")
     p.add_argument("--prior", choices=["uniform", "disc"], default="uniform",
                    help="graph prior of the searches: uniform (unif-intervention) or disc (q(G) learned by variational causal discovery, eq. 4.2)")
+    p.add_argument("--latent-dim", type=positive_int, default=None,
+                   help="Atari: VAE latents that serve as the state variables (default 30; the thesis used 30 or 50)")
     p.add_argument("--eval-episodes", type=positive_int, default=20)
     p.add_argument("--start", choices=["standard", "wide"], default="standard")
     p.add_argument("--out", default=None, help="results root (default $CCIL_RESULTS or ./results)")
@@ -27,11 +31,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(handler=run_intervene)
 
 
-def parse_methods(text: str) -> list[str]:
-    from causalcore.intervention_study import DEFAULT_METHODS, METHODS
+def parse_methods(text: str, image: bool = False) -> list[str]:
+    from causalcore.intervention_study import DEFAULT_METHODS, LATENT_METHODS, METHODS
 
     # "all" leaves GAIL out: thousands of episodes, CPU-minutes per seed and setting; name it to run it.
-    methods = list(DEFAULT_METHODS) if text == "all" else [m.strip() for m in text.split(",") if m.strip()]
+    # On Atari it is what runs over VAE latents.
+    everything = LATENT_METHODS if image else DEFAULT_METHODS
+    methods = list(everything) if text == "all" else [m.strip() for m in text.split(",") if m.strip()]
     unknown = [m for m in methods if m not in METHODS]
     if unknown or not methods:
         raise UsageError(f"unknown method {', '.join(unknown) or text!r}; expected {', '.join(METHODS)} or all (all but gail)")
@@ -44,7 +50,9 @@ def run_intervene(args) -> int:
     from causalcore.paths import experts_dir, results_root
     from flows.runners import make_task_runner
 
-    methods = parse_methods(args.method)
+    spec = get_spec(args.env)
+    image = spec.state == "image"
+    methods = parse_methods(args.method, image)
     gail_only = methods == ["gail"]
     if args.gail_steps is not None and "gail" not in methods:
         raise UsageError("--gail-steps needs gail among the methods (--method gail or a list naming it)")
@@ -52,9 +60,14 @@ def run_intervene(args) -> int:
         raise UsageError("with --method gail alone, give the step budget once: --budget or --gail-steps")
     gail_steps = (args.budget or args.gail_steps) if gail_only else args.gail_steps
     budget = None if gail_only else args.budget
-    spec = get_spec(args.env)
-    if spec.state == "image":
-        raise UsageError(f"{spec.name}: interventions on Atari need the VAE latents (issue 7), not available yet")
+    if image:  # over VAE latents (thesis 4.4)
+        from flows.intervention import check_latent_study
+
+        check_latent_study(spec.name, methods, args.prior)
+        if args.start != "standard":
+            raise UsageError(f"{spec.name}: Atari games start with random no-ops only; use --start standard")
+    elif args.latent_dim is not None:
+        raise UsageError(f"--latent-dim applies to Atari games (pong, enduro, upndown), not {spec.name}")
     check_task_runner(args.task_runner)
     verify_expert(spec.name, experts_dir(args.experts))
     root = check_results_root(results_root(args.out))
@@ -64,7 +77,7 @@ def run_intervene(args) -> int:
     result = intervention_flow.with_options(task_runner=make_task_runner(args.task_runner))(
         env=spec.name, methods=methods, seeds=args.seeds, budget=budget, n_demos=args.n_demos, prior=args.prior,
         start=args.start, n_eval_episodes=args.eval_episodes, out=str(root), experts=str(experts_dir(args.experts)),
-        gail_steps=gail_steps,
+        gail_steps=gail_steps, **({"latent_dim": args.latent_dim} if image and args.latent_dim else {}),
     )
     print_interventions(result)
     print(f"\nfigures: {', '.join(result['figures'])}\nwall time: {time.perf_counter() - started:.1f} s")

@@ -13,17 +13,22 @@ from causalcore.diagnosis import n_action_outputs
 from causalcore.discovery import DiscoveryConfig, load_discovery, save_discovery
 from causalcore.discovery import fit_discovery as fit_variational_discovery
 from causalcore.experts import load_expert
+from causalcore.latents import LatentAtari, latent_states
 from causalcore.policy import load_policy, save_policy
 from causalcore.tables import write_rows
 from tasks.cache import CACHED
 
 
 @task(name="train-graph-policy", task_run_name="graph-policy-{env}-n{n_demos}-seed{seed}", **CACHED)
-def train_graph_policy(env: str, n_demos: int, seed: int, train_path: str, bc: dict, model_path: str) -> dict:
-    """f([X * G, G]) on the confounded demonstrations, one uniform graph per sample (eq. 4.1)."""
+def train_graph_policy(env: str, n_demos: int, seed: int, train_path: str, bc: dict, model_path: str, latent: bool = False) -> dict:
+    """f([X * G, G]) on the confounded demonstrations, one uniform graph per sample (eq. 4.1).
+
+    ``latent``: the demonstrations are VAE latents of the confounded frames (``tasks.vae.encode_demos``),
+    the digit already inside them: the policy sees the latents alone.
+    """
     demos = load_demos(train_path, max_rows=n_demos)
     result = train_bc(
-        demos.states("confounded"), demos.action, discrete=demos.discrete, n_actions=n_action_outputs(demos, env),
+        latent_states(demos) if latent else demos.states("confounded"), demos.action, discrete=demos.discrete, n_actions=n_action_outputs(demos, env),
         config=BCConfig(**{**bc, "graphs": "uniform"}), seed=seed,
     )
     Path(model_path).parent.mkdir(parents=True, exist_ok=True)
@@ -66,12 +71,22 @@ def intervention_rows(
     n_eval_episodes: int,
     start: str,
     row_path: str,
+    vae: dict | None = None,
 ) -> list[dict]:
     """One method's rows for one seed, written to ``row_path``. ``expert_sha`` keys the cache.
 
     ``policy`` is ``train_graph_policy``'s record, or ``fit_discovery``'s for prior "disc" (its q(G) is the searches' prior).
+    ``vae`` (Atari): ``tasks.vae.fit_vae``'s record; the policy acts on its latents, games capped at ``budget["max_steps"]``.
     """
-    ctx = study.StudyContext(env=env, seed=seed, n_demos=n_demos, start=start, n_eval_episodes=n_eval_episodes, prior=prior)
+    latents = None
+    if vae is not None:
+        from causalcore.atari import MAX_EPISODE_STEPS
+        from causalcore.vae import load_vae
+
+        latents = LatentAtari(env, load_vae(vae["vae_path"]), max_steps=budget.get("max_steps", MAX_EPISODE_STEPS))
+    ctx = study.StudyContext(
+        env=env, seed=seed, n_demos=n_demos, start=start, n_eval_episodes=n_eval_episodes, prior=prior, latents=latents
+    )
     model = load_policy(policy["model_path"])
     q = load_discovery(policy["discovery_path"]).distribution if prior == "disc" else None
     if method == "policy-execution":
@@ -95,5 +110,6 @@ def intervention_rows(
 
 
 @task(name="random-return", task_run_name="random-{env}-seed{seed}", **CACHED)
-def random_return(env: str, n_episodes: int, seed: int, start: str) -> float:
-    return study.random_return(env, n_episodes, seed, start)
+def random_return(env: str, n_episodes: int, seed: int, start: str, max_steps: int | None = None) -> float:
+    """R_random; ``max_steps`` caps Atari games (None: full games)."""
+    return study.random_return(env, n_episodes, seed, start, max_steps=max_steps)

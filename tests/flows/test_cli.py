@@ -30,6 +30,8 @@ def test_unknown_environment_names_the_known_ones(capsys, tmp_path):
         (["diagnose", "--sizes", "abc"], "comma-separated positive integers"),
         (["diagnose", "--seeds", "-1"], "--seeds must be positive"),
         (["diagnose", "--task-runner", "spark"], "unknown task runner 'spark'"),
+        (["diagnose", "--demonstrator", "noisy"], "invalid choice: 'noisy'"),
+        (["diagnose", "--env", "mountaincar", "--demonstrator", "sampled"], "needs an expert with a Gaussian policy"),
     ],
 )
 def test_bad_numbers_are_refused(capsys, tmp_path, argv, match):
@@ -56,3 +58,28 @@ def test_truncated_results_file_is_refused(capsys, tmp_path):
 
 def test_results_of_a_missing_root(capsys, tmp_path):
     _one_line_error(capsys, ["results", "diagnosis", "--out", str(tmp_path / "none")], "does not exist")
+
+
+@pytest.mark.parametrize("env", ["pong", "enduro", "upndown"])
+def test_atari_interventions_need_an_expert(capsys, tmp_path, env):
+    """Interventions over VAE latents start from the game's expert demonstrations: none trained, one line."""
+    empty = tmp_path / "experts"
+    empty.mkdir()
+    argv = ["intervene", "--env", env, "--method", "policy-execution,expert-query,dropout", "--latent-dim", "30",
+            "--experts", str(empty), "--out", str(tmp_path / "r")]
+    _one_line_error(capsys, argv, f"no expert for '{env}'")
+    assert not (tmp_path / "r").exists()
+
+
+@pytest.mark.parametrize(
+    "argv, match",
+    [
+        (["--env", "pong", "--method", "dagger"], "dagger cannot run over Atari latents"),
+        (["--env", "pong", "--method", "policy-execution", "--prior", "disc"], "not available over Atari latents"),
+        (["--env", "pong", "--method", "dropout", "--start", "wide"], "use --start standard"),
+        (["--env", "mountaincar", "--latent-dim", "30"], "--latent-dim applies to Atari games"),
+    ],
+)
+def test_latent_interventions_refuse_what_they_cannot_run(capsys, tmp_path, argv, match):
+    _one_line_error(capsys, ["intervene", *argv, "--out", str(tmp_path / "r")], match)
+    assert not (tmp_path / "r").exists()

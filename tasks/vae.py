@@ -1,0 +1,91 @@
+"""Tasks of Atari's representation (thesis 4.4): the VAE per game and setting, its figures, latent demonstrations."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from prefect import task
+
+from causalcore.atari import n_actions
+from causalcore.data import load_demos, save_demos
+from causalcore.latents import latent_action_information, latent_demos
+from causalcore.plots import save_figure
+from causalcore.vae import (
+    VAEConfig,
+    decode,
+    encode,
+    latent_traversal,
+    load_vae,
+    pixel_variance,
+    reconstruction_mse,
+    save_vae,
+    train_vae,
+)
+from causalcore.vae_plots import reconstruction_figure, traversal_figure
+from tasks.cache import CACHED
+
+CHECK_FRAMES = 2000  # states the reconstruction error and the latents' information are measured on
+
+
+def _draw(frames, setting: str, env: str) -> dict:
+    """``prev_action``/``n_actions`` keywords of causalcore.vae: the digit drawn in the confounded setting."""
+    return dict(prev_action=frames.prev_action[:, 0], n_actions=n_actions(env)) if setting == "confounded" else {}
+
+
+@task(name="fit-vae", task_run_name="vae-{env}-{setting}-n{n_frames}", **CACHED)
+def fit_vae(env: str, setting: str, frames_path: str, n_frames: int, config: dict, model_path: str) -> dict:
+    """The VAE of one game and setting, on ``n_frames`` expert states (digit drawn if confounded)."""
+    frames = load_demos(frames_path, max_rows=n_frames)
+    cfg = VAEConfig(**config)
+    result = train_vae(frames.obs, cfg, **_draw(frames, setting, env))
+    save_vae(result.model, model_path, meta={"env": env, "setting": setting, "config": cfg.to_dict()})
+    check = frames.head(min(CHECK_FRAMES, len(frames)))
+    return {
+        "vae_path": model_path,
+        "latent_dim": cfg.latent_dim,
+        "final_loss": result.final_loss,
+        "recon_mse": reconstruction_mse(result.model, check.obs, **_draw(check, setting, env)),
+        "pixel_variance": pixel_variance(check.obs, **_draw(check, setting, env)),  # the mean image's MSE: beat it
+    }
+
+
+@task(name="vae-figures", task_run_name="vae-figures-{env}-{setting}", **CACHED)
+def vae_figures(env: str, setting: str, vae: dict, frames_path: str, n_frames: int, figures_dir: str) -> dict:
+    """Reconstructions, latent traversals and, per latent, how well it predicts the previous action."""
+    model = load_vae(vae["vae_path"])
+    frames = load_demos(frames_path, max_rows=n_frames).head(min(CHECK_FRAMES, n_frames))
+    draw = _draw(frames, setting, env)
+    latents = encode(model, frames.obs, **draw)  # [n, D]
+    info = latent_action_information(latents, frames.prev_action[:, 0])
+    picks = [int(i) for i in range(0, len(frames), max(1, len(frames) // 6))][:6]
+    shown = frames.obs[picks]
+    if draw:
+        from causalcore.atari import imitator_states
+
+        shown = imitator_states(shown, draw["prev_action"][picks], "confounded", draw["n_actions"])
+    folder = Path(figures_dir)
+    recon = save_figure(reconstruction_figure(shown, decode(model, latents[picks]), title=f"{env} ({setting})"),
+                        folder / f"vae_{env}_{setting}_reconstructions.png")
+    grid, offsets = latent_traversal(model, frames.obs[picks[0]], prev_action=int(draw["prev_action"][picks[0]]) if draw else None,
+                                     n_actions=draw.get("n_actions"))
+    traversal = save_figure(traversal_figure(grid, offsets, information=info, title=f"{env} ({setting})"),
+                            folder / f"vae_{env}_{setting}_traversal.png")
+    best = info.loc[info.mi.idxmax()]
+    return {
+        "figures": [str(recon), str(traversal)],
+        "digit_dim": int(best.dim),
+        "digit_mi": float(best.mi),
+        "digit_accuracy": float(best.accuracy),
+        "chance": float(best.chance),
+        "information": info.to_dict(orient="records"),
+    }
+
+
+@task(name="encode-demos", task_run_name="latents-{env}-{setting}-n{n_demos}-seed{seed}", **CACHED)
+def encode_demos(env: str, setting: str, n_demos: int, seed: int, train_path: str, vae: dict, out_path: str) -> str:
+    """Frame demonstrations as latent ones (``causalcore.latents.latent_demos``), written to ``out_path``."""
+    frames = load_demos(train_path, max_rows=n_demos)
+    demos = latent_demos(frames, load_vae(vae["vae_path"]), setting=setting, n_actions=n_actions(env))
+    Path(out_path).parent.mkdir(parents=True, exist_ok=True)
+    save_demos(demos, out_path)
+    return out_path
