@@ -85,12 +85,14 @@ def run_intervene(args) -> int:
 
 
 def print_interventions(result: dict) -> None:
+    from flows.intervention import true_graph_text  # "unknown" over Atari latents
+
     levels = result["levels"]
     print("\nreference levels: " + ", ".join(f"{k} {v:.1f}" for k, v in levels.items()))
     print(f"\n{'method':<18}{'budget':>7}{'seeds':>6}  {'reward':>16}  {'normalized':>13}  true graph")
     for r in result["curve"].itertuples():
         print(f"{r.method:<18}{int(r.budget):>7}{int(r.n_seeds):>6}  {r.reward_mean:>8.1f} ± {r.reward_se:<5.1f}  "
-              f"{r.normalized_mean:>5.2f} ± {r.normalized_se:<4.2f}  {r.true_graph:>6.0%}")
+              f"{r.normalized_mean:>5.2f} ± {r.normalized_se:<4.2f}  {true_graph_text(r.true_graph):>7}")
     print(f"\nbudget to reach 95% of original BC's normalized score ({result['target']:.2f}) with the true graph:")
     for method, b in result["reach"].items():
         unit = " environment steps" if method.startswith("gail") else ""
