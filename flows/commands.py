@@ -10,12 +10,9 @@ from pathlib import Path
 from flows.cli import UsageError, _Parser, check_results_root, positive_int, positive_int_list
 from flows.runners import RUNNERS, check_task_runner
 
-# The demo's protocol (README, "The MountainCar protocol").
-DEMO = dict(env="mountaincar", sizes=[100, 300, 1000, 3000], seeds=7, start="standard", n_eval_episodes=50)
-
 
 def register(sub: argparse._SubParsersAction) -> None:
-    demo = sub.add_parser("demo", help="the MountainCar diagnosis on the embedded default (what `make demo` runs)")
+    demo = sub.add_parser("demo", help="MountainCar: the diagnosis and the intervention study, on the embedded default (what `make demo` runs)")
     _common(demo)
     demo.set_defaults(handler=run_demo)
 
@@ -26,6 +23,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     diag.add_argument("--start", choices=["standard", "wide"], default="standard", help="start-state distribution")
     diag.add_argument("--eval-episodes", type=positive_int, default=50, help="evaluation episodes per imitator")
     diag.add_argument("--bc-steps", type=positive_int, default=None, help="gradient steps of behavioural cloning")
+    diag.add_argument("--demonstrator", choices=["greedy", "sampled"], default=None,
+                      help="the expert's actions while recorded: greedy, or sampled from its Gaussian policy (default: hopper sampled, else greedy)")
     _common(diag)
     diag.set_defaults(handler=run_diagnose)
 
@@ -74,6 +73,8 @@ def _diagnosis_params(args, **overrides) -> dict:
     if params["seeds"] <= 0:
         raise UsageError(f"--seeds must be positive, got {params['seeds']}")
     DiagnosisConfig(env=params["env"], sizes=tuple(params["sizes"]), seeds=params["seeds"], start=params["start"], n_eval_episodes=params["n_eval_episodes"])
+    if params.get("demonstrator") == "sampled" and (spec.state == "image" or spec.expert_algo == "dqn"):
+        raise UsageError(f"{spec.name}: --demonstrator sampled needs an expert with a Gaussian policy (continuous actions)")
     verify_expert(params["env"], experts_dir(args.experts))
     root = check_results_root(results_root(args.out))
     params["out"] = str(root)
@@ -97,7 +98,33 @@ def _run_diagnosis(args, params: dict) -> int:
 
 
 def run_demo(args) -> int:
-    return _run_diagnosis(args, _diagnosis_params(args, **DEMO))
+    from flows.demo import DIAGNOSIS, demo_flow
+    from flows.intervention_commands import print_interventions
+
+    check_task_runner(args.task_runner)
+    params = _diagnosis_params(args, **DIAGNOSIS)
+    started = time.perf_counter()
+    result = demo_flow(out=params["out"], experts=params["experts"], task_runner=args.task_runner)
+    diagnosed, intervened = result["diagnosis"], result["intervention"]
+    print("\n== Diagnosis: behavioural cloning in the original and confounded settings (Fig 3.3) ==")
+    print_diagnosis(diagnosed["summary"], diagnosed["verdict"])
+    print("\n== The fix: targeted intervention on the confounded setting (chapter 4) ==")
+    print_interventions({**intervened, "curve": thinned(intervened["curve"], 6)})  # `ccil results interventions` prints all
+    print(f"\nfigures: {', '.join([str(diagnosed['figure']), *intervened['figures']])}")
+    print(f"tables:  {Path(params['out']) / 'diagnosis' / 'mountaincar'}, {Path(params['out']) / 'interventions' / 'mountaincar'}")
+    print(f"wall time: {time.perf_counter() - started:.1f} s")
+    return 0
+
+
+def thinned(curve, rows_per_method: int):
+    """Each method's curve at most ``rows_per_method`` evenly spaced budgets, its first and last among them."""
+    import numpy as np
+
+    keep = []
+    for _, c in curve.groupby("method", sort=False):
+        picks = np.unique(np.round(np.linspace(0, len(c) - 1, min(len(c), rows_per_method))).astype(int))
+        keep.extend(c.index[picks])
+    return curve.loc[keep]
 
 
 def run_diagnose(args) -> int:
@@ -117,6 +144,8 @@ def run_diagnose(args) -> int:
     )
     if args.bc_steps:
         params["bc"] = {"steps": args.bc_steps}
+    if args.demonstrator:
+        params["demonstrator"] = args.demonstrator
     return _run_diagnosis(args, _diagnosis_params(args, **params))
 
 
@@ -179,11 +208,15 @@ def run_results(args) -> int:
 
     root = check_results_root(results_root(args.out), must_exist=True)
     if args.table == "diagnosis":
-        df = read_table("diagnosis", root / "diagnosis", env=args.env)
+        df = read_table("diagnosis", root / "diagnosis", extra=("demonstrator",), env=args.env)
         if df.empty:
             raise UsageError(f"no diagnosis rows under {root}; run `ccil diagnose` first")
-        summary = diagnosis_summary(df)
-        print_diagnosis(summary, confusion_verdict(summary))
+        # Rows written before demonstrators could sample were greedy; the two protocols never pool.
+        df["demonstrator"] = df.demonstrator.fillna("greedy")
+        for demonstrator, part in df.groupby("demonstrator"):
+            summary = diagnosis_summary(part)
+            print(f"\n{demonstrator} demonstrations:")
+            print_diagnosis(summary, confusion_verdict(summary))
         return 0
     if args.table == "mdp":
         from flows.mdp_commands import print_mdp_results
