@@ -17,6 +17,32 @@ from causalcore.data import Demonstrations
 from causalcore.envs import get_spec, make_env, reset_action_vector
 from causalcore.rollout import ActFn, run_episodes
 
+# How the expert acts while it is recorded. "greedy": its deterministic action. "sampled": a draw
+# from its Gaussian policy (continuous actions). Hopper's default is "sampled" (README, "Protocols"):
+# a greedy TRPO expert repeats one gait, its actions are an exact function of the state (held-out
+# MSE 1e-4), and neither imitator needs the previous action; sampled demonstrations cover the states
+# around that gait and give the thesis's regime (losses near 0.3) where the copycat shortcut pays.
+DEMONSTRATORS = ("greedy", "sampled")
+DEFAULT_DEMONSTRATOR = {"hopper": "sampled"}
+
+
+def default_demonstrator(env: str) -> str:
+    return DEFAULT_DEMONSTRATOR.get(get_spec(env).name, "greedy")
+
+
+def check_demonstrator(demonstrator: str) -> str:
+    if demonstrator not in DEMONSTRATORS:
+        raise ValueError(f"unknown demonstrator {demonstrator!r}; expected one of {', '.join(DEMONSTRATORS)}")
+    return demonstrator
+
+
+def demonstrator_policy(expert, demonstrator: str, seed: int) -> ActFn:
+    """The expert as it acts while recorded: greedy, or sampling with its own seeded generator."""
+    if check_demonstrator(demonstrator) == "greedy":
+        return expert.act
+    rng = np.random.default_rng([seed, 0x5A4D])  # apart from the reset seeds derived from ``seed``
+    return lambda obs: expert.sample(obs, rng)
+
 
 def collect_demos(
     env: str,

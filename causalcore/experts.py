@@ -345,6 +345,28 @@ class Expert:
         action, _ = self.model.predict(obs, deterministic=True)
         return action
 
+    def sample(self, obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Actions drawn from the expert's Gaussian policy, clipped to the action bounds.
+
+        The draw uses ``rng``, not torch's global generator: tasks run concurrently in threads,
+        and a shared generator would make every set of demonstrations depend on the others.
+        """
+        import torch
+        from stable_baselines3.common.distributions import DiagGaussianDistribution
+
+        space = self.model.action_space
+        dist_kind = getattr(self.model.policy, "action_dist", None)  # DQN's policy has none: it is greedy in Q
+        if not isinstance(dist_kind, DiagGaussianDistribution):
+            raise ValueError(f"{self.env}: sampled demonstrations need a Gaussian policy; this expert's is {type(self.model.policy).__name__}")
+        obs = np.asarray(obs, dtype=np.float32)
+        if self.normalization is not None:
+            n = self.normalization
+            obs = np.clip((obs - n["mean"]) / np.sqrt(n["var"] + n["epsilon"]), -n["clip"], n["clip"])
+        with torch.no_grad():
+            dist = self.model.policy.get_distribution(torch.as_tensor(obs, device=self.model.device)).distribution
+            mean, std = dist.mean.cpu().numpy(), dist.stddev.cpu().numpy()
+        return np.clip(mean + std * rng.standard_normal(mean.shape), space.low, space.high).astype(np.float32)
+
 
 def _read_norm(path: Path | None) -> dict | None:
     if path is None:

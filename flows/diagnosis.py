@@ -20,6 +20,7 @@ from prefect.futures import as_completed
 from tqdm import tqdm
 
 from causalcore.bc import bc_config
+from causalcore.demos import check_demonstrator, default_demonstrator
 from causalcore.diagnosis import DiagnosisConfig, confusion_verdict, diagnosis_summary
 from causalcore.envs import SETTINGS
 from causalcore.paths import experts_dir as default_experts_dir
@@ -54,8 +55,13 @@ def diagnosis_flow(
     bc: dict | None = None,
     out: str = "results",
     experts: str | None = None,
+    demonstrator: str | None = None,
 ) -> dict:
-    """Clone imitators from the expert in the original and confounded settings; write the table and Fig 3.3."""
+    """Clone imitators from the expert in the original and confounded settings; write the table and Fig 3.3.
+
+    ``demonstrator``: "greedy" or "sampled" expert actions in the demonstrations (default per env, causalcore.demos).
+    """
+    demonstrator = check_demonstrator(demonstrator or default_demonstrator(env))
     config = DiagnosisConfig(
         env=env, sizes=tuple(int(n) for n in sizes), seeds=seeds, start=start,
         n_eval_episodes=n_eval_episodes, n_test=n_test, bc=bc_config(env, bc),
@@ -72,23 +78,29 @@ def diagnosis_flow(
     # 2. Demonstrations: a held-out set and one training pool per seed (sizes are nested prefixes).
     largest = max(config.sizes)
     test_future = demos_task.submit(
-        env, "test", n_test, HELD_OUT_SEED, start, experts_path, sha, demos_path(root, env, start, "test", HELD_OUT_SEED, n_test, sha)
+        env, "test", n_test, HELD_OUT_SEED, start, experts_path, sha,
+        demos_path(root, env, start, "test", HELD_OUT_SEED, n_test, sha, demonstrator), demonstrator,
     )
     pools = {
-        seed: demos_task.submit(env, "train", largest, seed, start, experts_path, sha, demos_path(root, env, start, "train", seed, largest, sha))
+        seed: demos_task.submit(
+            env, "train", largest, seed, start, experts_path, sha, demos_path(root, env, start, "train", seed, largest, sha, demonstrator), demonstrator
+        )
         for seed in range(seeds)
     }
 
     # 3. One imitator per setting, size and seed; each writes its own row.
     bc_dict = asdict(config.bc)
-    config_hash = short_hash(bc_dict, n_eval_episodes, n_test, start, sha)
+    # Greedy rows keep the names they had before demonstrators could sample.
+    config_hash = short_hash(bc_dict, n_eval_episodes, n_test, start, sha, *([demonstrator] if demonstrator != "greedy" else []))
     futures = []
     for seed in range(seeds):
         for n in config.sizes:
             for setting in SETTINGS:
                 row_path = root / "diagnosis" / safe_name(env) / f"{setting}-n{n}-seed{seed}-{config_hash}.parquet"
                 futures.append(
-                    clone_task.submit(env, setting, n, seed, pools[seed], test_future, bc_dict, n_eval_episodes, start, expert_reward, str(row_path))
+                    clone_task.submit(
+                        env, setting, n, seed, pools[seed], test_future, bc_dict, n_eval_episodes, start, expert_reward, str(row_path), demonstrator
+                    )
                 )
     progress = create_progress_artifact(0.0, key=artifact_key("diagnosis", env, "progress"), description=f"diagnosis {env}: imitators trained")
     rows = []
@@ -106,11 +118,11 @@ def diagnosis_flow(
     summary = diagnosis_summary(df)
     verdict = confusion_verdict(summary)
     figure = save_figure(diagnosis_figure(df, title=env), root / "figures" / f"fig_3_3_{safe_name(env)}.png")
-    publish(env, summary, verdict, figure, config, root)
+    publish(env, summary, verdict, figure, config, root, demonstrator)
     return {"rows": len(df), "figure": str(figure), "summary": summary, "verdict": verdict}
 
 
-def publish(env: str, summary, verdict, figure: Path, config: DiagnosisConfig, root: Path) -> None:
+def publish(env: str, summary, verdict, figure: Path, config: DiagnosisConfig, root: Path, demonstrator: str) -> None:
     """The summary as a table artifact, the figure and the command as markdown."""
     table = [
         {
@@ -126,15 +138,15 @@ def publish(env: str, summary, verdict, figure: Path, config: DiagnosisConfig, r
     create_table_artifact(table, key=artifact_key("diagnosis", env), description=f"Diagnosis of {env}: mean ± standard error over seeds")
     confused = ", ".join(str(int(v.n_demos)) for v in verdict.itertuples() if v.confused) or "none"
     create_markdown_artifact(
-        f"# Diagnosis: {env}\n\n![Fig 3.3]({figure.resolve().as_uri()})\n\nFigure: `{figure}`\n\n"
+        f"# Diagnosis: {env} ({demonstrator} demonstrations)\n\n![Fig 3.3]({figure.resolve().as_uri()})\n\nFigure: `{figure}`\n\n"
         f"Table: `{root / 'diagnosis' / safe_name(env)}`\n\n"
         f"Sizes where the confounded reward is more than two standard errors below the original: **{confused}**\n\n"
-        f"Reproduce: `{reproduce_command(env, config, root)}`\n",
+        f"Reproduce: `{reproduce_command(env, config, root, demonstrator)}`\n",
         key=artifact_key("diagnosis", env, "report"),
     )
 
 
-def reproduce_command(env: str, config: DiagnosisConfig, root: Path) -> str:
+def reproduce_command(env: str, config: DiagnosisConfig, root: Path, demonstrator: str = "greedy") -> str:
     """The ``ccil diagnose`` command of this run, or the flow call where the CLI has no flag for a setting."""
     from causalcore.bc import bc_config
 
@@ -142,7 +154,7 @@ def reproduce_command(env: str, config: DiagnosisConfig, root: Path) -> str:
     default_bc = bc_config(env, {"steps": config.bc.steps})
     if config.n_test == DiagnosisConfig.n_test and config.bc == default_bc:
         return (f"ccil diagnose --env {env} --sizes {sizes} --seeds {config.seeds} --start {config.start} "
-                f"--eval-episodes {config.n_eval_episodes} --bc-steps {config.bc.steps} --out {root}")
+                f"--eval-episodes {config.n_eval_episodes} --bc-steps {config.bc.steps} --demonstrator {demonstrator} --out {root}")
     return (f"python -c \"from flows.diagnosis import diagnosis_flow; diagnosis_flow(env={env!r}, sizes={list(config.sizes)}, "
             f"seeds={config.seeds}, start={config.start!r}, n_eval_episodes={config.n_eval_episodes}, n_test={config.n_test}, "
-            f"bc={asdict(config.bc)!r}, out={str(root)!r})\"")
+            f"bc={asdict(config.bc)!r}, out={str(root)!r}, demonstrator={demonstrator!r})\"")

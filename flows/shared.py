@@ -13,9 +13,12 @@ def expert_sha(entry: dict) -> str:
     return entry["files"]["model.zip"]
 
 
-def demos_path(root: str | Path, env: str, start: str, role: str, seed: int, n_samples: int, sha: str) -> str:
+def demos_path(
+    root: str | Path, env: str, start: str, role: str, seed: int, n_samples: int, sha: str, demonstrator: str = "greedy"
+) -> str:
     """Where ``generate_demos`` writes one demonstration set (the diagnosis flow's naming)."""
-    return str(Path(root) / "demos" / safe_name(env) / start / f"{role}-seed{seed}-n{n_samples}-{sha[:10]}.parquet")
+    tag = "" if demonstrator == "greedy" else f"-{demonstrator}"
+    return str(Path(root) / "demos" / safe_name(env) / start / f"{role}-seed{seed}-n{n_samples}-{sha[:10]}{tag}.parquet")
 
 
 def artifact_key(*parts: str) -> str:

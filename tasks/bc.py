@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pyarrow as pa
 from prefect import task
 
 from causalcore.bc import BCConfig
@@ -27,8 +28,12 @@ def clone_and_score_task(
     start: str,
     expert_reward: float,
     row_path: str,
+    demonstrator: str = "greedy",
 ) -> dict:
-    """Writes the diagnosis row (and the imitator beside it); returns the row."""
+    """Writes the diagnosis row (and the imitator beside it); returns the row.
+
+    The row carries ``demonstrator`` (how the expert acted while recorded) beside the schema's columns.
+    """
     train = load_demos(train_path, max_rows=n_demos)
     test = load_demos(test_path)
     score = clone_and_score(
@@ -46,9 +51,10 @@ def clone_and_score_task(
         expert_reward=expert_reward,
         n_eval_episodes=n_eval_episodes,
         start=start,
+        demonstrator=demonstrator,
     )
     row_path = Path(row_path)
     row_path.parent.mkdir(parents=True, exist_ok=True)
     save_policy(score.model, row_path.with_suffix(".pt"))
-    write_rows("diagnosis", [row], row_path)
+    write_rows("diagnosis", [row], row_path, extra={"demonstrator": pa.string()})
     return row

@@ -9,18 +9,24 @@ from prefect import task
 from causalcore import experts as core_experts
 from causalcore.atari import write_atari_demos
 from causalcore.data import save_demos
-from causalcore.demos import collect_demos
+from causalcore.demos import collect_demos, demonstrator_policy
 from causalcore.envs import get_spec
 from tasks.cache import CACHED
 
 
 @task(name="generate-demos", task_run_name="demos-{env}-{role}-seed{seed}-n{n_samples}", **CACHED)
-def generate_demos(env: str, role: str, n_samples: int, seed: int, start: str, experts_dir: str, expert_sha: str, path: str) -> str:
-    """``role`` is "train" or "test" (held-out); the path names the expert's checksum."""
+def generate_demos(
+    env: str, role: str, n_samples: int, seed: int, start: str, experts_dir: str, expert_sha: str, path: str, demonstrator: str = "greedy"
+) -> str:
+    """``role`` is "train" or "test" (held-out); the path names the expert's checksum.
+
+    ``demonstrator``: the expert acting greedily or sampling its policy (causalcore.demos).
+    """
     expert = core_experts.load_expert(env, experts_dir)
+    act = demonstrator_policy(expert, demonstrator, seed)
     if get_spec(env).state == "image":  # frames streamed to Parquet game by game
-        write_atari_demos(env, expert.act, n_samples, seed=seed, path=path, start=start)
+        write_atari_demos(env, act, n_samples, seed=seed, path=path, start=start)
         return path
-    demos = collect_demos(env, expert.act, n_samples, seed=seed, start=start)
+    demos = collect_demos(env, act, n_samples, seed=seed, start=start)
     save_demos(demos, Path(path))
     return path

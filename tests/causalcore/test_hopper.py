@@ -43,3 +43,45 @@ def test_tiny_hopper_imitator_end_to_end(expert):
             assert score.reward > -100  # Hopper: about +1 per step alive, small control costs
     finally:
         torch.set_num_threads(threads)
+
+
+def _censored_normal_mean(mean: float, std: float, low: float, high: float) -> float:
+    """E[clip(X, low, high)] for X ~ N(mean, std^2), by quadrature on a fine grid."""
+    x = np.linspace(mean - 10 * std, mean + 10 * std, 200_001)
+    density = np.exp(-0.5 * ((x - mean) / std) ** 2)
+    return float(np.sum(np.clip(x, low, high) * density) / np.sum(density))
+
+
+def test_sampled_actions_follow_the_experts_gaussian(expert):
+    # The expert's Gaussian: mean = its greedy action where that lies inside the bounds, std = exp(log_std).
+    state = np.zeros((1, 11), dtype=np.float32)
+    state[0, 0] = 1.25  # standing height
+    greedy = expert.act(state)[0]
+    std = np.exp(expert.model.policy.log_std.detach().numpy())
+    samples = expert.sample(np.repeat(state, 20_000, axis=0), np.random.default_rng(0))
+    assert samples.shape == (20_000, 3) and np.all(np.abs(samples) <= 1.0)
+    inside = np.flatnonzero(np.abs(greedy) < 0.9)
+    assert len(inside) > 0
+    for i in inside:  # a censored normal: clipping at the bounds pulls the mean inwards
+        expected = _censored_normal_mean(float(greedy[i]), float(std[i]), -1.0, 1.0)
+        se = samples[:, i].std() / np.sqrt(len(samples))
+        assert abs(samples[:, i].mean() - expected) < 4 * se
+
+
+def test_sampled_demonstrations_repeat_for_a_seed_and_differ_between_seeds(expert):
+    from causalcore.demos import demonstrator_policy
+
+    first = collect_demos("hopper", demonstrator_policy(expert, "sampled", 3), 300, seed=3)
+    again = collect_demos("hopper", demonstrator_policy(expert, "sampled", 3), 300, seed=3)
+    other = collect_demos("hopper", demonstrator_policy(expert, "sampled", 4), 300, seed=3)
+    greedy = collect_demos("hopper", demonstrator_policy(expert, "greedy", 3), 300, seed=3)
+    np.testing.assert_array_equal(first.action, again.action)
+    assert not np.array_equal(first.action, other.action)
+    np.testing.assert_array_equal(first.obs[0], greedy.obs[0])  # the same reset, then the draws differ
+    assert not np.allclose(first.action, greedy.action)
+
+
+def test_a_discrete_expert_cannot_be_sampled():
+    mountaincar = load_expert("mountaincar", experts_dir())
+    with pytest.raises(ValueError, match="sampled demonstrations need a Gaussian policy"):
+        mountaincar.sample(np.zeros((2, 2), dtype=np.float32), np.random.default_rng(0))
