@@ -31,12 +31,16 @@ def submit_gail(
     n_eval_episodes: int,
     start: str,
     sha: str,
+    recorded: tuple = (),
 ) -> list[PrefectFuture]:
-    """Submit GAIL in both settings for every seed, on each seed's demonstration pool."""
+    """Submit GAIL in both settings for every seed, on each seed's demonstration pool.
+
+    ``recorded`` names how the pools were recorded where that is not the default (their demonstrator).
+    """
     (task,) = under(root, gail_rows_task)
     steps = steps or default_steps(env)
     config = asdict(gail_config(env, overrides))
-    tag = short_hash(config, steps, N_CHECKPOINTS, n_eval_episodes, start, sha)
+    tag = short_hash(config, steps, N_CHECKPOINTS, n_eval_episodes, start, sha, *recorded)
     return [
         task.submit(
             env, setting, seed, n_demos, pools[seed], steps, N_CHECKPOINTS, config, n_eval_episodes, start,

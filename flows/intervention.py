@@ -28,6 +28,7 @@ from prefect.futures import as_completed
 
 from causalcore.atari import MAX_EPISODE_STEPS
 from causalcore.bc import bc_config
+from causalcore.demos import check_demonstrator, default_demonstrator
 from causalcore.discovery import discovery_config
 from causalcore.envs import get_spec
 from causalcore.intervention_study import (
@@ -111,6 +112,7 @@ def intervention_flow(
     discovery: dict | None = None,
     latent_dim: int = 30,
     vae: dict | None = None,
+    demonstrator: str | None = None,
 ) -> dict:
     """Run the chosen intervention methods on the confounded setting of ``env``; write the table and figures.
 
@@ -118,7 +120,11 @@ def intervention_flow(
     ``prior="disc"``: the policy and q(G) come from variational causal discovery (eq. 4.2;
     ``discovery``: DiscoveryConfig overrides) and q(G) is the searches' prior.
     Atari: the state variables are ``latent_dim`` VAE latents (``vae``: VAEConfig overrides).
+    ``demonstrator``: "greedy" or "sampled" expert actions in the demonstrations (default per env,
+    causalcore.demos); the expert's labels for queries and DAgger are always its greedy actions.
     """
+    demonstrator = check_demonstrator(demonstrator or default_demonstrator(env))
+    recorded = [demonstrator] if demonstrator != "greedy" else []  # greedy runs keep their file names
     unknown = sorted(set(methods) - set(METHODS))
     if unknown:
         raise ValueError(f"unknown methods {unknown}; expected some of {', '.join(METHODS)}")
@@ -156,16 +162,22 @@ def intervention_flow(
     # 2. Per seed: demonstrations, the two BC references, and the graph-conditional policy.
     bc = asdict(bc_config(env))
     graph_bc = {**bc, **defaults["graph_bc"]}  # every graph at once needs more capacity and steps
-    test = demos_task.submit(env, "test", 5000, HELD_OUT_SEED, start, experts_path, sha, demos_path(root, env, start, "test", HELD_OUT_SEED, 5000, sha))
-    model_tag = short_hash(graph_bc, start, sha, *([vae_tag] if image else []))  # the policy and the references do not depend on the budgets
-    ref_tag = short_hash(bc, n_eval_episodes, start, sha)
-    tag = short_hash(bc, graph_bc, defaults["budget"], n_eval_episodes, start, sha, *([vae_tag] if image else []))
+    test = demos_task.submit(
+        env, "test", 5000, HELD_OUT_SEED, start, experts_path, sha, demos_path(root, env, start, "test", HELD_OUT_SEED, 5000, sha, demonstrator), demonstrator
+    )
+    model_tag = short_hash(graph_bc, start, sha, *recorded, *([vae_tag] if image else []))  # the policy and the references do not depend on the budgets
+    ref_tag = short_hash(bc, n_eval_episodes, start, sha, *recorded)
+    tag = short_hash(bc, graph_bc, defaults["budget"], n_eval_episodes, start, sha, *recorded, *([vae_tag] if image else []))
     references, policies, pools = [], {}, {}
     for seed in range(seeds):
-        pools[seed] = demos_task.submit(env, "train", n_demos, seed, start, experts_path, sha, demos_path(root, env, start, "train", seed, n_demos, sha))
+        pools[seed] = demos_task.submit(
+            env, "train", n_demos, seed, start, experts_path, sha, demos_path(root, env, start, "train", seed, n_demos, sha, demonstrator), demonstrator
+        )
         for setting in ("original", "confounded"):
             path = root / "references" / env / f"{setting}-n{n_demos}-seed{seed}-{ref_tag}.parquet"
-            references.append(clone_task.submit(env, setting, n_demos, seed, pools[seed], test, bc, n_eval_episodes, start, expert_reward, str(path)))
+            references.append(
+                clone_task.submit(env, setting, n_demos, seed, pools[seed], test, bc, n_eval_episodes, start, expert_reward, str(path), demonstrator)
+            )
         if set(methods) - {"gail"}:  # GAIL needs no graph-conditional policy
             if prior == "disc":  # q(G) jointly with the policy, from the demonstrations alone
                 disc = discovery_config(env, discovery).to_dict()
@@ -190,7 +202,7 @@ def intervention_flow(
         if method != "gail"
     ]
     if "gail" in methods:
-        futures += submit_gail(root, env, seeds, pools, n_demos, gail_steps, gail, n_eval_episodes, start, sha)
+        futures += submit_gail(root, env, seeds, pools, n_demos, gail_steps, gail, n_eval_episodes, start, sha, tuple(recorded))
     progress = create_progress_artifact(0.0, description=f"intervention {env}: method x seed runs done")
     rows = []
     for done, future in enumerate(as_completed(futures), start=1):
@@ -220,7 +232,7 @@ def intervention_flow(
     if image:
         representation = {**vae_record.result(), **vae_report.result()}
         figures += [Path(f) for f in representation["figures"]]
-    publish(env, curve, levels, reach, target, figures, seeds, prior, n_demos, representation)
+    publish(env, curve, levels, reach, target, figures, seeds, prior, n_demos, representation, demonstrator)
     return {"rows": len(df), "curve": curve, "levels": levels, "reach": reach, "target": target, "figures": [str(f) for f in figures],
             "vae": representation}
 
@@ -239,7 +251,7 @@ def true_graph_text(share: float) -> str:
     return "unknown" if share != share else f"{share:.0%}"
 
 
-def publish(env, curve, levels, reach, target, figures, seeds, prior, n_demos, representation=None) -> None:
+def publish(env, curve, levels, reach, target, figures, seeds, prior, n_demos, representation=None, demonstrator="greedy") -> None:
     table = [
         {
             "method": r.method,
@@ -270,6 +282,6 @@ def publish(env, curve, levels, reach, target, figures, seeds, prior, n_demos, r
     create_markdown_artifact(
         f"# Interventions: {env} ({prior} prior)\n\n{latents}Reference levels:\n{lines}\n\n"
         f"Budget to reach 95% of original-BC's normalized score ({target:.2f}) {how}:\n{reached}\n\n{images}\n\n"
-        f"Reproduce: `ccil intervene --env {env} --seeds {seeds} --n-demos {n_demos} --prior {prior}{flag}`\n",
+        f"Reproduce: `ccil intervene --env {env} --seeds {seeds} --n-demos {n_demos} --prior {prior} --demonstrator {demonstrator}{flag}`\n",
         key=artifact_key("interventions", env, prior, "report"),
     )

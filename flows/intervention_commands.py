@@ -23,6 +23,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="graph prior of the searches: uniform (unif-intervention) or disc (q(G) learned by variational causal discovery, eq. 4.2)")
     p.add_argument("--latent-dim", type=positive_int, default=None,
                    help="Atari: VAE latents that serve as the state variables (default 30; the thesis used 30 or 50)")
+    p.add_argument("--demonstrator", choices=["greedy", "sampled"], default=None,
+                   help="the expert's actions while recorded: greedy, or sampled from its Gaussian policy (default: hopper sampled, else greedy)")
     p.add_argument("--eval-episodes", type=positive_int, default=20)
     p.add_argument("--start", choices=["standard", "wide"], default="standard")
     p.add_argument("--out", default=None, help="results root (default $CCIL_RESULTS or ./results)")
@@ -68,6 +70,8 @@ def run_intervene(args) -> int:
             raise UsageError(f"{spec.name}: Atari games start with random no-ops only; use --start standard")
     elif args.latent_dim is not None:
         raise UsageError(f"--latent-dim applies to Atari games (pong, enduro, upndown), not {spec.name}")
+    if args.demonstrator == "sampled" and (image or spec.expert_algo == "dqn"):
+        raise UsageError(f"{spec.name}: --demonstrator sampled needs an expert with a Gaussian policy (continuous actions)")
     check_task_runner(args.task_runner)
     verify_expert(spec.name, experts_dir(args.experts))
     root = check_results_root(results_root(args.out))
@@ -77,7 +81,7 @@ def run_intervene(args) -> int:
     result = intervention_flow.with_options(task_runner=make_task_runner(args.task_runner))(
         env=spec.name, methods=methods, seeds=args.seeds, budget=budget, n_demos=args.n_demos, prior=args.prior,
         start=args.start, n_eval_episodes=args.eval_episodes, out=str(root), experts=str(experts_dir(args.experts)),
-        gail_steps=gail_steps, **({"latent_dim": args.latent_dim} if image and args.latent_dim else {}),
+        gail_steps=gail_steps, demonstrator=args.demonstrator, **({"latent_dim": args.latent_dim} if image and args.latent_dim else {}),
     )
     print_interventions(result)
     print(f"\nfigures: {', '.join(result['figures'])}\nwall time: {time.perf_counter() - started:.1f} s")

@@ -78,6 +78,7 @@ def test_atari_interventions_need_an_expert(capsys, tmp_path, env):
         (["--env", "pong", "--method", "policy-execution", "--prior", "disc"], "not available over Atari latents"),
         (["--env", "pong", "--method", "dropout", "--start", "wide"], "use --start standard"),
         (["--env", "mountaincar", "--latent-dim", "30"], "--latent-dim applies to Atari games"),
+        (["--env", "mountaincar", "--demonstrator", "sampled"], "needs an expert with a Gaussian policy"),
     ],
 )
 def test_latent_interventions_refuse_what_they_cannot_run(capsys, tmp_path, argv, match):
