@@ -147,6 +147,8 @@ def intervention_flow(
     expert_reward = expert_eval_task(env, experts_path, sha, n_eval_episodes, HELD_OUT_SEED, start)["mean"]
     capped = dict(max_steps=defaults["budget"]["max_steps"]) if image else {}  # Atari: games as long as the imitator's
     random_reward = float(np.mean([random_task(env, n_eval_episodes, s, start, **capped) for s in range(seeds)]))
+    if not expert_reward > random_reward:  # the normalized score (R - R_random) / (R_expert - R_random) needs a gap
+        raise ValueError(f"{env}: the expert ({expert_reward:.1f}) does not beat a random policy ({random_reward:.1f}); scores cannot be normalized")
 
     # 1b. Atari: the representation, one VAE for the game's confounded frames (every seed shares it).
     vae_record = vae_report = None
