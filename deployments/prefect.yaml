@@ -26,6 +26,14 @@ prefect-version: 3.9.4
 
 deployments:
   # --- triggered by hand: one per study flow, the thesis protocol as defaults -----
+  - name: demo
+    description: "What `make demo` runs: the MountainCar diagnosis and the intervention study that fixes it, as two subflows."
+    entrypoint: flows/demo.py:demo_flow
+    tags: [study, demo]
+    parameters:
+      task_runner: threads
+    work_pool: {name: ccil}
+
   - name: diagnosis
     description: "Behavioural cloning, original vs confounded state, per dataset size and seed (thesis Fig 3.3)."
     entrypoint: flows/diagnosis.py:diagnosis_flow
