@@ -7,7 +7,10 @@ the cache travels with the tables it describes.
 
 from __future__ import annotations
 
+import ast
+import functools
 import hashlib
+import inspect
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,25 +20,57 @@ from prefect.filesystems import LocalFileSystem
 
 import causalcore
 
+# The library's source as this process first saw it: a sweep's keys never mix two versions of it.
+LIBRARY = Path(causalcore.__file__).parent
+SNAPSHOT: dict[str, bytes] = {
+    ".".join(["causalcore", *path.relative_to(LIBRARY).with_suffix("").parts]).removesuffix(".__init__"): path.read_bytes()
+    for path in sorted(LIBRARY.rglob("*.py"))
+}
 
-def _library_digest() -> str:
+
+def _imported_modules(source: bytes) -> set[str]:
+    """The causalcore modules a source imports anywhere (function-level imports included), by name."""
+    found = set()
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            found.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            found.add(node.module)
+            found.update(f"{node.module}.{alias.name}" for alias in node.names)  # `from causalcore import experts`
+    return found & SNAPSHOT.keys()
+
+
+@functools.cache
+def library_digest(path: str) -> str:
+    """Digest of the causalcore modules that the file at ``path`` reaches through its imports.
+
+    Editing one library module recomputes the tasks that depend on it, not every cached task.
+    """
+    seen: set[str] = {"causalcore"}  # the package's __init__ runs with any of its modules
+    todo = list(_imported_modules(Path(path).read_bytes()))
+    while todo:
+        name = todo.pop()
+        if name not in seen:
+            seen.add(name)
+            todo.extend(_imported_modules(SNAPSHOT[name]))
     digest = hashlib.sha256()
-    for path in sorted(Path(causalcore.__file__).parent.rglob("*.py")):
-        digest.update(path.name.encode() + path.read_bytes())
+    for name in sorted(seen):
+        digest.update(name.encode() + SNAPSHOT[name])
     return digest.hexdigest()
 
 
 @dataclass
 class LibrarySource(CachePolicy):
-    """Invalidates the cache when causalcore's code changes (TASK_SOURCE sees only the task's own lines)."""
+    """Invalidates the cache when the causalcore code a task reaches changes (TASK_SOURCE sees only the task's own lines).
 
-    digest: str = ""
+    Library files are read once per process (``SNAPSHOT``): a running sweep never sees a half-edited library.
+    """
 
     def compute_key(self, task_ctx, inputs, flow_parameters, **kwargs) -> str:
-        return self.digest
+        return library_digest(inspect.getsourcefile(task_ctx.task.fn))
 
 
-CACHE_POLICY = INPUTS + TASK_SOURCE + LibrarySource(digest=_library_digest())
+CACHE_POLICY = INPUTS + TASK_SOURCE + LibrarySource()
 CACHED = dict(cache_policy=CACHE_POLICY, persist_result=True, cache_result_in_memory=False)
 
 
