@@ -108,10 +108,11 @@ deployments:
     tags: [sweep, diagnosis, hopper]
     parameters:
       env: hopper
-      sizes: [1000, 5000, 20000]
-      seeds: 5
+      sizes: [1000, 2000, 5000, 20000]
+      seeds: 10
       start: standard
-      n_eval_episodes: 20
+      demonstrator: sampled
+      n_eval_episodes: 50
     schedules:
       - cron: "0 3 * * *"
         timezone: UTC

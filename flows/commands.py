@@ -132,7 +132,8 @@ def run_diagnose(args) -> int:
     defaults = {
         "mountaincar": dict(sizes=[300, 1000, 3000], seeds=5),
         # Fig 3.3 spans 100..300,000 samples: pass --sizes 100,500,1000,5000,20000,100000,300000 for all of it.
-        "hopper": dict(sizes=[1000, 5000, 20000], seeds=5),
+        # Ten seeds: a Hopper imitator either falls or hops, so rewards spread widely between seeds.
+        "hopper": dict(sizes=[1000, 2000, 5000, 20000], seeds=10),
         **{game: dict(sizes=[1000, 5000, 20000], seeds=5) for game in ("pong", "enduro", "upndown")},
     }.get(args.env, dict(sizes=[1000, 5000, 20000], seeds=5))
     params = dict(
