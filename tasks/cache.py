@@ -10,7 +10,7 @@ from __future__ import annotations
 import ast
 import functools
 import hashlib
-import inspect
+import importlib.util
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -67,7 +67,9 @@ class LibrarySource(CachePolicy):
     """
 
     def compute_key(self, task_ctx, inputs, flow_parameters, **kwargs) -> str:
-        return library_digest(inspect.getsourcefile(task_ctx.task.fn))
+        # By module name, not the function's code object: on a Dask worker the task arrives
+        # unpickled and its code names no file, but its module imports there as here.
+        return library_digest(importlib.util.find_spec(task_ctx.task.fn.__module__).origin)
 
 
 CACHE_POLICY = INPUTS + TASK_SOURCE + LibrarySource()
