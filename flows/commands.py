@@ -232,15 +232,18 @@ def print_stored_interventions(root: Path, env: str | None) -> int:
     from causalcore.intervention_study import curves
     from causalcore.tables import read_table
 
-    df = read_table("interventions", root / "interventions", env=env)
+    df = read_table("interventions", root / "interventions", extra=("demonstrator",), env=env)
     if df.empty:
         raise UsageError(f"no intervention rows under {root}; run `ccil intervene` first")
-    refs = read_table("diagnosis", root / "references", env=env)
-    for name, part in df.groupby("env"):
-        ref = refs[refs.env == name]
+    # Rows written before demonstrators could sample were greedy; the two protocols never pool.
+    df["demonstrator"] = df.demonstrator.fillna("greedy")
+    refs = read_table("diagnosis", root / "references", extra=("demonstrator",), env=env)
+    refs["demonstrator"] = refs.demonstrator.fillna("greedy")
+    for (name, demonstrator), part in df.groupby(["env", "demonstrator"]):
+        ref = refs[(refs.env == name) & (refs.demonstrator == demonstrator)]
         levels = ", ".join(f"BC {s} {ref[ref.setting == s].reward.mean():.1f}" for s in ("original", "confounded") if (ref.setting == s).any())
         expert = f"expert {ref.expert_reward.mean():.1f}" if len(ref) else ""
-        print(f"\n{name}: {', '.join(x for x in (expert, levels) if x)}")
+        print(f"\n{name} ({demonstrator} demonstrations): {', '.join(x for x in (expert, levels) if x)}")
         print(f"{'method':<18}{'prior':<9}{'budget':>8}{'seeds':>6}  {'reward':>16}  true graph")
         for r in curves(part, random=float("nan"), expert=float("nan")).itertuples():
             print(f"{r.method:<18}{r.prior:<9}{r.budget:>8.0f}{int(r.n_seeds):>6}  {r.reward_mean:>8.1f} ± {r.reward_se:<5.1f}  {r.true_graph:>6.0%}")

@@ -44,7 +44,7 @@ def submit_gail(
     return [
         task.submit(
             env, setting, seed, n_demos, pools[seed], steps, N_CHECKPOINTS, config, n_eval_episodes, start,
-            str(root / "interventions" / env / f"gail-{setting}-n{n_demos}-seed{seed}-{tag}.parquet"),
+            str(root / "interventions" / env / f"gail-{setting}-n{n_demos}-seed{seed}-{tag}.parquet"), recorded[0] if recorded else "greedy",
         )
         for seed in range(seeds)
         for setting in SETTINGS

@@ -197,7 +197,7 @@ def intervention_flow(
         rows_task.submit(
             env, method, prior, seed, n_demos, policies[seed], pools[seed], experts_path, sha, defaults["budget"], bc,
             n_eval_episodes, start, str(root / "interventions" / env / f"{method}-{prior}-n{n_demos}-seed{seed}-{tag}.parquet"),
-            **({"vae": vae_record} if image else {}),
+            **({"vae": vae_record} if image else {}), demonstrator=demonstrator,
         )
         for seed in range(seeds)
         for method in methods

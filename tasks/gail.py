@@ -11,7 +11,8 @@ from causalcore.intervention_study import StudyContext
 from causalcore.tables import write_rows
 from tasks.cache import CACHED
 
-EXTRA_COLUMNS = {"n_steps": pa.int64()}  # GAIL's environment steps, beside the schema's columns
+# Beside the schema's columns: GAIL's environment steps, and how the demonstrations were recorded.
+EXTRA_COLUMNS = {"n_steps": pa.int64(), "demonstrator": pa.string()}
 
 
 @task(name="gail", task_run_name="gail-{env}-{setting}-seed{seed}", **CACHED)
@@ -27,10 +28,12 @@ def gail_rows_task(
     n_eval_episodes: int,
     start: str,
     row_path: str,
+    demonstrator: str = "greedy",
 ) -> list[dict]:
     """GAIL on ``n_demos`` demonstrations for ``budget_steps`` environment steps; rows to ``row_path``."""
     demos = load_demos(train_path, max_rows=n_demos)
     ctx = StudyContext(env=env, seed=seed, n_demos=n_demos, start=start, n_eval_episodes=n_eval_episodes)
     rows = gail_rows(ctx, demos, budget_steps, settings=(setting,), config=gail_config(env, gail), n_checkpoints=n_checkpoints)
+    rows = [{**row, "demonstrator": demonstrator} for row in rows]
     write_rows("interventions", rows, row_path, extra=EXTRA_COLUMNS)
     return rows

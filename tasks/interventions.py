@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pyarrow as pa
 from prefect import task
 
 from causalcore import intervention_study as study
@@ -72,6 +73,7 @@ def intervention_rows(
     start: str,
     row_path: str,
     vae: dict | None = None,
+    demonstrator: str = "greedy",
 ) -> list[dict]:
     """One method's rows for one seed, written to ``row_path``. ``expert_sha`` keys the cache.
 
@@ -105,7 +107,8 @@ def intervention_rows(
         rows = study.dropout_rows(ctx, model)
     else:
         raise ValueError(f"unknown method {method!r}; expected one of {', '.join(study.METHODS)}")
-    write_rows("interventions", rows, row_path)
+    rows = [{**row, "demonstrator": demonstrator} for row in rows]  # beside the schema: how the demonstrations were recorded
+    write_rows("interventions", rows, row_path, extra={"demonstrator": pa.string()})
     return rows
 
 

@@ -84,3 +84,21 @@ def test_atari_interventions_need_an_expert(capsys, tmp_path, env):
 def test_latent_interventions_refuse_what_they_cannot_run(capsys, tmp_path, argv, match):
     _one_line_error(capsys, ["intervene", *argv, "--out", str(tmp_path / "r")], match)
     assert not (tmp_path / "r").exists()
+
+
+def test_stored_interventions_of_two_demonstrators_are_printed_apart(capsys, tmp_path):
+    import pyarrow as pa
+
+    from causalcore.tables import write_rows
+
+    def rows(demonstrator, reward):
+        return [dict(env="hopper", method="dropout", prior="uniform", seed=seed, n_demos=100, n_episodes=0, n_queries=0,
+                     reward=reward + seed, graph="1" * 14, graph_hamming=3, demonstrator=demonstrator) for seed in range(2)]
+
+    folder = tmp_path / "interventions" / "hopper"
+    write_rows("interventions", rows("greedy", 1000.0), folder / "a.parquet", extra={"demonstrator": pa.string()})
+    write_rows("interventions", rows("sampled", 2000.0), folder / "b.parquet", extra={"demonstrator": pa.string()})
+    assert main(["results", "interventions", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "hopper (greedy demonstrations)" in out and "hopper (sampled demonstrations)" in out
+    assert "1000.5 ±" in out and "2000.5 ±" in out  # each protocol's own mean over its two seeds, never pooled
