@@ -336,14 +336,18 @@ class Expert:
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         """Greedy actions for a batch of states: [B, d] vectors or, for Atari, uint8 [B, 84, 84, 4] frames."""
+        action, _ = self.model.predict(self._policy_input(obs), deterministic=True)
+        return action
+
+    def _policy_input(self, obs: np.ndarray) -> np.ndarray:
+        """What the network sees: frames stay uint8 (SB3 scales images itself), vectors normalized as in training."""
         obs = np.asarray(obs)
-        if obs.dtype != np.uint8:  # frames stay uint8: SB3 scales images by 1/255 itself
+        if obs.dtype != np.uint8:
             obs = obs.astype(np.float32)
         if self.normalization is not None:
             n = self.normalization
             obs = np.clip((obs - n["mean"]) / np.sqrt(n["var"] + n["epsilon"]), -n["clip"], n["clip"])
-        action, _ = self.model.predict(obs, deterministic=True)
-        return action
+        return obs
 
     def sample(self, obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Actions drawn from the expert's Gaussian policy, clipped to the action bounds.
@@ -358,10 +362,7 @@ class Expert:
         dist_kind = getattr(self.model.policy, "action_dist", None)  # DQN's policy has none: it is greedy in Q
         if not isinstance(dist_kind, DiagGaussianDistribution):
             raise ValueError(f"{self.env}: sampled demonstrations need a Gaussian policy; this expert's is {type(self.model.policy).__name__}")
-        obs = np.asarray(obs, dtype=np.float32)
-        if self.normalization is not None:
-            n = self.normalization
-            obs = np.clip((obs - n["mean"]) / np.sqrt(n["var"] + n["epsilon"]), -n["clip"], n["clip"])
+        obs = self._policy_input(np.asarray(obs, dtype=np.float32))
         with torch.no_grad():
             dist = self.model.policy.get_distribution(torch.as_tensor(obs, device=self.model.device)).distribution
             mean, std = dist.mean.cpu().numpy(), dist.stddev.cpu().numpy()
