@@ -3,8 +3,6 @@ and the intervention study (policy execution, expert query, dropout) over latent
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 import pytest
 
@@ -26,20 +24,6 @@ pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 LATENT_DIM = 16  # above EXACT_MAX_VARS: expert query runs Algorithm 2, the linear model with sampling
 TINY_VAE = VAEConfig(latent_dim=LATENT_DIM, channels=(8, 16, 16), hidden=32, steps=5, batch_size=16)
-
-
-@pytest.fixture(scope="module")
-def untrained_expert():
-    """A PPO CnnPolicy expert for Pong, untrained, as in test_atari (the pipeline is under test, not the score)."""
-    from stable_baselines3 import PPO
-
-    from causalcore.envs import get_spec
-    from causalcore.experts import ATARI_PPO, Expert, make_training_env
-
-    venv = make_training_env(get_spec("pong"), replace(ATARI_PPO, n_envs=1), seed=0)
-    model = PPO("CnnPolicy", venv, seed=0, device="cpu", n_steps=64, batch_size=64)
-    venv.close()
-    return Expert(env="pong", model=model)
 
 
 @pytest.fixture(scope="module")
