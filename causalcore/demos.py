@@ -30,9 +30,13 @@ def default_demonstrator(env: str) -> str:
     return DEFAULT_DEMONSTRATOR.get(get_spec(env).name, "greedy")
 
 
-def check_demonstrator(demonstrator: str) -> str:
+def check_demonstrator(demonstrator: str, env: str | None = None) -> str:
+    """``demonstrator`` if known (and, given ``env``, if its expert can act that way)."""
     if demonstrator not in DEMONSTRATORS:
         raise ValueError(f"unknown demonstrator {demonstrator!r}; expected one of {', '.join(DEMONSTRATORS)}")
+    spec = get_spec(env) if env is not None else None
+    if demonstrator == "sampled" and spec is not None and (spec.state == "image" or spec.expert_algo == "dqn"):
+        raise ValueError(f"{spec.name}: --demonstrator sampled needs an expert with a Gaussian policy (continuous actions)")
     return demonstrator
 
 

@@ -138,12 +138,15 @@ def read_parquet(path: str | Path) -> pa.Table:
         ) from None
 
 
-def read_table(kind: str, folder: str | Path, *, extra: tuple[str, ...] = (), **filters: str) -> pd.DataFrame:
+def read_table(kind: str, folder: str | Path, *, extra: tuple[str, ...] | dict[str, object] = (), **filters: str) -> pd.DataFrame:
     """All rows of table ``kind`` stored under ``folder`` (one file per task run).
 
-    ``extra`` names additional columns to read where a file has them (missing
-    values elsewhere: NaN); the schema's own columns come first.
+    ``extra`` names additional columns to read where a file has them; the rows of
+    other files get NaN, or the value ``extra`` maps the name to (a dict: the value
+    such rows had before the column existed). The schema's own columns come first.
     """
+    defaults = extra if isinstance(extra, dict) else dict.fromkeys(extra, np.nan)
+    extra = tuple(defaults)
     folder = Path(folder)
     schema = SCHEMAS[kind]
     files = sorted(folder.rglob("*.parquet")) if folder.is_dir() else []
@@ -155,9 +158,8 @@ def read_table(kind: str, folder: str | Path, *, extra: tuple[str, ...] = (), **
             raise ResultsError(f"{file}: lacks the {kind} columns {absent}")
         frames.append(table.select(schema.names + [n for n in extra if n in table.column_names]).to_pandas())
     df = pd.concat(frames, ignore_index=True) if frames else schema.empty_table().to_pandas()
-    for name in extra:
-        if name not in df.columns:
-            df[name] = np.nan
+    for name, default in defaults.items():
+        df[name] = df[name].fillna(default) if name in df.columns else default
     for column, value in filters.items():
         if value is not None:
             df = df[df[column] == value]

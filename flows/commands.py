@@ -10,6 +10,10 @@ from pathlib import Path
 from flows.cli import UsageError, _Parser, check_results_root, positive_int, positive_int_list
 from flows.runners import RUNNERS, check_task_runner
 
+# Stored rows carry their demonstrator; rows written before demonstrators could sample were greedy.
+# Read with it, so that the two protocols are never pooled.
+RECORDED = {"demonstrator": "greedy"}
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     demo = sub.add_parser("demo", help="MountainCar: the diagnosis and the intervention study, on the embedded default (what `make demo` runs)")
@@ -61,6 +65,7 @@ def _common(parser: argparse.ArgumentParser) -> None:
 
 
 def _diagnosis_params(args, **overrides) -> dict:
+    from causalcore.demos import check_demonstrator
     from causalcore.diagnosis import DiagnosisConfig
     from causalcore.envs import get_spec
     from causalcore.experts import verify_expert
@@ -73,8 +78,8 @@ def _diagnosis_params(args, **overrides) -> dict:
     if params["seeds"] <= 0:
         raise UsageError(f"--seeds must be positive, got {params['seeds']}")
     DiagnosisConfig(env=params["env"], sizes=tuple(params["sizes"]), seeds=params["seeds"], start=params["start"], n_eval_episodes=params["n_eval_episodes"])
-    if params.get("demonstrator") == "sampled" and (spec.state == "image" or spec.expert_algo == "dqn"):
-        raise UsageError(f"{spec.name}: --demonstrator sampled needs an expert with a Gaussian policy (continuous actions)")
+    if params.get("demonstrator"):
+        check_demonstrator(params["demonstrator"], spec.name)
     verify_expert(params["env"], experts_dir(args.experts))
     root = check_results_root(results_root(args.out))
     params["out"] = str(root)
@@ -209,11 +214,9 @@ def run_results(args) -> int:
 
     root = check_results_root(results_root(args.out), must_exist=True)
     if args.table == "diagnosis":
-        df = read_table("diagnosis", root / "diagnosis", extra=("demonstrator",), env=args.env)
+        df = read_table("diagnosis", root / "diagnosis", extra=RECORDED, env=args.env)
         if df.empty:
             raise UsageError(f"no diagnosis rows under {root}; run `ccil diagnose` first")
-        # Rows written before demonstrators could sample were greedy; the two protocols never pool.
-        df["demonstrator"] = df.demonstrator.fillna("greedy")
         for demonstrator, part in df.groupby("demonstrator"):
             summary = diagnosis_summary(part)
             print(f"\n{demonstrator} demonstrations:")
@@ -232,13 +235,10 @@ def print_stored_interventions(root: Path, env: str | None) -> int:
     from causalcore.intervention_study import curves
     from causalcore.tables import read_table
 
-    df = read_table("interventions", root / "interventions", extra=("demonstrator",), env=env)
+    df = read_table("interventions", root / "interventions", extra=RECORDED, env=env)
     if df.empty:
         raise UsageError(f"no intervention rows under {root}; run `ccil intervene` first")
-    # Rows written before demonstrators could sample were greedy; the two protocols never pool.
-    df["demonstrator"] = df.demonstrator.fillna("greedy")
-    refs = read_table("diagnosis", root / "references", extra=("demonstrator",), env=env)
-    refs["demonstrator"] = refs.demonstrator.fillna("greedy")
+    refs = read_table("diagnosis", root / "references", extra=RECORDED, env=env)
     for (name, demonstrator), part in df.groupby(["env", "demonstrator"]):
         ref = refs[(refs.env == name) & (refs.demonstrator == demonstrator)]
         levels = ", ".join(f"BC {s} {ref[ref.setting == s].reward.mean():.1f}" for s in ("original", "confounded") if (ref.setting == s).any())

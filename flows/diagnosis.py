@@ -26,7 +26,7 @@ from causalcore.envs import SETTINGS
 from causalcore.paths import experts_dir as default_experts_dir
 from causalcore.paths import safe_name
 from causalcore.plots import diagnosis_figure, save_figure
-from flows.shared import artifact_key, demos_path, expert_sha
+from flows.shared import artifact_key, demos_path, expert_sha, recorded_tag
 from tasks.bc import clone_and_score_task
 from tasks.cache import short_hash, under
 from tasks.demos import generate_demos
@@ -61,7 +61,7 @@ def diagnosis_flow(
 
     ``demonstrator``: "greedy" or "sampled" expert actions in the demonstrations (default per env, causalcore.demos).
     """
-    demonstrator = check_demonstrator(demonstrator or default_demonstrator(env))
+    demonstrator = check_demonstrator(demonstrator or default_demonstrator(env), env)
     config = DiagnosisConfig(
         env=env, sizes=tuple(int(n) for n in sizes), seeds=seeds, start=start,
         n_eval_episodes=n_eval_episodes, n_test=n_test, bc=bc_config(env, bc),
@@ -90,8 +90,7 @@ def diagnosis_flow(
 
     # 3. One imitator per setting, size and seed; each writes its own row.
     bc_dict = asdict(config.bc)
-    # Greedy rows keep the names they had before demonstrators could sample.
-    config_hash = short_hash(bc_dict, n_eval_episodes, n_test, start, sha, *([demonstrator] if demonstrator != "greedy" else []))
+    config_hash = short_hash(bc_dict, n_eval_episodes, n_test, start, sha, *recorded_tag(demonstrator))
     futures = []
     for seed in range(seeds):
         for n in config.sizes:

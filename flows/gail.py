@@ -14,6 +14,7 @@ from prefect.futures import PrefectFuture
 
 from causalcore.envs import SETTINGS
 from causalcore.gail import default_steps, gail_config
+from flows.shared import recorded_tag
 from tasks.cache import short_hash, under
 from tasks.gail import gail_rows_task
 
@@ -31,20 +32,17 @@ def submit_gail(
     n_eval_episodes: int,
     start: str,
     sha: str,
-    recorded: tuple = (),
+    demonstrator: str = "greedy",
 ) -> list[PrefectFuture]:
-    """Submit GAIL in both settings for every seed, on each seed's demonstration pool.
-
-    ``recorded`` names how the pools were recorded where that is not the default (their demonstrator).
-    """
+    """Submit GAIL in both settings for every seed, on each seed's demonstration pool (recorded by ``demonstrator``)."""
     (task,) = under(root, gail_rows_task)
     steps = steps or default_steps(env)
     config = asdict(gail_config(env, overrides))
-    tag = short_hash(config, steps, N_CHECKPOINTS, n_eval_episodes, start, sha, *recorded)
+    tag = short_hash(config, steps, N_CHECKPOINTS, n_eval_episodes, start, sha, *recorded_tag(demonstrator))
     return [
         task.submit(
             env, setting, seed, n_demos, pools[seed], steps, N_CHECKPOINTS, config, n_eval_episodes, start,
-            str(root / "interventions" / env / f"gail-{setting}-n{n_demos}-seed{seed}-{tag}.parquet"), recorded[0] if recorded else "greedy",
+            str(root / "interventions" / env / f"gail-{setting}-n{n_demos}-seed{seed}-{tag}.parquet"), demonstrator,
         )
         for seed in range(seeds)
         for setting in SETTINGS

@@ -43,7 +43,7 @@ from causalcore.paths import experts_dir as default_experts_dir
 from causalcore.plots import intervention_figure, save_figure
 from causalcore.vae import VAEConfig
 from flows.gail import submit_gail
-from flows.shared import artifact_key, demos_path, expert_sha
+from flows.shared import artifact_key, demos_path, expert_sha, recorded_tag
 from tasks.bc import clone_and_score_task
 from tasks.cache import short_hash, under
 from tasks.demos import generate_demos
@@ -123,8 +123,8 @@ def intervention_flow(
     ``demonstrator``: "greedy" or "sampled" expert actions in the demonstrations (default per env,
     causalcore.demos); the expert's labels for queries and DAgger are always its greedy actions.
     """
-    demonstrator = check_demonstrator(demonstrator or default_demonstrator(env))
-    recorded = [demonstrator] if demonstrator != "greedy" else []  # greedy runs keep their file names
+    demonstrator = check_demonstrator(demonstrator or default_demonstrator(env), env)
+    recorded = recorded_tag(demonstrator)
     unknown = sorted(set(methods) - set(METHODS))
     if unknown:
         raise ValueError(f"unknown methods {unknown}; expected some of {', '.join(METHODS)}")
@@ -204,7 +204,7 @@ def intervention_flow(
         if method != "gail"
     ]
     if "gail" in methods:
-        futures += submit_gail(root, env, seeds, pools, n_demos, gail_steps, gail, n_eval_episodes, start, sha, tuple(recorded))
+        futures += submit_gail(root, env, seeds, pools, n_demos, gail_steps, gail, n_eval_episodes, start, sha, demonstrator)
     progress = create_progress_artifact(0.0, description=f"intervention {env}: method x seed runs done")
     rows = []
     for done, future in enumerate(as_completed(futures), start=1):

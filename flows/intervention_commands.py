@@ -47,6 +47,7 @@ def parse_methods(text: str, image: bool = False) -> list[str]:
 
 
 def run_intervene(args) -> int:
+    from causalcore.demos import check_demonstrator
     from causalcore.envs import get_spec
     from causalcore.experts import verify_expert
     from causalcore.paths import experts_dir, results_root
@@ -70,8 +71,8 @@ def run_intervene(args) -> int:
             raise UsageError(f"{spec.name}: Atari games start with random no-ops only; use --start standard")
     elif args.latent_dim is not None:
         raise UsageError(f"--latent-dim applies to Atari games (pong, enduro, upndown), not {spec.name}")
-    if args.demonstrator == "sampled" and (image or spec.expert_algo == "dqn"):
-        raise UsageError(f"{spec.name}: --demonstrator sampled needs an expert with a Gaussian policy (continuous actions)")
+    if args.demonstrator:
+        check_demonstrator(args.demonstrator, spec.name)
     check_task_runner(args.task_runner)
     verify_expert(spec.name, experts_dir(args.experts))
     root = check_results_root(results_root(args.out))

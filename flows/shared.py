@@ -13,11 +13,17 @@ def expert_sha(entry: dict) -> str:
     return entry["files"]["model.zip"]
 
 
+def recorded_tag(demonstrator: str) -> tuple[str, ...]:
+    """What a run's file names and cache tags add for its demonstrator: nothing for greedy,
+    so greedy runs keep the names they had before demonstrators could sample."""
+    return () if demonstrator == "greedy" else (demonstrator,)
+
+
 def demos_path(
     root: str | Path, env: str, start: str, role: str, seed: int, n_samples: int, sha: str, demonstrator: str = "greedy"
 ) -> str:
     """Where ``generate_demos`` writes one demonstration set (the diagnosis flow's naming)."""
-    tag = "" if demonstrator == "greedy" else f"-{demonstrator}"
+    tag = "".join(f"-{t}" for t in recorded_tag(demonstrator))
     return str(Path(root) / "demos" / safe_name(env) / start / f"{role}-seed{seed}-n{n_samples}-{sha[:10]}{tag}.parquet")
 
 
