@@ -59,3 +59,15 @@ def test_result_rows_round_trip(tmp_path):
     with pytest.raises(ValueError, match="lack columns"):
         write_rows("diagnosis", [{"env": "x"}], tmp_path / "c.parquet")
     assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_an_extra_column_gets_its_default_where_a_file_predates_it(tmp_path):
+    import pyarrow as pa
+
+    row = dict(env="hopper", setting="original", n_demos=10, seed=0, train_loss=0.1, test_loss=0.2, reward=1.0,
+               reward_std=0.0, expert_reward=2.0, n_eval_episodes=1, start="standard")
+    write_rows("diagnosis", [row], tmp_path / "old.parquet")  # written before the column existed
+    write_rows("diagnosis", [{**row, "seed": 1, "demonstrator": "sampled"}], tmp_path / "new.parquet", extra={"demonstrator": pa.string()})
+    df = read_table("diagnosis", tmp_path, extra={"demonstrator": "greedy"}).sort_values("seed")
+    assert df.demonstrator.tolist() == ["greedy", "sampled"]
+    assert read_table("diagnosis", tmp_path, extra=("demonstrator",)).demonstrator.isna().sum() == 1
