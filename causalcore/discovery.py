@@ -78,7 +78,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from causalcore.graphs import Categorical, NaiveBayes, all_graphs, as_graphs
+from causalcore.graphs import Categorical, NaiveBayes, all_graphs, as_graphs, to_bits
 from causalcore.policy import GraphConditionalMLP, action_loss, imitator_for, seeded_init_
 
 VARIANTS = ("categorical", "latent", "independent")
@@ -247,6 +247,11 @@ class LatentGraphDistribution:
     def marginals(self) -> np.ndarray:
         return self._p.mean(axis=0)  # [N]
 
+    def prob_none(self, mask) -> float:
+        """P(G_i = 0 for every i in ``mask``), [N] bool: given U the G_i are independent."""
+        mask = np.asarray(mask, dtype=bool)
+        return float(np.prod(1.0 - self._p[:, mask], axis=1).mean())
+
     def mode(self) -> np.ndarray:
         if self.n_vars <= 12:
             graphs = all_graphs(self.n_vars)
@@ -258,6 +263,45 @@ class LatentGraphDistribution:
 
     def __repr__(self) -> str:
         return f"LatentGraphDistribution(n_vars={self.n_vars}, n_latent={self.n_latent}, marginals={np.round(self.marginals(), 3).tolist()})"
+
+
+def graph_mass(distribution, truth, n_nuisance: int, sparsity: float) -> dict:
+    """How a learned q(G) weighs the true graph and the nuisance-free graphs, beside two references.
+
+    ``truth``: the expert's graph [N]; the last ``n_nuisance`` variables are the
+    nuisances (the previous action). Returns the mass q(G) puts on the true graph
+    and on graphs with no nuisance as a cause, the same masses under the uniform
+    prior (2^-N and 2^-k) and under the sparsity prior alone, p(G) ∝ exp(-lambda |G|)
+    (independent Bernoullis with P(G_i = 1) = sigmoid(-lambda)): what eq. 4.2
+    gives before the demonstrations have any say. And the mode, and whether it is the truth.
+    Exact for N <= 12 (every graph enumerated) and for the latent family (given U the
+    G_i are independent: the mean over its fixed draws of U); else from the marginals.
+    """
+    truth = as_graphs(truth)[0]
+    n_vars = len(truth)
+    if not 0 < n_nuisance < n_vars:
+        raise ValueError(f"need between 1 and {n_vars - 1} nuisance variables, got {n_nuisance}")
+    nuisance = np.arange(n_vars) >= n_vars - n_nuisance  # [N]
+    if n_vars <= 12:
+        graphs = all_graphs(n_vars)  # [K, N]
+        probs = np.exp(distribution.log_prob(graphs))  # [K]
+        free = float(probs[~graphs[:, nuisance].any(axis=1)].sum())
+    elif isinstance(distribution, LatentGraphDistribution):
+        free = distribution.prob_none(nuisance)
+    else:  # independent Bernoullis
+        free = float(np.prod(1.0 - distribution.marginals()[nuisance]))
+    on = 1.0 / (1.0 + math.exp(sparsity))  # sigmoid(-lambda)
+    mode = distribution.mode()
+    return {
+        "p_true_graph": float(np.exp(distribution.log_prob(truth[None])[0])),
+        "p_nuisance_free": free,
+        "uniform_true_graph": 2.0**-n_vars,
+        "uniform_nuisance_free": 2.0**-n_nuisance,
+        "prior_true_graph": float(np.prod(np.where(truth == 1, on, 1.0 - on))),
+        "prior_nuisance_free": (1.0 - on) ** n_nuisance,
+        "mode": to_bits(mode),
+        "mode_is_true": bool((mode == truth).all()),
+    }
 
 
 # --- the variational families (torch) -------------------------------------------------
@@ -450,6 +494,16 @@ class Discovery:
 
     def marginals(self) -> np.ndarray:
         return self.distribution.marginals()
+
+    def nll_scale(self) -> float:
+        """One label's negative log-likelihood per unit of ``policy.action_loss``, up to a constant.
+
+        1 for discrete actions (the loss is the cross-entropy); k / (2 sigma^2) for the
+        Gaussian policy over k action dimensions (the loss is their mean squared error).
+        """
+        if self.noise_std is None:
+            return 1.0
+        return self.model.n_outputs / (2.0 * self.noise_std**2)
 
 
 def fit_discovery(

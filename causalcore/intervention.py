@@ -51,7 +51,9 @@ The default prior, mean 0 and precision ``ridge`` * I, is ridge regression
 (to 0). "disc-intervention" passes the prior derived from a learned q(G)
 (:meth:`GaussianPrior.from_marginals`: mean T * logit(q_i), so that before any
 data the search samples from q(G) itself). Before any data, and with a single
-pair (no contrast yet), w is the prior mean.
+pair (no contrast yet), w is the prior mean. Algorithm 1 needs no linear
+model for a prior: with ``log_prior`` its answer is the MAP graph itself
+(:class:`GraphScores`).
 """
 
 from __future__ import annotations
@@ -388,15 +390,31 @@ def policy_execution_search(
 
 @dataclass(frozen=True)
 class GraphScores:
-    """The loss of every candidate graph on ``n_queries`` expert labels, and the argmin."""
+    """The loss of every candidate graph on ``n_queries`` expert labels, and the best graph.
+
+    Without a prior the best graph is the argmin of the mean loss (Algorithm 1).
+    With ``log_prior`` (log p(G) per candidate, e.g. a learned q(G)) it is the
+    MAP graph: the labels' log-likelihood is -n * ``nll_scale`` * L_n(G) up to a
+    constant (``nll_scale`` = 1 for the cross-entropy of discrete actions), so
+    the best graph minimizes n * nll_scale * L_n(G) - log p(G) (``energies``).
+    """
 
     graphs: np.ndarray  # [K, N] int8
     losses: np.ndarray  # [K]
     n_queries: int
+    log_prior: np.ndarray | None = None  # [K]
+    nll_scale: float = 1.0
+
+    @property
+    def energies(self) -> np.ndarray:
+        """What the best graph minimizes: the mean loss, or the negative log posterior (up to a constant)."""
+        if self.log_prior is None:
+            return self.losses
+        return self.n_queries * self.nll_scale * self.losses - self.log_prior
 
     @property
     def best_index(self) -> int:
-        return int(np.argmin(self.losses))  # ties: the first, i.e. the lowest row
+        return int(np.argmin(self.energies))  # ties: the first, i.e. the lowest row
 
     @property
     def best_graph(self) -> np.ndarray:
@@ -491,6 +509,8 @@ def expert_query_exact_incremental(
     *,
     graphs=None,
     max_rows: int = 1 << 18,
+    log_prior=None,
+    nll_scale: float = 1.0,
 ) -> list[GraphScores]:
     """Algorithm 1 as the queries come in: the argmin after each batch of labels.
 
@@ -500,8 +520,17 @@ def expert_query_exact_incremental(
     are Algorithm 1 with a budget of ``n`` queries. ``batch_size`` is a batch
     size (checkpoints b, 2b, ..., and Q) or an increasing sequence of query
     counts. One forward pass for all graphs and labels, then prefix means.
+
+    ``log_prior`` (log p(G) for each candidate, [K]) makes the answer the MAP
+    graph under that prior (:class:`GraphScores`): disc-intervention's
+    "maximum a posteriori instead of regression" for the exact search.
+    ``nll_scale``: the negative log-likelihood of one label per unit of loss
+    (1 for discrete actions; k / (2 sigma^2) for a Gaussian policy over k
+    action dimensions, whose loss is the mean squared error).
     """
     states, actions = _check_labels(model, states, expert_actions)
+    if not (nll_scale > 0 and np.isfinite(nll_scale)):
+        raise ValueError(f"nll_scale must be positive and finite, got {nll_scale}")
     q = len(states)
     if isinstance(batch_size, int):
         if batch_size <= 0:
@@ -512,9 +541,18 @@ def expert_query_exact_incremental(
         if not counts or any(c <= 0 or c > q for c in counts) or sorted(set(counts)) != counts:
             raise ValueError(f"query counts must be increasing, within 1..{q}, got {counts}")
     cand = _candidates(graphs, model.n_vars)  # [K, N]
+    if log_prior is not None:
+        log_prior = np.asarray(log_prior, dtype=np.float64)
+        if log_prior.shape != (len(cand),):
+            raise ValueError(f"log_prior needs one entry per candidate graph ({len(cand)}), got shape {log_prior.shape}")
+        if np.isnan(log_prior).any() or (log_prior == np.inf).any():
+            raise ValueError("log_prior must be finite or -inf (graphs the prior rules out)")
     losses = per_sample_graph_losses(model, states, actions, cand, max_rows=max_rows)  # [K, Q]
     prefix = np.cumsum(losses.astype(np.float64), axis=1)  # [K, Q]
-    return [GraphScores(graphs=cand, losses=prefix[:, c - 1] / c, n_queries=c) for c in counts]
+    return [
+        GraphScores(graphs=cand, losses=prefix[:, c - 1] / c, n_queries=c, log_prior=log_prior, nll_scale=float(nll_scale))
+        for c in counts
+    ]
 
 
 # --- Algorithm 2: expert query with the linear model -----------------------------------

@@ -28,7 +28,7 @@ from causalcore.bc import BCConfig
 from causalcore.dagger import DAggerConfig, run_dagger
 from causalcore.disagreement import most_disputed
 from causalcore.envs import make_env, state_dims, true_graph
-from causalcore.graphs import AllOnes, GraphDistribution, Uniform, hamming, to_bits
+from causalcore.graphs import AllOnes, GraphDistribution, Uniform, all_graphs, hamming, to_bits
 from causalcore.intervention import (
     DEFAULT_TEMPERATURE,
     LOSS_TEMPERATURE,
@@ -53,7 +53,9 @@ METHODS = ("policy-execution", "expert-query", "dagger", "dropout", "gail")
 # 400k steps and setting), so it runs only when named.
 DEFAULT_METHODS = ("policy-execution", "expert-query", "dagger", "dropout")
 EPISODE_BUDGET = ("policy-execution", "gail-original", "gail-confounded")  # the others' budget is queries
-EXACT_MAX_VARS = 12  # Algorithm 1 enumerates 2^N graphs up to here, else Algorithm 2
+# Algorithm 1 enumerates 2^N graphs up to here, else Algorithm 2. Hopper's 14 variables fit: 16,384
+# graphs x 1,000 labels is one batched pass of about 80 s on one core (measured).
+EXACT_MAX_VARS = 14
 # "uniform": unif-intervention; "disc": disc-intervention, the searches' MAP prior and pi_mix
 # from the q(G) of variational causal discovery (causalcore.discovery, eq. 4.2).
 PRIORS = ("uniform", "disc")
@@ -203,6 +205,7 @@ def expert_query_rows(
     n_mix_episodes: int,
     prior: GaussianPrior | None = None,
     q: GraphDistribution | None = None,
+    nll_scale: float = 1.0,
 ) -> list[dict]:
     """Algorithm 1 (exact, small N) or 2 (linear model): one row per query budget.
 
@@ -211,8 +214,10 @@ def expert_query_rows(
     labelled by the expert in order, and the answer after ``n`` labels is the
     graph scored best on the first ``n``. With ``ctx.prior == "disc"``, pi_mix
     draws its graphs from the learned ``q`` (exploration and disagreement), and
-    the answer is Algorithm 2's under the MAP prior from ``q`` even for small N
-    (the exact argmin of Algorithm 1 has no place for a prior).
+    the answer is the MAP graph under q(G): for small N the exact argmin of
+    n * nll_scale * L_n(G) - log q(G) over all graphs (``nll_scale``: one
+    label's negative log-likelihood per unit of loss, 1 for discrete actions),
+    for large N Algorithm 2 under the Gaussian prior on w derived from q.
     """
     if not query_counts:
         raise ValueError("expert query needs at least one query budget")
@@ -220,8 +225,10 @@ def expert_query_rows(
     mix = _mix(ctx, model.n_vars, q)
     states, labels = ctx.disputed_labels(model, mix, n_mix_episodes, max(int(c) for c in query_counts), expert_act, rng)
     counts = sorted({min(int(c), len(states)) for c in query_counts})
-    if model.n_vars <= EXACT_MAX_VARS and ctx.prior == "uniform":
-        answers = [s.best_graph for s in expert_query_exact_incremental(model, states, labels, counts)]
+    if model.n_vars <= EXACT_MAX_VARS:
+        log_prior = None if ctx.prior == "uniform" else mix.log_prob(all_graphs(model.n_vars))
+        steps = expert_query_exact_incremental(model, states, labels, counts, log_prior=log_prior, nll_scale=nll_scale)
+        answers = [s.best_graph for s in steps]
     else:  # Algorithm 2 (over 30 latents: 2^30 graphs cannot be enumerated)
         answers = [
             expert_query_linear(model, states[:n], labels[:n], budget=200, rng=np.random.default_rng(ctx.seed),

@@ -94,7 +94,7 @@ def imitator_for(
 
 
 def action_loss(output: torch.Tensor, target: torch.Tensor, discrete: bool, reduction: str = "mean") -> torch.Tensor:
-    """Cross-entropy (discrete) or squared error summed over action dims (continuous)."""
+    """Cross-entropy (discrete) or squared error averaged over action dims (continuous)."""
     if discrete:
         return nn.functional.cross_entropy(output, target, reduction=reduction)
     per_sample = ((output - target) ** 2).mean(dim=-1)

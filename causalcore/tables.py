@@ -76,6 +76,27 @@ SCHEMAS: dict[str, pa.Schema] = {
             ("true_graph", pa.float64()),
         ]
     ),
+    # One row per fit of variational causal discovery (causalcore.discovery.graph_mass): how q(G)
+    # weighs the true graph and the nuisance-free graphs, against the uniform and the sparsity prior.
+    "discovery": pa.schema(
+        [
+            ("env", pa.string()),
+            ("seed", pa.int64()),
+            ("n_demos", pa.int64()),
+            ("variant", pa.string()),
+            ("likelihood_weight", pa.float64()),
+            ("sparsity", pa.float64()),
+            ("p_true_graph", pa.float64()),
+            ("p_nuisance_free", pa.float64()),
+            ("uniform_true_graph", pa.float64()),
+            ("uniform_nuisance_free", pa.float64()),
+            ("prior_true_graph", pa.float64()),
+            ("prior_nuisance_free", pa.float64()),
+            ("mode", pa.string()),
+            ("mode_is_true", pa.bool_()),
+            ("demonstrator", pa.string()),
+        ]
+    ),
     "mutual_information": pa.schema(
         [
             ("env", pa.string()),

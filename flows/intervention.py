@@ -184,7 +184,10 @@ def intervention_flow(
             if prior == "disc":  # q(G) jointly with the policy, from the demonstrations alone
                 disc = discovery_config(env, discovery).to_dict()
                 stem = root / "models" / env / f"n{n_demos}-seed{seed}-{short_hash(tag, disc)}"
-                policies[seed] = discovery_task.submit(env, n_demos, seed, pools[seed], disc, f"{stem}-disc-policy.pt", f"{stem}-discovery.pt")
+                policies[seed] = discovery_task.submit(
+                    env, n_demos, seed, pools[seed], disc, f"{stem}-disc-policy.pt", f"{stem}-discovery.pt",
+                    str(root / "discovery" / env / f"n{n_demos}-seed{seed}-{short_hash(tag, disc)}.parquet"), demonstrator,
+                )
             elif image:  # the policy over the latents of the confounded frames
                 latent_path = root / "latents" / env / f"train-n{n_demos}-seed{seed}-{vae_tag}.parquet"
                 latent_pool = encode_task.submit(env, "confounded", n_demos, seed, pools[seed], vae_record, str(latent_path))
@@ -234,9 +237,28 @@ def intervention_flow(
     if image:
         representation = {**vae_record.result(), **vae_report.result()}
         figures += [Path(f) for f in representation["figures"]]
-    publish(env, curve, levels, reach, target, figures, seeds, prior, n_demos, representation, demonstrator)
+    learned = discovery_lines(pd.DataFrame([policies[s].result() for s in range(seeds)])) if prior == "disc" and policies else []
+    publish(env, curve, levels, reach, target, figures, seeds, prior, n_demos, representation, demonstrator, learned)
     return {"rows": len(df), "curve": curve, "levels": levels, "reach": reach, "target": target, "figures": [str(f) for f in figures],
-            "vae": representation}
+            "vae": representation, "discovery": learned}
+
+
+def discovery_lines(rows: pd.DataFrame) -> list[str]:
+    """What the learned q(G) says, over seeds (the ``discovery`` rows): mass on the true graph and on
+    the nuisance-free graphs, beside the uniform prior and the sparsity prior alone; the mode."""
+    from causalcore.diagnosis import standard_error
+
+    def mean_se(column: str) -> str:
+        return f"{rows[column].mean():.3f} ± {standard_error(rows[column]):.3f}"
+
+    modes = ", ".join(f"{m} ({c})" for m, c in rows["mode"].value_counts().items())
+    return [
+        f"q(G) on the true graph: {mean_se('p_true_graph')} (uniform {rows.uniform_true_graph.iloc[0]:.3g}, "
+        f"sparsity prior alone {rows.prior_true_graph.iloc[0]:.3g})",
+        f"q(G) on nuisance-free graphs: {mean_se('p_nuisance_free')} (uniform {rows.uniform_nuisance_free.iloc[0]:.3g}, "
+        f"sparsity prior alone {rows.prior_nuisance_free.iloc[0]:.3g})",
+        f"mode of q(G): the true graph on {int(rows.mode_is_true.sum())} of {len(rows)} seeds; modes {modes}",
+    ]
 
 
 def check_latent_study(env: str, methods: list[str], prior: str) -> None:
@@ -253,7 +275,7 @@ def true_graph_text(share: float) -> str:
     return "unknown" if share != share else f"{share:.0%}"
 
 
-def publish(env, curve, levels, reach, target, figures, seeds, prior, n_demos, representation=None, demonstrator="greedy") -> None:
+def publish(env, curve, levels, reach, target, figures, seeds, prior, n_demos, representation=None, demonstrator="greedy", learned=()) -> None:
     table = [
         {
             "method": r.method,
@@ -281,6 +303,8 @@ def publish(env, curve, levels, reach, target, figures, seeds, prior, n_demos, r
             "Figures: reconstructions and latent traversals below.\n\n"
         )
         flag = f" --latent-dim {r['latent_dim']}"
+    if learned:
+        latents += "Variational causal discovery (eq. 4.2), mean ± standard error over seeds:\n" + "\n".join(f"- {x}" for x in learned) + "\n\n"
     create_markdown_artifact(
         f"# Interventions: {env} ({prior} prior)\n\n{latents}Reference levels:\n{lines}\n\n"
         f"Budget to reach 95% of original-BC's normalized score ({target:.2f}) {how}:\n{reached}\n\n{images}\n\n"

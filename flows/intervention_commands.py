@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from flows.cli import UsageError, check_results_root, positive_int
+from flows.cli import UsageError, check_results_root, positive_float, positive_int
 from flows.runners import RUNNERS, check_task_runner
 
 
@@ -21,6 +21,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--n-demos", type=positive_int, default=None, help="confounded demonstration samples")
     p.add_argument("--prior", choices=["uniform", "disc"], default="uniform",
                    help="graph prior of the searches: uniform (unif-intervention) or disc (q(G) learned by variational causal discovery, eq. 4.2)")
+    p.add_argument("--likelihood-weight", type=positive_float, default=None,
+                   help="with --prior disc: w, the weight of the demonstrations' log-likelihood in eq. 4.2 "
+                        "(1 is the equation as written; default 20)")
     p.add_argument("--latent-dim", type=positive_int, default=None,
                    help="Atari: VAE latents that serve as the state variables (default 30; the thesis used 30 or 50)")
     p.add_argument("--demonstrator", choices=["greedy", "sampled"], default=None,
@@ -71,6 +74,8 @@ def run_intervene(args) -> int:
             raise UsageError(f"{spec.name}: Atari games start with random no-ops only; use --start standard")
     elif args.latent_dim is not None:
         raise UsageError(f"--latent-dim applies to Atari games (pong, enduro, upndown), not {spec.name}")
+    if args.likelihood_weight is not None and args.prior != "disc":
+        raise UsageError("--likelihood-weight weighs eq. 4.2's likelihood: it needs --prior disc")
     if args.demonstrator:
         check_demonstrator(args.demonstrator, spec.name)
     check_task_runner(args.task_runner)
@@ -83,6 +88,7 @@ def run_intervene(args) -> int:
         env=spec.name, methods=methods, seeds=args.seeds, budget=budget, n_demos=args.n_demos, prior=args.prior,
         start=args.start, n_eval_episodes=args.eval_episodes, out=str(root), experts=str(experts_dir(args.experts)),
         gail_steps=gail_steps, demonstrator=args.demonstrator, **({"latent_dim": args.latent_dim} if image and args.latent_dim else {}),
+        **({"discovery": {"likelihood_weight": args.likelihood_weight}} if args.likelihood_weight is not None else {}),
     )
     print_interventions(result)
     print(f"\nfigures: {', '.join(result['figures'])}\nwall time: {time.perf_counter() - started:.1f} s")
@@ -102,3 +108,7 @@ def print_interventions(result: dict) -> None:
     for method, b in result["reach"].items():
         unit = " environment steps" if method.startswith("gail") else ""
         print(f"  {method:<18} {'not within the budget' if b != b else f'{int(b)}{unit}'}")
+    if result.get("discovery"):
+        print("\nvariational causal discovery (mean ± standard error over seeds):")
+        for line in result["discovery"]:
+            print(f"  {line}")

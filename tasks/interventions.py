@@ -11,8 +11,9 @@ from causalcore import intervention_study as study
 from causalcore.bc import BCConfig, train_bc
 from causalcore.data import load_demos
 from causalcore.diagnosis import n_action_outputs
-from causalcore.discovery import DiscoveryConfig, load_discovery, save_discovery
+from causalcore.discovery import DiscoveryConfig, graph_mass, load_discovery, save_discovery
 from causalcore.discovery import fit_discovery as fit_variational_discovery
+from causalcore.envs import state_dims, true_graph
 from causalcore.experts import load_expert
 from causalcore.latents import LatentAtari, latent_states
 from causalcore.policy import load_policy, save_policy
@@ -38,11 +39,15 @@ def train_graph_policy(env: str, n_demos: int, seed: int, train_path: str, bc: d
 
 
 @task(name="fit-discovery", task_run_name="discovery-{env}-n{n_demos}-seed{seed}", **CACHED)
-def fit_discovery(env: str, n_demos: int, seed: int, train_path: str, config: dict, model_path: str, discovery_path: str) -> dict:
+def fit_discovery(
+    env: str, n_demos: int, seed: int, train_path: str, config: dict, model_path: str, discovery_path: str, row_path: str,
+    demonstrator: str = "greedy",
+) -> dict:
     """q(G) and f([X * G, G]) jointly by variational causal discovery (eq. 4.2) on the confounded demonstrations.
 
-    Writes the policy (``save_policy`` format, at ``model_path``) and the whole fit
-    (config, policy and q(G) state dicts, log: ``save_discovery``, at ``discovery_path``).
+    Writes the policy (``save_policy`` format, at ``model_path``), the whole fit
+    (config, policy and q(G) state dicts, log: ``save_discovery``, at ``discovery_path``)
+    and the ``discovery`` row of how q(G) weighs the true graph and the nuisances (``row_path``).
     """
     demos = load_demos(train_path, max_rows=n_demos)
     result = fit_variational_discovery(
@@ -52,8 +57,14 @@ def fit_discovery(env: str, n_demos: int, seed: int, train_path: str, config: di
     Path(model_path).parent.mkdir(parents=True, exist_ok=True)
     save_policy(result.model, model_path)
     save_discovery(result, discovery_path)
-    return {"model_path": model_path, "discovery_path": discovery_path, "marginals": result.marginals().tolist(),
-            "mode": "".join(str(int(b)) for b in result.distribution.mode())}
+    cfg = result.config
+    row = dict(
+        env=env, seed=seed, n_demos=n_demos, variant=cfg.variant, likelihood_weight=cfg.likelihood_weight, sparsity=cfg.sparsity,
+        demonstrator=demonstrator,
+        **graph_mass(result.distribution, true_graph(env, "confounded"), state_dims(env, "confounded")[1], cfg.sparsity),
+    )
+    write_rows("discovery", [row], row_path)
+    return {"model_path": model_path, "discovery_path": discovery_path, "marginals": result.marginals().tolist(), **row}
 
 
 @task(name="intervene", task_run_name="{method}-{env}-{prior}-seed{seed}", **CACHED)
@@ -90,12 +101,16 @@ def intervention_rows(
         env=env, seed=seed, n_demos=n_demos, start=start, n_eval_episodes=n_eval_episodes, prior=prior, latents=latents
     )
     model = load_policy(policy["model_path"])
-    q = load_discovery(policy["discovery_path"]).distribution if prior == "disc" else None
+    discovery = load_discovery(policy["discovery_path"]) if prior == "disc" else None
+    q = None if discovery is None else discovery.distribution
     if method == "policy-execution":
         rows = study.policy_execution_rows(ctx, model, budget["episodes"], q=q)
     elif method == "expert-query":
         expert = load_expert(env, experts_dir)
-        rows = study.expert_query_rows(ctx, model, expert.act, budget["query_counts"], n_mix_episodes=budget["mix_episodes"], q=q)
+        rows = study.expert_query_rows(
+            ctx, model, expert.act, budget["query_counts"], n_mix_episodes=budget["mix_episodes"], q=q,
+            nll_scale=1.0 if discovery is None else discovery.nll_scale(),
+        )
     elif method == "dagger":
         expert = load_expert(env, experts_dir)
         demos = load_demos(train_path, max_rows=n_demos)

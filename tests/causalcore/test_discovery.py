@@ -168,3 +168,31 @@ def test_bad_files_and_configs_are_refused(tmp_path):
     assert DiscoveryConfig().resolve(3).variant == "categorical"
     assert DiscoveryConfig().resolve(14).variant == "latent"
     assert DiscoveryConfig().resolve(14).estimator == "straight-through"
+
+
+def test_graph_mass_by_hand():
+    from causalcore.discovery import graph_mass
+
+    # Over 3 variables ("110" true, the last a nuisance): q puts 0.5 on "110", 0.3 on "111", 0.2 on "001".
+    probs = np.zeros(8)
+    index = {to_bits(g): i for i, g in enumerate(all_graphs(3))}
+    probs[[index["110"], index["111"], index["001"]]] = 0.5, 0.3, 0.2
+    got = graph_mass(Categorical.from_probs(probs), np.array([1, 1, 0]), 1, sparsity=0.5)
+    on = 1 / (1 + np.exp(0.5))  # sigmoid(-lambda), the sparsity prior's P(G_i = 1)
+    assert got["p_true_graph"] == pytest.approx(0.5) and got["p_nuisance_free"] == pytest.approx(0.5)
+    assert got["uniform_true_graph"] == 1 / 8 and got["uniform_nuisance_free"] == 1 / 2
+    assert got["prior_true_graph"] == pytest.approx(on * on * (1 - on)) and got["prior_nuisance_free"] == pytest.approx(1 - on)
+    assert got["mode"] == "110" and got["mode_is_true"]
+    # 14 variables, 3 nuisances: latent q(G) whose g ignores U (independent Bernoullis with known p).
+    p = np.linspace(0.1, 0.9, 14)
+    logit = np.log(p) - np.log1p(-p)
+    latent = LatentGraphDistribution(np.zeros((4, 10)), np.zeros(4), np.zeros((14, 4)), logit, n_mc=64)
+    truth = np.r_[np.ones(11), np.zeros(3)].astype(np.int8)
+    got = graph_mass(latent, truth, 3, sparsity=0.0)
+    assert got["p_nuisance_free"] == pytest.approx(np.prod(1 - p[11:]))
+    assert got["p_true_graph"] == pytest.approx(np.prod(p[:11]) * np.prod(1 - p[11:]))
+    assert got["prior_nuisance_free"] == pytest.approx(1 / 8) and got["uniform_true_graph"] == 2.0**-14
+    independent = graph_mass(NaiveBayes.from_marginals(p), truth, 3, sparsity=0.0)
+    assert independent["p_nuisance_free"] == pytest.approx(np.prod(1 - p[11:]))
+    with pytest.raises(ValueError, match="nuisance"):
+        graph_mass(latent, truth, 0, sparsity=0.0)

@@ -245,6 +245,30 @@ def test_expert_query_exact_incremental(planted_3):
         expert_query_exact_incremental(model, x[queries], a[queries], [50, 10])
 
 
+def test_expert_query_map_under_a_graph_prior(planted_3):
+    model, _, _, x, a = planted_3
+    queries = most_disputed(model, x, 100, Uniform(3), np.random.default_rng(2))
+    plain = expert_query_exact_incremental(model, x[queries], a[queries], [5, 100])
+    graphs = all_graphs(3)
+    # A prior 100 times against the argmin "110": with 5 labels it decides (the answer is "111",
+    # nearly as good on them), with 100 the labels outweigh it (energy n * L_n(G) - log p(G), by hand).
+    log_prior = np.log(np.where([to_bits(g) == "110" for g in graphs], 0.01, 1.0))
+    steps = expert_query_exact_incremental(model, x[queries], a[queries], [5, 100], log_prior=log_prior, nll_scale=2.0)
+    for s, p in zip(steps, plain, strict=True):
+        np.testing.assert_allclose(s.losses, p.losses)  # the losses are the prior's to weigh, not to change
+        by_hand = s.n_queries * 2.0 * p.losses - log_prior
+        assert s.best_index == int(np.argmin(by_hand))
+    assert plain[1].best_bits == "110" and steps[1].best_bits == "110"
+    assert steps[0].best_bits == "111"
+    # a uniform prior changes nothing
+    flat = expert_query_exact_incremental(model, x[queries], a[queries], [5, 100], log_prior=np.full(8, -np.log(8)))
+    assert [s.best_bits for s in flat] == [s.best_bits for s in plain]
+    with pytest.raises(ValueError, match="one entry per candidate"):
+        expert_query_exact_incremental(model, x[queries], a[queries], [5], log_prior=np.zeros(3))
+    with pytest.raises(ValueError, match="nll_scale"):
+        expert_query_exact_incremental(model, x[queries], a[queries], [5], nll_scale=0.0)
+
+
 def test_expert_query_exact_continuous_actions():
     # Continuous expert a_t = c1 + c2 (MSE loss); nuisance = a_{t-1}, nearly equal to a_t in the demos.
     rng = np.random.default_rng(4)

@@ -1,8 +1,10 @@
 """disc-intervention through the flow on a tiny budget: q(G) is fitted, saved and used by the methods."""
 
+import numpy as np
 import pytest
 
 from causalcore.discovery import load_discovery
+from causalcore.graphs import from_bits, to_bits
 from causalcore.paths import experts_dir
 from causalcore.tables import read_table
 
@@ -11,7 +13,7 @@ from causalcore.tables import read_table
 def test_tiny_disc_intervention_study(tmp_path):
     from flows.intervention import intervention_flow
 
-    intervention_flow(
+    out = intervention_flow(
         env="mountaincar", methods=["policy-execution", "expert-query"], seeds=1, budget=3, n_demos=200, prior="disc",
         n_eval_episodes=2, out=str(tmp_path), experts=str(experts_dir()), discovery=dict(steps=50, warmup_steps=50, hidden=16),
     )
@@ -21,5 +23,22 @@ def test_tiny_disc_intervention_study(tmp_path):
     (fitted,) = (tmp_path / "models" / "mountaincar").glob("*-discovery.pt")
     result = load_discovery(fitted)
     assert result.config.variant == "categorical" and result.config.steps == 50
+    # the discovery row: q(G)'s mass on the true graph "110" and on graphs without the nuisance, as stored
+    (row,) = read_table("discovery", tmp_path / "discovery").itertuples()
+    truth = float(np.exp(result.distribution.log_prob(from_bits("110")[None]))[0])
+    assert row.p_true_graph == pytest.approx(truth) and row.uniform_nuisance_free == 0.5 and row.demonstrator == "greedy"
+    assert row.mode == to_bits(result.distribution.mode())
+    assert len(out["discovery"]) == 3 and out["discovery"][0].startswith(f"q(G) on the true graph: {truth:.3f}")
     with pytest.raises(ValueError, match="unknown prior"):
         intervention_flow(env="mountaincar", prior="bogus", out=str(tmp_path), experts=str(experts_dir()))
+
+
+def test_likelihood_weight_needs_the_disc_prior(tmp_path, capsys):
+    from flows.cli import main
+
+    assert main(["intervene", "--likelihood-weight", "5", "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "needs --prior disc" in err, err
+    assert main(["intervene", "--prior", "disc", "--likelihood-weight", "-1", "--out", str(tmp_path / "r")]) == 2
+    assert "must be positive and finite" in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()
