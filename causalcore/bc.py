@@ -119,13 +119,15 @@ def dataset_loss(model: GraphConditionalMLP, states: np.ndarray, actions: np.nda
 
 
 @torch.no_grad()
-def graph_losses(model: GraphConditionalMLP, states: np.ndarray, actions: np.ndarray, graphs: np.ndarray) -> np.ndarray:
-    """The loss of every graph's policy on a dataset, in one batched pass: [K]."""
+def graph_losses(
+    model: GraphConditionalMLP, states: np.ndarray, actions: np.ndarray, graphs: np.ndarray, *, label_noise: float = 0.0
+) -> np.ndarray:
+    """The loss of every graph's policy on a dataset, in one batched pass: [K] (``label_noise``: see ``action_loss``)."""
     x = torch.as_tensor(np.asarray(states, dtype=np.float32))  # [B, N]
     g = torch.as_tensor(np.asarray(graphs, dtype=np.float32))  # [K, N]
     out = model.forward_graphs(x, g)  # [K, B, out]
     k, b = out.shape[:2]
     y = _targets(actions, model.discrete)
     y = y.unsqueeze(0).expand(k, *y.shape).reshape(k * b, *y.shape[1:])
-    per_sample = action_loss(out.reshape(k * b, -1), y, model.discrete, reduction="none")
+    per_sample = action_loss(out.reshape(k * b, -1), y, model.discrete, reduction="none", label_noise=label_noise)
     return per_sample.reshape(k, b).mean(dim=1).numpy()

@@ -459,6 +459,7 @@ def expert_query_exact(
     *,
     graphs=None,
     max_rows: int = 1 << 18,
+    label_noise: float = 0.0,
 ) -> GraphScores:
     """Algorithm 1's answer: argmin_G E_(S, A) in T l(pi_G(S), A) over all 2^N graphs.
 
@@ -467,19 +468,22 @@ def expert_query_exact(
     ``all_graphs(N)``, which refuses N > 20). Scored with
     ``causalcore.bc.graph_losses``: one batched pass, or one per chunk of graphs
     when K * Q exceeds ``max_rows``. Every label is one expert query.
+    ``label_noise`` (discrete actions): score the labels' likelihood under
+    eps-uniform label noise (``policy.action_loss``), robust to a few
+    confidently wrong predictions.
     """
     states, actions = _check_labels(model, states, expert_actions)
     cand = _candidates(graphs, model.n_vars)  # [K, N]
     per_chunk = max(1, max_rows // len(states))
     losses = np.concatenate(
-        [graph_losses(model, states, actions, cand[i : i + per_chunk]) for i in range(0, len(cand), per_chunk)]
+        [graph_losses(model, states, actions, cand[i : i + per_chunk], label_noise=label_noise) for i in range(0, len(cand), per_chunk)]
     )  # [K]
     return GraphScores(graphs=cand, losses=losses, n_queries=len(states))
 
 
 @torch.no_grad()
 def per_sample_graph_losses(
-    model: GraphConditionalMLP, states, actions, graphs, *, max_rows: int = 1 << 18
+    model: GraphConditionalMLP, states, actions, graphs, *, max_rows: int = 1 << 18, label_noise: float = 0.0
 ) -> np.ndarray:
     """l(pi_G(s), a) for every graph and labelled state: [K, Q] (rows chunked by ``max_rows``)."""
     states, actions = _check_labels(model, states, actions)
@@ -496,7 +500,7 @@ def per_sample_graph_losses(
         out = model.forward_graphs(x, g[i : i + per_chunk])  # [k_chunk, Q, out]
         kc = out.shape[0]
         yy = y.unsqueeze(0).expand(kc, *y.shape).reshape(kc * q, *y.shape[1:])  # [k_chunk*Q, ...]
-        loss = action_loss(out.reshape(kc * q, -1), yy, model.discrete, reduction="none")  # [k_chunk*Q]
+        loss = action_loss(out.reshape(kc * q, -1), yy, model.discrete, reduction="none", label_noise=label_noise)  # [k_chunk*Q]
         parts.append(loss.reshape(kc, q))
     return torch.cat(parts, dim=0).numpy()  # [K, Q]
 
@@ -511,6 +515,7 @@ def expert_query_exact_incremental(
     max_rows: int = 1 << 18,
     log_prior=None,
     nll_scale: float = 1.0,
+    label_noise: float = 0.0,
 ) -> list[GraphScores]:
     """Algorithm 1 as the queries come in: the argmin after each batch of labels.
 
@@ -526,7 +531,8 @@ def expert_query_exact_incremental(
     "maximum a posteriori instead of regression" for the exact search.
     ``nll_scale``: the negative log-likelihood of one label per unit of loss
     (1 for discrete actions; k / (2 sigma^2) for a Gaussian policy over k
-    action dimensions, whose loss is the mean squared error).
+    action dimensions, whose loss is the mean squared error). ``label_noise``:
+    as in :func:`expert_query_exact`.
     """
     states, actions = _check_labels(model, states, expert_actions)
     if not (nll_scale > 0 and np.isfinite(nll_scale)):
@@ -547,7 +553,7 @@ def expert_query_exact_incremental(
             raise ValueError(f"log_prior needs one entry per candidate graph ({len(cand)}), got shape {log_prior.shape}")
         if np.isnan(log_prior).any() or (log_prior == np.inf).any():
             raise ValueError("log_prior must be finite or -inf (graphs the prior rules out)")
-    losses = per_sample_graph_losses(model, states, actions, cand, max_rows=max_rows)  # [K, Q]
+    losses = per_sample_graph_losses(model, states, actions, cand, max_rows=max_rows, label_noise=label_noise)  # [K, Q]
     prefix = np.cumsum(losses.astype(np.float64), axis=1)  # [K, Q]
     return [
         GraphScores(graphs=cand, losses=prefix[:, c - 1] / c, n_queries=c, log_prior=log_prior, nll_scale=float(nll_scale))
@@ -571,6 +577,7 @@ def expert_query_linear(
     standardize: bool = True,
     log_loss: bool = True,
     samples_per_fit: int = 1,
+    label_noise: float = 0.0,
 ) -> SearchHistory:
     """Algorithm 2: sample G ~ p(G), score its loss L(G) on the labels, refit, ``budget`` times.
 
@@ -593,7 +600,7 @@ def expert_query_linear(
     states, actions = _check_labels(model, states, expert_actions)
 
     def evaluate(graphs: np.ndarray) -> np.ndarray:
-        return graph_losses(model, states, actions, graphs)  # [n]
+        return graph_losses(model, states, actions, graphs, label_noise=label_noise)  # [n]
 
     transform = (lambda v: np.log(np.maximum(v, 1e-12))) if log_loss else None
     return linear_graph_search(

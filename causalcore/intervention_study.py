@@ -56,6 +56,11 @@ EPISODE_BUDGET = ("policy-execution", "gail-original", "gail-confounded")  # the
 # Algorithm 1 enumerates 2^N graphs up to here, else Algorithm 2. Hopper's 14 variables fit: 16,384
 # graphs x 1,000 labels is one batched pass of about 80 s on one core (measured).
 EXACT_MAX_VARS = 14
+# Discrete actions: expert query scores graphs by the labels' likelihood under 10% uniform label noise
+# (policy.action_loss). On the most disputed states, far from the demonstrations, the policy of a good
+# graph can be confidently wrong on a few: with plain cross-entropy those few made the empty graph,
+# which predicts the demonstrations' action frequencies, win on 2-3 MountainCar seeds of 5.
+LABEL_NOISE = 0.1
 # "uniform": unif-intervention; "disc": disc-intervention, the searches' MAP prior and pi_mix
 # from the q(G) of variational causal discovery (causalcore.discovery, eq. 4.2).
 PRIORS = ("uniform", "disc")
@@ -212,7 +217,8 @@ def expert_query_rows(
     States come from ``n_mix_episodes`` episodes of pi_mix (a uniform graph
     per episode; these count as environment episodes), the most disputed are
     labelled by the expert in order, and the answer after ``n`` labels is the
-    graph scored best on the first ``n``. With ``ctx.prior == "disc"``, pi_mix
+    graph scored best on the first ``n`` (discrete actions: by the likelihood
+    under ``LABEL_NOISE``). With ``ctx.prior == "disc"``, pi_mix
     draws its graphs from the learned ``q`` (exploration and disagreement), and
     the answer is the MAP graph under q(G): for small N the exact argmin of
     n * nll_scale * L_n(G) - log q(G) over all graphs (``nll_scale``: one
@@ -225,14 +231,15 @@ def expert_query_rows(
     mix = _mix(ctx, model.n_vars, q)
     states, labels = ctx.disputed_labels(model, mix, n_mix_episodes, max(int(c) for c in query_counts), expert_act, rng)
     counts = sorted({min(int(c), len(states)) for c in query_counts})
+    noise = LABEL_NOISE if model.discrete else 0.0
     if model.n_vars <= EXACT_MAX_VARS:
         log_prior = None if ctx.prior == "uniform" else mix.log_prob(all_graphs(model.n_vars))
-        steps = expert_query_exact_incremental(model, states, labels, counts, log_prior=log_prior, nll_scale=nll_scale)
+        steps = expert_query_exact_incremental(model, states, labels, counts, log_prior=log_prior, nll_scale=nll_scale, label_noise=noise)
         answers = [s.best_graph for s in steps]
     else:  # Algorithm 2 (over 30 latents: 2^30 graphs cannot be enumerated)
         answers = [
             expert_query_linear(model, states[:n], labels[:n], budget=200, rng=np.random.default_rng(ctx.seed),
-                                prior=_prior(ctx, prior, q, LOSS_TEMPERATURE)).best_graph
+                                prior=_prior(ctx, prior, q, LOSS_TEMPERATURE), label_noise=noise).best_graph
             for n in counts
         ]
     rewards = ctx.evaluate_graphs(model, answers)

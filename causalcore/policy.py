@@ -93,8 +93,26 @@ def imitator_for(
     return model
 
 
-def action_loss(output: torch.Tensor, target: torch.Tensor, discrete: bool, reduction: str = "mean") -> torch.Tensor:
-    """Cross-entropy (discrete) or squared error averaged over action dims (continuous)."""
+def action_loss(
+    output: torch.Tensor, target: torch.Tensor, discrete: bool, reduction: str = "mean", label_noise: float = 0.0
+) -> torch.Tensor:
+    """Cross-entropy (discrete) or squared error averaged over action dims (continuous).
+
+    ``label_noise`` eps (discrete actions only): the negative log-likelihood of labels
+    that follow the policy with probability 1 - eps and are uniform otherwise,
+    -log((1 - eps) pi(a) + eps / K). One label then costs at most log(K / eps): when
+    graphs are scored on states far from the demonstrations, a network that is
+    confidently wrong on a few of them would otherwise outweigh many right answers.
+    """
+    if label_noise:
+        if not discrete:
+            raise ValueError("label_noise is a model of discrete labels; continuous actions take none")
+        if not 0.0 < label_noise < 1.0:
+            raise ValueError(f"label_noise must be in [0, 1), got {label_noise}")
+        log_p = torch.log_softmax(output, dim=-1).gather(-1, target.unsqueeze(-1)).squeeze(-1)
+        floor = torch.full_like(log_p, math.log(label_noise / output.shape[-1]))
+        per_sample = -torch.logaddexp(log_p + math.log1p(-label_noise), floor)
+        return per_sample.mean() if reduction == "mean" else per_sample
     if discrete:
         return nn.functional.cross_entropy(output, target, reduction=reduction)
     per_sample = ((output - target) ** 2).mean(dim=-1)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
+import torch
 
 from causalcore.bc import BCConfig, graph_losses, train_bc
 from causalcore.disagreement import most_disputed
@@ -38,6 +39,7 @@ from causalcore.intervention import (
     per_sample_graph_losses,
     policy_execution_search,
 )
+from causalcore.policy import action_loss
 
 # A small, quick graph-conditional net: the planted problems are easy.
 TEST_BC = BCConfig(graphs="uniform", steps=1500, batch_size=64, hidden=32, n_layers=3, learning_rate=3e-3)
@@ -365,3 +367,40 @@ def test_policy_execution_on_an_environment():
     scores = evaluate_graphs(make_confounded_walk, model, ["10", "00", "10"], 4, seed=99)
     assert list(scores) == ["10", "00"]
     assert scores["10"] > scores["00"]  # using the position beats a blind policy
+
+
+def test_label_noise_likelihood_by_hand():
+    # logits for 3 actions on two states; labels 0 (likely) and 2 (unlikely)
+    out = torch.tensor([[2.0, 0.0, -1.0], [4.0, 0.0, -4.0]])
+    y = torch.tensor([0, 2])
+    p = torch.softmax(out, dim=-1).numpy()
+    eps = 0.1
+    by_hand = -np.log((1 - eps) * p[[0, 1], [0, 2]] + eps / 3)
+    got = action_loss(out, y, True, reduction="none", label_noise=eps).numpy()
+    np.testing.assert_allclose(got, by_hand, rtol=1e-6)
+    assert got.max() < np.log(3 / eps)  # one label costs at most log(K / eps) ...
+    plain = action_loss(out, y, True, reduction="none").numpy()
+    assert plain[1] > np.log(3 / eps)  # ... where plain cross-entropy is unbounded
+    with pytest.raises(ValueError, match="continuous"):
+        action_loss(out, out, False, label_noise=eps)
+    with pytest.raises(ValueError, match=r"\[0, 1\)"):
+        action_loss(out, y, True, label_noise=1.0)
+
+
+def test_label_noise_lets_right_answers_outweigh_confident_mistakes(planted_3):
+    # Graph "110" wrong with high confidence on 5 labels of 100: plain cross-entropy picks "111"
+    # (measured 0.35 vs 0.48 nats), the eps-noise likelihood the graph right on the other 95.
+    model, _, _, x, a = planted_3
+    queries = most_disputed(model, x, 100, Uniform(3), np.random.default_rng(2))
+    labels = a[queries].copy()
+    scores = expert_query_exact(model, x[queries], labels, label_noise=0.1)
+    assert scores.best_bits == "110"
+    with torch.no_grad():
+        pred = model(torch.as_tensor(x[queries]), torch.tensor([[1.0, 1.0, 0.0]]).expand(100, 3))
+    conf = torch.softmax(pred, -1).max(-1).values.numpy()
+    flip = np.argsort(-conf)[:5]  # its five most confident answers, made wrong
+    labels[flip] = 1 - labels[flip]
+    plain = expert_query_exact(model, x[queries], labels)
+    robust = expert_query_exact(model, x[queries], labels, label_noise=0.1)
+    assert plain.best_bits != "110", dict(zip(map(to_bits, plain.graphs), np.round(plain.losses, 3), strict=True))
+    assert robust.best_bits == "110", dict(zip(map(to_bits, robust.graphs), np.round(robust.losses, 3), strict=True))
