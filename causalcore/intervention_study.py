@@ -327,7 +327,8 @@ def curves(rows, random: float, expert: float):
         df.loc[gail, "budget"] = df.n_steps[gail]
     df["normalized"] = normalized(df.reward, random, expert)
     # Over Atari latents there is no true graph: graph_hamming is missing and so is true_graph.
-    df["true_graph"] = (df.graph_hamming == 0).astype(float).where(df.graph_hamming.notna())
+    # DAgger and GAIL answer with a policy, not a graph (graph_hamming -1): missing too.
+    df["true_graph"] = (df.graph_hamming == 0).astype(float).where(df.graph_hamming.notna() & (df.graph_hamming >= 0))
     # DAgger's query counts differ by seed (a round labels one whole episode): average per
     # round (n_episodes) and place the point at the seeds' mean number of queries.
     dagger = df.method == "dagger"

@@ -159,12 +159,23 @@ def read_parquet(path: str | Path) -> pa.Table:
         ) from None
 
 
-def read_table(kind: str, folder: str | Path, *, extra: tuple[str, ...] | dict[str, object] = (), **filters: str) -> pd.DataFrame:
+def read_table(
+    kind: str,
+    folder: str | Path,
+    *,
+    extra: tuple[str, ...] | dict[str, object] = (),
+    latest: tuple[str, ...] = (),
+    **filters: str,
+) -> pd.DataFrame:
     """All rows of table ``kind`` stored under ``folder`` (one file per task run).
 
     ``extra`` names additional columns to read where a file has them; the rows of
     other files get NaN, or the value ``extra`` maps the name to (a dict: the value
     such rows had before the column existed). The schema's own columns come first.
+    ``latest`` (column names): where files hold rows of the same key (e.g. one seed
+    of one study, rerun with another expert or config, whose files keep their own
+    names), keep only the rows of the most recently written file, so that stale
+    runs do not pool with new ones; ``df.attrs["stale_files"]`` counts the others.
     """
     defaults = extra if isinstance(extra, dict) else dict.fromkeys(extra, np.nan)
     extra = tuple(defaults)
@@ -177,11 +188,19 @@ def read_table(kind: str, folder: str | Path, *, extra: tuple[str, ...] | dict[s
         absent = [n for n in schema.names if n not in table.column_names]
         if absent:
             raise ResultsError(f"{file}: lacks the {kind} columns {absent}")
-        frames.append(table.select(schema.names + [n for n in extra if n in table.column_names]).to_pandas())
-    df = pd.concat(frames, ignore_index=True) if frames else schema.empty_table().to_pandas()
+        frame = table.select(schema.names + [n for n in extra if n in table.column_names]).to_pandas()
+        frames.append(frame.assign(_written=file.stat().st_mtime, _file=str(file)))
+    df = pd.concat(frames, ignore_index=True) if frames else schema.empty_table().to_pandas().assign(_written=0.0, _file="")
     for name, default in defaults.items():
         df[name] = df[name].fillna(default) if name in df.columns else default
     for column, value in filters.items():
         if value is not None:
             df = df[df[column] == value]
-    return df.reset_index(drop=True)
+    stale = 0
+    if latest and len(df):
+        newest = df.groupby(list(latest), dropna=False)["_written"].transform("max")
+        stale = df.loc[df._written < newest, "_file"].nunique()
+        df = df[df._written == newest]
+    df = df.drop(columns=["_written", "_file"]).reset_index(drop=True)
+    df.attrs["stale_files"] = int(stale)
+    return df

@@ -214,9 +214,12 @@ def run_results(args) -> int:
 
     root = check_results_root(results_root(args.out), must_exist=True)
     if args.table == "diagnosis":
-        df = read_table("diagnosis", root / "diagnosis", extra=RECORDED, env=args.env)
+        df = read_table("diagnosis", root / "diagnosis", extra=RECORDED, env=args.env,
+                        latest=("env", "setting", "n_demos", "seed", "demonstrator"))
         if df.empty:
             raise UsageError(f"no diagnosis rows under {root}; run `ccil diagnose` first")
+        if df.attrs["stale_files"]:
+            print(f"(left out: {df.attrs['stale_files']} files of earlier runs of the same seeds)")
         for demonstrator, part in df.groupby("demonstrator"):
             summary = diagnosis_summary(part)
             print(f"\n{demonstrator} demonstrations:")
@@ -234,17 +237,22 @@ def print_stored_interventions(root: Path, env: str | None) -> int:
     """Reward per method and budget, mean ± standard error over seeds, from the stored rows."""
     from causalcore.intervention_study import curves
     from causalcore.tables import read_table
+    from flows.intervention import true_graph_text
 
-    df = read_table("interventions", root / "interventions", extra=RECORDED, env=env)
+    # One study's seed can be stored by several runs (another expert, config or budget): the newest counts.
+    df = read_table("interventions", root / "interventions", extra=RECORDED, env=env,
+                    latest=("env", "method", "prior", "n_demos", "seed", "demonstrator"))
     if df.empty:
         raise UsageError(f"no intervention rows under {root}; run `ccil intervene` first")
-    refs = read_table("diagnosis", root / "references", extra=RECORDED, env=env)
-    for (name, demonstrator), part in df.groupby(["env", "demonstrator"]):
-        ref = refs[(refs.env == name) & (refs.demonstrator == demonstrator)]
+    refs = read_table("diagnosis", root / "references", extra=RECORDED, env=env, latest=("env", "setting", "n_demos", "seed", "demonstrator"))
+    if df.attrs["stale_files"]:
+        print(f"(left out: {df.attrs['stale_files']} files of earlier runs of the same seeds)")
+    for (name, demonstrator, n_demos), part in df.groupby(["env", "demonstrator", "n_demos"]):
+        ref = refs[(refs.env == name) & (refs.demonstrator == demonstrator) & (refs.n_demos == n_demos)]
         levels = ", ".join(f"BC {s} {ref[ref.setting == s].reward.mean():.1f}" for s in ("original", "confounded") if (ref.setting == s).any())
         expert = f"expert {ref.expert_reward.mean():.1f}" if len(ref) else ""
-        print(f"\n{name} ({demonstrator} demonstrations): {', '.join(x for x in (expert, levels) if x)}")
+        print(f"\n{name} ({demonstrator} demonstrations, {n_demos} samples): {', '.join(x for x in (expert, levels) if x)}")
         print(f"{'method':<18}{'prior':<9}{'budget':>8}{'seeds':>6}  {'reward':>16}  true graph")
         for r in curves(part, random=float("nan"), expert=float("nan")).itertuples():
-            print(f"{r.method:<18}{r.prior:<9}{r.budget:>8.0f}{int(r.n_seeds):>6}  {r.reward_mean:>8.1f} ± {r.reward_se:<5.1f}  {r.true_graph:>6.0%}")
+            print(f"{r.method:<18}{r.prior:<9}{r.budget:>8.0f}{int(r.n_seeds):>6}  {r.reward_mean:>8.1f} ± {r.reward_se:<5.1f}  {true_graph_text(r.true_graph):>6}")
     return 0

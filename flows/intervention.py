@@ -271,8 +271,8 @@ def check_latent_study(env: str, methods: list[str], prior: str) -> None:
 
 
 def true_graph_text(share: float) -> str:
-    """The share of seeds on the true graph; over latents there is none to be on."""
-    return "unknown" if share != share else f"{share:.0%}"
+    """The share of seeds on the true graph; "—" where there is none to be on (latents) or no graph (DAgger, GAIL)."""
+    return "—" if share != share else f"{share:.0%}"
 
 
 def publish(env, curve, levels, reach, target, figures, seeds, prior, n_demos, representation=None, demonstrator="greedy", learned=()) -> None:

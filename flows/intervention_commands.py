@@ -96,7 +96,7 @@ def run_intervene(args) -> int:
 
 
 def print_interventions(result: dict) -> None:
-    from flows.intervention import true_graph_text  # "unknown" over Atari latents
+    from flows.intervention import true_graph_text  # "—" over Atari latents and for DAgger, GAIL
 
     levels = result["levels"]
     print("\nreference levels: " + ", ".join(f"{k} {v:.1f}" for k, v in levels.items()))

@@ -71,3 +71,20 @@ def test_an_extra_column_gets_its_default_where_a_file_predates_it(tmp_path):
     df = read_table("diagnosis", tmp_path, extra={"demonstrator": "greedy"}).sort_values("seed")
     assert df.demonstrator.tolist() == ["greedy", "sampled"]
     assert read_table("diagnosis", tmp_path, extra=("demonstrator",)).demonstrator.isna().sum() == 1
+
+
+def test_latest_keeps_the_newest_run_of_each_key(tmp_path):
+    import os
+
+    row = dict(env="hopper", setting="original", n_demos=10, seed=0, train_loss=0.1, test_loss=0.2, reward=1.0,
+               reward_std=0.0, expert_reward=2.0, n_eval_episodes=1, start="standard")
+    write_rows("diagnosis", [row], tmp_path / "seed0-old-config.parquet")
+    write_rows("diagnosis", [{**row, "reward": 5.0}], tmp_path / "seed0-new-config.parquet")
+    write_rows("diagnosis", [{**row, "seed": 1, "reward": 7.0}], tmp_path / "seed1.parquet")
+    os.utime(tmp_path / "seed0-old-config.parquet", (1_000_000, 1_000_000))  # written long before the others
+    keys = ("env", "setting", "n_demos", "seed")
+    df = read_table("diagnosis", tmp_path, latest=keys).sort_values("seed")
+    assert df.reward.tolist() == [5.0, 7.0] and df.attrs["stale_files"] == 1
+    assert "_written" not in df.columns and "_file" not in df.columns
+    assert len(read_table("diagnosis", tmp_path)) == 3  # without ``latest``: every row
+    assert read_table("diagnosis", tmp_path / "none", latest=keys).empty
