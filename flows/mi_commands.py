@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import time
-from pathlib import Path
 
 from flows.cli import UsageError, check_results_root, positive_int
 
@@ -16,12 +15,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     mi.add_argument("--k", type=positive_int, default=3, help="nearest neighbours of the estimator")
     mi.add_argument("--seed", type=int, default=0, help="seed of the demonstration episodes")
     mi.add_argument("--start", choices=["standard", "wide"], default="standard", help="start-state distribution")
+    mi.add_argument("--demonstrator", choices=["greedy", "sampled"], default=None,
+                    help="the expert's actions while recorded: greedy, or sampled from its Gaussian policy (default: hopper sampled, else greedy)")
     mi.add_argument("--out", default=None, help="results root (default $CCIL_RESULTS or ./results)")
     mi.add_argument("--experts", default=None, help="experts folder (default: experts/ of this checkout)")
     mi.set_defaults(handler=run_mi)
 
 
 def run_mi(args) -> int:
+    from causalcore.demos import check_demonstrator, default_demonstrator
     from causalcore.envs import get_spec
     from causalcore.experts import verify_expert
     from causalcore.paths import experts_dir, results_root
@@ -31,18 +33,20 @@ def run_mi(args) -> int:
         raise UsageError(f"{spec.name}: the mutual-information diagnosis needs vector states (Atari latents are not available yet)")
     if args.k >= args.samples:
         raise UsageError(f"--k must be smaller than --samples, got k={args.k}, samples={args.samples}")
+    demonstrator = check_demonstrator(args.demonstrator or default_demonstrator(spec.name), spec.name)
     verify_expert(spec.name, experts_dir(args.experts))
     root = check_results_root(results_root(args.out))
 
-    from flows.mutual_information import mutual_information_flow
+    from flows.mutual_information import mi_table_path, mutual_information_flow
 
     started = time.perf_counter()
     rows = mutual_information_flow(
         env=spec.name, n_samples=args.samples, k=args.k, seed=args.seed, start=args.start,
-        out=str(root), experts=str(experts_dir(args.experts)),
+        out=str(root), experts=str(experts_dir(args.experts)), demonstrator=demonstrator,
     )
+    print(f"\n{spec.name}, {demonstrator} demonstrations ({args.samples} samples, k = {args.k}):")
     print_table(spec.name, rows)
-    print(f"\ntable:  {Path(root) / 'mutual_information' / f'{spec.name}.parquet'}")
+    print(f"\ntable:  {mi_table_path(root, spec.name, demonstrator)}")
     print(f"wall time: {time.perf_counter() - started:.1f} s")
     return 0
 

@@ -1,7 +1,7 @@
 """The mutual-information diagnosis (thesis section 4.1, Table 4.1) as a Prefect flow.
 
 expert -> confounded demonstrations -> I(X_i; A) and I(X_i; A | S_{t-1}, A_{t-1})
-per state variable -> mutual_information/{env}.parquet and a table artifact.
+per state variable -> mutual_information/{env}[-sampled].parquet and a table artifact.
 """
 
 from __future__ import annotations
@@ -12,9 +12,10 @@ from pathlib import Path
 from prefect import flow
 from prefect.artifacts import create_table_artifact
 
+from causalcore.demos import check_demonstrator, default_demonstrator
 from causalcore.mutual_information import THESIS_TABLE_4_1
 from causalcore.paths import experts_dir as default_experts_dir
-from flows.shared import demos_path, expert_sha
+from flows.shared import demos_path, expert_sha, recorded_tag
 from tasks.cache import under
 from tasks.demos import generate_demos
 from tasks.experts import verify_expert
@@ -30,8 +31,14 @@ def mutual_information_flow(
     start: str = "standard",
     out: str = "results",
     experts: str | None = None,
+    demonstrator: str | None = None,
 ) -> list[dict]:
-    """Estimate, per confounded state variable, what it tells about the expert's action (bits)."""
+    """Estimate, per confounded state variable, what it tells about the expert's action (bits).
+
+    ``demonstrator``: the expert greedy or sampling while recorded (default per env, as in the
+    other studies: Hopper samples); the table is ``mutual_information/ENV[-sampled].parquet``.
+    """
+    demonstrator = check_demonstrator(demonstrator or default_demonstrator(env), env)
     if n_samples <= 0 or k <= 0:
         raise ValueError(f"n_samples and k must be positive, got n_samples={n_samples}, k={k}")
     root = Path(out)
@@ -42,13 +49,20 @@ def mutual_information_flow(
     sha = expert_sha(verify_expert(env, experts_path))
 
     # 2. Demonstrations (cached; one file serves both settings, the confounded state included).
-    path = demos_task(env, "train", n_samples, seed, start, experts_path, sha, demos_path(root, env, start, "train", seed, n_samples, sha))
+    path = demos_task(
+        env, "train", n_samples, seed, start, experts_path, sha, demos_path(root, env, start, "train", seed, n_samples, sha, demonstrator), demonstrator
+    )
 
     # 3. The estimates (cached), then the table file, always in step with this run.
-    rows = mi_task(env, path, n_samples, k)
-    write_mutual_information(env, rows, str(root / "mutual_information" / f"{env}.parquet"))
+    rows = [{**r, "demonstrator": demonstrator} for r in mi_task(env, path, n_samples, k)]
+    write_mutual_information(env, rows, str(mi_table_path(root, env, demonstrator)))
     publish(env, rows, n_samples, k)
     return rows
+
+
+def mi_table_path(root: str | Path, env: str, demonstrator: str) -> Path:
+    """``mutual_information/ENV.parquet``, with ``-sampled`` for sampled demonstrations."""
+    return Path(root) / "mutual_information" / f"{env}{''.join(f'-{t}' for t in recorded_tag(demonstrator))}.parquet"
 
 
 def publish(env: str, rows: list[dict], n_samples: int, k: int) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pyarrow as pa
 from prefect import task
 
 from causalcore.data import load_demos
@@ -19,4 +20,4 @@ def mutual_information_task(env: str, demos_path: str, n_samples: int, k: int) -
 @task(name="write-mutual-information", task_run_name="write-mutual-information-{env}")
 def write_mutual_information(env: str, rows: list[dict], path: str) -> str:
     """Write the table atomically. Not cached, so the file always holds the latest run's rows."""
-    return str(write_rows("mutual_information", rows, path))
+    return str(write_rows("mutual_information", rows, path, extra={"demonstrator": pa.string()}))

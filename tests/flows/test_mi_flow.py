@@ -23,11 +23,24 @@ def test_mutual_information_flow(prefect_harness, tmp_path):
     assert [r["variable"] for r in rows] == ["position", "velocity", "prev_action"]
     assert [r["is_cause"] for r in rows] == [True, True, False]
     table = read_parquet(tmp_path / "mutual_information" / "mountaincar.parquet")
-    assert table.schema.equals(SCHEMAS["mutual_information"], check_metadata=False)
-    assert table.to_pylist() == rows
+    schema = SCHEMAS["mutual_information"]
+    assert table.select(schema.names).schema.equals(schema, check_metadata=False)
+    assert table.to_pylist() == rows and {r["demonstrator"] for r in rows} == {"greedy"}
     # The demonstrations are cached: a rerun reuses them and returns the same numbers.
     demos = sorted((tmp_path / "demos").rglob("*.parquet"))
     assert len(demos) == 1
     mtime = demos[0].stat().st_mtime_ns
     assert mutual_information_flow(env="mountaincar", n_samples=600, k=3, out=str(tmp_path)) == rows
     assert demos[0].stat().st_mtime_ns == mtime
+
+
+@pytest.mark.skipif(not _has_expert("hopper"), reason="experts/manifest.json has no hopper expert")
+def test_hopper_mutual_information_follows_its_sampled_protocol(prefect_harness, tmp_path):
+    from flows.mutual_information import mutual_information_flow
+
+    rows = mutual_information_flow(env="hopper", n_samples=300, k=3, out=str(tmp_path))
+    assert len(rows) == 14 and [r["is_cause"] for r in rows] == [True] * 11 + [False] * 3
+    assert {r["demonstrator"] for r in rows} == {"sampled"}  # Hopper's default, as in the diagnosis
+    assert read_parquet(tmp_path / "mutual_information" / "hopper-sampled.parquet").to_pylist() == rows
+    (demos,) = (tmp_path / "demos").rglob("*.parquet")
+    assert demos.name.endswith("-sampled.parquet")
