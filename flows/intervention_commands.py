@@ -23,7 +23,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="graph prior of the searches: uniform (unif-intervention) or disc (q(G) learned by variational causal discovery, eq. 4.2)")
     p.add_argument("--likelihood-weight", type=positive_float, default=None,
                    help="with --prior disc: w, the weight of the demonstrations' log-likelihood in eq. 4.2 "
-                        "(1 is the equation as written; default 20)")
+                        "(1 is the equation as written; default: mountaincar 100, else 20)")
     p.add_argument("--latent-dim", type=positive_int, default=None,
                    help="Atari: VAE latents that serve as the state variables (default 30; the thesis used 30 or 50)")
     p.add_argument("--demonstrator", choices=["greedy", "sampled"], default=None,
