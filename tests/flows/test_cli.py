@@ -1,5 +1,6 @@
 """CLI error paths: one line on stderr, exit status 2, nothing half-written."""
 
+import os
 import shutil
 
 import pytest
@@ -98,7 +99,11 @@ def test_stored_interventions_of_two_demonstrators_are_printed_apart(capsys, tmp
     folder = tmp_path / "interventions" / "hopper"
     write_rows("interventions", rows("greedy", 1000.0), folder / "a.parquet", extra={"demonstrator": pa.string()})
     write_rows("interventions", rows("sampled", 2000.0), folder / "b.parquet", extra={"demonstrator": pa.string()})
+    # an earlier run of the same sampled seeds (another config, its own file name): left out
+    write_rows("interventions", rows("sampled", 9000.0), folder / "old.parquet", extra={"demonstrator": pa.string()})
+    os.utime(folder / "old.parquet", (1_000_000, 1_000_000))
     assert main(["results", "interventions", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
-    assert "hopper (greedy demonstrations)" in out and "hopper (sampled demonstrations)" in out
+    assert "hopper (greedy demonstrations, 100 samples)" in out and "hopper (sampled demonstrations, 100 samples)" in out
     assert "1000.5 ±" in out and "2000.5 ±" in out  # each protocol's own mean over its two seeds, never pooled
+    assert "9000" not in out and "left out: 1 files of earlier runs" in out
