@@ -54,7 +54,7 @@ METHODS = ("policy-execution", "expert-query", "dagger", "dropout", "gail")
 DEFAULT_METHODS = ("policy-execution", "expert-query", "dagger", "dropout")
 EPISODE_BUDGET = ("policy-execution", "gail-original", "gail-confounded")  # the others' budget is queries
 # Algorithm 1 enumerates 2^N graphs up to here, else Algorithm 2. Hopper's 14 variables fit: 16,384
-# graphs x 1,000 labels is one batched pass of about 80 s on one core (measured).
+# graphs x 1,000 labels is one batched pass of 80-200 s on one shared core (bench/bench_expert_query.py).
 EXACT_MAX_VARS = 14
 # Discrete actions: expert query scores graphs by the labels' likelihood under 10% uniform label noise
 # (policy.action_loss). On the most disputed states, far from the demonstrations, the policy of a good
