@@ -77,6 +77,19 @@ deployments:
       n_eval_episodes: 20
     work_pool: {name: ccil}
 
+  - name: disc-interventions
+    description: "disc-intervention: q(G) by variational causal discovery (eq. 4.2) as the searches' prior, the README's 10 seeds."
+    entrypoint: flows/intervention.py:intervention_flow
+    tags: [study, interventions, discovery]
+    parameters:
+      env: mountaincar
+      methods: [policy-execution, expert-query, dropout]
+      seeds: 10
+      prior: disc
+      start: standard
+      n_eval_episodes: 20
+    work_pool: {name: ccil}
+
   - name: compare
     description: "Every method's reward, cost and recovered graph in one table, read from the stored Parquet tables."
     entrypoint: flows/compare.py:compare_flow

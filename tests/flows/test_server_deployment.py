@@ -71,7 +71,8 @@ def test_the_deployments_file_declares_every_study_flow_and_nightly_sweeps(tmp_p
     from flows.serve_commands import PREFECT_YAML, load_deployments
 
     deployments = {d.name: d for d in load_deployments(PREFECT_YAML, out=str(tmp_path), experts=str(experts_dir()))}
-    assert {"demo", "diagnosis", "confusing-mdp", "nightly-sweep-mountaincar", "nightly-sweep-hopper"} <= set(deployments)
+    assert {"demo", "diagnosis", "confusing-mdp", "disc-interventions", "nightly-sweep-mountaincar", "nightly-sweep-hopper"} <= set(deployments)
+    assert deployments["disc-interventions"].parameters["prior"] == "disc"
     for name, module in (("mutual-information", "mutual_information"), ("interventions", "intervention"), ("compare", "compare")):
         if (ROOT / "flows" / f"{module}.py").exists():  # a study flow of this version: deployed
             assert name in deployments
