@@ -24,6 +24,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--likelihood-weight", type=positive_float, default=None,
                    help="with --prior disc: w, the weight of the demonstrations' log-likelihood in eq. 4.2 "
                         "(1 is the equation as written; default: mountaincar 100, else 20)")
+    p.add_argument("--discovery-variant", choices=["categorical", "latent", "independent"], default=None,
+                   help="with --prior disc: the family of q(G) (default: categorical up to 6 variables, else latent; "
+                        "independent Bernoullis show the collapse the thesis reports)")
     p.add_argument("--latent-dim", type=positive_int, default=None,
                    help="Atari: VAE latents that serve as the state variables (default 30; the thesis used 30 or 50)")
     p.add_argument("--demonstrator", choices=["greedy", "sampled"], default=None,
@@ -76,6 +79,9 @@ def run_intervene(args) -> int:
         raise UsageError(f"--latent-dim applies to Atari games (pong, enduro, upndown), not {spec.name}")
     if args.likelihood_weight is not None and args.prior != "disc":
         raise UsageError("--likelihood-weight weighs eq. 4.2's likelihood: it needs --prior disc")
+    if args.discovery_variant is not None and args.prior != "disc":
+        raise UsageError("--discovery-variant chooses the family of the learned q(G): it needs --prior disc")
+    discovery = {k: v for k, v in (("likelihood_weight", args.likelihood_weight), ("variant", args.discovery_variant)) if v is not None}
     if args.demonstrator:
         check_demonstrator(args.demonstrator, spec.name)
     check_task_runner(args.task_runner)
@@ -88,7 +94,7 @@ def run_intervene(args) -> int:
         env=spec.name, methods=methods, seeds=args.seeds, budget=budget, n_demos=args.n_demos, prior=args.prior,
         start=args.start, n_eval_episodes=args.eval_episodes, out=str(root), experts=str(experts_dir(args.experts)),
         gail_steps=gail_steps, demonstrator=args.demonstrator, **({"latent_dim": args.latent_dim} if image and args.latent_dim else {}),
-        **({"discovery": {"likelihood_weight": args.likelihood_weight}} if args.likelihood_weight is not None else {}),
+        **({"discovery": discovery} if discovery else {}),
     )
     print_interventions(result)
     print(f"\nfigures: {', '.join(result['figures'])}\nwall time: {time.perf_counter() - started:.1f} s")

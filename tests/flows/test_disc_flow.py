@@ -41,4 +41,6 @@ def test_likelihood_weight_needs_the_disc_prior(tmp_path, capsys):
     assert len(err.splitlines()) == 1 and "needs --prior disc" in err, err
     assert main(["intervene", "--prior", "disc", "--likelihood-weight", "-1", "--out", str(tmp_path / "r")]) == 2
     assert "must be positive and finite" in capsys.readouterr().err
+    assert main(["intervene", "--discovery-variant", "independent", "--out", str(tmp_path / "r")]) == 2
+    assert "needs --prior disc" in capsys.readouterr().err
     assert not (tmp_path / "r").exists()
