@@ -85,6 +85,7 @@ VARIANTS = ("categorical", "latent", "independent")
 ESTIMATORS = ("exact", "gumbel", "straight-through", "relaxed")
 CATEGORICAL_MAX_VARS = 10  # 2^10 graphs a minibatch is the most the exact expectation should afford
 FORMAT = "ccil-discovery-v1"
+GRAPH_PROBS_MAX_VARS = 6  # graph_mass lists q(G) of every graph up to 64 of them (a figure's worth)
 
 
 # --- configuration ------------------------------------------------------------------
@@ -279,15 +280,18 @@ def graph_mass(distribution, truth, n_nuisance: int, sparsity: float) -> dict:
     and on graphs with no nuisance as a cause, the same masses under the uniform
     prior (2^-N and 2^-k) and under the sparsity prior alone, p(G) ∝ exp(-lambda |G|)
     (independent Bernoullis with P(G_i = 1) = sigmoid(-lambda)): what eq. 4.2
-    gives before the demonstrations have any say. And the mode, and whether it is the truth.
-    Exact for N <= 12 (every graph enumerated) and for the latent family (given U the
-    G_i are independent: the mean over its fixed draws of U); else from the marginals.
+    gives before the demonstrations have any say. And the mode, and whether it is the truth,
+    and for N <= ``GRAPH_PROBS_MAX_VARS`` q(G) of every graph in ``all_graphs`` order
+    (``graph_probs``; None above). Exact for N <= 12 (every graph enumerated) and for the
+    latent family (given U the G_i are independent: the mean over its fixed draws of U);
+    else from the marginals.
     """
     truth = as_graphs(truth)[0]
     n_vars = len(truth)
     if not 0 < n_nuisance < n_vars:
         raise ValueError(f"need between 1 and {n_vars - 1} nuisance variables, got {n_nuisance}")
     nuisance = np.arange(n_vars) >= n_vars - n_nuisance  # [N]
+    probs = None
     if n_vars <= 12:
         graphs = all_graphs(n_vars)  # [K, N]
         probs = np.exp(distribution.log_prob(graphs))  # [K]
@@ -307,6 +311,7 @@ def graph_mass(distribution, truth, n_nuisance: int, sparsity: float) -> dict:
         "prior_nuisance_free": (1.0 - on) ** n_nuisance,
         "mode": to_bits(mode),
         "mode_is_true": bool((mode == truth).all()),
+        "graph_probs": probs.tolist() if probs is not None and n_vars <= GRAPH_PROBS_MAX_VARS else None,
     }
 
 

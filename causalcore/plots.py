@@ -111,3 +111,34 @@ def intervention_figure(curve: pd.DataFrame, levels: dict[str, float], axis: str
     ax.legend(fontsize=7, loc="best")
     fig.tight_layout()
     return fig
+
+
+def discovery_figure(rows: pd.DataFrame, truth: str, sparsity: float, title: str) -> plt.Figure:
+    """q(G) of every graph (``discovery`` rows' ``graph_probs``, all_graphs order), mean ± s.e. over seeds.
+
+    Beside it the uniform prior (a line) and the sparsity prior alone, p(G) ∝ exp(-lambda |G|)
+    (dots); the true graph's bar is drawn in its own colour.
+    """
+    import numpy as np
+
+    from causalcore.graphs import all_graphs, to_bits
+
+    probs = np.array(rows.graph_probs.tolist(), dtype=float)  # [seeds, K]
+    graphs = all_graphs(int(round(np.log2(probs.shape[1]))))  # [K, N]
+    labels = [to_bits(g) for g in graphs]
+    mean = probs.mean(axis=0)
+    se = probs.std(axis=0, ddof=1) / np.sqrt(len(probs)) if len(probs) > 1 else np.zeros_like(mean)
+    on = 1.0 / (1.0 + np.exp(sparsity))  # the sparsity prior's P(G_i = 1)
+    prior = np.prod(np.where(graphs == 1, on, 1.0 - on), axis=1)
+    fig, ax = plt.subplots(figsize=(max(5.0, 0.45 * len(labels) + 2), 3.6))
+    colors = ["tab:green" if b == truth else "tab:gray" for b in labels]
+    ax.bar(labels, mean, yerr=se, color=colors, capsize=3, label="learned q(G)")
+    ax.axhline(1.0 / len(labels), color="k", linestyle="--", linewidth=1, label="uniform prior")
+    ax.plot(labels, prior, "o", color="tab:orange", markersize=4, label=f"sparsity prior alone (lambda {sparsity:g})")
+    ax.set_xlabel("graph (1 = cause; true graph in green)")
+    ax.set_ylabel("probability")
+    ax.tick_params(axis="x", rotation=90 if len(labels) > 16 else 0, labelsize=7 if len(labels) > 16 else 9)
+    ax.set_title(f"{title}: q(G) over {len(probs)} seeds (mean ± s.e.)", fontsize=10)
+    ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    return fig

@@ -30,7 +30,8 @@ from causalcore.atari import MAX_EPISODE_STEPS
 from causalcore.bc import bc_config
 from causalcore.demos import check_demonstrator, default_demonstrator
 from causalcore.discovery import discovery_config
-from causalcore.envs import get_spec
+from causalcore.envs import get_spec, true_graph
+from causalcore.graphs import to_bits
 from causalcore.intervention_study import (
     DEFAULT_METHODS,
     LATENT_METHODS,
@@ -40,7 +41,8 @@ from causalcore.intervention_study import (
     curves,
 )
 from causalcore.paths import experts_dir as default_experts_dir
-from causalcore.plots import intervention_figure, save_figure
+from causalcore.plots import discovery_figure, intervention_figure, save_figure
+from causalcore.tables import read_parquet
 from causalcore.vae import VAEConfig
 from flows.gail import submit_gail
 from flows.shared import artifact_key, demos_path, expert_sha, recorded_tag
@@ -170,7 +172,7 @@ def intervention_flow(
     model_tag = short_hash(graph_bc, start, sha, *recorded, *([vae_tag] if image else []))  # the policy and the references do not depend on the budgets
     ref_tag = short_hash(bc, n_eval_episodes, start, sha, *recorded)
     tag = short_hash(bc, graph_bc, defaults["budget"], n_eval_episodes, start, sha, *recorded, *([vae_tag] if image else []))
-    references, policies, pools = [], {}, {}
+    references, policies, pools, discovery_rows = [], {}, {}, []
     for seed in range(seeds):
         pools[seed] = demos_task.submit(
             env, "train", n_demos, seed, start, experts_path, sha, demos_path(root, env, start, "train", seed, n_demos, sha, demonstrator), demonstrator
@@ -184,9 +186,9 @@ def intervention_flow(
             if prior == "disc":  # q(G) jointly with the policy, from the demonstrations alone
                 disc = discovery_config(env, discovery).to_dict()
                 stem = root / "models" / env / f"n{n_demos}-seed{seed}-{short_hash(tag, disc)}"
+                discovery_rows.append(root / "discovery" / env / f"n{n_demos}-seed{seed}-{short_hash(tag, disc)}.parquet")
                 policies[seed] = discovery_task.submit(
-                    env, n_demos, seed, pools[seed], disc, f"{stem}-disc-policy.pt", f"{stem}-discovery.pt",
-                    str(root / "discovery" / env / f"n{n_demos}-seed{seed}-{short_hash(tag, disc)}.parquet"), demonstrator,
+                    env, n_demos, seed, pools[seed], disc, f"{stem}-disc-policy.pt", f"{stem}-discovery.pt", str(discovery_rows[-1]), demonstrator
                 )
             elif image:  # the policy over the latents of the confounded frames
                 latent_path = root / "latents" / env / f"train-n{n_demos}-seed{seed}-{vae_tag}.parquet"
@@ -237,7 +239,15 @@ def intervention_flow(
     if image:
         representation = {**vae_record.result(), **vae_report.result()}
         figures += [Path(f) for f in representation["figures"]]
-    learned = discovery_lines(pd.DataFrame([policies[s].result() for s in range(seeds)])) if prior == "disc" and policies else []
+    learned = []
+    if discovery_rows:  # disc: q(G) as this run's fits wrote it, read back from Parquet
+        for future in policies.values():
+            future.result()
+        fits = pd.concat([read_parquet(path).to_pandas() for path in discovery_rows], ignore_index=True)
+        learned = discovery_lines(fits)
+        if fits.graph_probs.notna().all():
+            fig = discovery_figure(fits, to_bits(true_graph(env, "confounded")), float(fits.sparsity.iloc[0]), title=env)
+            figures.append(save_figure(fig, root / "figures" / f"discovery_{env}_n{n_demos}.png"))
     publish(env, curve, levels, reach, target, figures, seeds, prior, n_demos, representation, demonstrator, learned)
     return {"rows": len(df), "curve": curve, "levels": levels, "reach": reach, "target": target, "figures": [str(f) for f in figures],
             "vae": representation, "discovery": learned}

@@ -63,7 +63,7 @@ def fit_discovery(
         demonstrator=demonstrator,
         **graph_mass(result.distribution, true_graph(env, "confounded"), state_dims(env, "confounded")[1], cfg.sparsity),
     )
-    write_rows("discovery", [row], row_path)
+    write_rows("discovery", [row], row_path, extra={"graph_probs": pa.list_(pa.float64())})
     return {"model_path": model_path, "discovery_path": discovery_path, "marginals": result.marginals().tolist(), **row}
 
 

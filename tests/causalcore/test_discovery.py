@@ -183,6 +183,7 @@ def test_graph_mass_by_hand():
     assert got["uniform_true_graph"] == 1 / 8 and got["uniform_nuisance_free"] == 1 / 2
     assert got["prior_true_graph"] == pytest.approx(on * on * (1 - on)) and got["prior_nuisance_free"] == pytest.approx(1 - on)
     assert got["mode"] == "110" and got["mode_is_true"]
+    np.testing.assert_allclose(got["graph_probs"], probs)  # every graph, in all_graphs order
     # 14 variables, 3 nuisances: latent q(G) whose g ignores U (independent Bernoullis with known p).
     p = np.linspace(0.1, 0.9, 14)
     logit = np.log(p) - np.log1p(-p)
@@ -192,6 +193,7 @@ def test_graph_mass_by_hand():
     assert got["p_nuisance_free"] == pytest.approx(np.prod(1 - p[11:]))
     assert got["p_true_graph"] == pytest.approx(np.prod(p[:11]) * np.prod(1 - p[11:]))
     assert got["prior_nuisance_free"] == pytest.approx(1 / 8) and got["uniform_true_graph"] == 2.0**-14
+    assert got["graph_probs"] is None  # 16,384 graphs: no list
     independent = graph_mass(NaiveBayes.from_marginals(p), truth, 3, sparsity=0.0)
     assert independent["p_nuisance_free"] == pytest.approx(np.prod(1 - p[11:]))
     with pytest.raises(ValueError, match="nuisance"):

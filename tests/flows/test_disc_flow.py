@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from causalcore.discovery import load_discovery
-from causalcore.graphs import from_bits, to_bits
+from causalcore.graphs import all_graphs, from_bits, to_bits
 from causalcore.paths import experts_dir
 from causalcore.tables import read_table
 
@@ -29,6 +29,9 @@ def test_tiny_disc_intervention_study(tmp_path):
     assert row.p_true_graph == pytest.approx(truth) and row.uniform_nuisance_free == 0.5 and row.demonstrator == "greedy"
     assert row.mode == to_bits(result.distribution.mode())
     assert len(out["discovery"]) == 3 and out["discovery"][0].startswith(f"q(G) on the true graph: {truth:.3f}")
+    probs = read_table("discovery", tmp_path / "discovery", extra=("graph_probs",)).graph_probs[0]
+    np.testing.assert_allclose(probs, np.exp(result.distribution.log_prob(all_graphs(3))))  # every graph's q, in order
+    assert (tmp_path / "figures" / "discovery_mountaincar_n200.png").stat().st_size > 0
     with pytest.raises(ValueError, match="unknown prior"):
         intervention_flow(env="mountaincar", prior="bogus", out=str(tmp_path), experts=str(experts_dir()))
 
