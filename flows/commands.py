@@ -215,14 +215,14 @@ def run_results(args) -> int:
     root = check_results_root(results_root(args.out), must_exist=True)
     if args.table == "diagnosis":
         df = read_table("diagnosis", root / "diagnosis", extra=RECORDED, env=args.env,
-                        latest=("env", "setting", "n_demos", "seed", "demonstrator"))
+                        latest=("env", "setting", "start", "n_demos", "seed", "demonstrator"))
         if df.empty:
             raise UsageError(f"no diagnosis rows under {root}; run `ccil diagnose` first")
         if df.attrs["stale_files"]:
             print(f"(left out: {df.attrs['stale_files']} files of earlier runs of the same seeds)")
-        for demonstrator, part in df.groupby("demonstrator"):
+        for (demonstrator, start), part in df.groupby(["demonstrator", "start"]):
             summary = diagnosis_summary(part)
-            print(f"\n{demonstrator} demonstrations:")
+            print(f"\n{demonstrator} demonstrations, {start} start:")
             print_diagnosis(summary, confusion_verdict(summary))
         return 0
     if args.table == "mdp":
@@ -244,7 +244,7 @@ def print_stored_interventions(root: Path, env: str | None) -> int:
                     latest=("env", "method", "prior", "n_demos", "seed", "demonstrator"))
     if df.empty:
         raise UsageError(f"no intervention rows under {root}; run `ccil intervene` first")
-    refs = read_table("diagnosis", root / "references", extra=RECORDED, env=env, latest=("env", "setting", "n_demos", "seed", "demonstrator"))
+    refs = read_table("diagnosis", root / "references", extra=RECORDED, env=env, latest=("env", "setting", "start", "n_demos", "seed", "demonstrator"))
     if df.attrs["stale_files"]:
         print(f"(left out: {df.attrs['stale_files']} files of earlier runs of the same seeds)")
     for (name, demonstrator, n_demos), part in df.groupby(["env", "demonstrator", "n_demos"]):

@@ -21,8 +21,8 @@ def build_comparison(env: str, root: str, n_demos: int | None = None) -> dict:
     # The newest run of each seed (a rerun with another expert or config writes files of its own).
     interventions = read_table("interventions", root / "interventions", extra=("n_steps",), env=env,
                                latest=("env", "method", "prior", "n_demos", "seed"))
-    references = read_table("diagnosis", root / "references", env=env, latest=("env", "setting", "n_demos", "seed"))
-    diagnosis = read_table("diagnosis", root / "diagnosis", env=env, latest=("env", "setting", "n_demos", "seed"))
+    references = read_table("diagnosis", root / "references", env=env, latest=("env", "setting", "start", "n_demos", "seed"))
+    diagnosis = read_table("diagnosis", root / "diagnosis", env=env, latest=("env", "setting", "start", "n_demos", "seed"))
     table = comparison_table(env, interventions, references, diagnosis, n_demos=n_demos)
     parquet = write_rows("comparison", comparison_rows(table), root / "comparison" / f"{env}.parquet")
     markdown = markdown_table(table)

@@ -107,3 +107,20 @@ def test_stored_interventions_of_two_demonstrators_are_printed_apart(capsys, tmp
     assert "hopper (greedy demonstrations, 100 samples)" in out and "hopper (sampled demonstrations, 100 samples)" in out
     assert "1000.5 ±" in out and "2000.5 ±" in out  # each protocol's own mean over its two seeds, never pooled
     assert "9000" not in out and "left out: 1 files of earlier runs" in out
+
+
+def test_stored_diagnoses_of_two_start_distributions_are_printed_apart(capsys, tmp_path):
+    from causalcore.tables import write_rows
+
+    def rows(start, reward):
+        return [dict(env="mountaincar", setting=setting, n_demos=100, seed=seed, train_loss=0.1, test_loss=0.2, reward=reward + seed,
+                     reward_std=0.0, expert_reward=-100.0, n_eval_episodes=1, start=start)
+                for seed in range(2) for setting in ("original", "confounded")]
+
+    folder = tmp_path / "diagnosis" / "mountaincar"
+    write_rows("diagnosis", rows("standard", -120.0), folder / "standard.parquet")
+    write_rows("diagnosis", rows("wide", -150.0), folder / "wide.parquet")  # same seeds and sizes, another start
+    assert main(["results", "diagnosis", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "greedy demonstrations, standard start:" in out and "greedy demonstrations, wide start:" in out
+    assert "-119.5 ±" in out and "-149.5 ±" in out and "left out" not in out  # both kept, never pooled
