@@ -272,6 +272,13 @@ class LatentGraphDistribution:
         return f"LatentGraphDistribution(n_vars={self.n_vars}, n_latent={self.n_latent}, marginals={np.round(self.marginals(), 3).tolist()})"
 
 
+def sparsity_prior(graphs, sparsity: float) -> np.ndarray:
+    """p(G) ∝ exp(-lambda |G|) of each graph [K, N]: independent Bernoullis with P(G_i = 1) = sigmoid(-lambda)."""
+    g = as_graphs(graphs)
+    on = 1.0 / (1.0 + math.exp(sparsity))
+    return np.prod(np.where(g == 1, on, 1.0 - on), axis=1)  # [K]
+
+
 def graph_mass(distribution, truth, n_nuisance: int, sparsity: float) -> dict:
     """How a learned q(G) weighs the true graph and the nuisance-free graphs, beside two references.
 
@@ -300,15 +307,14 @@ def graph_mass(distribution, truth, n_nuisance: int, sparsity: float) -> dict:
         free = distribution.prob_none(nuisance)
     else:  # independent Bernoullis
         free = float(np.prod(1.0 - distribution.marginals()[nuisance]))
-    on = 1.0 / (1.0 + math.exp(sparsity))  # sigmoid(-lambda)
     mode = distribution.mode()
     return {
         "p_true_graph": float(np.exp(distribution.log_prob(truth[None])[0])),
         "p_nuisance_free": free,
         "uniform_true_graph": 2.0**-n_vars,
         "uniform_nuisance_free": 2.0**-n_nuisance,
-        "prior_true_graph": float(np.prod(np.where(truth == 1, on, 1.0 - on))),
-        "prior_nuisance_free": (1.0 - on) ** n_nuisance,
+        "prior_true_graph": float(sparsity_prior(truth[None], sparsity)[0]),
+        "prior_nuisance_free": float(sparsity_prior(np.zeros((1, n_nuisance), dtype=np.int8), sparsity)[0]),
         "mode": to_bits(mode),
         "mode_is_true": bool((mode == truth).all()),
         "graph_probs": probs.tolist() if probs is not None and n_vars <= GRAPH_PROBS_MAX_VARS else None,

@@ -121,6 +121,7 @@ def discovery_figure(rows: pd.DataFrame, truth: str, sparsity: float, title: str
     """
     import numpy as np
 
+    from causalcore.discovery import sparsity_prior
     from causalcore.graphs import all_graphs, to_bits
 
     probs = np.array(rows.graph_probs.tolist(), dtype=float)  # [seeds, K]
@@ -128,8 +129,7 @@ def discovery_figure(rows: pd.DataFrame, truth: str, sparsity: float, title: str
     labels = [to_bits(g) for g in graphs]
     mean = probs.mean(axis=0)
     se = probs.std(axis=0, ddof=1) / np.sqrt(len(probs)) if len(probs) > 1 else np.zeros_like(mean)
-    on = 1.0 / (1.0 + np.exp(sparsity))  # the sparsity prior's P(G_i = 1)
-    prior = np.prod(np.where(graphs == 1, on, 1.0 - on), axis=1)
+    prior = sparsity_prior(graphs, sparsity)
     fig, ax = plt.subplots(figsize=(max(5.0, 0.45 * len(labels) + 2), 3.6))
     colors = ["tab:green" if b == truth else "tab:gray" for b in labels]
     ax.bar(labels, mean, yerr=se, color=colors, capsize=3, label="learned q(G)")

@@ -15,7 +15,7 @@ from prefect.artifacts import create_table_artifact
 from causalcore.demos import check_demonstrator, default_demonstrator
 from causalcore.mutual_information import THESIS_TABLE_4_1
 from causalcore.paths import experts_dir as default_experts_dir
-from flows.shared import demos_path, expert_sha, recorded_tag
+from flows.shared import demos_path, expert_sha, recorded_suffix
 from tasks.cache import under
 from tasks.demos import generate_demos
 from tasks.experts import verify_expert
@@ -62,7 +62,7 @@ def mutual_information_flow(
 
 def mi_table_path(root: str | Path, env: str, demonstrator: str) -> Path:
     """``mutual_information/ENV.parquet``, with ``-sampled`` for sampled demonstrations."""
-    return Path(root) / "mutual_information" / f"{env}{''.join(f'-{t}' for t in recorded_tag(demonstrator))}.parquet"
+    return Path(root) / "mutual_information" / f"{env}{recorded_suffix(demonstrator)}.parquet"
 
 
 def publish(env: str, rows: list[dict], n_samples: int, k: int) -> None:

@@ -19,12 +19,16 @@ def recorded_tag(demonstrator: str) -> tuple[str, ...]:
     return () if demonstrator == "greedy" else (demonstrator,)
 
 
+def recorded_suffix(demonstrator: str) -> str:
+    """``recorded_tag`` as a file-name suffix: "" for greedy, "-sampled" for sampled."""
+    return "".join(f"-{t}" for t in recorded_tag(demonstrator))
+
+
 def demos_path(
     root: str | Path, env: str, start: str, role: str, seed: int, n_samples: int, sha: str, demonstrator: str = "greedy"
 ) -> str:
     """Where ``generate_demos`` writes one demonstration set (the diagnosis flow's naming)."""
-    tag = "".join(f"-{t}" for t in recorded_tag(demonstrator))
-    return str(Path(root) / "demos" / safe_name(env) / start / f"{role}-seed{seed}-n{n_samples}-{sha[:10]}{tag}.parquet")
+    return str(Path(root) / "demos" / safe_name(env) / start / f"{role}-seed{seed}-n{n_samples}-{sha[:10]}{recorded_suffix(demonstrator)}.parquet")
 
 
 def artifact_key(*parts: str) -> str:
