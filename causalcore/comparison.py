@@ -45,6 +45,7 @@ METHODS: tuple[Method, ...] = (
     Method("BC original", "bc", "original", budget_unit="demonstrations"),
     Method("BC confounded", "bc", "confounded", budget_unit="demonstrations"),
     Method("dropout", "interventions", "dropout", graph=True),
+    Method("true graph (ceiling)", "interventions", "true-graph", graph=True),
     Method("DAgger", "interventions", "dagger", budget_unit="rounds"),  # queries per round differ by seed
     Method("GAIL original", "interventions", "gail-original", budget_unit="steps"),
     Method("GAIL confounded", "interventions", "gail-confounded", budget_unit="steps"),

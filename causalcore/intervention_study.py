@@ -47,12 +47,15 @@ from causalcore.rollout import random_policy, run_episodes
 if TYPE_CHECKING:
     from causalcore.latents import LatentAtari
 
-METHODS = ("policy-execution", "expert-query", "dagger", "dropout", "gail")
+# "true-graph" is no method but the searches' ceiling: the graph-conditional policy acting with the
+# expert's own graph, which a search can only find, not improve on (vector states: the truth is known).
+METHODS = ("policy-execution", "expert-query", "dagger", "dropout", "true-graph", "gail")
 # What "all" runs: GAIL (causalcore.gail; rows "gail-original", "gail-confounded") costs
 # thousands of episodes and hundreds of thousands of steps (Hopper: ~6 CPU-minutes per
 # 400k steps and setting), so it runs only when named.
-DEFAULT_METHODS = ("policy-execution", "expert-query", "dagger", "dropout")
+DEFAULT_METHODS = ("policy-execution", "expert-query", "dagger", "dropout", "true-graph")
 EPISODE_BUDGET = ("policy-execution", "gail-original", "gail-confounded")  # the others' budget is queries
+NO_BUDGET = ("dropout", "true-graph")  # one answer each, before any intervention
 # Algorithm 1 enumerates 2^N graphs up to here, else Algorithm 2. Hopper's 14 variables fit: 16,384
 # graphs x 1,000 labels is one batched pass of 80-200 s on one shared core (bench/bench_expert_query.py).
 EXACT_MAX_VARS = 14
@@ -284,6 +287,14 @@ def dropout_rows(ctx: StudyContext, model: GraphConditionalMLP) -> list[dict]:
     graph = AllOnes(model.n_vars).mode()
     reward = ctx.evaluate_graphs(model, [graph])[to_bits(graph)]
     return [ctx.row("dropout", 0, 0, reward, graph)]
+
+
+def true_graph_rows(ctx: StudyContext, model: GraphConditionalMLP) -> list[dict]:
+    """The searches' ceiling: the graph-conditional policy with the expert's true graph (no budget spent)."""
+    if ctx.truth is None:
+        raise ValueError(f"{ctx.env}: the true graph over VAE latents is unknown; choose from {', '.join(LATENT_METHODS)}")
+    reward = ctx.evaluate_graphs(model, [ctx.truth])[to_bits(ctx.truth)]
+    return [ctx.row("true-graph", 0, 0, reward, ctx.truth)]
 
 
 def random_return(env: str, n_episodes: int, seed: int, start: str = "standard", *, max_steps: int | None = None) -> float:

@@ -13,6 +13,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from causalcore.diagnosis import diagnosis_summary  # noqa: E402
+from causalcore.intervention_study import NO_BUDGET  # noqa: E402
 
 SETTING_STYLE = {
     "original": dict(color="tab:blue", label="original", marker="o"),
@@ -73,6 +74,7 @@ METHOD_STYLE = {
     "expert-query": dict(color="tab:purple", label="expert query"),
     "dagger": dict(color="tab:orange", label="DAgger"),
     "dropout": dict(color="tab:gray", label="dropout (all-ones graph)", linestyle=":"),
+    "true-graph": dict(color="tab:green", label="true graph (the searches' ceiling)", linestyle=":"),
 }
 LEVEL_STYLE = {
     "expert": dict(color="k", linestyle="--"),
@@ -85,12 +87,12 @@ def intervention_figure(curve: pd.DataFrame, levels: dict[str, float], axis: str
     """Reward vs interventions (episodes or expert queries), standard-error bands over seeds.
 
     ``curve`` holds ``causalcore.intervention_study.curves`` rows; the dropout
-    baseline (no budget) and the reference levels are horizontal lines.
+    baseline and the true graph's policy (no budget) and the reference levels are horizontal lines.
     """
     fig, ax = plt.subplots(figsize=(6.5, 4))
     for method, part in curve.groupby("method"):
         style = METHOD_STYLE.get(method, dict(label=method))
-        if method == "dropout":
+        if method in NO_BUDGET:  # one value each
             ax.axhline(part.reward_mean.mean(), **style)
             continue
         part = part.sort_values("budget")

@@ -36,6 +36,7 @@ from causalcore.intervention_study import (
     DEFAULT_METHODS,
     LATENT_METHODS,
     METHODS,
+    NO_BUDGET,
     PRIORS,
     budget_to_reach,
     curves,
@@ -227,13 +228,13 @@ def intervention_flow(
     }
     curve = curves(df, random_reward, expert_reward)
     target = 0.95 * (levels["BC original"] - random_reward) / (expert_reward - random_reward)
-    answered = [x for m in methods if m != "dropout" for x in ((f"gail-{s}" for s in ("original", "confounded")) if m == "gail" else (m,))]
+    answered = [x for m in methods if m not in NO_BUDGET for x in ((f"gail-{s}" for s in ("original", "confounded")) if m == "gail" else (m,))]
     reach = {m: budget_to_reach(curve, m, target) for m in answered}  # GAIL: in environment steps
     figures = []
     for axis, chosen in (("n_episodes", ["policy-execution"]), ("n_queries", ["expert-query", "dagger"])):
         chosen = [m for m in chosen if m in methods]
         if chosen:
-            fig = intervention_figure(curve[curve.method.isin(chosen + (["dropout"] if "dropout" in methods else []))], levels, axis, title=env)
+            fig = intervention_figure(curve[curve.method.isin(chosen + [m for m in NO_BUDGET if m in methods])], levels, axis, title=env)
             figures.append(save_figure(fig, root / "figures" / f"interventions_{env}_{axis}_{prior}.png"))
     representation = None
     if image:

@@ -1,4 +1,4 @@
-"""`ccil intervene`: the intervention study (policy execution, expert query, DAgger, dropout)."""
+"""`ccil intervene`: the intervention study (policy execution, expert query, DAgger, dropout, the true graph's ceiling)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("intervene", help="targeted intervention on the confounded setting (thesis chapters 4-5)")
     p.add_argument("--env", default="mountaincar", help="mountaincar, hopper, pong, enduro, upndown or gym:ENV_ID")
     p.add_argument("--method", default="all",
-                   help="policy-execution, expert-query, dagger, dropout, gail, a comma list, or all (all but gail; "
+                   help="policy-execution, expert-query, dagger, dropout, true-graph, gail, a comma list, or all (all but gail; "
                         "Atari: policy-execution, expert-query, dropout)")
     p.add_argument("--budget", type=positive_int, default=None, help="episodes (policy execution) or expert queries (the others); with --method gail alone: GAIL's environment steps")
     p.add_argument("--gail-steps", type=positive_int, default=None, help="GAIL's budget of environment steps beside other methods (default: mountaincar 200000, hopper 1000000)")

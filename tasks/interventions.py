@@ -120,6 +120,8 @@ def intervention_rows(
         )
     elif method == "dropout":
         rows = study.dropout_rows(ctx, model)
+    elif method == "true-graph":
+        rows = study.true_graph_rows(ctx, model)
     else:
         raise ValueError(f"unknown method {method!r}; expected one of {', '.join(study.METHODS)}")
     rows = [{**row, "demonstrator": demonstrator} for row in rows]  # beside the schema: how the demonstrations were recorded

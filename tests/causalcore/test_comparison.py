@@ -24,6 +24,7 @@ def _interventions():
     rows.append(_row("dagger", 0, 5, 250, -180))  # an earlier round: not the final budget
     rows.append(_row("dagger", 1, 10, 400, -130))  # the same rounds, fewer queries: still final
     rows.append(_row("dropout", 0, 0, 0, -190, "111", 1))
+    rows.append(_row("true-graph", 0, 0, 0, -112, "110", 0))
     for seed, (eps, reward) in enumerate([(900, -120.0), (1100, -140.0)]):  # GAIL: episode counts differ by seed
         rows.append(_row("gail-original", seed, 0, 0, -200, prior="none", n_steps=0))
         rows.append(_row("gail-original", seed, eps, 0, reward, prior="none", n_steps=200_000))
@@ -69,6 +70,7 @@ def test_rewards_costs_and_graphs_at_the_final_budget():
     gail = t.loc["GAIL original"]
     assert gail.budget == 200_000 and gail.n_steps == 200_000 and gail.n_episodes == 1000 and gail.reward_mean == -130.0
     assert t.loc["dropout", "graph"] == "111"
+    assert t.loc["true graph (ceiling)", "graph"] == "110" and t.loc["true graph (ceiling)", "reward_mean"] == -112.0
     bc = t.loc["BC original"]
     assert bc.source == "references" and bc.reward_mean == -122.0 and bc.n_episodes == 0 and bc.n_queries == 0
     assert t.loc["expert", "reward_mean"] == -115.0 and pd.isna(t.loc["expert", "n_episodes"])

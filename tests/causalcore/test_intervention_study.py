@@ -1,5 +1,6 @@
 import numpy as np
 import pandas as pd
+import torch
 
 from causalcore.intervention_study import StudyContext, budget_to_reach, curves, normalized
 
@@ -51,3 +52,28 @@ def test_dagger_points_average_rounds_across_seeds():
     # Round 1: queries 150 and 110 -> placed at 130, reward mean -110 over both seeds.
     assert list(curve.index) == [0.0, 130.0]
     assert curve.loc[130.0, "n_seeds"] == 2 and curve.loc[130.0, "reward_mean"] == -110.0
+
+
+class _PlantedMountainCarPolicy(torch.nn.Module):
+    """Pumps energy (push along the velocity) unless the previous action is a cause; then always pushes left."""
+
+    n_vars = 3
+    discrete = True
+
+    def forward(self, x, graph):
+        pump = torch.where(x[..., 1] > 0, 2, 0)  # [B]
+        action = torch.where(torch.as_tensor(graph)[..., 2] > 0, torch.zeros_like(pump), pump)
+        return torch.nn.functional.one_hot(action, 3).float()  # [B, 3] logits
+
+
+def test_true_graph_row_is_the_ceiling_a_search_can_find():
+    from causalcore.intervention_study import dropout_rows, true_graph_rows
+
+    ctx = StudyContext(env="mountaincar", seed=0, n_demos=10, n_eval_episodes=2)
+    model = _PlantedMountainCarPolicy()
+    (truth,) = true_graph_rows(ctx, model)
+    (dropout,) = dropout_rows(ctx, model)
+    assert truth["method"] == "true-graph" and truth["graph"] == "110" and truth["graph_hamming"] == 0
+    assert truth["n_episodes"] == 0 and truth["n_queries"] == 0
+    # Pumping energy reaches the flag in about 100-120 steps; always pushing left never does (-200).
+    assert -130.0 < truth["reward"] < -80.0 and dropout["reward"] == -200.0

@@ -106,6 +106,7 @@ def test_intervention_study_over_latents_on_a_tiny_budget(pong, untrained_expert
         dropout_rows,
         expert_query_rows,
         policy_execution_rows,
+        true_graph_rows,
     )
     from causalcore.tables import read_table, write_rows
 
@@ -132,6 +133,8 @@ def test_intervention_study_over_latents_on_a_tiny_budget(pong, untrained_expert
     curve = curves(df, random=-21.0, expert=21.0)
     assert curve.true_graph.isna().all()
     assert budget_to_reach(curve, "policy-execution", -10.0) == 0.0  # by score alone
+    with pytest.raises(ValueError, match="true graph over VAE latents is unknown"):
+        true_graph_rows(ctx, model)
     with pytest.raises(ValueError, match="DAgger over Atari latents is not implemented"):
         dagger_rows(ctx, latent_states(demos), demos.action, untrained_expert.act, discrete=True, n_actions=6,
                     bc=BCConfig(), max_queries=1, rounds=1)

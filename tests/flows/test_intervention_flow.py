@@ -15,7 +15,8 @@ def test_tiny_intervention_study(tmp_path):
     )
     df = read_table("interventions", tmp_path / "interventions", env="mountaincar")
     assert list(df.columns) == SCHEMAS["interventions"].names
-    assert set(df.method) == {"policy-execution", "expert-query", "dagger", "dropout"}
+    assert set(df.method) == {"policy-execution", "expert-query", "dagger", "dropout", "true-graph"}
+    assert (df[df.method == "true-graph"].graph == "110").all()
     pe = df[df.method == "policy-execution"].sort_values("n_episodes")
     assert pe.n_episodes.tolist() == [0, 1, 2, 3] and (pe.n_queries == 0).all()
     eq = df[df.method == "expert-query"]
