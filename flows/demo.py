@@ -16,7 +16,7 @@ from flows.runners import make_task_runner
 
 # The demo's protocol (README, "Protocols").
 DIAGNOSIS = dict(env="mountaincar", sizes=[100, 300, 1000, 3000], seeds=7, start="standard", n_eval_episodes=50)
-INTERVENTION = dict(env="mountaincar", methods=["dropout", "policy-execution", "expert-query", "dagger"], seeds=5, n_eval_episodes=20)
+INTERVENTION = dict(env="mountaincar", methods=["dropout", "true-graph", "policy-execution", "expert-query", "dagger"], seeds=5, n_eval_episodes=20)
 
 
 @flow(name="demo", flow_run_name="demo-mountaincar", log_prints=True)
