@@ -359,6 +359,25 @@ def curves(rows, random: float, expert: float):
     return out.reset_index().drop(columns="point")
 
 
+def paired_by_prior(rows, methods=("policy-execution", "expert-query")):
+    """The searches' rows run under both priors, kept to the seeds both ran: uniform vs disc on the same seeds.
+
+    Per (env, n_demos, method): rows of a seed that only one prior ran are dropped; a method run under one prior only is dropped.
+    """
+    keys = ["env", "n_demos", "method"]
+    searches = rows[rows.method.isin(methods)]
+    seeds = searches.groupby([*keys, "prior"]).seed.agg(frozenset).reset_index()
+    keep = []
+    for key, part in seeds.groupby(keys):
+        if set(part.prior) >= set(PRIORS):
+            common = frozenset.intersection(*part.seed)
+            keep.append((*key, common))
+    mask = np.zeros(len(searches), dtype=bool)
+    for env, n_demos, method, common in keep:
+        mask |= ((searches.env == env) & (searches.n_demos == n_demos) & (searches.method == method) & searches.seed.isin(common)).to_numpy()
+    return searches[mask]
+
+
 def budget_to_reach(curve, method: str, target: float) -> float:
     """The smallest budget at which ``method``'s mean normalized score reaches ``target`` and
     every seed answers the true graph (dagger, GAIL, and any method over latents, where

@@ -104,6 +104,7 @@ def intervention_figure(curve: pd.DataFrame, levels: dict[str, float], axis: str
             ax.axhline(value, label=name, **LEVEL_STYLE[name])
     if axis == "n_queries":
         ax.set_xscale("symlog", linthresh=10)
+        ax.set_xlim(left=0)  # no negative queries on the symlog axis
         ax.set_xlabel("expert queries")
     else:
         ax.set_xlabel("episodes of policy execution (interventions)")
@@ -111,6 +112,43 @@ def intervention_figure(curve: pd.DataFrame, levels: dict[str, float], axis: str
     n_seeds = int(curve.n_seeds.max()) if len(curve) else 0
     ax.set_title(f"{title}, confounded: mean ± s.e. over {n_seeds} seeds", fontsize=10)
     ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    return fig
+
+
+PRIOR_STYLE = {
+    "uniform": dict(color="tab:blue", label="unif-intervention"),
+    "disc": dict(color="tab:red", label="disc-intervention"),
+}
+
+
+def prior_figure(curve: pd.DataFrame, levels: dict[str, float], title: str) -> plt.Figure:
+    """Uniform vs learned prior: policy execution's reward against episodes, expert query's against queries.
+
+    ``curve``: ``curves`` of ``paired_by_prior`` rows (the same seeds under both priors).
+    """
+    searches = [m for m in ("policy-execution", "expert-query") if (curve.method == m).any()]
+    fig, axes = plt.subplots(1, len(searches), figsize=(5.5 * len(searches), 4), squeeze=False)
+    for ax, method in zip(axes[0], searches, strict=True):
+        part = curve[curve.method == method]
+        for prior, line in part.groupby("prior"):
+            line = line.sort_values("budget")
+            style = PRIOR_STYLE.get(prior, dict(label=prior))
+            ax.plot(line.budget, line.reward_mean, marker="o", markersize=3, **style)
+            se = line.reward_se.fillna(0.0)
+            ax.fill_between(line.budget, line.reward_mean - se, line.reward_mean + se, color=style.get("color"), alpha=0.2)
+        for name, value in levels.items():
+            if name in LEVEL_STYLE:
+                ax.axhline(value, label=name, **LEVEL_STYLE[name])
+        if method == "expert-query":
+            ax.set_xscale("symlog", linthresh=10)
+            ax.set_xlim(left=0)  # no negative queries on the symlog axis
+            ax.set_xlabel("expert queries")
+        else:
+            ax.set_xlabel("episodes of policy execution (interventions)")
+        ax.set_ylabel("reward of the chosen graph")
+        ax.set_title(f"{title}: {METHOD_STYLE[method]['label']}, {int(part.n_seeds.max())} seeds", fontsize=10)
+        ax.legend(fontsize=7, loc="best")
     fig.tight_layout()
     return fig
 

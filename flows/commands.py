@@ -235,7 +235,9 @@ def run_results(args) -> int:
 
 def print_stored_interventions(root: Path, env: str | None) -> int:
     """Reward per method and budget, mean ± standard error over seeds, from the stored rows."""
-    from causalcore.intervention_study import curves
+    from causalcore.intervention_study import curves, paired_by_prior
+    from causalcore.paths import safe_name
+    from causalcore.plots import prior_figure, save_figure
     from causalcore.tables import read_table
     from flows.intervention import true_graph_text
 
@@ -255,4 +257,11 @@ def print_stored_interventions(root: Path, env: str | None) -> int:
         print(f"{'method':<18}{'prior':<9}{'budget':>8}{'seeds':>6}  {'reward':>16}  true graph")
         for r in curves(part, random=float("nan"), expert=float("nan")).itertuples():
             print(f"{r.method:<18}{r.prior:<9}{r.budget:>8.0f}{int(r.n_seeds):>6}  {r.reward_mean:>8.1f} ± {r.reward_se:<5.1f}  {true_graph_text(r.true_graph):>6}")
+        paired = paired_by_prior(part)
+        if len(paired):  # unif- vs disc-intervention on the seeds both ran
+            levels = {"expert": ref.expert_reward.mean()} if len(ref) else {}
+            levels.update({f"BC {s}": ref[ref.setting == s].reward.mean() for s in ("original", "confounded") if (ref.setting == s).any()})
+            fig = prior_figure(curves(paired, random=float("nan"), expert=float("nan")), levels, title=name)
+            path = save_figure(fig, root / "figures" / f"priors_{safe_name(name)}_{demonstrator}_n{n_demos}.png")
+            print(f"uniform vs disc prior on the same seeds: {path}")
     return 0

@@ -77,3 +77,24 @@ def test_true_graph_row_is_the_ceiling_a_search_can_find():
     assert truth["n_episodes"] == 0 and truth["n_queries"] == 0
     # Pumping energy reaches the flag in about 100-120 steps; always pushing left never does (-200).
     assert -130.0 < truth["reward"] < -80.0 and dropout["reward"] == -200.0
+
+
+def test_paired_by_prior_keeps_the_seeds_both_priors_ran():
+    from causalcore.intervention_study import paired_by_prior
+
+    def row(method, prior, seed, n_demos=10):
+        return dict(env="hopper", method=method, prior=prior, seed=seed, n_demos=n_demos, n_episodes=0, n_queries=0,
+                    reward=1.0, graph="1", graph_hamming=0)
+
+    rows = pd.DataFrame(
+        [row("policy-execution", "uniform", s) for s in range(10)]
+        + [row("policy-execution", "disc", s) for s in (3, 4, 5, 11)]
+        + [row("expert-query", "uniform", s) for s in range(5)]  # never run with disc: dropped
+        + [row("dropout", p, 0) for p in ("uniform", "disc")]  # not a search: dropped
+        + [row("policy-execution", "uniform", 3, n_demos=99)]  # another study size, no disc rows: dropped
+    )
+    paired = paired_by_prior(rows)
+    assert set(paired.method) == {"policy-execution"} and set(paired.n_demos) == {10}
+    assert sorted(paired[paired.prior == "uniform"].seed) == [3, 4, 5]
+    assert sorted(paired[paired.prior == "disc"].seed) == [3, 4, 5]
+    assert paired_by_prior(rows[rows.prior == "uniform"]).empty

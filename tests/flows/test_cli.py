@@ -109,6 +109,24 @@ def test_stored_interventions_of_two_demonstrators_are_printed_apart(capsys, tmp
     assert "9000" not in out and "left out: 1 files of earlier runs" in out
 
 
+def test_stored_searches_under_both_priors_get_a_figure_on_their_common_seeds(capsys, tmp_path):
+    from causalcore.tables import write_rows
+
+    def rows(prior, seeds):
+        return [dict(env="mountaincar", method="policy-execution", prior=prior, seed=seed, n_demos=100, n_episodes=e, n_queries=0,
+                     reward=-150.0 + e, graph="110", graph_hamming=0) for seed in seeds for e in range(3)]
+
+    folder = tmp_path / "interventions" / "mountaincar"
+    write_rows("interventions", rows("uniform", range(3)), folder / "unif.parquet")
+    assert main(["results", "interventions", "--out", str(tmp_path)]) == 0
+    assert "uniform vs disc" not in capsys.readouterr().out  # one prior: nothing to pair
+    write_rows("interventions", rows("disc", [1, 2, 7]), folder / "disc.parquet")
+    assert main(["results", "interventions", "--out", str(tmp_path)]) == 0
+    figure = tmp_path / "figures" / "priors_mountaincar_greedy_n100.png"
+    assert f"uniform vs disc prior on the same seeds: {figure}" in capsys.readouterr().out
+    assert figure.stat().st_size > 0
+
+
 def test_stored_diagnoses_of_two_start_distributions_are_printed_apart(capsys, tmp_path):
     from causalcore.tables import write_rows
 
