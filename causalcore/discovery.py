@@ -191,6 +191,11 @@ ENV_DEFAULTS: dict[str, dict] = {
 }
 
 
+def discovery_label(variant: str, likelihood_weight: float, sparsity: float) -> str:
+    """A short name of the q(G) a disc-intervention run used, e.g. "latent-w20-l0.5": its rows say which."""
+    return f"{variant}-w{likelihood_weight:g}-l{sparsity:g}"
+
+
 def discovery_config(env: str, overrides: dict | None = None) -> DiscoveryConfig:
     """The environment's default discovery configuration, with ``overrides`` applied."""
     return DiscoveryConfig(**{**ENV_DEFAULTS.get(env, {}), **(overrides or {})})

@@ -359,17 +359,18 @@ def curves(rows, random: float, expert: float):
     return out.reset_index().drop(columns="point")
 
 
-def paired_by_prior(rows, methods=("policy-execution", "expert-query")):
-    """The searches' rows run under both priors, kept to the seeds both ran: uniform vs disc on the same seeds.
+def paired_by_prior(rows, learned: str = "disc", methods=("policy-execution", "expert-query")):
+    """The searches' rows under the uniform prior and under ``learned``, kept to the seeds both ran.
 
     Per (env, n_demos, method): rows of a seed that only one prior ran are dropped; a method run under one prior only is dropped.
+    ``learned`` is the ``prior`` value of the disc rows (the stored-results view labels it with its q(G)).
     """
     keys = ["env", "n_demos", "method"]
-    searches = rows[rows.method.isin(methods)]
+    searches = rows[rows.method.isin(methods) & rows.prior.isin(["uniform", learned])]
     seeds = searches.groupby([*keys, "prior"]).seed.agg(frozenset).reset_index()
     keep = []
     for key, part in seeds.groupby(keys):
-        if set(part.prior) >= set(PRIORS):
+        if set(part.prior) == {"uniform", learned}:
             common = frozenset.intersection(*part.seed)
             keep.append((*key, common))
     mask = np.zeros(len(searches), dtype=bool)

@@ -133,7 +133,7 @@ def prior_figure(curve: pd.DataFrame, levels: dict[str, float], title: str) -> p
         part = curve[curve.method == method]
         for prior, line in part.groupby("prior"):
             line = line.sort_values("budget")
-            style = PRIOR_STYLE.get(prior, dict(label=prior))
+            style = PRIOR_STYLE.get(prior.partition(":")[0], dict(label=prior))  # "disc:latent-w20-l0.5" is disc
             ax.plot(line.budget, line.reward_mean, marker="o", markersize=3, **style)
             se = line.reward_se.fillna(0.0)
             ax.fill_between(line.budget, line.reward_mean - se, line.reward_mean + se, color=style.get("color"), alpha=0.2)

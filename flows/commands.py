@@ -242,10 +242,12 @@ def print_stored_interventions(root: Path, env: str | None) -> int:
     from flows.intervention import true_graph_text
 
     # One study's seed can be stored by several runs (another expert, config or budget): the newest counts.
-    df = read_table("interventions", root / "interventions", extra=RECORDED, env=env,
-                    latest=("env", "method", "prior", "n_demos", "seed", "demonstrator"))
+    df = read_table("interventions", root / "interventions", extra={**RECORDED, "discovery": ""}, env=env,
+                    latest=("env", "method", "prior", "discovery", "n_demos", "seed", "demonstrator"))
     if df.empty:
         raise UsageError(f"no intervention rows under {root}; run `ccil intervene` first")
+    # Runs with different q(G) (likelihood weight, variant, sparsity) are different studies: never pooled.
+    df["prior"] = df.prior.where(df.discovery == "", df.prior + ":" + df.discovery)
     refs = read_table("diagnosis", root / "references", extra=RECORDED, env=env, latest=("env", "setting", "start", "n_demos", "seed", "demonstrator"))
     if df.attrs["stale_files"]:
         print(f"(left out: {df.attrs['stale_files']} files of earlier runs of the same seeds)")
@@ -254,14 +256,17 @@ def print_stored_interventions(root: Path, env: str | None) -> int:
         levels = ", ".join(f"BC {s} {ref[ref.setting == s].reward.mean():.1f}" for s in ("original", "confounded") if (ref.setting == s).any())
         expert = f"expert {ref.expert_reward.mean():.1f}" if len(ref) else ""
         print(f"\n{name} ({demonstrator} demonstrations, {n_demos} samples): {', '.join(x for x in (expert, levels) if x)}")
-        print(f"{'method':<18}{'prior':<9}{'budget':>8}{'seeds':>6}  {'reward':>16}  true graph")
+        width = max(9, part.prior.str.len().max() + 2)
+        print(f"{'method':<18}{'prior':<{width}}{'budget':>8}{'seeds':>6}  {'reward':>16}  true graph")
         for r in curves(part, random=float("nan"), expert=float("nan")).itertuples():
-            print(f"{r.method:<18}{r.prior:<9}{r.budget:>8.0f}{int(r.n_seeds):>6}  {r.reward_mean:>8.1f} ± {r.reward_se:<5.1f}  {true_graph_text(r.true_graph):>6}")
-        paired = paired_by_prior(part)
-        if len(paired):  # unif- vs disc-intervention on the seeds both ran
-            levels = {"expert": ref.expert_reward.mean()} if len(ref) else {}
-            levels.update({f"BC {s}": ref[ref.setting == s].reward.mean() for s in ("original", "confounded") if (ref.setting == s).any()})
-            fig = prior_figure(curves(paired, random=float("nan"), expert=float("nan")), levels, title=name)
-            path = save_figure(fig, root / "figures" / f"priors_{safe_name(name)}_{demonstrator}_n{n_demos}.png")
-            print(f"uniform vs disc prior on the same seeds: {path}")
+            print(f"{r.method:<18}{r.prior:<{width}}{r.budget:>8.0f}{int(r.n_seeds):>6}  {r.reward_mean:>8.1f} ± {r.reward_se:<5.1f}  {true_graph_text(r.true_graph):>6}")
+        levels = {"expert": ref.expert_reward.mean()} if len(ref) else {}
+        levels.update({f"BC {s}": ref[ref.setting == s].reward.mean() for s in ("original", "confounded") if (ref.setting == s).any()})
+        for learned in sorted(set(part.prior) - {"uniform"}):
+            paired = paired_by_prior(part, learned)
+            if len(paired):  # unif- vs disc-intervention on the seeds both ran
+                fig = prior_figure(curves(paired, random=float("nan"), expert=float("nan")), levels, title=name)
+                label = learned.partition(":")[2]
+                path = save_figure(fig, root / "figures" / f"priors_{safe_name(name)}_{demonstrator}_n{n_demos}{'_' + label if label else ''}.png")
+                print(f"uniform vs {learned} prior on the same seeds: {path}")
     return 0

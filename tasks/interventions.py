@@ -11,7 +11,13 @@ from causalcore import intervention_study as study
 from causalcore.bc import BCConfig, train_bc
 from causalcore.data import load_demos
 from causalcore.diagnosis import n_action_outputs
-from causalcore.discovery import DiscoveryConfig, graph_mass, load_discovery, save_discovery
+from causalcore.discovery import (
+    DiscoveryConfig,
+    discovery_label,
+    graph_mass,
+    load_discovery,
+    save_discovery,
+)
 from causalcore.discovery import fit_discovery as fit_variational_discovery
 from causalcore.envs import state_dims, true_graph
 from causalcore.experts import load_expert
@@ -124,8 +130,10 @@ def intervention_rows(
         rows = study.true_graph_rows(ctx, model)
     else:
         raise ValueError(f"unknown method {method!r}; expected one of {', '.join(study.METHODS)}")
-    rows = [{**row, "demonstrator": demonstrator} for row in rows]  # beside the schema: how the demonstrations were recorded
-    write_rows("interventions", rows, row_path, extra={"demonstrator": pa.string()})
+    # Beside the schema: how the demonstrations were recorded, and which q(G) a disc run used ("" for uniform).
+    learned = "" if discovery is None else discovery_label(policy["variant"], policy["likelihood_weight"], policy["sparsity"])
+    rows = [{**row, "demonstrator": demonstrator, "discovery": learned} for row in rows]
+    write_rows("interventions", rows, row_path, extra={"demonstrator": pa.string(), "discovery": pa.string()})
     return rows
 
 

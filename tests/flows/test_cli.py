@@ -125,6 +125,16 @@ def test_stored_searches_under_both_priors_get_a_figure_on_their_common_seeds(ca
     figure = tmp_path / "figures" / "priors_mountaincar_greedy_n100.png"
     assert f"uniform vs disc prior on the same seeds: {figure}" in capsys.readouterr().out
     assert figure.stat().st_size > 0
+    # A run with another q(G), the same seeds: its own study (labelled, its own figure), never replacing the first.
+    import pyarrow as pa
+
+    labelled = [{**r, "reward": r["reward"] + 1000, "discovery": "latent-w5-l0.5"} for r in rows("disc", [1, 2])]
+    write_rows("interventions", labelled, folder / "disc-w5.parquet", extra={"discovery": pa.string()})
+    assert main(["results", "interventions", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "policy-execution  disc" in out and "policy-execution  disc:latent-w5-l0.5" in out and "left out" not in out
+    assert "850.0 ±" in out and "-150.0 ±" in out  # each run's own mean at budget 0, never pooled
+    assert (tmp_path / "figures" / "priors_mountaincar_greedy_n100_latent-w5-l0.5.png").exists()
 
 
 def test_stored_diagnoses_of_two_start_distributions_are_printed_apart(capsys, tmp_path):

@@ -20,6 +20,8 @@ def test_tiny_disc_intervention_study(tmp_path):
     df = read_table("interventions", tmp_path / "interventions", env="mountaincar")
     assert set(df.prior) == {"disc"} and set(df.method) == {"policy-execution", "expert-query"}
     assert sorted(df[df.method == "policy-execution"].n_episodes) == [0, 1, 2, 3]
+    labels = read_table("interventions", tmp_path / "interventions", extra=("discovery",)).discovery
+    assert set(labels) == {"categorical-w100-l0.5"}  # which q(G): MountainCar's default weight and sparsity
     (fitted,) = (tmp_path / "models" / "mountaincar").glob("*-discovery.pt")
     result = load_discovery(fitted)
     assert result.config.variant == "categorical" and result.config.steps == 50
