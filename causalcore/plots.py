@@ -83,6 +83,27 @@ LEVEL_STYLE = {
 }
 
 
+def _reward_line(ax, part: pd.DataFrame, style: dict) -> None:
+    """One curve: mean reward against budget with its standard-error band."""
+    part = part.sort_values("budget")
+    ax.plot(part.budget, part.reward_mean, marker="o", markersize=3, **style)
+    se = part.reward_se.fillna(0.0)
+    ax.fill_between(part.budget, part.reward_mean - se, part.reward_mean + se, color=style.get("color"), alpha=0.2)
+
+
+def _budget_axes(ax, levels: dict[str, float], by_queries: bool) -> None:
+    """The reference levels as horizontal lines, and the budget axis (expert queries on a symlog scale)."""
+    for name, value in levels.items():
+        if name in LEVEL_STYLE:
+            ax.axhline(value, label=name, **LEVEL_STYLE[name])
+    if by_queries:
+        ax.set_xscale("symlog", linthresh=10)
+        ax.set_xlim(left=0)  # no negative queries on the symlog axis
+        ax.set_xlabel("expert queries")
+    else:
+        ax.set_xlabel("episodes of policy execution (interventions)")
+
+
 def intervention_figure(curve: pd.DataFrame, levels: dict[str, float], axis: str, title: str) -> plt.Figure:
     """Reward vs interventions (episodes or expert queries), standard-error bands over seeds.
 
@@ -94,20 +115,9 @@ def intervention_figure(curve: pd.DataFrame, levels: dict[str, float], axis: str
         style = METHOD_STYLE.get(method, dict(label=method))
         if method in NO_BUDGET:  # one value each
             ax.axhline(part.reward_mean.mean(), **style)
-            continue
-        part = part.sort_values("budget")
-        ax.plot(part.budget, part.reward_mean, marker="o", markersize=3, **style)
-        se = part.reward_se.fillna(0.0)
-        ax.fill_between(part.budget, part.reward_mean - se, part.reward_mean + se, color=style.get("color"), alpha=0.2)
-    for name, value in levels.items():
-        if name in LEVEL_STYLE:
-            ax.axhline(value, label=name, **LEVEL_STYLE[name])
-    if axis == "n_queries":
-        ax.set_xscale("symlog", linthresh=10)
-        ax.set_xlim(left=0)  # no negative queries on the symlog axis
-        ax.set_xlabel("expert queries")
-    else:
-        ax.set_xlabel("episodes of policy execution (interventions)")
+        else:
+            _reward_line(ax, part, style)
+    _budget_axes(ax, levels, by_queries=axis == "n_queries")
     ax.set_ylabel("reward of the chosen policy")
     n_seeds = int(curve.n_seeds.max()) if len(curve) else 0
     ax.set_title(f"{title}, confounded: mean ± s.e. over {n_seeds} seeds", fontsize=10)
@@ -132,20 +142,8 @@ def prior_figure(curve: pd.DataFrame, levels: dict[str, float], title: str) -> p
     for ax, method in zip(axes[0], searches, strict=True):
         part = curve[curve.method == method]
         for prior, line in part.groupby("prior"):
-            line = line.sort_values("budget")
-            style = PRIOR_STYLE.get(prior.partition(":")[0], dict(label=prior))  # "disc:latent-w20-l0.5" is disc
-            ax.plot(line.budget, line.reward_mean, marker="o", markersize=3, **style)
-            se = line.reward_se.fillna(0.0)
-            ax.fill_between(line.budget, line.reward_mean - se, line.reward_mean + se, color=style.get("color"), alpha=0.2)
-        for name, value in levels.items():
-            if name in LEVEL_STYLE:
-                ax.axhline(value, label=name, **LEVEL_STYLE[name])
-        if method == "expert-query":
-            ax.set_xscale("symlog", linthresh=10)
-            ax.set_xlim(left=0)  # no negative queries on the symlog axis
-            ax.set_xlabel("expert queries")
-        else:
-            ax.set_xlabel("episodes of policy execution (interventions)")
+            _reward_line(ax, line, PRIOR_STYLE.get(prior.partition(":")[0], dict(label=prior)))  # "disc:latent-w20-l0.5" is disc
+        _budget_axes(ax, levels, by_queries=method == "expert-query")
         ax.set_ylabel("reward of the chosen graph")
         ax.set_title(f"{title}: {METHOD_STYLE[method]['label']}, {int(part.n_seeds.max())} seeds", fontsize=10)
         ax.legend(fontsize=7, loc="best")
