@@ -174,6 +174,8 @@ def intervention_flow(
     ref_tag = short_hash(bc, n_eval_episodes, start, sha, *recorded)
     tag = short_hash(bc, graph_bc, defaults["budget"], n_eval_episodes, start, sha, *recorded, *([vae_tag] if image else []))
     references, policies, pools, discovery_rows = [], {}, {}, []
+    disc = discovery_config(env, discovery).to_dict() if prior == "disc" else None
+    run_tag = tag if disc is None else short_hash(tag, disc)  # runs with another q(G) keep their own files
     for seed in range(seeds):
         pools[seed] = demos_task.submit(
             env, "train", n_demos, seed, start, experts_path, sha, demos_path(root, env, start, "train", seed, n_demos, sha, demonstrator), demonstrator
@@ -184,10 +186,9 @@ def intervention_flow(
                 clone_task.submit(env, setting, n_demos, seed, pools[seed], test, bc, n_eval_episodes, start, expert_reward, str(path), demonstrator)
             )
         if set(methods) - {"gail"}:  # GAIL needs no graph-conditional policy
-            if prior == "disc":  # q(G) jointly with the policy, from the demonstrations alone
-                disc = discovery_config(env, discovery).to_dict()
-                stem = root / "models" / env / f"n{n_demos}-seed{seed}-{short_hash(tag, disc)}"
-                discovery_rows.append(root / "discovery" / env / f"n{n_demos}-seed{seed}-{short_hash(tag, disc)}.parquet")
+            if disc is not None:  # q(G) jointly with the policy, from the demonstrations alone
+                stem = root / "models" / env / f"n{n_demos}-seed{seed}-{run_tag}"
+                discovery_rows.append(root / "discovery" / env / f"n{n_demos}-seed{seed}-{run_tag}.parquet")
                 policies[seed] = discovery_task.submit(
                     env, n_demos, seed, pools[seed], disc, f"{stem}-disc-policy.pt", f"{stem}-discovery.pt", str(discovery_rows[-1]), demonstrator
                 )
@@ -202,7 +203,7 @@ def intervention_flow(
     futures = [
         rows_task.submit(
             env, method, prior, seed, n_demos, policies[seed], pools[seed], experts_path, sha, defaults["budget"], bc,
-            n_eval_episodes, start, str(root / "interventions" / env / f"{method}-{prior}-n{n_demos}-seed{seed}-{tag}.parquet"),
+            n_eval_episodes, start, str(root / "interventions" / env / f"{method}-{prior}-n{n_demos}-seed{seed}-{run_tag}.parquet"),
             **({"vae": vae_record} if image else {}), demonstrator=demonstrator,
         )
         for seed in range(seeds)

@@ -34,6 +34,14 @@ def test_tiny_disc_intervention_study(tmp_path):
     probs = read_table("discovery", tmp_path / "discovery", extra=("graph_probs",)).graph_probs[0]
     np.testing.assert_allclose(probs, np.exp(result.distribution.log_prob(all_graphs(3))))  # every graph's q, in order
     assert (tmp_path / "figures" / "discovery_mountaincar_n200.png").stat().st_size > 0
+    # Another q(G) on the same seed writes its own rows beside the first run's: nothing is overwritten.
+    intervention_flow(
+        env="mountaincar", methods=["policy-execution"], seeds=1, budget=3, n_demos=200, prior="disc", n_eval_episodes=2,
+        out=str(tmp_path), experts=str(experts_dir()), discovery=dict(steps=50, warmup_steps=50, hidden=16, likelihood_weight=5.0),
+    )
+    both = read_table("interventions", tmp_path / "interventions", extra=("discovery",))
+    runs = both[both.method == "policy-execution"].groupby("discovery").size()
+    assert runs.to_dict() == {"categorical-w100-l0.5": 4, "categorical-w5-l0.5": 4}
     with pytest.raises(ValueError, match="unknown prior"):
         intervention_flow(env="mountaincar", prior="bogus", out=str(tmp_path), experts=str(experts_dir()))
 
