@@ -47,8 +47,8 @@ from causalcore.rollout import random_policy, run_episodes
 if TYPE_CHECKING:
     from causalcore.latents import LatentAtari
 
-# "true-graph" is no method but the searches' ceiling: the graph-conditional policy acting with the
-# expert's own graph, which a search can only find, not improve on (vector states: the truth is known).
+# "true-graph" is no method but the searches' target: the graph-conditional policy acting with the
+# expert's own graph, what a search that finds the causal graph gets (vector states: the truth is known).
 METHODS = ("policy-execution", "expert-query", "dagger", "dropout", "true-graph", "gail")
 # What "all" runs: GAIL (causalcore.gail; rows "gail-original", "gail-confounded") costs
 # thousands of episodes and hundreds of thousands of steps (Hopper: ~6 CPU-minutes per
@@ -290,7 +290,7 @@ def dropout_rows(ctx: StudyContext, model: GraphConditionalMLP) -> list[dict]:
 
 
 def true_graph_rows(ctx: StudyContext, model: GraphConditionalMLP) -> list[dict]:
-    """The searches' ceiling: the graph-conditional policy with the expert's true graph (no budget spent)."""
+    """The searches' target: the graph-conditional policy with the expert's true graph (no budget spent)."""
     if ctx.truth is None:
         raise ValueError(f"{ctx.env}: the true graph over VAE latents is unknown; choose from {', '.join(LATENT_METHODS)}")
     reward = ctx.evaluate_graphs(model, [ctx.truth])[to_bits(ctx.truth)]

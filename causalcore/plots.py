@@ -74,7 +74,7 @@ METHOD_STYLE = {
     "expert-query": dict(color="tab:purple", label="expert query"),
     "dagger": dict(color="tab:orange", label="DAgger"),
     "dropout": dict(color="tab:gray", label="dropout (all-ones graph)", linestyle=":"),
-    "true-graph": dict(color="tab:green", label="true graph (the searches' ceiling)", linestyle=":"),
+    "true-graph": dict(color="tab:green", label="true graph (the searches' target)", linestyle=":"),
 }
 LEVEL_STYLE = {
     "expert": dict(color="k", linestyle="--"),

@@ -1,4 +1,4 @@
-"""`ccil intervene`: the intervention study (policy execution, expert query, DAgger, dropout, the true graph's ceiling)."""
+"""`ccil intervene`: the intervention study (policy execution, expert query, DAgger, dropout, the true graph's policy)."""
 
 from __future__ import annotations
 

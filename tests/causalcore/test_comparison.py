@@ -70,7 +70,7 @@ def test_rewards_costs_and_graphs_at_the_final_budget():
     gail = t.loc["GAIL original"]
     assert gail.budget == 200_000 and gail.n_steps == 200_000 and gail.n_episodes == 1000 and gail.reward_mean == -130.0
     assert t.loc["dropout", "graph"] == "111"
-    assert t.loc["true graph (ceiling)", "graph"] == "110" and t.loc["true graph (ceiling)", "reward_mean"] == -112.0
+    assert t.loc["true graph (target)", "graph"] == "110" and t.loc["true graph (target)", "reward_mean"] == -112.0
     bc = t.loc["BC original"]
     assert bc.source == "references" and bc.reward_mean == -122.0 and bc.n_episodes == 0 and bc.n_queries == 0
     assert t.loc["expert", "reward_mean"] == -115.0 and pd.isna(t.loc["expert", "n_episodes"])

@@ -66,7 +66,7 @@ class _PlantedMountainCarPolicy(torch.nn.Module):
         return torch.nn.functional.one_hot(action, 3).float()  # [B, 3] logits
 
 
-def test_true_graph_row_is_the_ceiling_a_search_can_find():
+def test_true_graph_row_is_what_finding_the_graph_gives():
     from causalcore.intervention_study import dropout_rows, true_graph_rows
 
     ctx = StudyContext(env="mountaincar", seed=0, n_demos=10, n_eval_episodes=2)

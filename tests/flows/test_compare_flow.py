@@ -46,7 +46,7 @@ def test_compare_writes_every_method_and_shows_missing_runs(study_root, capsys):
     assert list(table.index) == [m.label for m in METHODS]
     ran = ["expert", "BC original", "BC confounded", "dropout", "GAIL original", "GAIL confounded", "policy execution (unif)"]
     assert (table.loc[ran, "status"] == "ok").all() and table.loc[ran, "reward_mean"].between(-200, 0).all()
-    not_run = ["DAgger", "true graph (ceiling)", "policy execution (disc)", "expert query (unif)", "expert query (disc)"]
+    not_run = ["DAgger", "true graph (target)", "policy execution (disc)", "expert query (unif)", "expert query (disc)"]
     assert (table.loc[not_run, "status"] == "missing").all() and table.loc[not_run, "reward_mean"].isna().all()
     assert table.loc["policy execution (unif)", "n_episodes"] == 3 and len(table.loc["policy execution (unif)", "graph"]) == 3
     assert table.loc["GAIL confounded", "n_steps"] == 512 and table.loc["GAIL confounded", "n_queries"] == 0
