@@ -284,17 +284,20 @@ def dagger_rows(
 
 def dropout_rows(ctx: StudyContext, model: GraphConditionalMLP) -> list[dict]:
     """The dropout baseline (Bansal et al.): the graph-conditional policy with every variable a cause."""
-    graph = AllOnes(model.n_vars).mode()
-    reward = ctx.evaluate_graphs(model, [graph])[to_bits(graph)]
-    return [ctx.row("dropout", 0, 0, reward, graph)]
+    return _fixed_graph_rows(ctx, model, "dropout", AllOnes(model.n_vars).mode())
 
 
 def true_graph_rows(ctx: StudyContext, model: GraphConditionalMLP) -> list[dict]:
     """The searches' target: the graph-conditional policy with the expert's true graph (no budget spent)."""
     if ctx.truth is None:
         raise ValueError(f"{ctx.env}: the true graph over VAE latents is unknown; choose from {', '.join(LATENT_METHODS)}")
-    reward = ctx.evaluate_graphs(model, [ctx.truth])[to_bits(ctx.truth)]
-    return [ctx.row("true-graph", 0, 0, reward, ctx.truth)]
+    return _fixed_graph_rows(ctx, model, "true-graph", ctx.truth)
+
+
+def _fixed_graph_rows(ctx: StudyContext, model: GraphConditionalMLP, method: str, graph: np.ndarray) -> list[dict]:
+    """A method that answers with one graph before any intervention: its evaluation reward, no budget spent."""
+    reward = ctx.evaluate_graphs(model, [graph])[to_bits(graph)]
+    return [ctx.row(method, 0, 0, reward, graph)]
 
 
 def random_return(env: str, n_episodes: int, seed: int, start: str = "standard", *, max_steps: int | None = None) -> float:
@@ -365,18 +368,15 @@ def paired_by_prior(rows, learned: str = "disc", methods=("policy-execution", "e
     Per (env, n_demos, method): rows of a seed that only one prior ran are dropped; a method run under one prior only is dropped.
     ``learned`` is the ``prior`` value of the disc rows (the stored-results view labels it with its q(G)).
     """
-    keys = ["env", "n_demos", "method"]
+    import pandas as pd
+
     searches = rows[rows.method.isin(methods) & rows.prior.isin(["uniform", learned])]
-    seeds = searches.groupby([*keys, "prior"]).seed.agg(frozenset).reset_index()
-    keep = []
-    for key, part in seeds.groupby(keys):
-        if set(part.prior) == {"uniform", learned}:
-            common = frozenset.intersection(*part.seed)
-            keep.append((*key, common))
-    mask = np.zeros(len(searches), dtype=bool)
-    for env, n_demos, method, common in keep:
-        mask |= ((searches.env == env) & (searches.n_demos == n_demos) & (searches.method == method) & searches.seed.isin(common)).to_numpy()
-    return searches[mask]
+    kept = []
+    for _, part in searches.groupby(["env", "n_demos", "method"]):
+        seeds = part.groupby("prior").seed.agg(set)  # prior -> the seeds it ran
+        if len(seeds) == 2:
+            kept.append(part[part.seed.isin(set.intersection(*seeds))])
+    return pd.concat(kept) if kept else searches.iloc[:0]
 
 
 def budget_to_reach(curve, method: str, target: float) -> float:

@@ -253,15 +253,13 @@ def print_stored_interventions(root: Path, env: str | None) -> int:
         print(f"(left out: {df.attrs['stale_files']} files of earlier runs of the same seeds)")
     for (name, demonstrator, n_demos), part in df.groupby(["env", "demonstrator", "n_demos"]):
         ref = refs[(refs.env == name) & (refs.demonstrator == demonstrator) & (refs.n_demos == n_demos)]
-        levels = ", ".join(f"BC {s} {ref[ref.setting == s].reward.mean():.1f}" for s in ("original", "confounded") if (ref.setting == s).any())
-        expert = f"expert {ref.expert_reward.mean():.1f}" if len(ref) else ""
-        print(f"\n{name} ({demonstrator} demonstrations, {n_demos} samples): {', '.join(x for x in (expert, levels) if x)}")
+        levels = {"expert": ref.expert_reward.mean()} if len(ref) else {}
+        levels.update({f"BC {s}": ref[ref.setting == s].reward.mean() for s in ("original", "confounded") if (ref.setting == s).any()})
+        print(f"\n{name} ({demonstrator} demonstrations, {n_demos} samples): {', '.join(f'{k} {v:.1f}' for k, v in levels.items())}")
         width = max(9, part.prior.str.len().max() + 2)
         print(f"{'method':<18}{'prior':<{width}}{'budget':>8}{'seeds':>6}  {'reward':>16}  true graph")
         for r in curves(part, random=float("nan"), expert=float("nan")).itertuples():
             print(f"{r.method:<18}{r.prior:<{width}}{r.budget:>8.0f}{int(r.n_seeds):>6}  {r.reward_mean:>8.1f} ± {r.reward_se:<5.1f}  {true_graph_text(r.true_graph):>6}")
-        levels = {"expert": ref.expert_reward.mean()} if len(ref) else {}
-        levels.update({f"BC {s}": ref[ref.setting == s].reward.mean() for s in ("original", "confounded") if (ref.setting == s).any()})
         for learned in sorted(set(part.prior) - {"uniform"}):
             paired = paired_by_prior(part, learned)
             if len(paired):  # unif- vs disc-intervention on the seeds both ran
