@@ -23,10 +23,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from causalcore.atari import MAX_EPISODE_STEPS, evaluate_atari_expert
-from causalcore.envs import REGISTRY
-from causalcore.experts import Expert
-from causalcore.paths import PROJECT_ROOT
+from causalcore.data.experts import Expert
+from causalcore.data.paths import PROJECT_ROOT
+from causalcore.envs.atari import MAX_EPISODE_STEPS
+from causalcore.envs.atari_rollout import evaluate_atari_expert
+from causalcore.envs.environments import REGISTRY
 
 
 def checkpoints(folder: Path) -> list[tuple[int, Path]]:

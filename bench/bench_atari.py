@@ -24,12 +24,15 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from causalcore import atari
-from causalcore.bc import BCConfig
-from causalcore.data import load_demos
-from causalcore.envs import get_spec
-from causalcore.experts import ATARI_PPO, Expert, make_training_env
-from causalcore.paths import PROJECT_ROOT
+from causalcore.data.atari_demos import write_atari_demos
+from causalcore.data.demonstrations import load_demos
+from causalcore.data.experts import ATARI_PPO, Expert, make_training_env
+from causalcore.data.paths import PROJECT_ROOT
+from causalcore.envs.atari import make_eval_env, n_actions
+from causalcore.envs.atari_rollout import run_atari_episodes
+from causalcore.envs.environments import get_spec
+from causalcore.imitation.atari_cnn import ImitatorPolicy
+from causalcore.imitation.bc import BCConfig, train_atari_bc
 
 GAME = "pong"
 
@@ -53,7 +56,7 @@ def expert() -> tuple[Expert, str]:
 
 def raw_emulator(n_games: int, steps: int) -> float:
     """Agent steps/s of the bare AtariWrapper, ``n_games`` games stepped in turn, random actions."""
-    envs = [atari.make_eval_env(GAME) for _ in range(n_games)]
+    envs = [make_eval_env(GAME) for _ in range(n_games)]
     rng = np.random.default_rng(0)
     for i, env in enumerate(envs):
         env.reset(seed=i)
@@ -86,7 +89,7 @@ def main() -> None:
     exp, which = expert()
     with tempfile.TemporaryDirectory(prefix="ccil-bench-atari-") as tmp:
         start = time.perf_counter()
-        path = atari.write_atari_demos(GAME, exp.act, args.demos, seed=0, path=Path(tmp) / "demos.parquet")
+        path = write_atari_demos(GAME, exp.act, args.demos, seed=0, path=Path(tmp) / "demos.parquet")
         gen = args.demos / (time.perf_counter() - start)
         print(f"  demonstration generation ({which:>13}): {gen:8.0f} samples/s  ({path.stat().st_size / args.demos:.0f} B/sample on disk)")
         start = time.perf_counter()
@@ -96,13 +99,13 @@ def main() -> None:
     config = BCConfig(steps=args.bc_steps, batch_size=64)
     models = {}
     for setting in ("original", "confounded"):
-        result = atari.train_atari_bc(demos, setting, n_actions=atari.n_actions(GAME), config=config, seed=0)
+        result = train_atari_bc(demos, setting, n_actions=n_actions(GAME), config=config, seed=0)
         models[setting] = result.model
         print(f"  BC training, {setting:<10} (batch 64)      : {result.samples_per_second:8.0f} samples/s  (on [2, 32, 32] uint8)")
 
     start = time.perf_counter()
-    policy = atari.ImitatorPolicy(models["confounded"], "confounded")
-    episodes = atari.run_atari_episodes(GAME, policy, args.games, seed=0, max_steps=args.eval_steps, expert_view=False)
+    policy = ImitatorPolicy(models["confounded"], "confounded")
+    episodes = run_atari_episodes(GAME, policy, args.games, seed=0, max_steps=args.eval_steps, expert_view=False)
     steps = episodes.total_steps
     elapsed = time.perf_counter() - start
     raw = raw_emulator(args.games, 300)

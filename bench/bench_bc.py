@@ -1,4 +1,4 @@
-"""BC training throughput: causalcore.bc.train_bc against a bare torch loop on the same data.
+"""BC training throughput: causalcore.imitation.bc.train_bc against a bare torch loop on the same data.
 
 Prints samples/s for both; the gap is the cost of the graph-conditional input and bookkeeping.
 Run: .venv/bin/python bench/bench_bc.py
@@ -11,7 +11,7 @@ import time
 import numpy as np
 import torch
 
-from causalcore.bc import BCConfig, train_bc
+from causalcore.imitation.bc import BCConfig, train_bc
 
 
 def bare_loop(x: np.ndarray, y: np.ndarray, steps: int, batch: int, hidden: int) -> float:

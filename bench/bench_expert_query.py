@@ -16,9 +16,9 @@ import time
 import numpy as np
 import torch
 
-from causalcore.graphs import all_graphs
-from causalcore.intervention import per_sample_graph_losses
-from causalcore.policy import GraphConditionalMLP
+from causalcore.imitation.graph_conditional import GraphConditionalMLP
+from causalcore.search.graph_losses import per_sample_graph_losses
+from causalcore.search.graphs import all_graphs
 
 
 def main() -> None:

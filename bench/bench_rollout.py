@@ -12,9 +12,9 @@ import time
 import numpy as np
 import torch
 
-from causalcore.envs import make_env
-from causalcore.policy import GraphConditionalMLP, GraphPolicy
-from causalcore.rollout import run_episodes
+from causalcore.envs.environments import make_env
+from causalcore.envs.rollout import run_episodes
+from causalcore.imitation.graph_conditional import GraphConditionalMLP, GraphPolicy
 
 
 def raw_steps_per_second(env_name: str, steps: int) -> float:
@@ -42,9 +42,9 @@ def imitator_steps_per_second(env_name: str, setting: str, n_episodes: int) -> f
 
 def demo_steps_per_second(env_name: str, n_samples: int) -> float | None:
     """Expert demonstration generation (the shipped expert acting, transitions recorded)."""
-    from causalcore.demos import collect_demos
-    from causalcore.experts import load_expert, read_manifest
-    from causalcore.paths import experts_dir
+    from causalcore.data.collection import collect_demos
+    from causalcore.data.experts import load_expert, read_manifest
+    from causalcore.data.paths import experts_dir
 
     if env_name not in read_manifest(experts_dir()):
         return None

@@ -46,7 +46,7 @@ def main() -> None:
             wall = time.perf_counter() - start
             label = runner if runner == "threads" else f"dask ({args.workers} workers)"
             print(f"  {label:<18} {wall:7.1f} s wall")
-            from causalcore.tables import read_table
+            from causalcore.data.tables import read_table
 
             tables[runner] = read_table("diagnosis", out / "diagnosis").sort_values(["setting", "n_demos", "seed"]).reset_index(drop=True)
     same = tables["threads"].equals(tables["dask"])

@@ -78,8 +78,8 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("DO_NOT_TRACK", "1")
     # The embedded API starts in ~10 s on an idle laptop, far slower on a loaded one (default: 20 s).
     os.environ.setdefault("PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS", "180")
-    from causalcore.experts import ExpertError
-    from causalcore.tables import ResultsError
+    from causalcore.data.experts import ExpertError
+    from causalcore.data.tables import ResultsError
 
     try:
         args = build_parser().parse_args(argv)
@@ -95,7 +95,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def check_results_root(root: Path, must_exist: bool = False) -> Path:
     """Refuse to start on a results root holding unreadable Parquet files."""
-    from causalcore.data import read_parquet_metadata
+    from causalcore.data.demonstrations import read_parquet_metadata
 
     if must_exist and not root.is_dir():
         raise UsageError(f"results root {root} does not exist; run a study first or pass --out DIR")

@@ -65,11 +65,11 @@ def _common(parser: argparse.ArgumentParser) -> None:
 
 
 def _diagnosis_params(args, **overrides) -> dict:
-    from causalcore.demos import check_demonstrator
-    from causalcore.diagnosis import DiagnosisConfig
-    from causalcore.envs import get_spec
-    from causalcore.experts import verify_expert
-    from causalcore.paths import experts_dir, results_root
+    from causalcore.data.collection import check_demonstrator
+    from causalcore.data.experts import verify_expert
+    from causalcore.data.paths import experts_dir, results_root
+    from causalcore.envs.environments import get_spec
+    from causalcore.studies.diagnosis import DiagnosisConfig
 
     params = {**overrides}
     spec = get_spec(params["env"])
@@ -95,7 +95,7 @@ def _run_diagnosis(args, params: dict) -> int:
     started = time.perf_counter()
     result = diagnosis_flow.with_options(task_runner=make_task_runner(args.task_runner))(**params)
     print_diagnosis(result["summary"], result["verdict"])
-    from causalcore.paths import safe_name
+    from causalcore.data.paths import safe_name
 
     print(f"\nfigure: {result['figure']}\ntable:  {Path(params['out']) / 'diagnosis' / safe_name(params['env'])}")
     print(f"wall time: {time.perf_counter() - started:.1f} s")
@@ -172,9 +172,9 @@ def print_diagnosis(summary, verdict) -> None:
 
 
 def run_expert_train(args) -> int:
-    from causalcore.envs import get_spec
-    from causalcore.experts import expert_config, expert_folder, register_expert
-    from causalcore.paths import PROJECT_ROOT, experts_dir, safe_name
+    from causalcore.data.experts import expert_config, expert_folder, register_expert
+    from causalcore.data.paths import PROJECT_ROOT, experts_dir, safe_name
+    from causalcore.envs.environments import get_spec
     from tasks.experts import train_expert
 
     spec = get_spec(args.env)
@@ -194,8 +194,8 @@ def run_expert_train(args) -> int:
 
 
 def run_expert_eval(args) -> int:
-    from causalcore.experts import EXPERT_CONFIGS, evaluate_expert, load_expert
-    from causalcore.paths import experts_dir
+    from causalcore.data.experts import EXPERT_CONFIGS, evaluate_expert, load_expert
+    from causalcore.data.paths import experts_dir
 
     expert = load_expert(args.env, experts_dir(args.experts))
     n = args.episodes or (EXPERT_CONFIGS[args.env].eval_episodes if args.env in EXPERT_CONFIGS else 30)
@@ -208,9 +208,9 @@ def run_expert_eval(args) -> int:
 
 
 def run_results(args) -> int:
-    from causalcore.diagnosis import confusion_verdict, diagnosis_summary
-    from causalcore.paths import results_root
-    from causalcore.tables import read_table
+    from causalcore.data.paths import results_root
+    from causalcore.data.tables import read_table
+    from causalcore.studies.diagnosis import confusion_verdict, diagnosis_summary
 
     root = check_results_root(results_root(args.out), must_exist=True)
     if args.table == "diagnosis":
@@ -235,10 +235,10 @@ def run_results(args) -> int:
 
 def print_stored_interventions(root: Path, env: str | None) -> int:
     """Reward per method and budget, mean ± standard error over seeds, from the stored rows."""
-    from causalcore.intervention_study import curves, paired_by_prior
-    from causalcore.paths import safe_name
-    from causalcore.plots import prior_figure, save_figure
-    from causalcore.tables import read_table
+    from causalcore.data.paths import safe_name
+    from causalcore.data.tables import read_table
+    from causalcore.plots.figures import prior_figure, save_figure
+    from causalcore.studies.curves import curves, paired_by_prior
     from flows.intervention import true_graph_text
 
     # One study's seed can be stored by several runs (another expert, config or budget): the newest counts.

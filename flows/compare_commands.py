@@ -19,8 +19,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run_compare(args) -> int:
-    from causalcore.envs import get_spec
-    from causalcore.paths import results_root
+    from causalcore.data.paths import results_root
+    from causalcore.envs.environments import get_spec
 
     spec = get_spec(args.env)
     root = check_results_root(results_root(args.out), must_exist=True)

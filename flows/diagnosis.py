@@ -19,13 +19,13 @@ from prefect.artifacts import (
 from prefect.futures import as_completed
 from tqdm import tqdm
 
-from causalcore.bc import bc_config
-from causalcore.demos import check_demonstrator, default_demonstrator
-from causalcore.diagnosis import DiagnosisConfig, confusion_verdict, diagnosis_summary
-from causalcore.envs import SETTINGS
-from causalcore.paths import experts_dir as default_experts_dir
-from causalcore.paths import safe_name
-from causalcore.plots import diagnosis_figure, save_figure
+from causalcore.data.collection import check_demonstrator, default_demonstrator
+from causalcore.data.paths import experts_dir as default_experts_dir
+from causalcore.data.paths import safe_name
+from causalcore.envs.environments import SETTINGS
+from causalcore.imitation.bc import bc_config
+from causalcore.plots.figures import diagnosis_figure, save_figure
+from causalcore.studies.diagnosis import DiagnosisConfig, confusion_verdict, diagnosis_summary
 from flows.shared import artifact_key, demos_path, expert_sha, recorded_tag
 from tasks.bc import clone_and_score_task
 from tasks.cache import short_hash, under
@@ -59,7 +59,7 @@ def diagnosis_flow(
 ) -> dict:
     """Clone imitators from the expert in the original and confounded settings; write the table and Fig 3.3.
 
-    ``demonstrator``: "greedy" or "sampled" expert actions in the demonstrations (default per env, causalcore.demos).
+    ``demonstrator``: "greedy" or "sampled" expert actions in the demonstrations (default per env, causalcore.data.collection).
     """
     demonstrator = check_demonstrator(demonstrator or default_demonstrator(env), env)
     config = DiagnosisConfig(
@@ -147,7 +147,7 @@ def publish(env: str, summary, verdict, figure: Path, config: DiagnosisConfig, r
 
 def reproduce_command(env: str, config: DiagnosisConfig, root: Path, demonstrator: str = "greedy") -> str:
     """The ``ccil diagnose`` command of this run, or the flow call where the CLI has no flag for a setting."""
-    from causalcore.bc import bc_config
+    from causalcore.imitation.bc import bc_config
 
     sizes = ",".join(str(n) for n in config.sizes)
     default_bc = bc_config(env, {"steps": config.bc.steps})

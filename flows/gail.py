@@ -12,8 +12,8 @@ from pathlib import Path
 
 from prefect.futures import PrefectFuture
 
-from causalcore.envs import SETTINGS
-from causalcore.gail import default_steps, gail_config
+from causalcore.envs.environments import SETTINGS
+from causalcore.imitation.gail_config import default_steps, gail_config
 from flows.shared import recorded_tag
 from tasks.cache import short_hash, under
 from tasks.gail import gail_rows_task

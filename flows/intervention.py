@@ -26,25 +26,24 @@ from prefect.artifacts import (
 )
 from prefect.futures import as_completed
 
-from causalcore.atari import MAX_EPISODE_STEPS
-from causalcore.bc import bc_config
-from causalcore.demos import check_demonstrator, default_demonstrator
-from causalcore.discovery import discovery_config
-from causalcore.envs import get_spec, true_graph
-from causalcore.graphs import to_bits
-from causalcore.intervention_study import (
+from causalcore.data.collection import check_demonstrator, default_demonstrator
+from causalcore.data.paths import experts_dir as default_experts_dir
+from causalcore.data.tables import read_parquet
+from causalcore.envs.atari import MAX_EPISODE_STEPS
+from causalcore.envs.environments import get_spec, true_graph
+from causalcore.imitation.bc import bc_config
+from causalcore.plots.figures import discovery_figure, intervention_figure, save_figure
+from causalcore.representation.vae_training import VAEConfig
+from causalcore.search.discovery import discovery_config
+from causalcore.search.graphs import to_bits
+from causalcore.studies.curves import budget_to_reach, curves
+from causalcore.studies.interventions import (
     DEFAULT_METHODS,
     LATENT_METHODS,
     METHODS,
     NO_BUDGET,
     PRIORS,
-    budget_to_reach,
-    curves,
 )
-from causalcore.paths import experts_dir as default_experts_dir
-from causalcore.plots import discovery_figure, intervention_figure, save_figure
-from causalcore.tables import read_parquet
-from causalcore.vae import VAEConfig
 from flows.gail import submit_gail
 from flows.shared import artifact_key, demos_path, expert_sha, recorded_tag
 from tasks.bc import clone_and_score_task
@@ -124,7 +123,7 @@ def intervention_flow(
     ``discovery``: DiscoveryConfig overrides) and q(G) is the searches' prior.
     Atari: the state variables are ``latent_dim`` VAE latents (``vae``: VAEConfig overrides).
     ``demonstrator``: "greedy" or "sampled" expert actions in the demonstrations (default per env,
-    causalcore.demos); the expert's labels for queries and DAgger are always its greedy actions.
+    causalcore.data.collection); the expert's labels for queries and DAgger are always its greedy actions.
     """
     demonstrator = check_demonstrator(demonstrator or default_demonstrator(env), env)
     recorded = recorded_tag(demonstrator)
@@ -258,7 +257,7 @@ def intervention_flow(
 def discovery_lines(rows: pd.DataFrame) -> list[str]:
     """What the learned q(G) says, over seeds (the ``discovery`` rows): mass on the true graph and on
     the nuisance-free graphs, beside the uniform prior and the sparsity prior alone; the mode."""
-    from causalcore.diagnosis import standard_error
+    from causalcore.studies.statistics import standard_error
 
     def mean_se(column: str) -> str:
         return f"{rows[column].mean():.3f} ± {standard_error(rows[column]):.3f}"

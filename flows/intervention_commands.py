@@ -40,7 +40,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def parse_methods(text: str, image: bool = False) -> list[str]:
-    from causalcore.intervention_study import DEFAULT_METHODS, LATENT_METHODS, METHODS
+    from causalcore.studies.interventions import DEFAULT_METHODS, LATENT_METHODS, METHODS
 
     # "all" leaves GAIL out: thousands of episodes, CPU-minutes per seed and setting; name it to run it.
     # On Atari it is what runs over VAE latents.
@@ -53,10 +53,10 @@ def parse_methods(text: str, image: bool = False) -> list[str]:
 
 
 def run_intervene(args) -> int:
-    from causalcore.demos import check_demonstrator
-    from causalcore.envs import get_spec
-    from causalcore.experts import verify_expert
-    from causalcore.paths import experts_dir, results_root
+    from causalcore.data.collection import check_demonstrator
+    from causalcore.data.experts import verify_expert
+    from causalcore.data.paths import experts_dir, results_root
+    from causalcore.envs.environments import get_spec
     from flows.runners import make_task_runner
 
     spec = get_spec(args.env)

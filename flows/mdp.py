@@ -12,16 +12,16 @@ from pathlib import Path
 from prefect import flow
 from prefect.artifacts import create_markdown_artifact, create_table_artifact
 
-from causalcore.confusing_mdp import (
+from causalcore.data.tables import read_parquet, read_table
+from causalcore.envs.confusing_mdp import (
     CONFUSED_DEMO_MIN,
     CONFUSED_ROLLOUT_MAX,
     ConfusingMDP,
     causally_confused,
     check_grid,
 )
-from causalcore.mdp_plots import fig_2_5, fig_2_6
-from causalcore.plots import save_figure
-from causalcore.tables import read_parquet, read_table
+from causalcore.plots.figures import save_figure
+from causalcore.plots.mdp import fig_2_5, fig_2_6
 from tasks.cache import short_hash, under
 from tasks.mdp import confusing_mdp_grid, confusing_mdp_summary, confusing_mdp_trajectories
 

@@ -30,7 +30,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run_mdp(args) -> int:
-    from causalcore.confusing_mdp import ConfusingMDP, check_grid
+    from causalcore.envs.confusing_mdp import ConfusingMDP, check_grid
 
     mdp = ConfusingMDP(flip_prob=args.flip_prob)  # one-line ValueError on a bad flip probability
     if (args.alpha is None) != (args.beta is None):
@@ -43,7 +43,7 @@ def run_mdp(args) -> int:
     resolution = 101 if args.resolution is None else args.resolution
     half_range = 10.0 if args.half_range is None else args.half_range
     check_grid(resolution, half_range)
-    from causalcore.paths import results_root
+    from causalcore.data.paths import results_root
 
     root = check_results_root(results_root(args.out))
     from flows.mdp import confusing_mdp_flow
@@ -61,7 +61,7 @@ def run_mdp(args) -> int:
 
 
 def print_one_imitator(mdp, alpha: float, beta: float) -> int:
-    from causalcore.confusing_mdp import evaluate
+    from causalcore.envs.confusing_mdp import evaluate
 
     metrics = evaluate(mdp, alpha, beta)
     print(f"imitator sigmoid({alpha:g} P + {beta:g} L), flip probability {mdp.flip_prob:g}, exact stationary values:")
@@ -73,8 +73,12 @@ def print_one_imitator(mdp, alpha: float, beta: float) -> int:
 
 def print_mdp_results(root: str | Path) -> None:
     """``ccil results mdp``: the stored grid at a few landmark imitators (nearest grid point), its worst, its confused share."""
-    from causalcore.confusing_mdp import CONFUSED_DEMO_MIN, CONFUSED_ROLLOUT_MAX, causally_confused
-    from causalcore.tables import read_table
+    from causalcore.data.tables import read_table
+    from causalcore.envs.confusing_mdp import (
+        CONFUSED_DEMO_MIN,
+        CONFUSED_ROLLOUT_MAX,
+        causally_confused,
+    )
 
     root = Path(root)
     grid = read_table("confusing_mdp", root / "confusing_mdp")

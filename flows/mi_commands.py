@@ -23,10 +23,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run_mi(args) -> int:
-    from causalcore.demos import check_demonstrator, default_demonstrator
-    from causalcore.envs import get_spec
-    from causalcore.experts import verify_expert
-    from causalcore.paths import experts_dir, results_root
+    from causalcore.data.collection import check_demonstrator, default_demonstrator
+    from causalcore.data.experts import verify_expert
+    from causalcore.data.paths import experts_dir, results_root
+    from causalcore.envs.environments import get_spec
 
     spec = get_spec(args.env)
     if spec.state == "image":
@@ -52,7 +52,7 @@ def run_mi(args) -> int:
 
 
 def print_table(env: str, rows: list[dict]) -> None:
-    from causalcore.mutual_information import THESIS_TABLE_4_1
+    from causalcore.representation.mutual_information import THESIS_TABLE_4_1
 
     thesis = env == "mountaincar"
     header = f"\n{'variable':<16}{'cause':<8}{'I(X;A) bits':>13}{'I(X;A|S_t-1,A_t-1) bits':>26}"

@@ -59,7 +59,7 @@ def run_server(args) -> int:
 def run_serve(args) -> int:
     from prefect import serve
 
-    from causalcore.paths import experts_dir, results_root
+    from causalcore.data.paths import experts_dir, results_root
 
     if args.limit is not None and args.limit <= 0:
         raise UsageError(f"--limit must be positive, got {args.limit}")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from causalcore.paths import safe_name
+from causalcore.data.paths import safe_name
 
 
 def expert_sha(entry: dict) -> str:

@@ -7,11 +7,11 @@ from pathlib import Path
 import pyarrow as pa
 from prefect import task
 
-from causalcore.bc import BCConfig
-from causalcore.data import load_demos
-from causalcore.diagnosis import clone_and_score
-from causalcore.policy import save_policy
-from causalcore.tables import write_rows
+from causalcore.data.demonstrations import load_demos
+from causalcore.data.tables import write_rows
+from causalcore.imitation.bc import BCConfig
+from causalcore.imitation.serialize import save_policy
+from causalcore.studies.diagnosis import clone_and_score
 from tasks.cache import CACHED
 
 

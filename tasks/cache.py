@@ -26,18 +26,33 @@ SNAPSHOT: dict[str, bytes] = {
     ".".join(["causalcore", *path.relative_to(LIBRARY).with_suffix("").parts]).removesuffix(".__init__"): path.read_bytes()
     for path in sorted(LIBRARY.rglob("*.py"))
 }
+PACKAGES = {".".join(["causalcore", *path.parent.relative_to(LIBRARY).parts]) for path in LIBRARY.rglob("__init__.py")}
 
 
-def _imported_modules(source: bytes) -> set[str]:
-    """The causalcore modules a source imports anywhere (function-level imports included), by name."""
+def _imported_modules(source: bytes, package: str = "") -> set[str]:
+    """The causalcore modules a source imports anywhere (function-level imports included), by name.
+
+    ``package`` resolves relative imports (``from .graphs import ...`` inside ``causalcore.search``).
+    Importing ``causalcore.search.graphs`` runs the ``__init__`` of ``causalcore`` and of
+    ``causalcore.search`` too: those count as well.
+    """
     found = set()
     for node in ast.walk(ast.parse(source)):
         if isinstance(node, ast.Import):
             found.update(alias.name for alias in node.names)
-        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-            found.add(node.module)
-            found.update(f"{node.module}.{alias.name}" for alias in node.names)  # `from causalcore import experts`
+        elif isinstance(node, ast.ImportFrom):
+            module = node.module or ""
+            if node.level:
+                parts = package.split(".")[: len(package.split(".")) - node.level + 1]
+                module = ".".join(parts + ([module] if module else []))
+            found.add(module)
+            found.update(f"{module}.{alias.name}" for alias in node.names)  # `from causalcore.search import graphs`
+    found |= {".".join(name.split(".")[:i]) for name in found for i in range(1, name.count(".") + 1)}
     return found & SNAPSHOT.keys()
+
+
+def _package_of(name: str) -> str:
+    return name if name in PACKAGES else name.rpartition(".")[0]
 
 
 @functools.cache
@@ -52,7 +67,7 @@ def library_digest(path: str) -> str:
         name = todo.pop()
         if name not in seen:
             seen.add(name)
-            todo.extend(_imported_modules(SNAPSHOT[name]))
+            todo.extend(_imported_modules(SNAPSHOT[name], _package_of(name)))
     digest = hashlib.sha256()
     for name in sorted(seen):
         digest.update(name.encode() + SNAPSHOT[name])

@@ -10,8 +10,8 @@ import pandas as pd
 from prefect import task
 from prefect.cache_policies import NO_CACHE
 
-from causalcore.comparison import comparison_rows, comparison_table, markdown_table
-from causalcore.tables import read_table, write_rows
+from causalcore.data.tables import read_table, write_rows
+from causalcore.studies.comparison import comparison_rows, comparison_table, markdown_table
 
 
 @task(name="compare", task_run_name="compare-{env}", cache_policy=NO_CACHE)

@@ -6,11 +6,11 @@ from pathlib import Path
 
 from prefect import task
 
-from causalcore import experts as core_experts
-from causalcore.atari import write_atari_demos
-from causalcore.data import save_demos
-from causalcore.demos import collect_demos, demonstrator_policy
-from causalcore.envs import get_spec
+from causalcore.data import experts as core_experts
+from causalcore.data.atari_demos import write_atari_demos
+from causalcore.data.collection import collect_demos, demonstrator_policy
+from causalcore.data.demonstrations import save_demos
+from causalcore.envs.environments import get_spec
 from tasks.cache import CACHED
 
 
@@ -20,7 +20,7 @@ def generate_demos(
 ) -> str:
     """``role`` is "train" or "test" (held-out); the path names the expert's checksum.
 
-    ``demonstrator``: the expert acting greedily or sampling its policy (causalcore.demos).
+    ``demonstrator``: the expert acting greedily or sampling its policy (causalcore.data.collection).
     """
     expert = core_experts.load_expert(env, experts_dir)
     act = demonstrator_policy(expert, demonstrator, seed)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from prefect import task
 
-from causalcore import experts as core
+from causalcore.data import experts as core
 from tasks.cache import CACHED
 from tasks.progress import progress_bar
 

@@ -5,10 +5,11 @@ from __future__ import annotations
 import pyarrow as pa
 from prefect import task
 
-from causalcore.data import load_demos
-from causalcore.gail import gail_config, gail_rows
-from causalcore.intervention_study import StudyContext
-from causalcore.tables import write_rows
+from causalcore.data.demonstrations import load_demos
+from causalcore.data.tables import write_rows
+from causalcore.imitation.gail import gail_rows
+from causalcore.imitation.gail_config import gail_config
+from causalcore.studies.interventions import StudyContext
 from tasks.cache import CACHED
 
 # Beside the schema's columns: GAIL's environment steps, and how the demonstrations were recorded.

@@ -7,23 +7,20 @@ from pathlib import Path
 import pyarrow as pa
 from prefect import task
 
-from causalcore import intervention_study as study
-from causalcore.bc import BCConfig, train_bc
-from causalcore.data import load_demos
-from causalcore.diagnosis import n_action_outputs
-from causalcore.discovery import (
-    DiscoveryConfig,
-    discovery_label,
-    graph_mass,
-    load_discovery,
-    save_discovery,
-)
-from causalcore.discovery import fit_discovery as fit_variational_discovery
-from causalcore.envs import state_dims, true_graph
-from causalcore.experts import load_expert
-from causalcore.latents import LatentAtari, latent_states
-from causalcore.policy import load_policy, save_policy
-from causalcore.tables import write_rows
+from causalcore.data.demonstrations import load_demos
+from causalcore.data.experts import load_expert
+from causalcore.data.tables import write_rows
+from causalcore.envs.environments import state_dims, true_graph
+from causalcore.imitation.bc import BCConfig, train_bc
+from causalcore.imitation.serialize import load_policy, save_policy
+from causalcore.representation.latents import LatentAtari, latent_states
+from causalcore.search.discovery import DiscoveryConfig, discovery_label
+from causalcore.search.discovery import fit_discovery as fit_variational_discovery
+from causalcore.search.discovery_serialize import load_discovery, save_discovery
+from causalcore.search.graph_mass import graph_mass
+from causalcore.studies import curves
+from causalcore.studies import interventions as study
+from causalcore.studies.diagnosis import n_action_outputs
 from tasks.cache import CACHED
 
 
@@ -99,8 +96,8 @@ def intervention_rows(
     """
     latents = None
     if vae is not None:
-        from causalcore.atari import MAX_EPISODE_STEPS
-        from causalcore.vae import load_vae
+        from causalcore.envs.atari import MAX_EPISODE_STEPS
+        from causalcore.representation.vae_serialize import load_vae
 
         latents = LatentAtari(env, load_vae(vae["vae_path"]), max_steps=budget.get("max_steps", MAX_EPISODE_STEPS))
     ctx = study.StudyContext(
@@ -140,4 +137,4 @@ def intervention_rows(
 @task(name="random-return", task_run_name="random-{env}-seed{seed}", **CACHED)
 def random_return(env: str, n_episodes: int, seed: int, start: str, max_steps: int | None = None) -> float:
     """R_random; ``max_steps`` caps Atari games (None: full games)."""
-    return study.random_return(env, n_episodes, seed, start, max_steps=max_steps)
+    return curves.random_return(env, n_episodes, seed, start, max_steps=max_steps)

@@ -4,7 +4,7 @@
 the grid's cache key also says whether that file still holds this grid: a run
 with another flip probability overwrites it, and a later run with the first
 parameters must then recompute rather than trust its cached path. The other
-tasks' keys cover the source of ``causalcore.confusing_mdp`` (TASK_SOURCE sees
+tasks' keys cover the source of ``causalcore.envs.confusing_mdp`` (TASK_SOURCE sees
 only the task's own lines).
 """
 
@@ -23,11 +23,11 @@ import pyarrow.parquet as pq
 from prefect import task
 from prefect.cache_policies import CachePolicy
 
-from causalcore import confusing_mdp as core
-from causalcore.tables import write_parquet_atomic, write_rows
+from causalcore.data.tables import write_parquet_atomic, write_rows
+from causalcore.envs import confusing_mdp as core
 from tasks.cache import CACHE_POLICY, CACHED
 
-# Fig 2.5 data (not a results table of DESIGN.md, so not in causalcore.tables.SCHEMAS).
+# Fig 2.5 data (not a results table of DESIGN.md, so not in causalcore.data.tables.SCHEMAS).
 TRAJECTORY_SCHEMA = pa.schema(
     [("policy", pa.string()), ("t", pa.int64()), ("person", pa.bool_()), ("light", pa.bool_()), ("brake", pa.bool_())]
 )
@@ -36,7 +36,7 @@ _PROBES = 16  # grid rows recomputed to check that the file on disk is this grid
 
 @dataclass
 class CoreSource(CachePolicy):
-    """Key part: the source of ``causalcore.confusing_mdp``."""
+    """Key part: the source of ``causalcore.envs.confusing_mdp``."""
 
     def compute_key(self, task_ctx, inputs: dict[str, Any], flow_parameters: dict[str, Any], **kwargs: Any) -> str | None:
         return hashlib.sha256(inspect.getsource(core).encode()).hexdigest()

@@ -5,9 +5,9 @@ from __future__ import annotations
 import pyarrow as pa
 from prefect import task
 
-from causalcore.data import load_demos
-from causalcore.mutual_information import table_4_1_rows
-from causalcore.tables import write_rows
+from causalcore.data.demonstrations import load_demos
+from causalcore.data.tables import write_rows
+from causalcore.studies.mutual_information_table import table_4_1_rows
 from tasks.cache import CACHED
 
 

@@ -6,29 +6,27 @@ from pathlib import Path
 
 from prefect import task
 
-from causalcore.atari import n_actions
-from causalcore.data import load_demos, save_demos
-from causalcore.latents import latent_action_information, latent_demos
-from causalcore.plots import save_figure
-from causalcore.vae import (
-    VAEConfig,
+from causalcore.data.demonstrations import load_demos, save_demos
+from causalcore.envs.atari import n_actions
+from causalcore.plots.figures import save_figure
+from causalcore.plots.vae import reconstruction_figure, traversal_figure
+from causalcore.representation.latents import latent_action_information, latent_demos
+from causalcore.representation.vae import (
     decode,
     encode,
     latent_traversal,
-    load_vae,
     pixel_variance,
     reconstruction_mse,
-    save_vae,
-    train_vae,
 )
-from causalcore.vae_plots import reconstruction_figure, traversal_figure
+from causalcore.representation.vae_serialize import load_vae, save_vae
+from causalcore.representation.vae_training import VAEConfig, train_vae
 from tasks.cache import CACHED
 
 CHECK_FRAMES = 2000  # states the reconstruction error and the latents' information are measured on
 
 
 def _draw(frames, setting: str, env: str) -> dict:
-    """``prev_action``/``n_actions`` keywords of causalcore.vae: the digit drawn in the confounded setting."""
+    """``prev_action``/``n_actions`` keywords of causalcore.representation.vae: the digit drawn in the confounded setting."""
     return dict(prev_action=frames.prev_action[:, 0], n_actions=n_actions(env)) if setting == "confounded" else {}
 
 
@@ -60,7 +58,7 @@ def vae_figures(env: str, setting: str, vae: dict, frames_path: str, n_frames: i
     picks = [int(i) for i in range(0, len(frames), max(1, len(frames) // 6))][:6]
     shown = frames.obs[picks]
     if draw:
-        from causalcore.atari import imitator_states
+        from causalcore.envs.atari import imitator_states
 
         shown = imitator_states(shown, draw["prev_action"][picks], "confounded", draw["n_actions"])
     folder = Path(figures_dir)
@@ -83,7 +81,7 @@ def vae_figures(env: str, setting: str, vae: dict, frames_path: str, n_frames: i
 
 @task(name="encode-demos", task_run_name="latents-{env}-{setting}-n{n_demos}-seed{seed}", **CACHED)
 def encode_demos(env: str, setting: str, n_demos: int, seed: int, train_path: str, vae: dict, out_path: str) -> str:
-    """Frame demonstrations as latent ones (``causalcore.latents.latent_demos``), written to ``out_path``."""
+    """Frame demonstrations as latent ones (``causalcore.representation.latents.latent_demos``), written to ``out_path``."""
     frames = load_demos(train_path, max_rows=n_demos)
     demos = latent_demos(frames, load_vae(vae["vae_path"]), setting=setting, n_actions=n_actions(env))
     Path(out_path).parent.mkdir(parents=True, exist_ok=True)

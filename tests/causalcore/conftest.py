@@ -10,8 +10,8 @@ def untrained_expert():
     """A PPO CnnPolicy expert for Pong (untrained: the pipeline is under test, not the score)."""
     from stable_baselines3 import PPO
 
-    from causalcore.envs import get_spec
-    from causalcore.experts import ATARI_PPO, Expert, make_training_env
+    from causalcore.data.experts import ATARI_PPO, Expert, make_training_env
+    from causalcore.envs.environments import get_spec
 
     venv = make_training_env(get_spec("pong"), replace(ATARI_PPO, n_envs=1), seed=0)
     model = PPO("CnnPolicy", venv, seed=0, device="cpu", n_steps=64, batch_size=64)

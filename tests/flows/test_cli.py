@@ -5,7 +5,7 @@ import shutil
 
 import pytest
 
-from causalcore.paths import experts_dir
+from causalcore.data.paths import experts_dir
 from flows.cli import main
 
 
@@ -90,7 +90,7 @@ def test_latent_interventions_refuse_what_they_cannot_run(capsys, tmp_path, argv
 def test_stored_interventions_of_two_demonstrators_are_printed_apart(capsys, tmp_path):
     import pyarrow as pa
 
-    from causalcore.tables import write_rows
+    from causalcore.data.tables import write_rows
 
     def rows(demonstrator, reward):
         return [dict(env="hopper", method="dropout", prior="uniform", seed=seed, n_demos=100, n_episodes=0, n_queries=0,
@@ -110,7 +110,7 @@ def test_stored_interventions_of_two_demonstrators_are_printed_apart(capsys, tmp
 
 
 def test_stored_searches_under_both_priors_get_a_figure_on_their_common_seeds(capsys, tmp_path):
-    from causalcore.tables import write_rows
+    from causalcore.data.tables import write_rows
 
     def rows(prior, seeds):
         return [dict(env="mountaincar", method="policy-execution", prior=prior, seed=seed, n_demos=100, n_episodes=e, n_queries=0,
@@ -138,7 +138,7 @@ def test_stored_searches_under_both_priors_get_a_figure_on_their_common_seeds(ca
 
 
 def test_stored_diagnoses_of_two_start_distributions_are_printed_apart(capsys, tmp_path):
-    from causalcore.tables import write_rows
+    from causalcore.data.tables import write_rows
 
     def rows(start, reward):
         return [dict(env="mountaincar", setting=setting, n_demos=100, seed=seed, train_loss=0.1, test_loss=0.2, reward=reward + seed,

@@ -3,9 +3,9 @@
 import pyarrow.parquet as pq
 import pytest
 
-from causalcore.comparison import METHODS
-from causalcore.paths import experts_dir
-from causalcore.tables import read_table
+from causalcore.data.paths import experts_dir
+from causalcore.data.tables import read_table
+from causalcore.studies.comparison import METHODS
 from flows.cli import main
 
 TINY_GAIL = dict(n_envs=2, n_steps=64, batch_size=64, n_epochs=1, disc_updates=2, disc_batch_size=64)

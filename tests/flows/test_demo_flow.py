@@ -2,8 +2,8 @@
 
 import pytest
 
-from causalcore.paths import experts_dir
-from causalcore.tables import read_table
+from causalcore.data.paths import experts_dir
+from causalcore.data.tables import read_table
 
 
 @pytest.mark.usefixtures("prefect_harness")

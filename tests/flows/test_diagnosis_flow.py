@@ -3,8 +3,8 @@
 import pandas as pd
 import pytest
 
-from causalcore.paths import experts_dir
-from causalcore.tables import SCHEMAS, read_table
+from causalcore.data.paths import experts_dir
+from causalcore.data.tables import SCHEMAS, read_table
 
 TINY = dict(env="mountaincar", sizes=[40, 80], seeds=2, start="standard", n_eval_episodes=2, n_test=200, bc={"steps": 30})
 

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from causalcore.discovery import load_discovery
-from causalcore.graphs import all_graphs, from_bits, to_bits
-from causalcore.paths import experts_dir
-from causalcore.tables import read_table
+from causalcore.data.paths import experts_dir
+from causalcore.data.tables import read_table
+from causalcore.search.discovery_serialize import load_discovery
+from causalcore.search.graphs import all_graphs, from_bits, to_bits
 
 
 @pytest.mark.usefixtures("prefect_harness")

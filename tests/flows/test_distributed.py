@@ -7,8 +7,8 @@ flow's API.
 
 import pandas as pd
 
-from causalcore.paths import experts_dir
-from causalcore.tables import read_table
+from causalcore.data.paths import experts_dir
+from causalcore.data.tables import read_table
 
 TINY = dict(env="mountaincar", sizes=[40, 80], seeds=2, start="standard", n_eval_episodes=2, n_test=200, bc={"steps": 30})
 KEYS = ["setting", "n_demos", "seed"]

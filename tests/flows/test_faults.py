@@ -24,8 +24,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from causalcore.paths import experts_dir
-from causalcore.tables import read_table
+from causalcore.data.paths import experts_dir
+from causalcore.data.tables import read_table
 from flows.cli import main
 
 ROOT = Path(__file__).resolve().parents[2]

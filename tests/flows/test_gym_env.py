@@ -6,8 +6,8 @@ a filesystem-safe name; the manifest is keyed by the name the user typed.
 
 import json
 
-from causalcore.experts import expert_folder, load_expert, verify_expert
-from causalcore.tables import read_table
+from causalcore.data.experts import expert_folder, load_expert, verify_expert
+from causalcore.data.tables import read_table
 from flows.cli import main
 
 ENV = "gym:CartPole-v1"

@@ -3,8 +3,8 @@
 import pyarrow.parquet as pq
 import pytest
 
-from causalcore import confusing_mdp as cm
-from causalcore.tables import SCHEMAS, read_table
+from causalcore.data.tables import SCHEMAS, read_table
+from causalcore.envs import confusing_mdp as cm
 from flows.cli import main
 
 TINY = dict(resolution=5, half_range=4.0, trajectory_steps=60, seed=1)

@@ -6,8 +6,8 @@ import json
 
 import pytest
 
-from causalcore.paths import experts_dir
-from causalcore.tables import SCHEMAS, read_parquet
+from causalcore.data.paths import experts_dir
+from causalcore.data.tables import SCHEMAS, read_parquet
 
 
 def _has_expert(env: str) -> bool:

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from causalcore.paths import experts_dir
+from causalcore.data.paths import experts_dir
 from flows.cli import main
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -143,7 +143,7 @@ def test_a_served_deployment_runs_a_tiny_sweep_through_the_api(tmp_path):
     from prefect.deployments import run_deployment
     from prefect.settings import PREFECT_API_URL, temporary_settings
 
-    from causalcore.tables import read_table
+    from causalcore.data.tables import read_table
 
     port = _free_port()
     url = f"http://127.0.0.1:{port}/api"

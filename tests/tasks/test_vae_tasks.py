@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from causalcore.data import Demonstrations, load_demos, save_demos
-from causalcore.policy import load_policy
-from causalcore.vae import VAEConfig, load_vae
+from causalcore.data.demonstrations import Demonstrations, load_demos, save_demos
+from causalcore.imitation.serialize import load_policy
+from causalcore.representation.vae_serialize import load_vae
+from causalcore.representation.vae_training import VAEConfig
 from tasks.interventions import train_graph_policy
 from tasks.vae import encode_demos, fit_vae, vae_figures
 

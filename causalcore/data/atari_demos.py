@@ -1,0 +1,114 @@
+"""Atari demonstrations: the expert's games written to Parquet game by game, as un-drawn 32x32 frame pairs.
+
+Both settings share the file: the confounded state is drawn from it per batch
+(``causalcore.envs.atari.imitator_states``), so their comparison is paired.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+
+from causalcore.data.demonstrations import Demonstrations, demo_schema
+from causalcore.envs.atari import (
+    MAX_EPISODE_STEPS,
+    STATE_SHAPE,
+    check_image_env,
+    check_start,
+    pair_frames,
+)
+from causalcore.envs.atari_rollout import EpisodeTrace, _drive, _Slot
+
+
+def frame_demo_schema():
+    """The demonstration schema for frames: uint8 obs [2, 32, 32], one discrete previous action."""
+    schema = demo_schema(STATE_SHAPE, np.uint8, 1, True)
+    note = b"state t = (frame[t-1], frame[t]), state 0 = (frame[0], frame[0]); no digit drawn"
+    return schema.with_metadata({**schema.metadata, b"frames": note})
+
+
+def _episode_demos(trace: EpisodeTrace, rows: int) -> Demonstrations:
+    t = min(rows, len(trace.action))
+    return Demonstrations(
+        episode=np.full(t, trace.episode, dtype=np.int32),
+        step=np.arange(t, dtype=np.int32),
+        obs=pair_frames(trace.frames[:t]),  # [t, 2, 32, 32]
+        prev_action=trace.prev_action[:t, None].astype(np.float32),  # [t, 1]
+        action=trace.action[:t],
+        reward=trace.reward[:t],
+    )
+
+
+def write_atari_demos(
+    env: str,
+    act: Callable[[np.ndarray], np.ndarray],
+    n_samples: int,
+    seed: int,
+    path: str | Path,
+    *,
+    start: str = "standard",
+    max_steps: int = MAX_EPISODE_STEPS,
+    max_parallel: int = 16,
+    samples_per_game: int = 1000,
+    progress: Callable[[int], None] | None = None,
+) -> Path:
+    """Write ``n_samples`` expert samples from whole games to Parquet, episode by episode.
+
+    ``act`` maps the expert's frames [B, 84, 84, 4] to actions (``Expert.act``).
+    Each finished game is appended as it ends (the samples never sit in memory
+    together) to a temporary file, renamed into place once complete; the last
+    game is cut at ``n_samples`` rows, so sizes are prefixes of whole games.
+    One emulator runs per ``samples_per_game`` requested samples (at most
+    ``max_parallel``), and a new game starts only while the games written and
+    running may still fall short of ``n_samples`` (little is played in vain).
+    """
+    check_image_env(env)
+    check_start(start)
+    if n_samples <= 0:
+        raise ValueError(f"the number of demonstrations must be positive, got {n_samples}")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    schema = frame_demo_schema()
+    written = 0
+    launched = 0
+    lengths: list[int] = []
+
+    def next_episode(running: list[_Slot]) -> int | None:
+        nonlocal launched
+        typical = int(np.mean(lengths)) if lengths else 0  # a running game will likely last this long
+        if written + sum(max(s.length, typical) for s in running) >= n_samples:
+            return None
+        launched += 1
+        return launched - 1
+
+    try:
+        # zstd without dictionaries: pixels gain nothing from a dictionary, and write ~3x faster without.
+        with pq.ParquetWriter(tmp, schema, compression="zstd", use_dictionary=False) as writer:
+
+            def finish(slot: _Slot, trace: EpisodeTrace | None) -> bool:
+                nonlocal written
+                lengths.append(slot.length)
+                part = _episode_demos(trace, n_samples - written)
+                writer.write_table(part.to_arrow().replace_schema_metadata(schema.metadata))
+                written += len(part)
+                if progress is not None:
+                    progress(len(part))
+                return written >= n_samples
+
+            n_slots = max(1, min(max_parallel, -(-n_samples // samples_per_game)))
+            act_fn = lambda obs: act(obs.expert_frames)  # noqa: E731
+            _drive(env, act_fn, n_slots, seed * 7919, next_episode, finish, max_steps=max_steps, record=True)
+        if written < n_samples:
+            raise RuntimeError(f"{env}: collected {written} of {n_samples} demonstrations")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path

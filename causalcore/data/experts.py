@@ -1,0 +1,463 @@
+"""Experts: per-environment algorithm and hyperparameters, training, verified loading.
+
+As in the thesis: DQN for MountainCar, TRPO for Hopper, PPO for Atari, each
+with the RL-zoo hyperparameters. Trained experts ship under ``experts/`` with
+a manifest holding the checksum of every file (model archives contain
+pickles, so nothing is loaded before its checksum matches), the training
+steps and seed, and the evaluation return.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from causalcore.data.paths import safe_name
+from causalcore.envs.environments import EnvSpec, get_spec, make_env
+from causalcore.envs.rollout import Episodes, run_episodes
+
+MODEL_FILE = "model.zip"
+NORM_FILE = "obs_norm.npz"
+
+
+class ExpertError(ValueError):
+    """An expert is missing, corrupted, or belongs to another environment."""
+
+
+@dataclass(frozen=True)
+class ExpertConfig:
+    algo: str
+    steps: int
+    n_envs: int = 1
+    normalize_obs: bool = False
+    hyperparams: dict = field(default_factory=dict)
+    eval_episodes: int = 100
+    linear_decay: tuple[str, ...] = ()  # hyperparameters decayed linearly to zero
+    # Keep the best of periodic evaluations (as the RL zoo's EvalCallback does), not the last policy:
+    # DQN on MountainCar oscillates between good and poor greedy policies late in training.
+    keep_best_every: int = 0
+    keep_best_episodes: int = 50  # episodes per periodic evaluation: 20 select lucky policies too often
+
+
+def _linear(start: float) -> Callable[[float], float]:
+    def schedule(progress_remaining: float) -> float:
+        return progress_remaining * start
+
+    return schedule
+
+
+# RL-zoo hyperparameters (dqn.yml MountainCar-v0, trpo.yml Hopper-v4, ppo.yml atari).
+EXPERT_CONFIGS: dict[str, ExpertConfig] = {
+    "mountaincar": ExpertConfig(
+        algo="dqn",
+        steps=120_000,
+        hyperparams=dict(
+            learning_rate=4e-3,
+            batch_size=128,
+            buffer_size=10_000,
+            learning_starts=1_000,
+            gamma=0.98,
+            target_update_interval=600,
+            train_freq=16,
+            gradient_steps=8,
+            exploration_fraction=0.2,
+            exploration_final_eps=0.07,
+            policy_kwargs=dict(net_arch=[256, 256]),
+        ),
+        eval_episodes=100,
+        keep_best_every=10_000,
+    ),
+    "hopper": ExpertConfig(
+        algo="trpo",
+        steps=1_000_000,
+        n_envs=2,
+        normalize_obs=True,
+        hyperparams=dict(
+            n_steps=1024,
+            batch_size=128,
+            gamma=0.99,
+            gae_lambda=0.95,
+            cg_max_steps=25,
+            cg_damping=0.1,
+            n_critic_updates=20,
+            learning_rate=1e-3,
+            sub_sampling_factor=1,
+        ),
+        eval_episodes=20,
+    ),
+}
+
+ATARI_PPO = ExpertConfig(
+    algo="ppo",
+    steps=10_000_000,
+    n_envs=8,
+    hyperparams=dict(
+        n_steps=128,
+        n_epochs=4,
+        batch_size=256,
+        learning_rate=2.5e-4,
+        clip_range=0.1,
+        ent_coef=0.01,
+        vf_coef=0.5,
+    ),
+    eval_episodes=30,
+    linear_decay=("learning_rate", "clip_range"),
+)
+
+GENERIC_DEFAULTS: dict[str, ExpertConfig] = {
+    "dqn": ExpertConfig(algo="dqn", steps=100_000),
+    "ppo": ExpertConfig(algo="ppo", steps=200_000, n_envs=4),
+    "trpo": ExpertConfig(algo="trpo", steps=500_000, n_envs=2, normalize_obs=True),
+    "sac": ExpertConfig(algo="sac", steps=200_000, normalize_obs=False),
+}
+
+
+def expert_config(env: str, algo: str | None = None, steps: int | None = None) -> ExpertConfig:
+    spec = get_spec(env)
+    if env in EXPERT_CONFIGS and algo in (None, EXPERT_CONFIGS[env].algo):
+        config = EXPERT_CONFIGS[env]
+    elif spec.state == "image":
+        config = ATARI_PPO
+    else:
+        chosen = algo or spec.expert_algo
+        if chosen not in GENERIC_DEFAULTS:
+            raise ValueError(f"unknown algorithm {chosen!r}; expected one of {', '.join(GENERIC_DEFAULTS)}")
+        _check_action_space(env, chosen)
+        config = GENERIC_DEFAULTS[chosen]
+    if steps is not None:
+        if steps <= 0:
+            raise ValueError(f"--steps must be positive, got {steps}")
+        config = ExpertConfig(**{**config.__dict__, "steps": steps})
+    return config
+
+
+def _check_action_space(env: str, algo: str) -> None:
+    """DQN acts on Discrete actions only, SAC on continuous (Box) ones; PPO and TRPO on both."""
+    import gymnasium as gym
+
+    probe = make_env(env)
+    space = probe.action_space
+    probe.close()
+    if algo == "dqn" and not isinstance(space, gym.spaces.Discrete):
+        raise ValueError(f"{env}: dqn needs a Discrete action space, not {space}; use --algo ppo, trpo or sac")
+    if algo == "sac" and not isinstance(space, gym.spaces.Box):
+        raise ValueError(f"{env}: sac needs a continuous (Box) action space, not {space}; use --algo dqn, ppo or trpo")
+
+
+def expert_folder(experts_dir: str | Path, env: str) -> Path:
+    """Where ``env``'s expert files live: ``experts/mountaincar``, ``experts/gym_CartPole-v1``.
+
+    The manifest is keyed by the environment's name as given (``gym:CartPole-v1``);
+    the folder by its filesystem-safe form.
+    """
+    return Path(experts_dir) / safe_name(env)
+
+
+def _algo_class(algo: str):
+    if algo == "dqn":
+        from stable_baselines3 import DQN
+
+        return DQN
+    if algo == "ppo":
+        from stable_baselines3 import PPO
+
+        return PPO
+    if algo == "sac":
+        from stable_baselines3 import SAC
+
+        return SAC
+    if algo == "trpo":
+        from sb3_contrib import TRPO
+
+        return TRPO
+    raise ValueError(f"unknown algorithm {algo!r}")
+
+
+def make_training_env(spec: EnvSpec, config: ExpertConfig, seed: int):
+    """The SB3 vectorized environment an expert trains in.
+
+    Atari: SB3's AtariWrapper (no-op reset, frame skip 4, 84x84 grey, clipped
+    rewards and life loss as episode end while training) and 4 stacked frames,
+    in subprocesses on a machine with 4 cores or more. The emulator is made by
+    a module-level function that registers the ROMs itself, since a spawned
+    subprocess has not imported ``ale_py``.
+    """
+    from stable_baselines3.common.env_util import make_atari_env, make_vec_env
+    from stable_baselines3.common.vec_env import SubprocVecEnv, VecFrameStack, VecNormalize
+
+    if spec.state == "image":
+        from functools import partial
+
+        from causalcore.envs.atari import EXPERT_STACK, make_ale
+
+        # Subprocesses pay off only with cores to spare (a GPU machine); on 2 cores
+        # stepping the emulators in-process is faster.
+        vec_cls = SubprocVecEnv if config.n_envs > 1 and (os.cpu_count() or 1) >= 4 else None
+        make = partial(make_ale, spec.gym_id, render_mode="rgb_array", **spec.make_kwargs)
+        venv = make_atari_env(make, n_envs=config.n_envs, seed=seed, vec_env_cls=vec_cls)
+        return VecFrameStack(venv, n_stack=EXPERT_STACK)
+
+    venv = make_vec_env(lambda: make_env(spec.name, "original"), n_envs=config.n_envs, seed=seed)
+    if config.normalize_obs:
+        # As the RL zoo's `normalize: true`: observations and rewards while training; the
+        # observation statistics ship with the expert, rewards are never normalized at evaluation.
+        venv = VecNormalize(venv, norm_obs=True, norm_reward=True)
+    return venv
+
+
+def _hyperparams(config: ExpertConfig) -> dict:
+    params = dict(config.hyperparams)
+    for name in config.linear_decay:
+        params[name] = _linear(params[name])
+    return params
+
+
+def _latest_checkpoint(checkpoint_dir: Path) -> tuple[Path, int] | None:
+    best = None
+    for path in checkpoint_dir.glob("ckpt_*_steps.zip"):
+        match = re.fullmatch(r"ckpt_(\d+)_steps\.zip", path.name)
+        if match and (best is None or int(match.group(1)) > best[1]):
+            best = (path, int(match.group(1)))
+    return best
+
+
+def train_expert(
+    env: str,
+    out_dir: str | Path,
+    *,
+    seed: int = 0,
+    algo: str | None = None,
+    steps: int | None = None,
+    checkpoint_dir: str | Path | None = None,
+    checkpoint_every: int = 50_000,
+    n_envs: int | None = None,
+    device: str = "auto",
+    progress_bar: bool = False,
+) -> dict:
+    """Train an expert (resuming from the newest checkpoint), save it, and evaluate it.
+
+    Returns the manifest entry of the new expert (checksums, steps, return).
+    """
+    from stable_baselines3.common.callbacks import CheckpointCallback
+
+    spec = get_spec(env)
+    config = expert_config(env, algo, steps)
+    if n_envs is not None:
+        if n_envs <= 0:
+            raise ValueError(f"--n-envs must be positive, got {n_envs}")
+        config = ExpertConfig(**{**config.__dict__, "n_envs": n_envs})
+    cls = _algo_class(config.algo)
+    out_dir = Path(out_dir)
+    checkpoint_dir = Path(checkpoint_dir) if checkpoint_dir else out_dir / "checkpoints"
+    checkpoint_dir.mkdir(parents=True, exist_ok=True)
+
+    venv = make_training_env(spec, config, seed)
+    latest = _latest_checkpoint(checkpoint_dir)
+    if latest is not None:
+        path, done = latest
+        if config.normalize_obs:
+            from stable_baselines3.common.vec_env import VecNormalize
+
+            norm = checkpoint_dir / f"ckpt_vecnormalize_{done}_steps.pkl"
+            if norm.exists():
+                venv = VecNormalize.load(str(norm), venv.venv)
+        model = cls.load(str(path), env=venv, device=device)
+        buffer = checkpoint_dir / f"ckpt_replay_buffer_{done}_steps.pkl"
+        if buffer.exists() and hasattr(model, "load_replay_buffer"):
+            model.load_replay_buffer(str(buffer))
+    else:
+        done = 0
+        model = cls("CnnPolicy" if spec.state == "image" else "MlpPolicy", venv, seed=seed, device=device, verbose=0, **_hyperparams(config))
+    remaining = config.steps - done
+    best_dir = checkpoint_dir / "best"
+    if remaining > 0:
+        callbacks = [
+            CheckpointCallback(
+                save_freq=max(checkpoint_every // config.n_envs, 1),
+                save_path=str(checkpoint_dir),
+                name_prefix="ckpt",
+                save_replay_buffer=config.algo == "dqn",
+                save_vecnormalize=config.normalize_obs,
+            )
+        ]
+        if config.keep_best_every:
+            from stable_baselines3.common.callbacks import EvalCallback
+
+            eval_env = make_training_env(spec, ExpertConfig(**{**config.__dict__, "n_envs": 1}), seed + 5_000)
+            callbacks.append(
+                EvalCallback(eval_env, n_eval_episodes=config.keep_best_episodes, eval_freq=max(config.keep_best_every // config.n_envs, 1), best_model_save_path=str(best_dir), deterministic=True, verbose=0)
+            )
+        model.learn(total_timesteps=remaining, callback=callbacks, reset_num_timesteps=done == 0, progress_bar=progress_bar)
+    trained_steps = int(model.num_timesteps)
+    if config.keep_best_every and (best_dir / "best_model.zip").exists():
+        model = cls.load(str(best_dir / "best_model.zip"), device=device)
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    files = {MODEL_FILE: out_dir / MODEL_FILE}
+    model.save(str(files[MODEL_FILE]))
+    if config.normalize_obs:
+        rms = venv.obs_rms
+        files[NORM_FILE] = out_dir / NORM_FILE
+        np.savez(files[NORM_FILE], mean=rms.mean, var=rms.var, clip=venv.clip_obs, epsilon=venv.epsilon)
+    venv.close()
+
+    expert = Expert(env=env, model=model, normalization=_read_norm(files.get(NORM_FILE)))
+    result = evaluate_expert(expert, n_episodes=config.eval_episodes, seed=10_000 + seed)
+    return {
+        "env": env,
+        "gym_id": spec.gym_id,
+        "algo": config.algo,
+        "steps": trained_steps,
+        "selection": f"best of evaluations every {config.keep_best_every} steps ({config.keep_best_episodes} episodes each)" if config.keep_best_every else "final policy",
+        "seed": seed,
+        "hyperparams": {k: repr(v) for k, v in config.hyperparams.items()},
+        "files": {name: sha256(path) for name, path in files.items()},
+        "eval_episodes": config.eval_episodes,
+        "eval_return_mean": float(np.mean(result.returns)),
+        "eval_return_std": float(np.std(result.returns)),
+    }
+
+
+@dataclass
+class Expert:
+    """A trained expert acting on batches of original (unnormalized) states."""
+
+    env: str
+    model: object
+    normalization: dict | None = None
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """Greedy actions for a batch of states: [B, d] vectors or, for Atari, uint8 [B, 84, 84, 4] frames."""
+        action, _ = self.model.predict(self._policy_input(obs), deterministic=True)
+        return action
+
+    def _policy_input(self, obs: np.ndarray) -> np.ndarray:
+        """What the network sees: frames stay uint8 (SB3 scales images itself), vectors normalized as in training."""
+        obs = np.asarray(obs)
+        if obs.dtype != np.uint8:
+            obs = obs.astype(np.float32)
+        if self.normalization is not None:
+            n = self.normalization
+            obs = np.clip((obs - n["mean"]) / np.sqrt(n["var"] + n["epsilon"]), -n["clip"], n["clip"])
+        return obs
+
+    def sample(self, obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Actions drawn from the expert's Gaussian policy, clipped to the action bounds.
+
+        The draw uses ``rng``, not torch's global generator: tasks run concurrently in threads,
+        and a shared generator would make every set of demonstrations depend on the others.
+        """
+        import torch
+        from stable_baselines3.common.distributions import DiagGaussianDistribution
+
+        space = self.model.action_space
+        dist_kind = getattr(self.model.policy, "action_dist", None)  # DQN's policy has none: it is greedy in Q
+        if not isinstance(dist_kind, DiagGaussianDistribution):
+            raise ValueError(f"{self.env}: sampled demonstrations need a Gaussian policy; this expert's is {type(self.model.policy).__name__}")
+        obs = self._policy_input(np.asarray(obs, dtype=np.float32))
+        with torch.no_grad():
+            dist = self.model.policy.get_distribution(torch.as_tensor(obs, device=self.model.device)).distribution
+            mean, std = dist.mean.cpu().numpy(), dist.stddev.cpu().numpy()
+        return np.clip(mean + std * rng.standard_normal(mean.shape), space.low, space.high).astype(np.float32)
+
+
+def _read_norm(path: Path | None) -> dict | None:
+    if path is None:
+        return None
+    with np.load(path) as data:
+        return {k: data[k].astype(np.float32) for k in ("mean", "var", "clip", "epsilon")}
+
+
+def evaluate_expert(
+    expert: Expert, n_episodes: int, seed: int, start: str = "standard", progress: Callable[[int], None] | None = None
+) -> Episodes:
+    """Returns of ``n_episodes`` greedy episodes; Atari: full games, raw scores (causalcore.envs.atari).
+
+    ``progress(k)`` is called as episodes finish (vector states; e.g. a tqdm bar's ``update``).
+    """
+    if get_spec(expert.env).state == "image":
+        from causalcore.envs.atari_rollout import evaluate_atari_expert
+
+        return evaluate_atari_expert(expert, n_episodes, seed, start)
+    return run_episodes(lambda: make_env(expert.env, "original", start=start), expert.act, n_episodes, seed, progress=progress)
+
+
+# --- the manifest -----------------------------------------------------------------
+
+
+def sha256(path: str | Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def read_manifest(experts_dir: str | Path) -> dict:
+    path = Path(experts_dir) / "manifest.json"
+    if not path.exists():
+        return {}
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise ExpertError(f"{path}: not valid JSON ({exc})") from None
+
+
+def register_expert(experts_dir: str | Path, entry: dict) -> Path:
+    """Add or replace an environment's entry in the manifest (atomically)."""
+    experts_dir = Path(experts_dir)
+    manifest = read_manifest(experts_dir)
+    manifest[entry["env"]] = entry
+    path = experts_dir / "manifest.json"
+    fd, tmp = tempfile.mkstemp(dir=experts_dir, prefix=".manifest.", suffix=".tmp")
+    with os.fdopen(fd, "w") as f:
+        json.dump(manifest, f, indent=2, sort_keys=True)
+        f.write("\n")
+    os.replace(tmp, path)
+    return path
+
+
+def verify_expert(env: str, experts_dir: str | Path) -> dict:
+    """The manifest entry of ``env``'s expert, after checking every file's checksum."""
+    experts_dir = Path(experts_dir)
+    entry = read_manifest(experts_dir).get(env)
+    if entry is None:
+        raise ExpertError(
+            f"no expert for {env!r} in {experts_dir}/manifest.json; train one with `ccil expert train --env {env}`"
+        )
+    if entry.get("env") != env:
+        raise ExpertError(f"{experts_dir}/manifest.json: the entry for {env!r} was trained for {entry.get('env')!r}")
+    if entry.get("gym_id", get_spec(env).gym_id) != get_spec(env).gym_id:
+        raise ExpertError(
+            f"{experts_dir}/manifest.json: the {env!r} expert was trained on {entry['gym_id']}, not {get_spec(env).gym_id}; "
+            f"retrain it with `ccil expert train --env {env}`"
+        )
+    for name, digest in entry["files"].items():
+        path = expert_folder(experts_dir, env) / name
+        if not path.exists():
+            raise ExpertError(f"{path}: missing expert file; retrain with `ccil expert train --env {env}`")
+        if sha256(path) != digest:
+            raise ExpertError(
+                f"{path}: checksum mismatch with experts/manifest.json (corrupted or replaced); "
+                f"restore it from git or retrain with `ccil expert train --env {env}`"
+            )
+    return entry
+
+
+def load_expert(env: str, experts_dir: str | Path, device: str = "cpu") -> Expert:
+    """Load a shipped expert, verified against the manifest first."""
+    entry = verify_expert(env, experts_dir)
+    if entry["gym_id"] != get_spec(env).gym_id:
+        raise ExpertError(f"the {env!r} expert was trained on {entry['gym_id']}, not {get_spec(env).gym_id}")
+    folder = expert_folder(experts_dir, env)
+    model = _algo_class(entry["algo"]).load(str(folder / MODEL_FILE), device=device)
+    norm = folder / NORM_FILE
+    return Expert(env=env, model=model, normalization=_read_norm(norm) if NORM_FILE in entry["files"] else None)

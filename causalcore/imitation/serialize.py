@@ -1,0 +1,42 @@
+"""Imitator files: a graph-conditional MLP or an Atari CNN as its config and state dict, written atomically.
+
+Loaded with ``weights_only=True``: a policy file holds tensors and plain values, never code.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from causalcore.imitation.graph_conditional import GraphConditionalMLP
+
+
+def save_policy(model: GraphConditionalMLP, path) -> None:
+    """Save atomically (a temporary file, then a rename): a reader, or a concurrent sweep, sees a whole file or none."""
+    import os
+    import tempfile
+    from pathlib import Path
+
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        torch.save({"config": model.config(), "state_dict": model.state_dict()}, tmp)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def load_policy(path) -> GraphConditionalMLP:
+    # weights_only: a policy file holds tensors and plain values, never code.
+    blob = torch.load(path, map_location="cpu", weights_only=True)
+    if blob["config"].get("kind") == "atari-cnn":  # the image imitator (causalcore.imitation.atari_cnn)
+        from causalcore.imitation.atari_cnn import AtariCNN
+
+        model = AtariCNN.from_config(blob["config"])
+    else:
+        model = GraphConditionalMLP(**blob["config"])
+    model.load_state_dict(blob["state_dict"])
+    model.eval()
+    return model

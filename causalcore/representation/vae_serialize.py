@@ -1,0 +1,49 @@
+"""VAE files: the model's config and state dict (plus metadata), written atomically, loaded with ``weights_only``."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import torch
+
+from causalcore.representation.vae import MODEL_KIND, FrameVAE
+
+
+def save_vae(model: FrameVAE, path: str | Path, *, meta: dict | None = None) -> Path:
+    """Save atomically (a temporary file, then a rename): readers see a whole file or none.
+
+    ``meta``: plain values kept beside the weights (e.g. the training config).
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        torch.save({"config": model.config(), "state_dict": model.state_dict(), "meta": meta or {}}, tmp)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def load_vae(path: str | Path) -> FrameVAE:
+    """Load a saved VAE in eval mode; a truncated or foreign file is a one-line ValueError."""
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such VAE file")
+    try:
+        # weights_only: a VAE file holds tensors and plain values, never code.
+        blob = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # truncated zip, foreign pickle, ...
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ValueError(f"{path}: not a readable VAE file ({first}); delete it and rerun to retrain") from None
+    if not isinstance(blob, dict) or blob.get("config", {}).get("kind") != MODEL_KIND:
+        raise ValueError(f"{path}: not a VAE file (expected kind {MODEL_KIND!r}); was it saved with causalcore.representation.vae_serialize.save_vae?")
+    model = FrameVAE.from_config(blob["config"])
+    model.load_state_dict(blob["state_dict"])
+    model.eval()
+    return model

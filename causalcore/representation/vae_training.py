@@ -1,0 +1,121 @@
+"""Training the frame VAE (thesis 4.4): its configuration, the ELBO, and the seeded minibatch loop."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import torch
+from torch import nn
+
+from causalcore.envs.atari import imitator_states
+from causalcore.imitation.init import seeded_init_
+from causalcore.representation.vae import FrameVAE, _frames_tensor, _prev_tensor
+
+
+@dataclass(frozen=True, kw_only=True)
+class VAEConfig:
+    """Hyperparameters of the VAE; ``beta`` weighs the KL term (1 = the plain ELBO)."""
+
+    latent_dim: int = 30
+    beta: float = 1.0
+    steps: int = 5000
+    batch_size: int = 128
+    lr: float = 1e-3
+    seed: int = 0
+    channels: tuple[int, int, int] = (32, 64, 64)
+    hidden: int = 256
+
+    def __post_init__(self) -> None:
+        for name in ("latent_dim", "steps", "batch_size", "hidden"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"VAEConfig.{name} must be positive, got {getattr(self, name)}")
+        if not (self.lr > 0 and math.isfinite(self.lr)):
+            raise ValueError(f"VAEConfig.lr must be positive and finite, got {self.lr}")
+        if not (self.beta >= 0 and math.isfinite(self.beta)):
+            raise ValueError(f"VAEConfig.beta must be non-negative and finite, got {self.beta}")
+        channels = tuple(int(c) for c in self.channels)
+        if len(channels) != 3 or min(channels) <= 0:
+            raise ValueError(f"VAEConfig.channels must be 3 positive numbers, got {self.channels}")
+        object.__setattr__(self, "channels", channels)  # lists (from JSON) become a tuple
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["channels"] = list(self.channels)
+        return d
+
+
+def elbo_terms(model: FrameVAE, frames: torch.Tensor, generator: torch.Generator | None) -> tuple[torch.Tensor, torch.Tensor]:
+    """Per-sample reconstruction nats -log p(s | z), z ~ q(z | s), and KL(q(z | s) || N(0, I)): [B], [B].
+
+    ``generator`` draws the reparameterization noise; None uses the mean (no noise).
+    """
+    mean, logvar = model.encode(frames)  # [B, D] each
+    if generator is None:
+        z = mean
+    else:
+        z = mean + torch.exp(0.5 * logvar) * torch.randn(mean.shape, generator=generator)  # [B, D]
+    target = frames.to(torch.float32) / 255.0  # [B, 2, 32, 32]
+    bce = nn.functional.binary_cross_entropy_with_logits(model.decode_logits(z), target, reduction="none")
+    recon = bce.flatten(1).sum(dim=1)  # [B]
+    kl = 0.5 * (mean.pow(2) + logvar.exp() - 1.0 - logvar).sum(dim=1)  # [B]
+    return recon, kl
+
+
+@dataclass(frozen=True)
+class VAEResult:
+    model: FrameVAE
+    config: VAEConfig
+    losses: np.ndarray  # [steps] minibatch negative ELBO (beta-weighted), nats per state
+    samples_per_second: float
+
+    @property
+    def final_loss(self) -> float:
+        """The mean minibatch loss over the last tenth of training (one batch is noisy)."""
+        tail = max(1, len(self.losses) // 10)
+        return float(self.losses[-tail:].mean())
+
+
+def train_vae(
+    frames: np.ndarray,
+    config: VAEConfig,
+    *,
+    prev_action: np.ndarray | None = None,
+    n_actions: int | None = None,
+) -> VAEResult:
+    """Fit the VAE to uint8 states [n, 2, 32, 32] by minibatch Adam on the beta-ELBO.
+
+    With ``prev_action`` [n] (and the game's ``n_actions``) each minibatch
+    shows the confounded state, the previous action drawn as a digit
+    (``causalcore.envs.atari.imitator_states``); the array itself is never changed
+    or copied whole. Minibatches, the initialization and the noise come from
+    ``torch.Generator(config.seed)``; the global RNG is left as it was.
+    """
+    source = _frames_tensor(frames)  # [n, 2, 32, 32] uint8, no copy
+    prev = _prev_tensor(prev_action, n_actions, len(source))
+    generator = torch.Generator().manual_seed(config.seed)
+    with torch.random.fork_rng(devices=[]):  # the layers' default init would advance the global RNG
+        model = FrameVAE(config.latent_dim, channels=config.channels, hidden=config.hidden)
+    seeded_init_(model, generator)
+    optimizer = torch.optim.Adam(model.parameters(), lr=config.lr)
+    n = len(source)
+    batch = min(config.batch_size, n)
+    losses = np.zeros(config.steps)
+    model.train()
+    start = time.perf_counter()
+    for step in range(config.steps):
+        idx = torch.randint(0, n, (batch,), generator=generator)  # [B]
+        x = source[idx]  # [B, 2, 32, 32] uint8 (a gathered copy of B states only)
+        if prev is not None:
+            x = imitator_states(x, prev[idx], "confounded", n_actions)
+        recon, kl = elbo_terms(model, x, generator)  # [B], [B]
+        loss = (recon + config.beta * kl).mean()
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+        losses[step] = loss.item()
+    elapsed = time.perf_counter() - start
+    model.eval()
+    return VAEResult(model=model, config=config, losses=losses, samples_per_second=config.steps * batch / max(elapsed, 1e-9))

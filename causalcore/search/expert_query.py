@@ -1,0 +1,296 @@
+"""Targeted intervention by expert query (thesis section 4.3.1, Algorithms 1 and 2).
+
+The expert labels the states the causal hypotheses dispute most
+(``causalcore.search.disagreement``); the graphs are then scored by their
+action loss on those labels (``causalcore.search.graph_losses``):
+
+- :func:`expert_query_exact` (Algorithm 1): the argmin over all 2^N graphs;
+  :func:`expert_query_exact_incremental` gives it after each batch of labels,
+  optionally as the MAP graph under a prior log p(G) (:class:`GraphScores`).
+- :func:`expert_query_linear` (Algorithm 2): the same loss, scored by the
+  linear graph model with sampling (``causalcore.search.linear_model``) when
+  2^N is too many to enumerate.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from causalcore.imitation.graph_conditional import GraphConditionalMLP
+from causalcore.search.graph_losses import graph_losses, per_sample_graph_losses
+from causalcore.search.graphs import (
+    all_graphs,
+    as_graph,
+    as_graphs,
+    to_bits,
+)
+from causalcore.search.linear_model import (
+    DEFAULT_RIDGE,
+    LOSS_TEMPERATURE,
+    GaussianPrior,
+    SearchHistory,
+    linear_graph_search,
+)
+
+# --- the linear model of Algorithms 2 and 3 -----------------------------------------
+
+
+
+
+
+
+
+
+# --- the search history -------------------------------------------------------------
+
+
+
+
+
+
+
+
+# --- Algorithm 3: intervention by policy execution ------------------------------------
+
+
+
+
+# --- Algorithm 1: expert query, exact argmin ------------------------------------------
+
+
+@dataclass(frozen=True)
+class GraphScores:
+    """The loss of every candidate graph on ``n_queries`` expert labels, and the best graph.
+
+    Without a prior the best graph is the argmin of the mean loss (Algorithm 1).
+    With ``log_prior`` (log p(G) per candidate, e.g. a learned q(G)) it is the
+    MAP graph: the labels' log-likelihood is -n * ``nll_scale`` * L_n(G) up to a
+    constant (``nll_scale`` = 1 for the cross-entropy of discrete actions), so
+    the best graph minimizes n * nll_scale * L_n(G) - log p(G) (``energies``).
+    """
+
+    graphs: np.ndarray  # [K, N] int8
+    losses: np.ndarray  # [K]
+    n_queries: int
+    log_prior: np.ndarray | None = None  # [K]
+    nll_scale: float = 1.0
+
+    @property
+    def energies(self) -> np.ndarray:
+        """What the best graph minimizes: the mean loss, or the negative log posterior (up to a constant)."""
+        if self.log_prior is None:
+            return self.losses
+        return self.n_queries * self.nll_scale * self.losses - self.log_prior
+
+    @property
+    def best_index(self) -> int:
+        return int(np.argmin(self.energies))  # ties: the first, i.e. the lowest row
+
+    @property
+    def best_graph(self) -> np.ndarray:
+        return self.graphs[self.best_index]
+
+    @property
+    def best_bits(self) -> str:
+        return to_bits(self.best_graph)
+
+    @property
+    def best_loss(self) -> float:
+        return float(self.losses[self.best_index])
+
+    def loss_of(self, graph) -> float:
+        g = as_graph(graph, self.graphs.shape[1])  # [N]; a bit string works too
+        match = np.flatnonzero((self.graphs == g).all(axis=1))
+        if len(match) == 0:
+            raise KeyError(f"graph {to_bits(graph)} is not among the candidates")
+        return float(self.losses[match[0]])
+
+
+def _candidates(graphs, n_vars: int) -> np.ndarray:
+    return all_graphs(n_vars) if graphs is None else as_graphs(graphs, n_vars)
+
+
+def _check_labels(model: GraphConditionalMLP, states, actions) -> tuple[np.ndarray, np.ndarray]:
+    states = np.asarray(states, dtype=np.float32)
+    actions = np.asarray(actions)
+    if states.ndim != 2 or states.shape[1] != model.n_vars:
+        raise ValueError(f"expected query states of shape [Q, {model.n_vars}], got {states.shape}")
+    if len(states) == 0:
+        raise ValueError("need at least one expert label to score graphs")
+    if len(actions) != len(states):
+        raise ValueError(f"got {len(actions)} expert actions for {len(states)} query states")
+    return states, actions
+
+
+def expert_query_exact(
+    model: GraphConditionalMLP,
+    states,
+    expert_actions,
+    *,
+    graphs=None,
+    max_rows: int = 1 << 18,
+    label_noise: float = 0.0,
+) -> GraphScores:
+    """Algorithm 1's answer: argmin_G E_(S, A) in T l(pi_G(S), A) over all 2^N graphs.
+
+    states [Q, N] (the queried, most disputed states), expert_actions [Q] int
+    or [Q, k] float: the labels T. ``graphs`` restricts the candidates (default:
+    ``all_graphs(N)``, which refuses N > 20). Scored with
+    ``causalcore.search.graph_losses.graph_losses``: one batched pass, or one per chunk of graphs
+    when K * Q exceeds ``max_rows``. Every label is one expert query.
+    ``label_noise`` (discrete actions): score the labels' likelihood under
+    eps-uniform label noise (``policy.action_loss``), robust to a few
+    confidently wrong predictions.
+    """
+    states, actions = _check_labels(model, states, expert_actions)
+    cand = _candidates(graphs, model.n_vars)  # [K, N]
+    per_chunk = max(1, max_rows // len(states))
+    losses = np.concatenate(
+        [graph_losses(model, states, actions, cand[i : i + per_chunk], label_noise=label_noise) for i in range(0, len(cand), per_chunk)]
+    )  # [K]
+    return GraphScores(graphs=cand, losses=losses, n_queries=len(states))
+
+
+
+
+def expert_query_exact_incremental(
+    model: GraphConditionalMLP,
+    states,
+    expert_actions,
+    batch_size: int | Sequence[int],
+    *,
+    graphs=None,
+    max_rows: int = 1 << 18,
+    log_prior=None,
+    nll_scale: float = 1.0,
+    label_noise: float = 0.0,
+) -> list[GraphScores]:
+    """Algorithm 1 as the queries come in: the argmin after each batch of labels.
+
+    ``states`` / ``expert_actions`` are in the order they are queried (most
+    disputed first, e.g. from ``disagreement.most_disputed``); since the m most
+    disputed states are a prefix of that order, the scores after ``n`` labels
+    are Algorithm 1 with a budget of ``n`` queries. ``batch_size`` is a batch
+    size (checkpoints b, 2b, ..., and Q) or an increasing sequence of query
+    counts. One forward pass for all graphs and labels, then prefix means.
+
+    ``log_prior`` (log p(G) for each candidate, [K]) makes the answer the MAP
+    graph under that prior (:class:`GraphScores`): disc-intervention's
+    "maximum a posteriori instead of regression" for the exact search.
+    ``nll_scale``: the negative log-likelihood of one label per unit of loss
+    (1 for discrete actions; k / (2 sigma^2) for a Gaussian policy over k
+    action dimensions, whose loss is the mean squared error). ``label_noise``:
+    as in :func:`expert_query_exact`.
+    """
+    states, actions = _check_labels(model, states, expert_actions)
+    if not (nll_scale > 0 and np.isfinite(nll_scale)):
+        raise ValueError(f"nll_scale must be positive and finite, got {nll_scale}")
+    q = len(states)
+    if isinstance(batch_size, int):
+        if batch_size <= 0:
+            raise ValueError(f"the batch size must be positive, got {batch_size}")
+        counts = list(range(batch_size, q, batch_size)) + [q]
+    else:
+        counts = [int(c) for c in batch_size]
+        if not counts or any(c <= 0 or c > q for c in counts) or sorted(set(counts)) != counts:
+            raise ValueError(f"query counts must be increasing, within 1..{q}, got {counts}")
+    cand = _candidates(graphs, model.n_vars)  # [K, N]
+    if log_prior is not None:
+        log_prior = np.asarray(log_prior, dtype=np.float64)
+        if log_prior.shape != (len(cand),):
+            raise ValueError(f"log_prior needs one entry per candidate graph ({len(cand)}), got shape {log_prior.shape}")
+        if np.isnan(log_prior).any() or (log_prior == np.inf).any():
+            raise ValueError("log_prior must be finite or -inf (graphs the prior rules out)")
+    losses = per_sample_graph_losses(model, states, actions, cand, max_rows=max_rows, label_noise=label_noise)  # [K, Q]
+    prefix = np.cumsum(losses.astype(np.float64), axis=1)  # [K, Q]
+    return [
+        GraphScores(graphs=cand, losses=prefix[:, c - 1] / c, n_queries=c, log_prior=log_prior, nll_scale=float(nll_scale))
+        for c in counts
+    ]
+
+
+# --- Algorithm 2: expert query with the linear model -----------------------------------
+
+
+def expert_query_linear(
+    model: GraphConditionalMLP,
+    states,
+    expert_actions,
+    budget: int,
+    rng: np.random.Generator,
+    *,
+    temperature: float = LOSS_TEMPERATURE,
+    ridge: float = DEFAULT_RIDGE,
+    prior: GaussianPrior | None = None,
+    standardize: bool = True,
+    log_loss: bool = True,
+    samples_per_fit: int = 1,
+    label_noise: float = 0.0,
+) -> SearchHistory:
+    """Algorithm 2: sample G ~ p(G), score its loss L(G) on the labels, refit, ``budget`` times.
+
+    Labels as in :func:`expert_query_exact`. The linear model is fitted to
+    -L(G) (score weights w; the loss coefficients are -w), so
+    p(G) ∝ exp(<w, G> / T) = exp(-<v, G> / T) favours low loss; the answer,
+    ``history.best_graph``, is its mode (G_i = 1 iff w_i > 0). ``budget``
+    counts graph evaluations, not expert queries: the labels are collected
+    once (``len(states)`` queries). ``samples_per_fit`` graphs are scored per
+    batched pass before the sampling distribution is updated.
+
+    ``log_loss`` (default) regresses log L(G) instead of L(G): a variable's
+    effect on the loss is closer to multiplicative than additive (dropping a
+    cause costs more when other causes are missing too), and on planted
+    problems the log model recovers the true graph far more reliably (tests).
+    Ordering of graphs by loss, hence the meaning of w's signs, is unchanged.
+    ``log_loss=False`` is the thesis's literal regression. History values are
+    the losses L(G) either way.
+    """
+    states, actions = _check_labels(model, states, expert_actions)
+
+    def evaluate(graphs: np.ndarray) -> np.ndarray:
+        return graph_losses(model, states, actions, graphs, label_noise=label_noise)  # [n]
+
+    transform = (lambda v: np.log(np.maximum(v, 1e-12))) if log_loss else None
+    return linear_graph_search(
+        evaluate,
+        model.n_vars,
+        budget,
+        rng,
+        maximize=False,
+        temperature=temperature,
+        ridge=ridge,
+        prior=prior,
+        standardize=standardize,
+        samples_per_fit=samples_per_fit,
+        transform=transform,
+    )
+
+
+# --- collecting intervened states, and the expert on them ---------------------------
+
+
+
+
+
+
+
+
+def expert_on_original_states(
+    expert_act: Callable[[np.ndarray], np.ndarray], n_original: int
+) -> Callable[[np.ndarray], np.ndarray]:
+    """Wrap an expert that acts on original states so it labels confounded ones.
+
+    The confounded state appends the previous action after the ``n_original``
+    original variables (``causalcore.envs.environments``); the expert sees only those.
+    """
+    if n_original <= 0:
+        raise ValueError(f"n_original must be positive, got {n_original}")
+
+    def act(states: np.ndarray) -> np.ndarray:
+        states = np.asarray(states, dtype=np.float32)
+        return np.asarray(expert_act(states[:, :n_original]))
+
+    return act

@@ -1,0 +1,323 @@
+"""The linear graph model of Algorithms 2 and 3: R(G) ≈ <w, G> + b, and the search that refits it.
+
+Sign convention (one for all three): ``w`` is always a *score* weight, larger
+is better, and p(G) ∝ exp(<w, G> / T). Algorithm 3 fits w to the episode
+return; Algorithm 2 fits w to the *negative* loss, i.e. the loss model is
+L(G) ≈ <-w, G> + b' and p(G) ∝ exp(-<v, G> / T) with v = -w the loss
+coefficients: low loss is likely.
+
+Scale of the targets, temperature and prior
+--------------------------------------------
+Returns live on very different scales (MountainCar -200..-100, Hopper
+0..3500), and so do losses. By default (``standardize=True``) the targets are
+standardized, y' = (y - mean(y)) / std(y) over the pairs collected so far,
+before every refit, so w is measured in standard deviations of the observed
+targets per variable. This is the same as fitting the raw targets and tying
+the temperature (and the prior) to their spread: T_raw = T * std(y). The
+default T = ``DEFAULT_TEMPERATURE`` = 0.5 then means: a variable whose
+inclusion moves the target by one standard deviation is included with
+probability sigmoid(2) ≈ 0.88. As sampling concentrates on good graphs the
+spread of the observed targets shrinks and p(G) sharpens on its own. (The
+authors' MountainCar code used T = 10 on raw returns, about 0.2-0.25 in
+these units: greedier.) Chosen on planted bandits, 200 runs each, sweeping
+T in 0.1..2 and ridge in 0.1..3: with T = 0.5, ridge 1, a linear
+MountainCar-scale bandit (N = 3, 10 episodes) ends on the best graph in 98%
+of runs, a linear Hopper-scale one (N = 14, 50 episodes) in 98%, a
+non-linear Hopper-like one (reward only with every cause) in ~88%; T = 0.1
+gets stuck early (68-90%), T = 2 explores too long on the non-linear one (58%).
+
+Algorithm 2 regresses the log-loss by default, at ``LOSS_TEMPERATURE`` =
+0.25 (see ``expert_query.expert_query_linear``): its evaluations cost no episodes and
+no queries, so it can afford to exploit more.
+
+The regression is MAP under a Gaussian prior on w (:class:`GaussianPrior`,
+mean mu and precision Lambda, in the standardized units) with a flat prior
+on the intercept b:
+
+    w = argmin ||y' - G w - b||^2 + (w - mu)^T Lambda (w - mu).
+
+The default prior, mean 0 and precision ``ridge`` * I, is ridge regression
+(to 0). "disc-intervention" passes the prior derived from a learned q(G)
+(:meth:`GaussianPrior.from_marginals`: mean T * logit(q_i), so that before any
+data the search samples from q(G) itself). Before any data, and with a single
+pair (no contrast yet), w is the prior mean. Algorithm 1 needs no linear
+model for a prior: with ``log_prior`` its answer is the MAP graph itself
+(``expert_query.GraphScores``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from causalcore.search.graphs import (
+    GraphDistribution,
+    NaiveBayes,
+    as_graphs,
+    to_bits,
+)
+
+DEFAULT_TEMPERATURE = 0.5  # Algorithm 3, on standardized returns
+
+
+LOSS_TEMPERATURE = 0.25  # Algorithm 2, on standardized log-losses (evaluations are cheap: exploit more)
+
+
+DEFAULT_RIDGE = 1.0
+
+
+@dataclass(frozen=True)
+class GaussianPrior:
+    """A Gaussian prior on the score weights w: mean [N], precision [N] (diagonal) or [N, N].
+
+    In the units of the (standardized) regression targets. The intercept is unpenalized.
+    """
+
+    mean: np.ndarray
+    precision: np.ndarray
+
+    def __post_init__(self) -> None:
+        mean = np.asarray(self.mean, dtype=np.float64)
+        prec = np.asarray(self.precision, dtype=np.float64)
+        if mean.ndim != 1 or len(mean) == 0:
+            raise ValueError(f"the prior mean has one entry per state variable, got shape {mean.shape}")
+        n = len(mean)
+        if prec.shape not in ((n,), (n, n)):
+            raise ValueError(f"the prior precision must be [{n}] (diagonal) or [{n}, {n}], got {prec.shape}")
+        if not (np.isfinite(mean).all() and np.isfinite(prec).all()):
+            raise ValueError("the prior mean and precision must be finite")
+        if prec.ndim == 1 and (prec < 0).any():
+            raise ValueError(f"a diagonal precision must be non-negative, got {prec.tolist()}")
+        if prec.ndim == 2 and (np.linalg.eigvalsh((prec + prec.T) / 2) < -1e-9).any():
+            raise ValueError("the prior precision matrix must be positive semi-definite")
+        object.__setattr__(self, "mean", mean)
+        object.__setattr__(self, "precision", prec)
+
+    @property
+    def n_vars(self) -> int:
+        return len(self.mean)
+
+    def matrix(self) -> np.ndarray:
+        """The precision as an [N, N] matrix."""
+        return np.diag(self.precision) if self.precision.ndim == 1 else self.precision
+
+    @classmethod
+    def ridge(cls, n_vars: int, strength: float = DEFAULT_RIDGE) -> GaussianPrior:
+        """Ridge regression: w ~ N(0, I / strength)."""
+        if n_vars <= 0:
+            raise ValueError(f"the number of state variables must be positive, got {n_vars}")
+        if strength < 0:
+            raise ValueError(f"the ridge strength must be non-negative, got {strength}")
+        return cls(np.zeros(n_vars), np.full(n_vars, float(strength)))
+
+    @classmethod
+    def from_marginals(
+        cls, p, temperature: float = DEFAULT_TEMPERATURE, strength: float = DEFAULT_RIDGE
+    ) -> GaussianPrior:
+        """The prior whose mean makes p(G) ∝ exp(<w, G> / T) have marginals ``p`` (e.g. a learned q(G)).
+
+        mean = T * logit(p) (p clipped to [1e-3, 1 - 1e-3]), precision ``strength`` * I.
+        """
+        p = np.clip(np.asarray(p, dtype=np.float64), 1e-3, 1 - 1e-3)
+        return cls(temperature * (np.log(p) - np.log1p(-p)), np.full(len(p), float(strength)))
+
+    @classmethod
+    def from_distribution(
+        cls, dist: GraphDistribution, temperature: float = DEFAULT_TEMPERATURE, strength: float = DEFAULT_RIDGE
+    ) -> GaussianPrior:
+        """``from_marginals`` of any graph distribution's marginals."""
+        return cls.from_marginals(dist.marginals(), temperature, strength)
+
+
+@dataclass(frozen=True)
+class LinearFit:
+    """y ≈ offset + scale * (<w, G> + b): w, b in standardized units, ``predict`` in the targets' units."""
+
+    w: np.ndarray  # [N]
+    b: float
+    offset: float = 0.0
+    scale: float = 1.0
+
+    def predict(self, graphs) -> np.ndarray:
+        g = as_graphs(graphs, len(self.w)).astype(np.float64)  # [K, N]
+        return self.offset + self.scale * (g @ self.w + self.b)  # [K]
+
+
+def fit_linear(graphs, targets, prior: GaussianPrior, *, standardize: bool = True) -> LinearFit:
+    """MAP fit of targets ≈ <w, G> + b under ``prior`` on w (flat on b); see the module docstring.
+
+    graphs [n, N] in {0, 1}; targets [n]. With ``standardize``, targets are
+    first mapped to (y - mean) / std (std taken as 1 when it is 0 or n < 2).
+    Closed form on centred data: w = (Gc^T Gc + Lambda)^+ (Gc^T yc + Lambda mu),
+    b = mean(y') - mean(G) . w.
+    """
+    n_vars = prior.n_vars
+    y = np.asarray(targets, dtype=np.float64).reshape(-1)  # [n]
+    if len(y) == 0:
+        return LinearFit(w=prior.mean.copy(), b=0.0)
+    g = as_graphs(graphs, n_vars).astype(np.float64)  # [n, N]
+    if len(g) != len(y):
+        raise ValueError(f"got {len(g)} graphs for {len(y)} targets")
+    if not np.isfinite(y).all():
+        raise ValueError("regression targets must be finite")
+    offset, scale = 0.0, 1.0
+    if standardize:
+        offset = float(y.mean())
+        std = float(y.std())
+        scale = std if len(y) >= 2 and std > 1e-12 * max(1.0, abs(offset)) else 1.0
+    ys = (y - offset) / scale  # [n]
+    g_mean = g.mean(axis=0)  # [N]
+    gc = g - g_mean  # [n, N]
+    yc = ys - ys.mean()  # [n]
+    lam = prior.matrix()  # [N, N]
+    lhs = gc.T @ gc + lam  # [N, N]
+    rhs = gc.T @ yc + lam @ prior.mean  # [N]
+    w = np.linalg.lstsq(lhs, rhs, rcond=None)[0]  # [N]; min-norm when singular (flat prior)
+    b = float(ys.mean() - g_mean @ w)
+    return LinearFit(w=w, b=b, offset=offset, scale=scale)
+
+
+@dataclass(frozen=True)
+class SearchStep:
+    """One evaluated graph, and the model refitted right after it.
+
+    ``iteration`` counts evaluations so far (1-based: episodes for Algorithm 3,
+    graph-loss evaluations for Algorithm 2). ``value`` is what was measured
+    (the episode return, or the loss); ``w`` and ``b`` the score weights after
+    the refit; ``best_graph`` the mode of p(G) ∝ exp(<w, G> / T) after it.
+    """
+
+    iteration: int
+    graph: np.ndarray  # [N] int8, the graph evaluated
+    value: float
+    w: np.ndarray  # [N]
+    b: float
+    best_graph: np.ndarray  # [N] int8
+
+    @property
+    def best_bits(self) -> str:
+        return to_bits(self.best_graph)
+
+    def to_record(self) -> dict:
+        return {
+            "iteration": self.iteration,
+            "graph": to_bits(self.graph),
+            "value": self.value,
+            "best_graph": self.best_bits,
+            "w": self.w.tolist(),
+        }
+
+
+@dataclass(frozen=True)
+class SearchHistory:
+    """Everything a linear-model search did, one :class:`SearchStep` per evaluation.
+
+    ``maximize`` says whether ``value`` was maximized (returns) or minimized
+    (losses); ``initial_graph`` is the answer before any evaluation (the mode of
+    the prior mean: all zeros under plain ridge, since w_i = 0 ties to 0).
+    """
+
+    steps: list[SearchStep]
+    temperature: float
+    prior: GaussianPrior
+    maximize: bool
+    initial_graph: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int8))
+
+    @property
+    def best_graph(self) -> np.ndarray:
+        """The final answer: the mode of p(G) after the last evaluation."""
+        return self.steps[-1].best_graph if self.steps else self.initial_graph
+
+    @property
+    def w(self) -> np.ndarray:
+        return self.steps[-1].w if self.steps else self.prior.mean
+
+    @property
+    def graphs(self) -> np.ndarray:
+        """Every graph evaluated, in order: [M, N]."""
+        return np.stack([s.graph for s in self.steps])
+
+    @property
+    def values(self) -> np.ndarray:
+        """Every measured value, in order: [M]."""
+        return np.array([s.value for s in self.steps])
+
+    @property
+    def best_graphs(self) -> list[str]:
+        """The answer after each evaluation, as bit strings: [M]."""
+        return [s.best_bits for s in self.steps]
+
+    def distribution(self) -> NaiveBayes:
+        """The final p(G) ∝ exp(<w, G> / T)."""
+        return NaiveBayes(self.w, self.temperature)
+
+    def to_records(self) -> list[dict]:
+        return [s.to_record() for s in self.steps]
+
+
+def linear_graph_search(
+    evaluate: Callable[[np.ndarray], np.ndarray],
+    n_vars: int,
+    budget: int,
+    rng: np.random.Generator,
+    *,
+    maximize: bool = True,
+    temperature: float = DEFAULT_TEMPERATURE,
+    ridge: float = DEFAULT_RIDGE,
+    prior: GaussianPrior | None = None,
+    standardize: bool = True,
+    samples_per_fit: int = 1,
+    transform: Callable[[np.ndarray], np.ndarray] | None = None,
+    progress: Callable[[SearchStep], None] | None = None,
+) -> SearchHistory:
+    """The loop shared by Algorithms 2 and 3: sample from exp(<w, G> / T), evaluate, refit w.
+
+    ``evaluate(graphs [n, N]) -> values [n]`` measures a batch of graphs; the
+    score regressed is ``t(value)`` if ``maximize`` else ``-t(value)``, with
+    ``t = transform`` (monotone increasing; identity by default). Each round
+    draws ``samples_per_fit`` graphs from the current p(G) (1 = the thesis's
+    algorithms), evaluates them in one call, then refits after each of them so
+    the history has one step per evaluation. ``prior`` (default: ridge to 0 of
+    strength ``ridge``) is the MAP prior on w; w starts at its mean.
+    """
+    if budget <= 0:
+        raise ValueError(f"the budget must be a positive number of evaluations, got {budget}")
+    if samples_per_fit <= 0:
+        raise ValueError(f"samples_per_fit must be positive, got {samples_per_fit}")
+    if not (temperature > 0 and np.isfinite(temperature)):
+        raise ValueError(f"the temperature must be positive and finite, got {temperature}")
+    prior = GaussianPrior.ridge(n_vars, ridge) if prior is None else prior
+    if prior.n_vars != n_vars:
+        raise ValueError(f"the prior is over {prior.n_vars} variables, the search over {n_vars}")
+    sign = 1.0 if maximize else -1.0
+    w = prior.mean.copy()
+    initial = NaiveBayes(w, temperature).mode()
+    seen_graphs: list[np.ndarray] = []
+    seen_scores: list[float] = []
+    steps: list[SearchStep] = []
+    while len(steps) < budget:
+        n = min(samples_per_fit, budget - len(steps))
+        graphs = NaiveBayes(w, temperature).sample(n, rng)  # [n, N]
+        values = np.asarray(evaluate(graphs), dtype=np.float64).reshape(-1)  # [n]
+        if len(values) != n:
+            raise ValueError(f"evaluate returned {len(values)} values for {n} graphs")
+        targets = values if transform is None else np.asarray(transform(values), dtype=np.float64)  # [n]
+        for graph, value, target in zip(graphs, values, targets, strict=True):
+            seen_graphs.append(graph)
+            seen_scores.append(sign * float(target))
+            fit = fit_linear(np.stack(seen_graphs), seen_scores, prior, standardize=standardize)
+            w = fit.w
+            step = SearchStep(
+                iteration=len(steps) + 1,
+                graph=graph.copy(),
+                value=float(value),
+                w=w.copy(),
+                b=fit.b,
+                best_graph=NaiveBayes(w, temperature).mode(),
+            )
+            steps.append(step)
+            if progress is not None:
+                progress(step)
+    return SearchHistory(steps=steps, temperature=temperature, prior=prior, maximize=maximize, initial_graph=initial)

@@ -1,0 +1,106 @@
+"""Intervention by policy execution (thesis section 4.3.2, Algorithm 3).
+
+A bandit over graphs: sample G ~ p(G) ∝ exp(<w, G> / T), run one episode of
+pi_G, refit the linear model R(G) ≈ <w, G> + b on every (G, R) pair so far
+(``causalcore.search.linear_model``); the answer is the mode of p(G),
+G_i = 1 iff w_i > 0.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from causalcore.envs.rollout import episode_seed, run_episodes
+from causalcore.imitation.graph_conditional import GraphConditionalMLP, GraphPolicy
+from causalcore.search.graphs import (
+    as_graphs,
+    to_bits,
+)
+from causalcore.search.linear_model import (
+    DEFAULT_RIDGE,
+    DEFAULT_TEMPERATURE,
+    GaussianPrior,
+    SearchHistory,
+    SearchStep,
+    linear_graph_search,
+)
+
+
+def policy_execution_search(
+    episode_return: Callable[[np.ndarray], float],
+    n_vars: int,
+    budget: int,
+    rng: np.random.Generator,
+    *,
+    temperature: float = DEFAULT_TEMPERATURE,
+    ridge: float = DEFAULT_RIDGE,
+    prior: GaussianPrior | None = None,
+    standardize: bool = True,
+    progress: Callable[[SearchStep], None] | None = None,
+) -> SearchHistory:
+    """Algorithm 3: ``budget`` episodes, each of the policy of a graph G ~ exp(<w, G> / T).
+
+    ``episode_return(graph [N] int8) -> float`` runs one episode of pi_G (an
+    intervention) and returns its return; e.g. for an environment::
+
+        counter = itertools.count()
+        def episode_return(g):
+            return run_episodes(make_env, GraphPolicy(model, g), 1, seed=episode_seed(s, next(counter))).returns[0]
+
+    After every episode, w is refitted by MAP / ridge regression on all
+    (G, R) pairs (module docstring: scaling, temperature, prior) and the
+    history records the current most probable graph (G_i = 1 iff w_i > 0);
+    evaluate those graphs on separate episodes, which are not interventions.
+    """
+    return linear_graph_search(
+        lambda graphs: np.array([float(episode_return(g)) for g in graphs]),
+        n_vars,
+        budget,
+        rng,
+        maximize=True,
+        temperature=temperature,
+        ridge=ridge,
+        prior=prior,
+        standardize=standardize,
+        progress=progress,
+    )
+
+
+def make_episode_return(
+    make_env: Callable, model: GraphConditionalMLP, seed: int
+) -> Callable[[np.ndarray], float]:
+    """The ``episode_return`` of :func:`policy_execution_search` for a real environment.
+
+    The j-th call runs one episode of pi_G (the greedy ``GraphPolicy``) reset
+    with seed ``episode_seed(seed, j)``: every intervention meets a new start
+    state, reproducibly. Use a ``seed`` apart from the evaluation episodes'.
+    """
+    calls = 0
+
+    def episode_return(graph: np.ndarray) -> float:
+        nonlocal calls
+        episodes = run_episodes(make_env, GraphPolicy(model, graph), 1, seed=episode_seed(seed, calls))
+        calls += 1
+        return float(episodes.returns[0])
+
+    return episode_return
+
+
+def evaluate_graphs(
+    make_env: Callable, model: GraphConditionalMLP, graphs, n_episodes: int, seed: int
+) -> dict[str, float]:
+    """Mean return of each distinct graph's policy over ``n_episodes`` evaluation episodes.
+
+    Keyed by bit string (a history's best graphs repeat: each is run once).
+    Every graph meets the same start states (the same ``seed``: common random
+    numbers), so differences between graphs are not start-state noise. These
+    episodes are measurements, not interventions: do not count them.
+    """
+    out: dict[str, float] = {}
+    for g in as_graphs(graphs, model.n_vars):
+        key = to_bits(g)
+        if key not in out:
+            out[key] = run_episodes(make_env, GraphPolicy(model, g), n_episodes, seed).mean_return
+    return out

@@ -1,0 +1,241 @@
+"""One table comparing every method of chapter 5 on one environment (pure pandas).
+
+For each method (expert, BC original, BC confounded, dropout, DAgger, GAIL in
+both settings, policy execution and expert query with the uniform or the
+discovered prior) it gives the reward as mean ± standard error over seeds at
+the method's final budget, what that budget cost (environment episodes and
+steps, expert queries) and, where the method chooses a causal graph, the most
+common final graph over seeds. A method with no rows is a row with status
+``missing`` and nulls, never zeros.
+
+Sources, all read from Parquet by the caller: ``interventions/`` for the
+intervention methods and the baselines; ``references/`` (BC on the very
+demonstrations of the intervention study) and, failing that, ``diagnosis/``
+for BC and the expert's reward.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from causalcore.data.tables import SCHEMAS
+from causalcore.studies.statistics import standard_error
+
+MISSING = "missing"
+
+
+@dataclass(frozen=True)
+class Method:
+    """One row of the comparison: a label and how to find its rows."""
+
+    label: str
+    source: str  # "expert", "bc" or "interventions"
+    method: str = ""  # the interventions table's method, or the BC setting
+    prior: str | None = None  # "uniform", "disc" (any other prior) or None (any)
+    budget_unit: str = ""  # what the final budget counts: episodes, queries, steps, rounds
+    graph: bool = False  # the method answers with a causal graph
+
+
+METHODS: tuple[Method, ...] = (
+    Method("expert", "expert"),
+    Method("BC original", "bc", "original", budget_unit="demonstrations"),
+    Method("BC confounded", "bc", "confounded", budget_unit="demonstrations"),
+    Method("dropout", "interventions", "dropout", graph=True),
+    Method("true graph (target)", "interventions", "true-graph", graph=True),
+    Method("DAgger", "interventions", "dagger", budget_unit="rounds"),  # queries per round differ by seed
+    Method("GAIL original", "interventions", "gail-original", budget_unit="steps"),
+    Method("GAIL confounded", "interventions", "gail-confounded", budget_unit="steps"),
+    Method("policy execution (unif)", "interventions", "policy-execution", "uniform", "episodes", graph=True),
+    Method("policy execution (disc)", "interventions", "policy-execution", "disc", "episodes", graph=True),
+    Method("expert query (unif)", "interventions", "expert-query", "uniform", "queries", graph=True),
+    Method("expert query (disc)", "interventions", "expert-query", "disc", "queries", graph=True),
+)
+COLUMNS = tuple(SCHEMAS["comparison"].names)
+
+
+def study_n_demos(interventions: pd.DataFrame, bc: pd.DataFrame) -> int | None:
+    """The demonstration count of the study: the most common among interventions rows, else the largest BC one."""
+    if len(interventions):
+        counts = interventions.n_demos.value_counts()
+        return int(counts[counts == counts.max()].index.max())
+    if len(bc):
+        return int(bc.n_demos.max())
+    return None
+
+
+def _budget(rows: pd.DataFrame, unit: str) -> pd.Series:
+    if unit in ("episodes", "rounds"):  # DAgger: one environment episode per round
+        return rows.n_episodes.astype(float)
+    if unit == "queries":
+        return rows.n_queries.astype(float)
+    if unit == "steps":  # GAIL's checkpoints; without the column, its episodes
+        steps = rows["n_steps"] if "n_steps" in rows else pd.Series(np.nan, index=rows.index)
+        return steps.astype(float).fillna(rows.n_episodes.astype(float))
+    return pd.Series(0.0, index=rows.index)
+
+
+def _select_prior(rows: pd.DataFrame, prior: str | None) -> pd.DataFrame:
+    if prior is None:
+        return rows
+    if prior == "uniform":
+        return rows[rows.prior == "uniform"]
+    return rows[~rows.prior.isin(["uniform", "none", ""])]  # "disc": a discovered (learned) prior
+
+
+def _over_seeds(final: pd.DataFrame, column: str) -> tuple[float, float]:
+    per_seed = final.groupby("seed")[column].mean()  # duplicate runs of a seed count once
+    return float(per_seed.mean()), standard_error(per_seed)
+
+
+def _missing(env: str, m: Method, n_demos: int | None) -> dict:
+    row = {c: None for c in COLUMNS}
+    row.update(env=env, method=m.label, status=MISSING, source="", n_demos=n_demos, n_seeds=0, budget_unit=m.budget_unit)
+    return row
+
+
+def _nan_to_none(value):
+    return None if value is None or (isinstance(value, float) and math.isnan(value)) else value
+
+
+def comparison_table(
+    env: str,
+    interventions: pd.DataFrame,
+    references: pd.DataFrame,
+    diagnosis: pd.DataFrame,
+    *,
+    n_demos: int | None = None,
+    start: str | None = None,
+) -> pd.DataFrame:
+    """The comparison of every method of ``METHODS`` on ``env``, one row each, in that order.
+
+    ``interventions`` has the interventions schema (an ``n_steps`` column is
+    used where present); ``references`` and ``diagnosis`` the diagnosis schema.
+    ``n_demos`` defaults to the study's (``study_n_demos``); BC rows and the
+    intervention rows are taken at it. ``start`` filters the BC tables.
+    """
+    interventions = interventions[interventions.env == env]
+    references, diagnosis = (t[t.env == env] for t in (references, diagnosis))
+    if start is not None:
+        references, diagnosis = (t[t.start == start] if "start" in t else t for t in (references, diagnosis))
+    if n_demos is None:
+        n_demos = study_n_demos(interventions, references if len(references) else diagnosis)
+    interventions = interventions[interventions.n_demos == n_demos]
+    bc_source, bc = ("references", references[references.n_demos == n_demos])
+    if not len(bc):
+        bc_source, bc = ("diagnosis", diagnosis[diagnosis.n_demos == n_demos])
+
+    rows = []
+    for m in METHODS:
+        if m.source == "expert":  # the evaluation beside the BC rows first
+            rows.append(_expert_row(env, m, (bc_source, bc), (("references", references), ("diagnosis", diagnosis)), n_demos))
+        elif m.source == "bc":
+            rows.append(_bc_row(env, m, bc, bc_source, n_demos))
+        else:
+            rows.append(_intervention_row(env, m, interventions, n_demos))
+    return pd.DataFrame(rows, columns=list(COLUMNS))
+
+
+def _expert_row(env: str, m: Method, first: tuple[str, pd.DataFrame], others, n_demos: int | None) -> dict:
+    for source, table in (first, *others):
+        values = table.expert_reward.dropna() if len(table) else pd.Series(dtype=float)
+        if len(values):
+            row = _missing(env, m, n_demos)
+            # One evaluation of the expert (the flows' held-out seed): no spread over seeds.
+            row.update(status="ok", source=source, n_seeds=None, reward_mean=float(values.mean()))
+            return row
+    return _missing(env, m, n_demos)
+
+
+def _bc_row(env: str, m: Method, bc: pd.DataFrame, source: str, n_demos: int | None) -> dict:
+    rows = bc[bc.setting == m.method]
+    if not len(rows):
+        return _missing(env, m, n_demos)
+    mean, se = _over_seeds(rows, "reward")
+    row = _missing(env, m, n_demos)
+    row.update(
+        status="ok", source=source, n_seeds=int(rows.seed.nunique()), budget=float(n_demos), reward_mean=mean,
+        reward_se=_nan_to_none(se), n_episodes=0.0, n_queries=0.0,  # BC never touches the environment or the expert
+    )
+    return row
+
+
+def _intervention_row(env: str, m: Method, interventions: pd.DataFrame, n_demos: int | None) -> dict:
+    rows = _select_prior(interventions[interventions.method == m.method], m.prior)
+    if not len(rows):
+        return _missing(env, m, n_demos)
+    budget = _budget(rows, m.budget_unit)
+    final = rows[budget == budget.max()]
+    mean, se = _over_seeds(final, "reward")
+    row = _missing(env, m, n_demos)
+    row.update(
+        status="ok", source="interventions", n_seeds=int(final.seed.nunique()),
+        budget=float(budget.max()) if m.budget_unit else None, reward_mean=mean, reward_se=_nan_to_none(se),
+        n_episodes=_over_seeds(final, "n_episodes")[0], n_queries=_over_seeds(final, "n_queries")[0],
+    )
+    if "n_steps" in final and final.n_steps.notna().any():
+        row["n_steps"] = float(final.groupby("seed").n_steps.mean().mean())
+    if m.graph:
+        graphs = final.graph[final.graph != ""]
+        if len(graphs):
+            counts = graphs.value_counts()
+            best = sorted(counts.index[counts == counts.max()])[0]  # ties: the smallest bit string
+            hamming = final.graph_hamming[final.graph == best].iloc[0]
+            known = final.graph_hamming.notna().all()  # over Atari latents there is no true graph: missing
+            row.update(
+                graph=best,
+                graph_hamming=int(hamming) if known else None,
+                true_graph=float((final.groupby("seed").graph_hamming.min() == 0).mean()) if known else None,
+            )
+    return row
+
+
+# --- presentation -------------------------------------------------------------------------
+
+
+def _count(value) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "—"
+    return f"{value:.0f}" if float(value).is_integer() else f"{value:.1f}"
+
+
+def _hamming_text(value) -> str:
+    return "no true graph" if value is None or pd.isna(value) else f"hamming {int(value)}"
+
+
+def format_reward(mean, se) -> str:
+    if mean is None or (isinstance(mean, float) and math.isnan(mean)):
+        return MISSING
+    if se is None or (isinstance(se, float) and math.isnan(se)):
+        return f"{mean:.1f}"
+    return f"{mean:.1f} ± {se:.1f}"
+
+
+def markdown_table(table: pd.DataFrame) -> str:
+    """The comparison as a markdown table; missing runs read ``missing``, not-applicable cells ``—``."""
+    header = "| method | seeds | reward (mean ± s.e.) | final budget | env episodes | env steps | expert queries | graph | true graph |"
+    lines = [header, "|---|---:|---:|---:|---:|---:|---:|---|---:|"]
+    for r in table.itertuples():
+        if r.status == MISSING:
+            lines.append(f"| {r.method} | 0 | missing | — | — | — | — | — | — |")
+            continue
+        budget = "—" if pd.isna(r.budget) else f"{_count(r.budget)} {r.budget_unit}"
+        graph = "—" if pd.isna(r.graph) or r.graph is None else f"`{r.graph}` ({_hamming_text(r.graph_hamming)})"
+        true = "—" if pd.isna(r.true_graph) else f"{r.true_graph:.0%}"
+        seeds = "—" if pd.isna(r.n_seeds) else f"{int(r.n_seeds)}"
+        lines.append(
+            f"| {r.method} | {seeds} | {format_reward(r.reward_mean, r.reward_se)} | {budget} | {_count(r.n_episodes)} | "
+            f"{_count(r.n_steps)} | {_count(r.n_queries)} | {graph} | {true} |"
+        )
+    return "\n".join(lines)
+
+
+def comparison_rows(table: pd.DataFrame) -> list[dict]:
+    """The table as rows for ``causalcore.data.tables.write_rows("comparison", ...)`` (NaN -> null)."""
+    out = []
+    for record in table.to_dict("records"):
+        out.append({k: _nan_to_none(v) if not isinstance(v, np.generic) else _nan_to_none(v.item()) for k, v in record.items()})
+    return out

@@ -1,0 +1,162 @@
+"""The diagnosis of chapter 3 (Fig 3.3): behavioural cloning, original vs confounded.
+
+For each dataset size and seed, an imitator is cloned from the first ``n``
+expert samples in each setting, then measured three ways: its loss on the
+training samples, its loss on held-out expert samples, and its mean return in
+the environment. Causal confusion is the confounded imitator predicting the
+expert as well or better (losses) while acting worse (reward).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from causalcore.data.demonstrations import Demonstrations
+from causalcore.envs.atari import MAX_EPISODE_STEPS, check_image_env, check_start, n_actions
+from causalcore.envs.environments import START_DISTRIBUTIONS, check_setting, get_spec, make_env
+from causalcore.imitation.bc import BCConfig, atari_dataset_loss, train_atari_bc, train_bc
+from causalcore.imitation.evaluation import evaluate_atari_imitator, evaluate_imitator
+from causalcore.imitation.graph_conditional import GraphConditionalMLP
+from causalcore.imitation.losses import dataset_loss
+from causalcore.studies.statistics import summarize
+
+
+@dataclass(frozen=True, kw_only=True)
+class DiagnosisConfig:
+    """One diagnosis sweep. Defaults are the MountainCar demo's protocol."""
+
+    env: str = "mountaincar"
+    sizes: tuple[int, ...] = (300, 1000, 3000)
+    seeds: int = 5
+    start: str = "wide"
+    n_test: int = 5000
+    n_eval_episodes: int = 50
+    bc: BCConfig = field(default_factory=BCConfig)
+
+    def __post_init__(self) -> None:
+        if not self.sizes or any(int(n) <= 0 for n in self.sizes):
+            raise ValueError(f"dataset sizes must be positive integers, got {list(self.sizes)}")
+        if self.seeds <= 0:
+            raise ValueError(f"the number of seeds must be positive, got {self.seeds}")
+        if self.n_eval_episodes <= 0 or self.n_test <= 0:
+            raise ValueError("n_eval_episodes and n_test must be positive")
+        if self.start not in START_DISTRIBUTIONS:
+            raise ValueError(f"unknown start distribution {self.start!r}; expected one of {START_DISTRIBUTIONS}")
+
+
+def n_action_outputs(demos: Demonstrations, env: str) -> int:
+    """Logits for a discrete action space, else the action dimension."""
+    if demos.discrete:
+        probe = make_env(env)
+        n = int(probe.action_space.n)
+        probe.close()
+        return n
+    return demos.action.shape[1]
+
+
+@dataclass(frozen=True)
+class ImitatorScore:
+    train_loss: float
+    test_loss: float
+    reward: float
+    reward_std: float
+    model: GraphConditionalMLP
+
+
+def clone_and_score(
+    env: str,
+    setting: str,
+    train: Demonstrations,
+    test: Demonstrations,
+    *,
+    bc: BCConfig,
+    seed: int,
+    n_eval_episodes: int,
+    start: str,
+) -> ImitatorScore:
+    """Train one imitator in one setting and measure its losses and reward."""
+    check_setting(setting)
+    if get_spec(env).state == "image":  # 32x32 two-frame states, a CNN (causalcore.envs.atari)
+        pass
+
+        return clone_and_score_atari(env, setting, train, test, bc=bc, seed=seed, n_eval_episodes=n_eval_episodes, start=start)
+    result = train_bc(
+        train.states(setting),
+        train.action,
+        discrete=train.discrete,
+        n_actions=n_action_outputs(train, env),
+        config=bc,
+        seed=seed,
+    )
+    test_loss = dataset_loss(result.model, test.states(setting), test.action)
+    returns = evaluate_imitator(result.model, env, setting, n_eval_episodes, seed=eval_seed(seed), start=start)
+    return ImitatorScore(result.train_loss, test_loss, float(np.mean(returns)), float(np.std(returns)), result.model)
+
+
+def eval_seed(seed: int) -> int:
+    # Shared by every imitator of a seed: settings and sizes meet the same start states.
+    return 20_000 + seed
+
+
+
+
+
+
+
+
+def diagnosis_summary(df: pd.DataFrame) -> pd.DataFrame:
+    return summarize(df, ["env", "setting", "n_demos"], ["train_loss", "test_loss", "reward"])
+
+
+def confusion_verdict(summary: pd.DataFrame) -> pd.DataFrame:
+    """Per size: is the confounded reward more than two standard errors below the original's?
+
+    The gap's standard error combines both settings' standard errors.
+    """
+    rows = []
+    for (env, n), group in summary.groupby(["env", "n_demos"]):
+        by = group.set_index("setting")
+        if not {"original", "confounded"} <= set(by.index):
+            continue
+        o, c = by.loc["original"], by.loc["confounded"]
+        gap = o["reward_mean"] - c["reward_mean"]
+        se = float(np.hypot(o["reward_se"], c["reward_se"]))
+        rows.append(
+            dict(
+                env=env,
+                n_demos=n,
+                reward_gap=gap,
+                gap_se=se,
+                confused=bool(gap > 2 * se),
+                # One seed has no standard error: compare the means alone.
+                test_loss_no_worse=bool(c["test_loss_mean"] <= o["test_loss_mean"] + 2 * np.nan_to_num(np.hypot(o["test_loss_se"], c["test_loss_se"]))),
+            )
+        )
+    return pd.DataFrame(rows)
+
+
+def clone_and_score_atari(
+    env: str,
+    setting: str,
+    train: Demonstrations,
+    test: Demonstrations,
+    *,
+    bc: BCConfig,
+    seed: int,
+    n_eval_episodes: int,
+    start: str = "standard",
+    max_steps: int = MAX_EPISODE_STEPS,
+):
+    """``causalcore.studies.diagnosis.clone_and_score`` for a game: train, held-out loss, reward."""
+    pass
+
+    check_image_env(env)
+    check_start(start)
+    actions = n_actions(env)
+    result = train_atari_bc(train, setting, n_actions=actions, config=bc, seed=seed)
+    test_loss = atari_dataset_loss(result.model, test, setting)
+    returns = evaluate_atari_imitator(result.model, env, setting, n_eval_episodes, eval_seed(seed), start, max_steps=max_steps)
+    return ImitatorScore(result.train_loss, test_loss, float(np.mean(returns)), float(np.std(returns)), result.model)

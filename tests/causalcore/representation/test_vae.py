@@ -1,0 +1,168 @@
+"""The VAE on 32x32 two-frame states (thesis 4.4): it reconstructs, encodes deterministically, saves, and is seeded."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from causalcore.representation.vae import (
+    decode,
+    encode,
+    latent_traversal,
+    pixel_variance,
+    reconstruction_mse,
+)
+from causalcore.representation.vae_serialize import load_vae, save_vae
+from causalcore.representation.vae_training import VAEConfig, train_vae
+
+# Small enough for one busy CPU core in a few seconds; the defaults are (32, 64, 64) and 256.
+TINY = dict(latent_dim=8, channels=(16, 32, 32), hidden=128, batch_size=32, lr=1e-3)
+
+
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
+
+
+def moving_squares(n: int, seed: int, size: int = 8) -> np.ndarray:
+    """uint8 [n, 2, 32, 32]: a white square on black, moved by a random velocity from the first frame to the second."""
+    rng = np.random.default_rng(seed)
+    out = np.zeros((n, 2, 32, 32), np.uint8)
+    pos = rng.integers(4, 32 - size - 4, size=(n, 2))
+    vel = rng.integers(-3, 4, size=(n, 2))
+    for i, ((r, c), (dr, dc)) in enumerate(zip(pos, vel, strict=True)):
+        out[i, 0, r - dr : r - dr + size, c - dc : c - dc + size] = 255
+        out[i, 1, r : r + size, c : c + size] = 255
+    return out
+
+
+@pytest.fixture(scope="module")
+def squares() -> np.ndarray:
+    return moving_squares(256, seed=0)
+
+
+@pytest.fixture(scope="module")
+def trained(squares):
+    return train_vae(squares, VAEConfig(steps=300, seed=0, **TINY))
+
+
+def test_reconstruction_beats_half_the_pixel_variance(squares, trained):
+    """The mean image scores MSE = the per-pixel variance; the VAE must halve it, on held-out squares too."""
+    variance = pixel_variance(squares)
+    mean_image = squares.astype(np.float64).mean(0) / 255.0  # what a VAE that ignores its input outputs
+    assert np.isclose(np.mean((squares / 255.0 - mean_image) ** 2), variance), "the bound a broken VAE meets exactly"
+    assert reconstruction_mse(trained.model, squares) < 0.5 * variance
+    held_out = moving_squares(128, seed=1)
+    assert reconstruction_mse(trained.model, held_out) < 0.5 * pixel_variance(held_out)
+    assert trained.losses[-30:].mean() < trained.losses[:30].mean()
+    assert trained.samples_per_second > 0
+
+
+def test_encoding_is_deterministic_and_batched(squares, trained):
+    model = trained.model
+    model.train()  # encode switches to eval itself and restores the mode
+    a, b = encode(model, squares), encode(model, squares)
+    assert model.training
+    assert a.dtype == np.float32 and a.shape == (256, 8)
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_allclose(encode(model, squares, batch_size=7), a, rtol=1e-5, atol=1e-6)
+    images = decode(model, a[:5])
+    assert images.shape == (5, 2, 32, 32) and 0.0 <= images.min() and images.max() <= 1.0
+    model.eval()
+
+
+def test_previous_action_is_drawn_per_batch_without_touching_the_frames(squares, trained):
+    frames = squares.copy()
+    prev = np.arange(len(frames)) % 6
+    drawn = encode(trained.model, frames, prev_action=prev, n_actions=6)
+    np.testing.assert_array_equal(frames, squares)  # the array is never drawn on
+    assert not np.allclose(drawn, encode(trained.model, frames)), "the digit changes the encoding"
+    # The baseline is measured on what the VAE reconstructs: the drawn states (the digit's pixels vary too).
+    assert pixel_variance(frames, prev_action=prev, n_actions=6) > pixel_variance(frames)
+    assert np.isfinite(reconstruction_mse(trained.model, frames, prev_action=prev, n_actions=6))
+    with pytest.raises(ValueError, match="needs the game's n_actions"):
+        encode(trained.model, frames, prev_action=prev)
+    with pytest.raises(ValueError, match="got 3 previous actions for 256 states"):
+        encode(trained.model, frames, prev_action=prev[:3], n_actions=6)
+
+
+def test_same_seed_same_network_and_the_global_rng_untouched(squares):
+    before = torch.random.get_rng_state()
+    one = train_vae(squares[:64], VAEConfig(steps=3, seed=5, **TINY))
+    two = train_vae(squares[:64], VAEConfig(steps=3, seed=5, **TINY))
+    other = train_vae(squares[:64], VAEConfig(steps=3, seed=6, **TINY))
+    assert torch.equal(before, torch.random.get_rng_state())
+    for a, b in zip(one.model.state_dict().values(), two.model.state_dict().values(), strict=True):
+        assert torch.equal(a, b)
+    np.testing.assert_array_equal(one.losses, two.losses)
+    assert not np.array_equal(one.losses, other.losses)
+
+
+def test_save_load_round_trip_and_bad_files(tmp_path, squares, trained):
+    path = save_vae(trained.model, tmp_path / "vae.pt", meta={"config": trained.config.to_dict()})
+    assert [p.name for p in tmp_path.iterdir()] == ["vae.pt"], "no temporary file left behind"
+    loaded = load_vae(path)
+    assert not loaded.training and loaded.config() == trained.model.config()
+    np.testing.assert_array_equal(encode(loaded, squares[:32]), encode(trained.model, squares[:32]))
+    cut = tmp_path / "cut.pt"
+    cut.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+    with pytest.raises(ValueError, match="not a readable VAE file"):
+        load_vae(cut)
+    foreign = tmp_path / "foreign.pt"
+    torch.save({"config": {"kind": "atari-cnn"}, "state_dict": {}}, foreign)
+    with pytest.raises(ValueError, match="not a VAE file"):
+        load_vae(foreign)
+    with pytest.raises(FileNotFoundError, match="no such VAE file"):
+        load_vae(tmp_path / "none.pt")
+
+
+def test_traversal_sweeps_one_dimension_per_row(squares, trained):
+    grid, offsets = latent_traversal(trained.model, squares[0], steps=5, dims=[0, 3])
+    assert grid.shape == (2, 5, 2, 32, 32) and list(offsets) == [-3.0, -1.5, 0.0, 1.5, 3.0]
+    # The middle column is the state's own decoding.
+    np.testing.assert_allclose(grid[0, 2], decode(trained.model, encode(trained.model, squares[:1]))[0], atol=1e-6)
+    with pytest.raises(ValueError, match=r"latent dimensions must lie in 0\.\.7"):
+        latent_traversal(trained.model, squares[0], dims=[8])
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(latent_dim=0), "latent_dim must be positive"),
+        (dict(steps=-1), "steps must be positive"),
+        (dict(lr=0.0), "lr must be positive"),
+        (dict(beta=-1.0), "beta must be non-negative"),
+        (dict(channels=(8, 8)), "channels must be 3 positive numbers"),
+    ],
+)
+def test_bad_configs_and_inputs_get_one_line_errors(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        VAEConfig(**kwargs)
+    assert VAEConfig(channels=[8, 8, 8]).channels == (8, 8, 8)  # JSON lists are accepted
+
+
+def test_bad_frames_are_refused():
+    with pytest.raises(ValueError, match=r"uint8 states \[n, 2, 32, 32\]"):
+        train_vae(np.zeros((4, 2, 32, 32), np.float32), VAEConfig(steps=1, **TINY))
+    with pytest.raises(ValueError, match=r"uint8 states \[n, 2, 32, 32\]"):
+        train_vae(np.zeros((4, 32, 32), np.uint8), VAEConfig(steps=1, **TINY))
+    with pytest.raises(ValueError, match="at least one state"):
+        train_vae(np.zeros((0, 2, 32, 32), np.uint8), VAEConfig(steps=1, **TINY))
+
+
+def test_figures_show_reconstructions_and_traversals(tmp_path, squares, trained):
+    import pandas as pd
+
+    from causalcore.plots.figures import save_figure
+    from causalcore.plots.vae import reconstruction_figure, traversal_figure
+
+    decoded = decode(trained.model, encode(trained.model, squares[:4]))
+    recon = save_figure(reconstruction_figure(squares[:4], decoded, title="squares"), tmp_path / "recon.png")
+    grid, offsets = latent_traversal(trained.model, squares[0], steps=5)
+    info = pd.DataFrame({"dim": range(8), "mi": np.linspace(0, 1, 8)})
+    trav = save_figure(traversal_figure(grid, offsets, information=info, title="squares"), tmp_path / "traversal.png")
+    for path in (recon, trav):
+        assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with pytest.raises(ValueError, match="one shape"):
+        reconstruction_figure(squares[:4], decoded[:3])
+    with pytest.raises(ValueError, match="one offset per step"):
+        traversal_figure(grid, offsets[:2])

@@ -1,0 +1,116 @@
+"""The comparison table by hand: final budgets, mean ± s.e. over seeds, modal graphs, missing rows."""
+
+import math
+
+import numpy as np
+import pandas as pd
+
+from causalcore.data.tables import SCHEMAS
+from causalcore.studies.comparison import METHODS, comparison_rows, comparison_table, markdown_table
+
+
+def _row(method, seed, n_episodes, n_queries, reward, graph="", hamming=-1, prior="uniform", n_demos=100, **extra):
+    return dict(env="mountaincar", method=method, prior=prior, seed=seed, n_demos=n_demos, n_episodes=n_episodes,
+                n_queries=n_queries, reward=float(reward), graph=graph, graph_hamming=hamming, **extra)
+
+
+def _interventions():
+    rows = []
+    # Policy execution: seed 0 ends on the true graph, seed 1 on all-ones; a third seed agrees with seed 0.
+    for seed, final in [(0, ("110", 0, -110)), (1, ("111", 1, -150)), (2, ("110", 0, -130))]:
+        rows.append(_row("policy-execution", seed, 0, 0, -200, "000", 2))
+        rows.append(_row("policy-execution", seed, 5, 0, final[2], final[0], final[1]))
+    rows.append(_row("dagger", 0, 10, 500, -120))
+    rows.append(_row("dagger", 0, 5, 250, -180))  # an earlier round: not the final budget
+    rows.append(_row("dagger", 1, 10, 400, -130))  # the same rounds, fewer queries: still final
+    rows.append(_row("dropout", 0, 0, 0, -190, "111", 1))
+    rows.append(_row("true-graph", 0, 0, 0, -112, "110", 0))
+    for seed, (eps, reward) in enumerate([(900, -120.0), (1100, -140.0)]):  # GAIL: episode counts differ by seed
+        rows.append(_row("gail-original", seed, 0, 0, -200, prior="none", n_steps=0))
+        rows.append(_row("gail-original", seed, eps, 0, reward, prior="none", n_steps=200_000))
+    rows.append(_row("policy-execution", 0, 50, 0, -100, "110", 0, n_demos=999))  # another study size: ignored
+    df = pd.DataFrame(rows)
+    return df
+
+
+def _bc():
+    rows = []
+    for setting, rewards in [("original", [-120.0, -124.0]), ("confounded", [-170.0, -180.0])]:
+        for seed, r in enumerate(rewards):
+            rows.append(dict(env="mountaincar", setting=setting, n_demos=100, seed=seed, train_loss=0.1, test_loss=0.2,
+                             reward=r, reward_std=5.0, expert_reward=-115.0, n_eval_episodes=20, start="standard"))
+    return pd.DataFrame(rows)
+
+
+def test_every_method_in_order_with_missing_as_missing():
+    empty = pd.DataFrame(columns=SCHEMAS["diagnosis"].names)
+    table = comparison_table("mountaincar", _interventions(), _bc(), empty).set_index("method")
+    assert list(table.index) == [m.label for m in METHODS]
+    assert list(table.columns) == [c for c in SCHEMAS["comparison"].names if c != "method"]
+    missing = ["GAIL confounded", "policy execution (disc)", "expert query (unif)", "expert query (disc)"]
+    assert (table.loc[missing, "status"] == "missing").all()
+    assert table.loc[missing, ["reward_mean", "reward_se", "n_episodes", "n_queries"]].isna().all().all()
+    assert (table.loc[missing, "n_seeds"] == 0).all()
+    assert (table.drop(index=missing).status == "ok").all()
+    assert (table.n_demos == 100).all()  # the study's size: the most common among interventions rows
+
+
+def test_rewards_costs_and_graphs_at_the_final_budget():
+    empty = pd.DataFrame(columns=SCHEMAS["diagnosis"].names)
+    t = comparison_table("mountaincar", _interventions(), _bc(), empty).set_index("method")
+    pe = t.loc["policy execution (unif)"]
+    assert pe.n_seeds == 3 and pe.budget == 5 and pe.n_episodes == 5 and pe.n_queries == 0
+    assert math.isclose(pe.reward_mean, -130.0)
+    assert math.isclose(pe.reward_se, np.std([-110, -150, -130], ddof=1) / np.sqrt(3))
+    assert pe.graph == "110" and pe.graph_hamming == 0 and math.isclose(pe.true_graph, 2 / 3)
+    dagger = t.loc["DAgger"]
+    assert dagger.n_seeds == 2 and dagger.budget == 10 and dagger.budget_unit == "rounds"
+    assert dagger.reward_mean == -125.0 and dagger.n_queries == 450 and dagger.n_episodes == 10
+    assert pd.isna(dagger.graph)  # DAgger answers with a policy, not a graph
+    gail = t.loc["GAIL original"]
+    assert gail.budget == 200_000 and gail.n_steps == 200_000 and gail.n_episodes == 1000 and gail.reward_mean == -130.0
+    assert t.loc["dropout", "graph"] == "111"
+    assert t.loc["true graph (target)", "graph"] == "110" and t.loc["true graph (target)", "reward_mean"] == -112.0
+    bc = t.loc["BC original"]
+    assert bc.source == "references" and bc.reward_mean == -122.0 and bc.n_episodes == 0 and bc.n_queries == 0
+    assert t.loc["expert", "reward_mean"] == -115.0 and pd.isna(t.loc["expert", "n_episodes"])
+
+
+def test_bc_falls_back_to_the_diagnosis_table():
+    empty_refs = pd.DataFrame(columns=SCHEMAS["diagnosis"].names)
+    t = comparison_table("mountaincar", _interventions(), empty_refs, _bc()).set_index("method")
+    assert t.loc["BC confounded", "source"] == "diagnosis" and t.loc["BC confounded", "reward_mean"] == -175.0
+
+
+def test_nothing_at_all_is_all_missing():
+    empty_i = pd.DataFrame(columns=SCHEMAS["interventions"].names)
+    empty_d = pd.DataFrame(columns=SCHEMAS["diagnosis"].names)
+    table = comparison_table("hopper", empty_i, empty_d, empty_d)
+    assert (table.status == "missing").all() and table.reward_mean.isna().all()
+    text = markdown_table(table)
+    assert text.count("missing") == len(METHODS) and " 0.0 " not in text
+
+
+def test_markdown_and_rows_round_trip_nulls():
+    empty = pd.DataFrame(columns=SCHEMAS["diagnosis"].names)
+    table = comparison_table("mountaincar", _interventions(), _bc(), empty)
+    text = markdown_table(table)
+    assert "| policy execution (unif) | 3 | -130.0 ± 11.5 | 5 episodes | 5 | — | 0 | `110` (hamming 0) | 67% |" in text
+    assert "| expert query (unif) | 0 | missing |" in text
+    rows = comparison_rows(table)
+    assert rows[-1]["reward_mean"] is None and rows[-1]["status"] == "missing"
+    import pyarrow as pa
+
+    pa.Table.from_pylist(rows, schema=SCHEMAS["comparison"])  # the schema accepts them as they are
+
+
+def test_latent_graphs_have_no_hamming_distance():
+    """Over Atari latents graph_hamming is missing (no true graph): the table says so instead of inventing one."""
+    rows = pd.DataFrame([
+        dict(_row("policy-execution", s, 3, 0, r, "0110", None), env="pong") for s, r in [(0, -20.0), (1, -18.0)]
+    ])
+    empty = pd.DataFrame(columns=SCHEMAS["diagnosis"].names)
+    t = comparison_table("pong", rows, empty, empty).set_index("method")
+    pe = t.loc["policy execution (unif)"]
+    assert pe.graph == "0110" and pd.isna(pe.graph_hamming) and pd.isna(pe.true_graph)
+    assert "`0110` (no true graph)" in markdown_table(t.reset_index())
