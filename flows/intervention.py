@@ -37,13 +37,8 @@ from causalcore.representation.vae_training import VAEConfig
 from causalcore.search.discovery import discovery_config
 from causalcore.search.graphs import to_bits
 from causalcore.studies.curves import budget_to_reach, curves
-from causalcore.studies.interventions import (
-    DEFAULT_METHODS,
-    LATENT_METHODS,
-    METHODS,
-    NO_BUDGET,
-    PRIORS,
-)
+from causalcore.studies.interventions import PRIORS
+from causalcore.studies.methods import BY_NAME, DEFAULT_METHODS, LATENT_METHODS, METHODS, NO_BUDGET
 from flows.gail import submit_gail
 from flows.shared import artifact_key, demos_path, expert_sha, recorded_tag
 from tasks.bc import clone_and_score_task
@@ -207,7 +202,7 @@ def intervention_flow(
         )
         for seed in range(seeds)
         for method in methods
-        if method != "gail"
+        if BY_NAME[method].rows is not None
     ]
     if "gail" in methods:
         futures += submit_gail(root, env, seeds, pools, n_demos, gail_steps, gail, n_eval_episodes, start, sha, demonstrator)
@@ -228,11 +223,11 @@ def intervention_flow(
     }
     curve = curves(df, random_reward, expert_reward)
     target = 0.95 * (levels["BC original"] - random_reward) / (expert_reward - random_reward)
-    answered = [x for m in methods if m not in NO_BUDGET for x in ((f"gail-{s}" for s in ("original", "confounded")) if m == "gail" else (m,))]
+    answered = [x for m in methods if m not in NO_BUDGET for x in BY_NAME[m].written_as]
     reach = {m: budget_to_reach(curve, m, target) for m in answered}  # GAIL: in environment steps
     figures = []
-    for axis, chosen in (("n_episodes", ["policy-execution"]), ("n_queries", ["expert-query", "dagger"])):
-        chosen = [m for m in chosen if m in methods]
+    for axis, spent in (("n_episodes", "episodes"), ("n_queries", "queries")):
+        chosen = [m for m in METHODS if m in methods and BY_NAME[m].budget == spent]
         if chosen:
             fig = intervention_figure(curve[curve.method.isin(chosen + [m for m in NO_BUDGET if m in methods])], levels, axis, title=env)
             figures.append(save_figure(fig, root / "figures" / f"interventions_{env}_{axis}_{prior}.png"))

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import time
 
+from causalcore.studies.methods import methods_help
 from flows.cli import UsageError, check_results_root, positive_float, positive_int
 from flows.runners import RUNNERS, check_task_runner
 
@@ -12,9 +13,7 @@ from flows.runners import RUNNERS, check_task_runner
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("intervene", help="targeted intervention on the confounded setting (thesis chapters 4-5)")
     p.add_argument("--env", default="mountaincar", help="mountaincar, hopper, pong, enduro, upndown or gym:ENV_ID")
-    p.add_argument("--method", default="all",
-                   help="policy-execution, expert-query, dagger, dropout, true-graph, gail, a comma list, or all (all but gail; "
-                        "Atari: policy-execution, expert-query, dropout)")
+    p.add_argument("--method", default="all", help=methods_help())
     p.add_argument("--budget", type=positive_int, default=None, help="episodes (policy execution) or expert queries (the others); with --method gail alone: GAIL's environment steps")
     p.add_argument("--gail-steps", type=positive_int, default=None, help="GAIL's budget of environment steps beside other methods (default: mountaincar 200000, hopper 1000000)")
     p.add_argument("--seeds", type=positive_int, default=5)
@@ -40,15 +39,14 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def parse_methods(text: str, image: bool = False) -> list[str]:
-    from causalcore.studies.interventions import DEFAULT_METHODS, LATENT_METHODS, METHODS
+    from causalcore.studies.methods import DEFAULT_METHODS, LATENT_METHODS, METHODS
 
-    # "all" leaves GAIL out: thousands of episodes, CPU-minutes per seed and setting; name it to run it.
-    # On Atari it is what runs over VAE latents.
+    # "all" leaves out what the registry marks so (GAIL: CPU-minutes per seed and setting); on Atari it is what runs over VAE latents.
     everything = LATENT_METHODS if image else DEFAULT_METHODS
     methods = list(everything) if text == "all" else [m.strip() for m in text.split(",") if m.strip()]
     unknown = [m for m in methods if m not in METHODS]
     if unknown or not methods:
-        raise UsageError(f"unknown method {', '.join(unknown) or text!r}; expected {', '.join(METHODS)} or all (all but gail)")
+        raise UsageError(f"unknown method {', '.join(unknown) or text!r}; expected {', '.join(METHODS)} or all (all but {', '.join(sorted(set(METHODS) - set(DEFAULT_METHODS)))})")
     return methods
 
 

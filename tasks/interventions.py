@@ -18,7 +18,7 @@ from causalcore.search.discovery import DiscoveryConfig, discovery_label
 from causalcore.search.discovery import fit_discovery as fit_variational_discovery
 from causalcore.search.discovery_serialize import load_discovery, save_discovery
 from causalcore.search.graph_mass import graph_mass
-from causalcore.studies import curves
+from causalcore.studies import curves, methods
 from causalcore.studies import interventions as study
 from causalcore.studies.diagnosis import n_action_outputs
 from tasks.cache import CACHED
@@ -106,27 +106,14 @@ def intervention_rows(
     model = load_policy(policy["model_path"])
     discovery = load_discovery(policy["discovery_path"]) if prior == "disc" else None
     q = None if discovery is None else discovery.distribution
-    if method == "policy-execution":
-        rows = study.policy_execution_rows(ctx, model, budget["episodes"], q=q)
-    elif method == "expert-query":
-        expert = load_expert(env, experts_dir)
-        rows = study.expert_query_rows(
-            ctx, model, expert.act, budget["query_counts"], n_mix_episodes=budget["mix_episodes"], q=q,
-            nll_scale=1.0 if discovery is None else discovery.nll_scale(),
-        )
-    elif method == "dagger":
-        expert = load_expert(env, experts_dir)
-        demos = load_demos(train_path, max_rows=n_demos)
-        rows = study.dagger_rows(
-            ctx, demos.states("confounded"), demos.action, expert.act, discrete=demos.discrete,
-            n_actions=n_action_outputs(demos, env), bc=BCConfig(**bc), max_queries=budget["dagger_queries"], rounds=budget["dagger_rounds"],
-        )
-    elif method == "dropout":
-        rows = study.dropout_rows(ctx, model)
-    elif method == "true-graph":
-        rows = study.true_graph_rows(ctx, model)
-    else:
-        raise ValueError(f"unknown method {method!r}; expected one of {', '.join(study.METHODS)}")
+    spec = methods.method(method)
+    demos = load_demos(train_path, max_rows=n_demos) if spec.needs_demos else None
+    inputs = methods.MethodInputs(
+        model=model, budget=budget, bc=BCConfig(**bc), q=q, nll_scale=1.0 if discovery is None else discovery.nll_scale(),
+        expert_act=load_expert(env, experts_dir).act if spec.needs_expert else None,
+        demos=demos, n_actions=0 if demos is None else n_action_outputs(demos, env),
+    )
+    rows = methods.method_rows(method, ctx, inputs)
     # Beside the schema: how the demonstrations were recorded, and which q(G) a disc run used ("" for uniform).
     learned = "" if discovery is None else discovery_label(policy["variant"], policy["likelihood_weight"], policy["sparsity"])
     rows = [{**row, "demonstrator": demonstrator, "discovery": learned} for row in rows]

@@ -13,7 +13,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from causalcore.studies.diagnosis import diagnosis_summary  # noqa: E402
-from causalcore.studies.interventions import NO_BUDGET  # noqa: E402
+from causalcore.studies.methods import NO_BUDGET  # noqa: E402
 
 SETTING_STYLE = {
     "original": dict(color="tab:blue", label="original", marker="o"),

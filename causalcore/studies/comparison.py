@@ -17,43 +17,24 @@ for BC and the expert's reward.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 
 from causalcore.data.tables import SCHEMAS
+from causalcore.studies.methods import REGISTRY, ComparisonRow
 from causalcore.studies.statistics import standard_error
 
 MISSING = "missing"
 
 
-@dataclass(frozen=True)
-class Method:
-    """One row of the comparison: a label and how to find its rows."""
-
-    label: str
-    source: str  # "expert", "bc" or "interventions"
-    method: str = ""  # the interventions table's method, or the BC setting
-    prior: str | None = None  # "uniform", "disc" (any other prior) or None (any)
-    budget_unit: str = ""  # what the final budget counts: episodes, queries, steps, rounds
-    graph: bool = False  # the method answers with a causal graph
-
-
-METHODS: tuple[Method, ...] = (
-    Method("expert", "expert"),
-    Method("BC original", "bc", "original", budget_unit="demonstrations"),
-    Method("BC confounded", "bc", "confounded", budget_unit="demonstrations"),
-    Method("dropout", "interventions", "dropout", graph=True),
-    Method("true graph (target)", "interventions", "true-graph", graph=True),
-    Method("DAgger", "interventions", "dagger", budget_unit="rounds"),  # queries per round differ by seed
-    Method("GAIL original", "interventions", "gail-original", budget_unit="steps"),
-    Method("GAIL confounded", "interventions", "gail-confounded", budget_unit="steps"),
-    Method("policy execution (unif)", "interventions", "policy-execution", "uniform", "episodes", graph=True),
-    Method("policy execution (disc)", "interventions", "policy-execution", "disc", "episodes", graph=True),
-    Method("expert query (unif)", "interventions", "expert-query", "uniform", "queries", graph=True),
-    Method("expert query (disc)", "interventions", "expert-query", "disc", "queries", graph=True),
+# The references every study is measured against, then each method's lines (``studies.methods``).
+REFERENCES: tuple[ComparisonRow, ...] = (
+    ComparisonRow("expert", "expert"),
+    ComparisonRow("BC original", "bc", "original", budget_unit="demonstrations"),
+    ComparisonRow("BC confounded", "bc", "confounded", budget_unit="demonstrations"),
 )
+METHODS: tuple[ComparisonRow, ...] = REFERENCES + tuple(row for m in REGISTRY for row in m.comparison)
 COLUMNS = tuple(SCHEMAS["comparison"].names)
 
 
@@ -91,7 +72,7 @@ def _over_seeds(final: pd.DataFrame, column: str) -> tuple[float, float]:
     return float(per_seed.mean()), standard_error(per_seed)
 
 
-def _missing(env: str, m: Method, n_demos: int | None) -> dict:
+def _missing(env: str, m: ComparisonRow, n_demos: int | None) -> dict:
     row = {c: None for c in COLUMNS}
     row.update(env=env, method=m.label, status=MISSING, source="", n_demos=n_demos, n_seeds=0, budget_unit=m.budget_unit)
     return row
@@ -139,7 +120,7 @@ def comparison_table(
     return pd.DataFrame(rows, columns=list(COLUMNS))
 
 
-def _expert_row(env: str, m: Method, first: tuple[str, pd.DataFrame], others, n_demos: int | None) -> dict:
+def _expert_row(env: str, m: ComparisonRow, first: tuple[str, pd.DataFrame], others, n_demos: int | None) -> dict:
     for source, table in (first, *others):
         values = table.expert_reward.dropna() if len(table) else pd.Series(dtype=float)
         if len(values):
@@ -150,7 +131,7 @@ def _expert_row(env: str, m: Method, first: tuple[str, pd.DataFrame], others, n_
     return _missing(env, m, n_demos)
 
 
-def _bc_row(env: str, m: Method, bc: pd.DataFrame, source: str, n_demos: int | None) -> dict:
+def _bc_row(env: str, m: ComparisonRow, bc: pd.DataFrame, source: str, n_demos: int | None) -> dict:
     rows = bc[bc.setting == m.method]
     if not len(rows):
         return _missing(env, m, n_demos)
@@ -163,7 +144,7 @@ def _bc_row(env: str, m: Method, bc: pd.DataFrame, source: str, n_demos: int | N
     return row
 
 
-def _intervention_row(env: str, m: Method, interventions: pd.DataFrame, n_demos: int | None) -> dict:
+def _intervention_row(env: str, m: ComparisonRow, interventions: pd.DataFrame, n_demos: int | None) -> dict:
     rows = _select_prior(interventions[interventions.method == m.method], m.prior)
     if not len(rows):
         return _missing(env, m, n_demos)

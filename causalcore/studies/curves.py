@@ -6,7 +6,7 @@ import numpy as np
 
 from causalcore.envs.environments import make_env
 from causalcore.envs.rollout import random_policy, run_episodes
-from causalcore.studies.interventions import EPISODE_BUDGET
+from causalcore.studies.methods import EPISODE_BUDGET, POLICY_ANSWERS
 
 
 def random_return(env: str, n_episodes: int, seed: int, start: str = "standard", *, max_steps: int | None = None) -> float:
@@ -95,7 +95,7 @@ def budget_to_reach(curve, method: str, target: float) -> float:
     the true graph is unknown: score only); NaN if never."""
     part = curve[curve.method == method].sort_values("budget")
     ok = part.normalized_mean >= target
-    if method != "dagger" and not method.startswith("gail") and part.true_graph.notna().all():
+    if method not in POLICY_ANSWERS and part.true_graph.notna().all():
         ok &= part.true_graph >= 1.0
     hits = part.budget[ok]
     return float(hits.iloc[0]) if len(hits) else float("nan")

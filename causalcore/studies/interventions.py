@@ -1,11 +1,7 @@
-"""The intervention study of chapter 5: each method as rows of the ``interventions`` table.
+"""The intervention study of chapter 5: what every method of one seed shares (:class:`StudyContext`).
 
-Every method starts from the same graph-conditional policy, trained on the
-confounded demonstrations with a uniformly drawn graph per sample (eq. 4.1),
-and reports the reward of the graph (or policy) it would answer with after
-each unit of budget spent: environment episodes for policy execution
-(Algorithm 3), expert labels for expert query (Algorithms 1 and 2) and
-DAgger. Rewards are measured on separate evaluation episodes that never count
+The methods themselves, and how each becomes rows of the ``interventions``
+table, are registered in ``causalcore.studies.methods``. Rewards are measured on separate evaluation episodes that never count
 as interventions; every answer of a seed meets the same evaluation start
 states (common random numbers).
 
@@ -25,43 +21,26 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from causalcore.envs.environments import make_env, state_dims, true_graph
-from causalcore.envs.rollout import run_episodes
-from causalcore.imitation.bc import BCConfig
-from causalcore.imitation.dagger import DAggerConfig, run_dagger
-from causalcore.imitation.graph_conditional import GraphConditionalMLP, GraphPolicy
+from causalcore.imitation.graph_conditional import GraphConditionalMLP
 from causalcore.search.disagreement import collect_pi_mix_states, most_disputed
 from causalcore.search.expert_query import (
     expert_on_original_states,
-    expert_query_exact_incremental,
-    expert_query_linear,
 )
 from causalcore.search.graphs import (
-    AllOnes,
     GraphDistribution,
     Uniform,
-    all_graphs,
     hamming,
     to_bits,
 )
-from causalcore.search.linear_model import DEFAULT_TEMPERATURE, LOSS_TEMPERATURE, GaussianPrior
+from causalcore.search.linear_model import DEFAULT_TEMPERATURE, GaussianPrior
 from causalcore.search.policy_execution import (
     evaluate_graphs,
     make_episode_return,
-    policy_execution_search,
 )
 
 if TYPE_CHECKING:
     from causalcore.representation.latents import LatentAtari
 
-# "true-graph" is no method but the searches' target: the graph-conditional policy acting with the
-# expert's own graph, what a search that finds the causal graph gets (vector states: the truth is known).
-METHODS = ("policy-execution", "expert-query", "dagger", "dropout", "true-graph", "gail")
-# What "all" runs: GAIL (causalcore.imitation.gail; rows "gail-original", "gail-confounded") costs
-# thousands of episodes and hundreds of thousands of steps (Hopper: ~6 CPU-minutes per
-# 400k steps and setting), so it runs only when named.
-DEFAULT_METHODS = ("policy-execution", "expert-query", "dagger", "dropout", "true-graph")
-EPISODE_BUDGET = ("policy-execution", "gail-original", "gail-confounded")  # the others' budget is queries
-NO_BUDGET = ("dropout", "true-graph")  # one answer each, before any intervention
 # Algorithm 1 enumerates 2^N graphs up to here, else Algorithm 2. Hopper's 14 variables fit: 16,384
 # graphs x 1,000 labels is one batched pass of 80-200 s on one shared core (bench/bench_expert_query.py).
 EXACT_MAX_VARS = 14
@@ -73,8 +52,6 @@ LABEL_NOISE = 0.1
 # "uniform": unif-intervention; "disc": disc-intervention, the searches' MAP prior and pi_mix
 # from the q(G) of variational causal discovery (causalcore.search.discovery, eq. 4.2).
 PRIORS = ("uniform", "disc")
-# What runs over Atari latents: the searches and dropout (DAgger and GAIL there would need image imitators).
-LATENT_METHODS = ("policy-execution", "expert-query", "dropout")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -183,127 +160,16 @@ def _mix(ctx: StudyContext, n_vars: int, q: GraphDistribution | None) -> GraphDi
     return Uniform(n_vars)
 
 
-def policy_execution_rows(
-    ctx: StudyContext,
-    model: GraphConditionalMLP,
-    budget: int,
-    *,
-    prior: GaussianPrior | None = None,
-    q: GraphDistribution | None = None,
-    progress=None,
-) -> list[dict]:
-    """Algorithm 3 for ``budget`` episodes; one row per episode count, 0 to ``budget``.
-
-    ``ctx.prior == "disc"``: MAP under ``GaussianPrior.from_distribution(q, T)``
-    instead of ridge regression (or under ``prior`` when given)."""
-    rng = np.random.default_rng(ctx.seed)
-    history = policy_execution_search(
-        ctx.episode_return(model),
-        model.n_vars,
-        budget,
-        rng,
-        prior=_prior(ctx, prior, q, DEFAULT_TEMPERATURE),
-        progress=progress,
-    )
-    answers = [history.initial_graph] + [s.best_graph for s in history.steps]
-    rewards = ctx.evaluate_graphs(model, answers)
-    return [ctx.row("policy-execution", i, 0, rewards[to_bits(g)], g) for i, g in enumerate(answers)]
 
 
-def expert_query_rows(
-    ctx: StudyContext,
-    model: GraphConditionalMLP,
-    expert_act: Callable[[np.ndarray], np.ndarray],
-    query_counts: list[int],
-    *,
-    n_mix_episodes: int,
-    prior: GaussianPrior | None = None,
-    q: GraphDistribution | None = None,
-    nll_scale: float = 1.0,
-) -> list[dict]:
-    """Algorithm 1 (exact, small N) or 2 (linear model): one row per query budget.
-
-    States come from ``n_mix_episodes`` episodes of pi_mix (a uniform graph
-    per episode; these count as environment episodes), the most disputed are
-    labelled by the expert in order, and the answer after ``n`` labels is the
-    graph scored best on the first ``n`` (discrete actions: by the likelihood
-    under ``LABEL_NOISE``). With ``ctx.prior == "disc"``, pi_mix
-    draws its graphs from the learned ``q`` (exploration and disagreement), and
-    the answer is the MAP graph under q(G): for small N the exact argmin of
-    n * nll_scale * L_n(G) - log q(G) over all graphs (``nll_scale``: one
-    label's negative log-likelihood per unit of loss, 1 for discrete actions),
-    for large N Algorithm 2 under the Gaussian prior on w derived from q.
-    """
-    if not query_counts:
-        raise ValueError("expert query needs at least one query budget")
-    rng = np.random.default_rng(ctx.seed)
-    mix = _mix(ctx, model.n_vars, q)
-    states, labels = ctx.disputed_labels(model, mix, n_mix_episodes, max(int(c) for c in query_counts), expert_act, rng)
-    counts = sorted({min(int(c), len(states)) for c in query_counts})
-    noise = LABEL_NOISE if model.discrete else 0.0
-    if model.n_vars <= EXACT_MAX_VARS:
-        log_prior = None if ctx.prior == "uniform" else mix.log_prob(all_graphs(model.n_vars))
-        steps = expert_query_exact_incremental(model, states, labels, counts, log_prior=log_prior, nll_scale=nll_scale, label_noise=noise)
-        answers = [s.best_graph for s in steps]
-    else:  # Algorithm 2 (over 30 latents: 2^30 graphs cannot be enumerated)
-        answers = [
-            expert_query_linear(model, states[:n], labels[:n], budget=200, rng=np.random.default_rng(ctx.seed),
-                                prior=_prior(ctx, prior, q, LOSS_TEMPERATURE), label_noise=noise).best_graph
-            for n in counts
-        ]
-    rewards = ctx.evaluate_graphs(model, answers)
-    return [ctx.row("expert-query", n_mix_episodes, n, rewards[to_bits(g)], g) for n, g in zip(counts, answers, strict=True)]
 
 
-def dagger_rows(
-    ctx: StudyContext,
-    demo_states: np.ndarray,
-    demo_actions: np.ndarray,
-    expert_act: Callable[[np.ndarray], np.ndarray],
-    *,
-    discrete: bool,
-    n_actions: int,
-    bc: BCConfig,
-    max_queries: int,
-    rounds: int,
-) -> list[dict]:
-    """DAgger on the confounded states: one row per round, queries counted per labelled state."""
-    if ctx.latents is not None:
-        raise ValueError(f"DAgger over Atari latents is not implemented; on {ctx.env} choose from {', '.join(LATENT_METHODS)}")
-    n_original = demo_states.shape[1] - state_dims(ctx.env, "confounded")[1]
-    history = run_dagger(
-        ctx.make_env(),
-        expert_on_original_states(expert_act, n_original),
-        demo_states,
-        demo_actions,
-        discrete=discrete,
-        n_actions=n_actions,
-        config=DAggerConfig(rounds=rounds, episodes_per_round=1, max_queries=max_queries, bc=bc),
-        seed=ctx.seed,
-    )
-    rows = []
-    for r in history:
-        reward = run_episodes(ctx.make_env(), GraphPolicy(r.model), ctx.n_eval_episodes, ctx.eval_seed).mean_return
-        rows.append(ctx.row("dagger", r.round, r.n_queries, reward, None))
-    return rows
 
 
-def dropout_rows(ctx: StudyContext, model: GraphConditionalMLP) -> list[dict]:
-    """The dropout baseline (Bansal et al.): the graph-conditional policy with every variable a cause."""
-    return _fixed_graph_rows(ctx, model, "dropout", AllOnes(model.n_vars).mode())
 
 
-def true_graph_rows(ctx: StudyContext, model: GraphConditionalMLP) -> list[dict]:
-    """The searches' target: the graph-conditional policy with the expert's true graph (no budget spent)."""
-    if ctx.truth is None:
-        raise ValueError(f"{ctx.env}: the true graph over VAE latents is unknown; choose from {', '.join(LATENT_METHODS)}")
-    return _fixed_graph_rows(ctx, model, "true-graph", ctx.truth)
 
 
-def _fixed_graph_rows(ctx: StudyContext, model: GraphConditionalMLP, method: str, graph: np.ndarray) -> list[dict]:
-    """A method that answers with one graph before any intervention: its evaluation reward, no budget spent."""
-    reward = ctx.evaluate_graphs(model, [graph])[to_bits(graph)]
-    return [ctx.row(method, 0, 0, reward, graph)]
 
 
 

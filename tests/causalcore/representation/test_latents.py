@@ -100,9 +100,8 @@ def test_streamed_selection_equals_ranking_all_states():
 def test_intervention_study_over_latents_on_a_tiny_budget(pong, untrained_expert, tmp_path):
     from causalcore.data.tables import read_table, write_rows
     from causalcore.studies.curves import budget_to_reach, curves
-    from causalcore.studies.interventions import (
-        EXACT_MAX_VARS,
-        StudyContext,
+    from causalcore.studies.interventions import EXACT_MAX_VARS, StudyContext
+    from causalcore.studies.methods import (
         dagger_rows,
         dropout_rows,
         expert_query_rows,

@@ -9,6 +9,7 @@ from causalcore.imitation.init import seeded_init_
 from causalcore.search.graphs import Categorical, Uniform, all_graphs
 from causalcore.search.linear_model import DEFAULT_TEMPERATURE, GaussianPrior
 from causalcore.studies import interventions as study
+from causalcore.studies import methods
 
 torch.set_num_threads(1)
 
@@ -47,13 +48,13 @@ def test_disc_rows_on_mountaincar():
     # A tiny untrained policy: only the plumbing is tested (rows, prior column, answers from q's prior).
     q = q_without_nuisance()
     ctx = study.StudyContext(env="mountaincar", seed=0, n_demos=10, n_eval_episodes=1, prior="disc")
-    rows = study.policy_execution_rows(ctx, model(), 2, q=q)
+    rows = methods.policy_execution_rows(ctx, model(), 2, q=q)
     assert [r["n_episodes"] for r in rows] == [0, 1, 2] and {r["prior"] for r in rows} == {"disc"}
     assert rows[0]["graph"] == "110"  # before any episode: the mode of the prior, i.e. of q's marginals
 
     def expert(states):
         return np.where(np.asarray(states)[:, 1] > 0, 2, 0)  # push along the velocity
 
-    rows = study.expert_query_rows(ctx, model(), expert, [5, 20], n_mix_episodes=1, q=q)
+    rows = methods.expert_query_rows(ctx, model(), expert, [5, 20], n_mix_episodes=1, q=q)
     assert [r["n_queries"] for r in rows] == [5, 20] and all(len(r["graph"]) == 3 for r in rows)
     assert all(g in {"".join(map(str, b)) for b in all_graphs(3)} for g in (r["graph"] for r in rows))

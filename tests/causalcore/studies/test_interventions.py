@@ -68,7 +68,7 @@ class _PlantedMountainCarPolicy(torch.nn.Module):
 
 
 def test_true_graph_row_is_what_finding_the_graph_gives():
-    from causalcore.studies.interventions import dropout_rows, true_graph_rows
+    from causalcore.studies.methods import dropout_rows, true_graph_rows
 
     ctx = StudyContext(env="mountaincar", seed=0, n_demos=10, n_eval_episodes=2)
     model = _PlantedMountainCarPolicy()
