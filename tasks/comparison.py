@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import pandas as pd
 from prefect import task
 from prefect.cache_policies import NO_CACHE
 
+from causalcore.data.atomic import write_text_atomic
 from causalcore.data.tables import read_table, write_rows
 from causalcore.studies.comparison import comparison_rows, comparison_table, markdown_table
 
@@ -27,10 +26,6 @@ def build_comparison(env: str, root: str, n_demos: int | None = None) -> dict:
     parquet = write_rows("comparison", comparison_rows(table), root / "comparison" / f"{env}.parquet")
     markdown = markdown_table(table)
     md_path = root / "comparison" / f"{env}.md"
-    fd, tmp = tempfile.mkstemp(dir=md_path.parent, prefix=f".{md_path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        f.write(markdown + "\n")
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, md_path)
+    write_text_atomic(markdown + "\n", md_path)
     n_found = int((table.status != "missing").sum())
     return {"parquet": str(parquet), "markdown_path": str(md_path), "markdown": markdown, "n_demos": None if pd.isna(table.n_demos.iloc[0]) else int(table.n_demos.iloc[0]), "found": n_found, "methods": len(table)}

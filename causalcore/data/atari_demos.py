@@ -6,14 +6,13 @@ Both settings share the file: the confounded state is drawn from it per batch
 
 from __future__ import annotations
 
-import os
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pyarrow.parquet as pq
 
+from causalcore.data.atomic import atomic_path
 from causalcore.data.demonstrations import Demonstrations, demo_schema
 from causalcore.envs.atari import (
     MAX_EPISODE_STEPS,
@@ -72,9 +71,6 @@ def write_atari_demos(
     if n_samples <= 0:
         raise ValueError(f"the number of demonstrations must be positive, got {n_samples}")
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
     schema = frame_demo_schema()
     written = 0
     launched = 0
@@ -88,7 +84,7 @@ def write_atari_demos(
         launched += 1
         return launched - 1
 
-    try:
+    with atomic_path(path) as tmp:
         # zstd without dictionaries: pixels gain nothing from a dictionary, and write ~3x faster without.
         with pq.ParquetWriter(tmp, schema, compression="zstd", use_dictionary=False) as writer:
 
@@ -107,8 +103,4 @@ def write_atari_demos(
             _drive(env, act_fn, n_slots, seed * 7919, next_episode, finish, max_steps=max_steps, record=True)
         if written < n_samples:
             raise RuntimeError(f"{env}: collected {written} of {n_samples} demonstrations")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
     return path

@@ -13,13 +13,13 @@ import hashlib
 import json
 import os
 import re
-import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from causalcore.data.atomic import write_text_atomic
 from causalcore.data.paths import safe_name
 from causalcore.envs.environments import EnvSpec, get_spec, make_env
 from causalcore.envs.rollout import Episodes, run_episodes
@@ -417,12 +417,7 @@ def register_expert(experts_dir: str | Path, entry: dict) -> Path:
     manifest = read_manifest(experts_dir)
     manifest[entry["env"]] = entry
     path = experts_dir / "manifest.json"
-    fd, tmp = tempfile.mkstemp(dir=experts_dir, prefix=".manifest.", suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        json.dump(manifest, f, indent=2, sort_keys=True)
-        f.write("\n")
-    os.replace(tmp, path)
-    return path
+    return write_text_atomic(json.dumps(manifest, indent=2, sort_keys=True) + "\n", path)
 
 
 def verify_expert(env: str, experts_dir: str | Path) -> dict:

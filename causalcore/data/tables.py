@@ -7,14 +7,14 @@ two sweeps writing into one results root cannot corrupt each other.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
+
+from causalcore.data.atomic import atomic_path
 
 SCHEMAS: dict[str, pa.Schema] = {
     "confusing_mdp": pa.schema(
@@ -115,18 +115,9 @@ class ResultsError(ValueError):
 
 def write_parquet_atomic(table: pa.Table, path: str | Path) -> Path:
     """Write ``table`` to ``path`` via a temporary file and a rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
+    with atomic_path(path) as tmp:
         pq.write_table(table, tmp)
-        os.chmod(tmp, 0o644)  # mkstemp makes 0600; results are for everyone who can read the root
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return Path(path)
 
 
 def write_rows(kind: str, rows: list[dict], path: str | Path, extra: dict[str, pa.DataType] | None = None) -> Path:

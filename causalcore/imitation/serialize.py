@@ -7,25 +7,14 @@ from __future__ import annotations
 
 import torch
 
+from causalcore.data.atomic import atomic_path
 from causalcore.imitation.graph_conditional import GraphConditionalMLP
 
 
 def save_policy(model: GraphConditionalMLP, path) -> None:
     """Save atomically (a temporary file, then a rename): a reader, or a concurrent sweep, sees a whole file or none."""
-    import os
-    import tempfile
-    from pathlib import Path
-
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
+    with atomic_path(path) as tmp:
         torch.save({"config": model.config(), "state_dict": model.state_dict()}, tmp)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def load_policy(path) -> GraphConditionalMLP:

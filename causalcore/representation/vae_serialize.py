@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import torch
 
+from causalcore.data.atomic import atomic_path
 from causalcore.representation.vae import MODEL_KIND, FrameVAE
 
 
@@ -16,18 +15,9 @@ def save_vae(model: FrameVAE, path: str | Path, *, meta: dict | None = None) -> 
 
     ``meta``: plain values kept beside the weights (e.g. the training config).
     """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
+    with atomic_path(path) as tmp:
         torch.save({"config": model.config(), "state_dict": model.state_dict(), "meta": meta or {}}, tmp)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return Path(path)
 
 
 def load_vae(path: str | Path) -> FrameVAE:

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import torch
 
+from causalcore.data.atomic import atomic_path
 from causalcore.imitation.graph_conditional import GraphConditionalMLP
 from causalcore.search.discovery import Discovery, DiscoveryConfig, _make_q
 
@@ -28,15 +27,8 @@ def save_discovery(result: Discovery, path) -> None:
         "log": result.log,
         "noise_std": result.noise_std,
     }
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
+    with atomic_path(path) as tmp:
         torch.save(blob, tmp)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def load_discovery(path) -> Discovery:
