@@ -78,7 +78,6 @@ GENERIC = dict(
     budget=dict(episodes=30, query_counts=[10, 20, 50, 100, 200, 500], mix_episodes=10, dagger_queries=5000, dagger_rounds=20),
     graph_bc=dict(steps=4000),
 )
-GOALS = {"mountaincar": dict(episodes=10, queries=100), "hopper": dict(episodes=50, queries=500)}
 
 
 def study_defaults(env: str, budget: int | None = None) -> dict:

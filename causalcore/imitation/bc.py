@@ -1,15 +1,17 @@
-"""Behavioural cloning, with a graph drawn per sample (eq. 4.1).
+"""Behavioural cloning: one minibatch loop for the vector MLP (a graph drawn per sample, eq. 4.1) and the Atari CNN.
 
 ``graphs="all-ones"`` is plain behavioural cloning; ``graphs="uniform"``
 trains the graph-conditional policy of chapter 4 on every graph at once.
-Training runs in minibatches from one tensor copy of the data, seeded by a
-``torch.Generator`` (never the global seed), so the same seed and config give
-the same network on the CPU, from any thread.
+Training runs in minibatches (:func:`fit_minibatches`, which variational
+causal discovery's warm-up shares), seeded by a ``torch.Generator`` (never
+the global seed), so the same seed and config give the same network on the
+CPU, from any thread.
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -62,13 +64,44 @@ def bc_config(env: str, overrides: dict | None = None) -> BCConfig:
     return BCConfig(**{**ENV_DEFAULTS.get(env, {}), **(overrides or {})})
 
 
+Imitator = GraphConditionalMLP | AtariCNN  # vector states: the MLP f([X * G, G]); Atari frames: the CNN
+
+
 @dataclass(frozen=True)
 class BCResult:
-    model: GraphConditionalMLP
+    """A cloned imitator, its loss on its own training samples, and the training throughput."""
+
+    model: Imitator
     train_loss: float
     samples_per_second: float
 
 
+def fit_minibatches(
+    optimizer: torch.optim.Optimizer,
+    n: int,
+    *,
+    steps: int,
+    batch_size: int,
+    generator: torch.Generator,
+    loss: Callable[[torch.Tensor], torch.Tensor],
+    on_step: Callable[[int, torch.Tensor], None] | None = None,
+) -> torch.Tensor | None:
+    """The BC loop: ``steps`` optimizer steps, each on ``batch_size`` sample indices drawn from ``generator``.
+
+    ``loss(idx [B]) -> scalar`` is the minibatch's loss; whatever else it draws (a
+    graph per sample) it draws from the same generator, after the indices.
+    ``on_step(step, loss)`` sees every step (logs). Returns the last step's loss.
+    """
+    last = None
+    for step in range(steps):
+        idx = torch.randint(0, n, (batch_size,), generator=generator)  # [B]
+        last = loss(idx)
+        optimizer.zero_grad(set_to_none=True)
+        last.backward()
+        optimizer.step()
+        if on_step is not None:
+            on_step(step, last)
+    return last
 
 
 def train_bc(
@@ -85,8 +118,6 @@ def train_bc(
     states: [n, N] float; actions: [n] int (discrete) or [n, k] float.
     n_actions: number of discrete actions, or the action dimension k.
     """
-    import time
-
     if len(states) == 0:
         raise ValueError("behavioural cloning needs at least one demonstration")
     x = torch.as_tensor(np.asarray(states, dtype=np.float32))  # [n, N]
@@ -97,26 +128,18 @@ def train_bc(
     optimizer = torch.optim.Adam(model.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay)
     ones = torch.ones(n_vars)
     batch = min(config.batch_size, n)
+
+    def loss(idx: torch.Tensor) -> torch.Tensor:
+        graph = torch.randint(0, 2, (len(idx), n_vars), generator=generator).float() if config.graphs == "uniform" else ones  # [B, N]
+        return action_loss(model(x[idx], graph), y[idx], discrete)
+
     start = time.perf_counter()
     model.train()
-    for _ in range(config.steps):
-        idx = torch.randint(0, n, (batch,), generator=generator)
-        if config.graphs == "uniform":
-            graph = torch.randint(0, 2, (batch, n_vars), generator=generator).float()  # [B, N]
-        else:
-            graph = ones
-        loss = action_loss(model(x[idx], graph), y[idx], discrete)
-        optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        optimizer.step()
+    fit_minibatches(optimizer, n, steps=config.steps, batch_size=batch, generator=generator, loss=loss)
     elapsed = time.perf_counter() - start
     model.eval()
     train_loss = dataset_loss(model, states, actions)
     return BCResult(model=model, train_loss=train_loss, samples_per_second=config.steps * batch / max(elapsed, 1e-9))
-
-
-
-
 
 
 def _check_frames(demos: Demonstrations) -> None:
@@ -166,15 +189,14 @@ def train_atari_bc(
     optimizer = torch.optim.Adam(model.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay)
     n = len(frames)
     batch = min(config.batch_size, n)
+
+    def loss(idx: torch.Tensor) -> torch.Tensor:
+        x = imitator_states(frames[idx], prev[idx], setting, n_actions)  # [B, 2, 32, 32] uint8
+        return nn.functional.cross_entropy(model(x), target[idx])
+
     model.train()
     start = time.perf_counter()
-    for _ in range(config.steps):
-        idx = torch.randint(0, n, (batch,), generator=generator)  # [B]
-        x = imitator_states(frames[idx], prev[idx], setting, n_actions)  # [B, 2, 32, 32] uint8
-        loss = nn.functional.cross_entropy(model(x), target[idx])
-        optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        optimizer.step()
+    fit_minibatches(optimizer, n, steps=config.steps, batch_size=batch, generator=generator, loss=loss)
     elapsed = time.perf_counter() - start
     model.eval()
     train_loss = atari_dataset_loss(model, demos, setting)

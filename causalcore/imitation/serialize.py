@@ -8,21 +8,21 @@ from __future__ import annotations
 import torch
 
 from causalcore.data.atomic import atomic_path
+from causalcore.imitation.atari_cnn import AtariCNN
+from causalcore.imitation.bc import Imitator
 from causalcore.imitation.graph_conditional import GraphConditionalMLP
 
 
-def save_policy(model: GraphConditionalMLP, path) -> None:
+def save_policy(model: Imitator, path) -> None:
     """Save atomically (a temporary file, then a rename): a reader, or a concurrent sweep, sees a whole file or none."""
     with atomic_path(path) as tmp:
         torch.save({"config": model.config(), "state_dict": model.state_dict()}, tmp)
 
 
-def load_policy(path) -> GraphConditionalMLP:
-    # weights_only: a policy file holds tensors and plain values, never code.
+def load_policy(path) -> Imitator:
+    """The imitator saved at ``path``: the CNN where its config says ``kind: atari-cnn``, else the MLP."""
     blob = torch.load(path, map_location="cpu", weights_only=True)
-    if blob["config"].get("kind") == "atari-cnn":  # the image imitator (causalcore.imitation.atari_cnn)
-        from causalcore.imitation.atari_cnn import AtariCNN
-
+    if blob["config"].get("kind") == AtariCNN.kind:
         model = AtariCNN.from_config(blob["config"])
     else:
         model = GraphConditionalMLP(**blob["config"])

@@ -75,6 +75,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from causalcore.imitation.bc import fit_minibatches
 from causalcore.imitation.graph_conditional import GraphConditionalMLP, imitator_for
 from causalcore.imitation.losses import action_loss
 from causalcore.search.discovery_q import (
@@ -385,15 +386,17 @@ def fit_discovery(
     model.train()
 
     # 1. Warm-up: the policy alone, one uniform graph per sample (eq. 4.1).
-    for step in range(config.warmup_steps):
-        idx = torch.randint(0, n, (batch,), generator=generator)
-        graph = torch.randint(0, 2, (batch, n_vars), generator=generator).float()  # [B, N]
-        loss = action_loss(model(x[idx], graph), y[idx], discrete)
-        policy_opt.zero_grad(set_to_none=True)
-        loss.backward()
-        policy_opt.step()
+    def warmup_loss(idx: torch.Tensor) -> torch.Tensor:
+        graph = torch.randint(0, 2, (len(idx), n_vars), generator=generator).float()  # [B, N]
+        return action_loss(model(x[idx], graph), y[idx], discrete)
+
+    def log_warmup(step: int, loss: torch.Tensor) -> None:
         if (step + 1) % config.log_every == 0:
             log.append({"phase": "warmup", "step": step + 1, "losses/bc": loss.item()})
+
+    loss = fit_minibatches(
+        policy_opt, n, steps=config.warmup_steps, batch_size=batch, generator=generator, loss=warmup_loss, on_step=log_warmup
+    )
 
     # 2. Joint: ascend eq. 4.2 in the policy and in q(G). Continuous actions: sigma starts at the
     # warm-up's root-mean-square error and is learned with the policy.

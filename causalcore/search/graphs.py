@@ -336,12 +336,3 @@ class Categorical:
 
     def __repr__(self) -> str:
         return f"Categorical(n_vars={self.n_vars}, mode={to_bits(self.mode())!r})"
-
-
-def make_distribution(name: str, n_vars: int) -> GraphDistribution:
-    """A named prior-free distribution: ``"uniform"`` or ``"all-ones"``."""
-    if name == "uniform":
-        return Uniform(n_vars)
-    if name == "all-ones":
-        return AllOnes(n_vars)
-    raise ValueError(f"unknown graph distribution {name!r}; expected 'uniform' or 'all-ones'")

@@ -17,16 +17,15 @@ import pandas as pd
 from causalcore.data.demonstrations import Demonstrations
 from causalcore.envs.atari import MAX_EPISODE_STEPS, check_image_env, check_start, n_actions
 from causalcore.envs.environments import START_DISTRIBUTIONS, check_setting, get_spec, make_env
-from causalcore.imitation.bc import BCConfig, atari_dataset_loss, train_atari_bc, train_bc
+from causalcore.imitation.bc import BCConfig, Imitator, atari_dataset_loss, train_atari_bc, train_bc
 from causalcore.imitation.evaluation import evaluate_atari_imitator, evaluate_imitator
-from causalcore.imitation.graph_conditional import GraphConditionalMLP
 from causalcore.imitation.losses import dataset_loss
 from causalcore.studies.statistics import summarize
 
 
 @dataclass(frozen=True, kw_only=True)
 class DiagnosisConfig:
-    """One diagnosis sweep. Defaults are the MountainCar demo's protocol."""
+    """One diagnosis sweep, checked when it is built (the demo's own protocol is ``flows.demo.DIAGNOSIS``)."""
 
     env: str = "mountaincar"
     sizes: tuple[int, ...] = (300, 1000, 3000)
@@ -63,7 +62,7 @@ class ImitatorScore:
     test_loss: float
     reward: float
     reward_std: float
-    model: GraphConditionalMLP
+    model: Imitator
 
 
 def clone_and_score(

@@ -21,7 +21,6 @@ from causalcore.search.graphs import (
     from_bits,
     graph_index,
     hamming,
-    make_distribution,
     to_bits,
 )
 
@@ -121,10 +120,6 @@ def test_uniform_and_all_ones():
     assert (ones.sample(5, rng) == 1).all()
     np.testing.assert_array_equal(ones.log_prob([[1, 1, 1], [1, 0, 1]]), [0.0, -np.inf])
     assert to_bits(ones.mode()) == "111"
-    assert isinstance(make_distribution("uniform", 3), Uniform)
-    assert isinstance(make_distribution("all-ones", 3), AllOnes)
-    with pytest.raises(ValueError, match="unknown graph distribution"):
-        make_distribution("learned", 3)
 
 
 def test_naive_bayes_probabilities_by_hand():
