@@ -19,6 +19,7 @@ from prefect.artifacts import (
 from prefect.futures import as_completed
 from tqdm import tqdm
 
+from causalcore.data import seeds
 from causalcore.data.collection import check_demonstrator, default_demonstrator
 from causalcore.data.paths import experts_dir as default_experts_dir
 from causalcore.data.paths import safe_name
@@ -32,7 +33,7 @@ from tasks.cache import short_hash, under
 from tasks.demos import generate_demos
 from tasks.experts import evaluate_expert, verify_expert
 
-HELD_OUT_SEED = 10_000  # the held-out demonstrations come from their own episodes
+HELD_OUT_SEED = seeds.HELD_OUT  # the held-out demonstrations come from their own episodes
 
 
 def run_name() -> str:

@@ -26,6 +26,7 @@ from prefect.artifacts import (
 )
 from prefect.futures import as_completed
 
+from causalcore.data import seeds
 from causalcore.data.collection import check_demonstrator, default_demonstrator
 from causalcore.data.paths import experts_dir as default_experts_dir
 from causalcore.data.tables import read_parquet
@@ -48,8 +49,8 @@ from tasks.experts import evaluate_expert, verify_expert
 from tasks.interventions import fit_discovery, intervention_rows, random_return, train_graph_policy
 from tasks.vae import encode_demos, fit_vae, vae_figures
 
-HELD_OUT_SEED = 10_000
-VAE_SEED = 10_001  # the VAE's own expert games, apart from every seed's demonstrations and the held-out set
+HELD_OUT_SEED = seeds.HELD_OUT
+VAE_SEED = seeds.VAE_FRAMES
 
 # Per environment: demonstrations, budgets and how long the graph-conditional policy trains.
 DEFAULTS: dict[str, dict] = {

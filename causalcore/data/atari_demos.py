@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 
+from causalcore.data import seeds
 from causalcore.data.atomic import atomic_path
 from causalcore.data.demonstrations import Demonstrations, demo_schema
 from causalcore.envs.atari import (
@@ -100,7 +101,7 @@ def write_atari_demos(
 
             n_slots = max(1, min(max_parallel, -(-n_samples // samples_per_game)))
             act_fn = lambda obs: act(obs.expert_frames)  # noqa: E731
-            _drive(env, act_fn, n_slots, seed * 7919, next_episode, finish, max_steps=max_steps, record=True)
+            _drive(env, act_fn, n_slots, seeds.demo_seed(seed), next_episode, finish, max_steps=max_steps, record=True)
         if written < n_samples:
             raise RuntimeError(f"{env}: collected {written} of {n_samples} demonstrations")
     return path

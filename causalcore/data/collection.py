@@ -13,6 +13,7 @@ from collections.abc import Callable
 import gymnasium as gym
 import numpy as np
 
+from causalcore.data import seeds
 from causalcore.data.demonstrations import Demonstrations
 from causalcore.envs.environments import get_spec, make_env, reset_action_vector
 from causalcore.envs.rollout import ActFn, run_episodes
@@ -44,7 +45,7 @@ def demonstrator_policy(expert, demonstrator: str, seed: int) -> ActFn:
     """The expert as it acts while recorded: greedy, or sampling with its own seeded generator."""
     if check_demonstrator(demonstrator) == "greedy":
         return expert.act
-    rng = np.random.default_rng([seed, 0x5A4D])  # apart from the reset seeds derived from ``seed``
+    rng = seeds.sampled_actions_rng(seed)
     return lambda obs: expert.sample(obs, rng)
 
 
@@ -75,7 +76,7 @@ def collect_demos(
             lambda: make_env(env, "original", start=start),
             act,
             n_episodes,
-            seed=seed * 7919 + round_,
+            seed=seeds.demo_seed(seed, round_),
             record=True,
             progress=progress,
         )

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from causalcore.data import seeds
 from causalcore.data.atomic import write_text_atomic
 from causalcore.data.paths import safe_name
 from causalcore.envs.environments import EnvSpec, get_spec, make_env
@@ -291,7 +292,7 @@ def train_expert(
         if config.keep_best_every:
             from stable_baselines3.common.callbacks import EvalCallback
 
-            eval_env = make_training_env(spec, ExpertConfig(**{**config.__dict__, "n_envs": 1}), seed + 5_000)
+            eval_env = make_training_env(spec, ExpertConfig(**{**config.__dict__, "n_envs": 1}), seeds.EXPERT_SELECTION + seed)
             callbacks.append(
                 EvalCallback(eval_env, n_eval_episodes=config.keep_best_episodes, eval_freq=max(config.keep_best_every // config.n_envs, 1), best_model_save_path=str(best_dir), deterministic=True, verbose=0)
             )
@@ -310,7 +311,7 @@ def train_expert(
     venv.close()
 
     expert = Expert(env=env, model=model, normalization=_read_norm(files.get(NORM_FILE)))
-    result = evaluate_expert(expert, n_episodes=config.eval_episodes, seed=10_000 + seed)
+    result = evaluate_expert(expert, n_episodes=config.eval_episodes, seed=seeds.EXPERT_EVALUATION + seed)
     return {
         "env": env,
         "gym_id": spec.gym_id,

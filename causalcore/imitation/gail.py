@@ -77,6 +77,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+from causalcore.data import seeds
 from causalcore.data.demonstrations import Demonstrations
 from causalcore.envs.environments import check_setting, make_env
 from causalcore.envs.rollout import Episodes, run_episodes
@@ -322,7 +323,7 @@ def train_gail(
 ) -> list[GAILCheckpoint]:
     """GAIL for ``budget`` environment steps, evaluated at 0 and ``n_checkpoints`` points of it."""
     targets = checkpoint_steps(budget, n_checkpoints)
-    eval_seed = 20_000 + seed if eval_seed is None else eval_seed
+    eval_seed = seeds.evaluation_seed(seed) if eval_seed is None else eval_seed
     gail = GAIL(env, setting, demos, config=config, seed=seed, start=start)
     out = []
     try:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from causalcore.data import seeds
 from causalcore.envs.environments import make_env
 from causalcore.envs.rollout import random_policy, run_episodes
 from causalcore.studies.methods import EPISODE_BUDGET, POLICY_ANSWERS
@@ -24,9 +25,9 @@ def random_return(env: str, n_episodes: int, seed: int, start: str = "standard",
         rng = np.random.default_rng(seed)
         act = lambda obs: rng.integers(0, n_actions(env), size=len(obs.frames))  # noqa: E731
         steps = MAX_EPISODE_STEPS if max_steps is None else max_steps
-        return float(run_atari_episodes(env, act, n_episodes, 20_000 + seed, max_steps=steps, expert_view=False).returns.mean())
+        return float(run_atari_episodes(env, act, n_episodes, seeds.evaluation_seed(seed), max_steps=steps, expert_view=False).returns.mean())
     space = make_env(env).action_space
-    return run_episodes(lambda: make_env(env, start=start), random_policy(space, seed), n_episodes, 20_000 + seed).mean_return
+    return run_episodes(lambda: make_env(env, start=start), random_policy(space, seed), n_episodes, seeds.evaluation_seed(seed)).mean_return
 
 
 def normalized(reward: float, random: float, expert: float) -> float:

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from causalcore.data import seeds
 from causalcore.data.demonstrations import Demonstrations
 from causalcore.envs.atari import MAX_EPISODE_STEPS, check_image_env, check_start, n_actions
 from causalcore.envs.environments import START_DISTRIBUTIONS, check_setting, get_spec, make_env
@@ -97,7 +98,7 @@ def clone_and_score(
 
 def eval_seed(seed: int) -> int:
     # Shared by every imitator of a seed: settings and sizes meet the same start states.
-    return 20_000 + seed
+    return seeds.evaluation_seed(seed)
 
 
 

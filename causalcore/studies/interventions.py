@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from causalcore.data import seeds
 from causalcore.envs.environments import make_env, state_dims, true_graph
 from causalcore.imitation.graph_conditional import GraphConditionalMLP
 from causalcore.search.disagreement import collect_pi_mix_states, most_disputed
@@ -71,7 +72,7 @@ class StudyContext:
 
     def episode_return(self, model: GraphConditionalMLP) -> Callable[[np.ndarray], float]:
         """Algorithm 3's interventions: the j-th call plays one episode of pi_G (seeds apart from evaluation)."""
-        seed = 30_000 + self.seed
+        seed = seeds.intervention_seed(self.seed)
         if self.latents is not None:
             return self.latents.episode_return(model, seed)
         return make_episode_return(self.make_env(), model, seed=seed)
@@ -96,7 +97,7 @@ class StudyContext:
         Vector states: the expert sees the original variables. Atari: it sees its own
         84x84x4 view of the very same steps.
         """
-        seed = 40_000 + self.seed
+        seed = seeds.disputed_seed(self.seed)
         if self.latents is not None:
             from causalcore.representation.latents import expert_labels
 
@@ -109,7 +110,7 @@ class StudyContext:
 
     @property
     def eval_seed(self) -> int:
-        return 20_000 + self.seed  # the diagnosis' evaluation seed: BC rows are comparable
+        return seeds.evaluation_seed(self.seed)  # the diagnosis' evaluation seed: BC rows are comparable
 
     @property
     def truth(self) -> np.ndarray | None:
