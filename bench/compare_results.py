@@ -14,13 +14,15 @@ too, timing lines aside. Exit 1 on any difference.
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 from pathlib import Path
 
 import pandas as pd
 
-# Lines of the printed output that differ from run to run by nature.
-VOLATILE = ("wall time", "| INFO", "| WARNING", "See https://", "figures:", "tables:")
+# Lines of the printed output that differ from run to run by nature (the roots' paths, the time).
+VOLATILE = ("wall time", "See https://", "figures:", "tables:")
+LOG_LINE = re.compile(r"^\d\d:\d\d:\d\d\.\d+ \| ")  # Prefect's log records, and the tracebacks that follow them
 
 
 def tables(root: Path) -> dict[str, Path]:
@@ -48,7 +50,16 @@ def compare_tables(a: Path, b: Path) -> list[str]:
 
 
 def printed(log: Path) -> list[str]:
-    return [line.rstrip() for line in log.read_text().splitlines() if line.strip() and not any(v in line for v in VOLATILE) and not line.startswith("rc=")]
+    """The tables a command printed: its output without Prefect's log records, blank and volatile lines."""
+    kept, in_log = [], False
+    for line in log.read_text().splitlines():
+        if LOG_LINE.match(line):
+            in_log = True
+        elif line.startswith("== "):
+            in_log = False
+        if not in_log and line.strip() and not any(v in line for v in VOLATILE) and not line.startswith("rc="):
+            kept.append(line.rstrip())
+    return kept
 
 
 def main(argv: list[str] | None = None) -> int:

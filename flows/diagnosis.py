@@ -20,12 +20,12 @@ from prefect.futures import as_completed
 from tqdm import tqdm
 
 from causalcore.data import seeds
-from causalcore.data.collection import check_demonstrator, default_demonstrator
+from causalcore.data.collection import check_demonstrator
 from causalcore.data.paths import experts_dir as default_experts_dir
 from causalcore.data.paths import safe_name
 from causalcore.envs.environments import SETTINGS
-from causalcore.imitation.bc import bc_config
 from causalcore.plots.figures import diagnosis_figure, save_figure
+from causalcore.studies.defaults import bc_config, default_demonstrator
 from causalcore.studies.diagnosis import DiagnosisConfig, confusion_verdict, diagnosis_summary
 from flows.shared import artifact_key, demos_path, expert_sha, recorded_tag
 from tasks.bc import clone_and_score_task
@@ -148,7 +148,7 @@ def publish(env: str, summary, verdict, figure: Path, config: DiagnosisConfig, r
 
 def reproduce_command(env: str, config: DiagnosisConfig, root: Path, demonstrator: str = "greedy") -> str:
     """The ``ccil diagnose`` command of this run, or the flow call where the CLI has no flag for a setting."""
-    from causalcore.imitation.bc import bc_config
+    from causalcore.studies.defaults import bc_config
 
     sizes = ",".join(str(n) for n in config.sizes)
     default_bc = bc_config(env, {"steps": config.bc.steps})

@@ -13,7 +13,7 @@ from pathlib import Path
 from prefect.futures import PrefectFuture
 
 from causalcore.envs.environments import SETTINGS
-from causalcore.imitation.gail_config import default_steps, gail_config
+from causalcore.studies.defaults import gail_config, gail_steps
 from flows.shared import recorded_tag
 from tasks.cache import short_hash, under
 from tasks.gail import gail_rows_task
@@ -36,7 +36,7 @@ def submit_gail(
 ) -> list[PrefectFuture]:
     """Submit GAIL in both settings for every seed, on each seed's demonstration pool (recorded by ``demonstrator``)."""
     (task,) = under(root, gail_rows_task)
-    steps = steps or default_steps(env)
+    steps = steps or gail_steps(env)
     config = asdict(gail_config(env, overrides))
     tag = short_hash(config, steps, N_CHECKPOINTS, n_eval_episodes, start, sha, *recorded_tag(demonstrator))
     return [

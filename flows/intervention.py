@@ -27,17 +27,20 @@ from prefect.artifacts import (
 from prefect.futures import as_completed
 
 from causalcore.data import seeds
-from causalcore.data.collection import check_demonstrator, default_demonstrator
+from causalcore.data.collection import check_demonstrator
 from causalcore.data.paths import experts_dir as default_experts_dir
 from causalcore.data.tables import read_parquet
-from causalcore.envs.atari import MAX_EPISODE_STEPS
 from causalcore.envs.environments import get_spec, true_graph
-from causalcore.imitation.bc import bc_config
 from causalcore.plots.figures import discovery_figure, intervention_figure, save_figure
 from causalcore.representation.vae_training import VAEConfig
-from causalcore.search.discovery import discovery_config
 from causalcore.search.graphs import to_bits
 from causalcore.studies.curves import budget_to_reach, curves
+from causalcore.studies.defaults import (
+    bc_config,
+    default_demonstrator,
+    discovery_config,
+    study_defaults,
+)
 from causalcore.studies.interventions import PRIORS
 from causalcore.studies.methods import BY_NAME, DEFAULT_METHODS, LATENT_METHODS, METHODS, NO_BUDGET
 from flows.gail import submit_gail
@@ -52,44 +55,6 @@ from tasks.vae import encode_demos, fit_vae, vae_figures
 HELD_OUT_SEED = seeds.HELD_OUT
 VAE_SEED = seeds.VAE_FRAMES
 
-# Per environment: demonstrations, budgets and how long the graph-conditional policy trains.
-DEFAULTS: dict[str, dict] = {
-    "mountaincar": dict(
-        n_demos=1000,
-        budget=dict(episodes=20, query_counts=[5, 10, 20, 50, 100, 200, 500], mix_episodes=10, dagger_queries=5000, dagger_rounds=15),
-        graph_bc=dict(steps=5000, hidden=128),
-    ),
-    "hopper": dict(
-        n_demos=5000,  # where the diagnosis finds the widest gap (README): room for the searches to show
-        budget=dict(episodes=50, query_counts=[10, 20, 50, 100, 200, 500, 1000], mix_episodes=10, dagger_queries=8000, dagger_rounds=8),
-        graph_bc=dict(steps=20000),
-    ),
-}
-# Atari over VAE latents: full games (capped at max_steps agent steps) cost far more than a
-# MountainCar episode, so fewer episodes; "vae" is the representation's frames and VAEConfig.
-ATARI = dict(
-    n_demos=10_000,
-    budget=dict(episodes=20, query_counts=[10, 20, 50, 100, 200, 500], mix_episodes=4, max_steps=MAX_EPISODE_STEPS),
-    graph_bc=dict(steps=10_000, hidden=256),
-    vae=dict(n_frames=20_000, config=dict(steps=5000)),
-)
-DEFAULTS.update({game: ATARI for game in ("pong", "enduro", "upndown")})
-GENERIC = dict(
-    n_demos=2000,
-    budget=dict(episodes=30, query_counts=[10, 20, 50, 100, 200, 500], mix_episodes=10, dagger_queries=5000, dagger_rounds=20),
-    graph_bc=dict(steps=4000),
-)
-
-
-def study_defaults(env: str, budget: int | None = None) -> dict:
-    """The env's defaults; ``budget`` caps episodes (policy execution) and queries (the others)."""
-    d = DEFAULTS.get(env, GENERIC)
-    b = dict(d["budget"])
-    if budget is not None:
-        b["episodes"] = budget
-        b["query_counts"] = [q for q in b["query_counts"] if q < budget] + [budget]
-        b["dagger_queries"] = budget
-    return {**d, "budget": b}
 
 
 @flow(name="intervention", flow_run_name="intervention-{env}", log_prints=True)

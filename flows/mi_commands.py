@@ -23,10 +23,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run_mi(args) -> int:
-    from causalcore.data.collection import check_demonstrator, default_demonstrator
+    from causalcore.data.collection import check_demonstrator
     from causalcore.data.experts import verify_expert
     from causalcore.data.paths import experts_dir, results_root
     from causalcore.envs.environments import get_spec
+    from causalcore.studies.defaults import default_demonstrator
 
     spec = get_spec(args.env)
     if spec.state == "image":

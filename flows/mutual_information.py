@@ -12,9 +12,10 @@ from pathlib import Path
 from prefect import flow
 from prefect.artifacts import create_table_artifact
 
-from causalcore.data.collection import check_demonstrator, default_demonstrator
+from causalcore.data.collection import check_demonstrator
 from causalcore.data.paths import experts_dir as default_experts_dir
 from causalcore.representation.mutual_information import THESIS_TABLE_4_1
+from causalcore.studies.defaults import default_demonstrator
 from flows.shared import demos_path, expert_sha, recorded_suffix
 from tasks.cache import under
 from tasks.demos import generate_demos

@@ -8,7 +8,7 @@ from prefect import task
 from causalcore.data.demonstrations import load_demos
 from causalcore.data.tables import write_rows
 from causalcore.imitation.gail import gail_rows
-from causalcore.imitation.gail_config import gail_config
+from causalcore.studies.defaults import gail_config
 from causalcore.studies.interventions import StudyContext
 from tasks.cache import CACHED
 

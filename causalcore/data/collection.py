@@ -19,16 +19,8 @@ from causalcore.envs.environments import get_spec, make_env, reset_action_vector
 from causalcore.envs.rollout import ActFn, run_episodes
 
 # How the expert acts while it is recorded. "greedy": its deterministic action. "sampled": a draw
-# from its Gaussian policy (continuous actions). Hopper's default is "sampled" (README, "Protocols"):
-# a greedy TRPO expert repeats one gait, its actions are an exact function of the state (held-out
-# MSE 1e-4), and neither imitator needs the previous action; sampled demonstrations cover the states
-# around that gait and give the thesis's regime (losses near 0.3) where the copycat shortcut pays.
+# from its Gaussian policy (continuous actions); each environment's default is in studies.defaults.
 DEMONSTRATORS = ("greedy", "sampled")
-DEFAULT_DEMONSTRATOR = {"hopper": "sampled"}
-
-
-def default_demonstrator(env: str) -> str:
-    return DEFAULT_DEMONSTRATOR.get(get_spec(env).name, "greedy")
 
 
 def check_demonstrator(demonstrator: str, env: str | None = None) -> str:

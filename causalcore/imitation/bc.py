@@ -52,16 +52,6 @@ class BCConfig:
         return asdict(self)
 
 
-# Per-environment defaults (README, "Protocols"): measured, not tuned per seed.
-ENV_DEFAULTS: dict[str, dict] = {
-    "mountaincar": dict(steps=500),
-    "hopper": dict(hidden=256, steps=5000, batch_size=256),
-}
-
-
-def bc_config(env: str, overrides: dict | None = None) -> BCConfig:
-    """The environment's default BC configuration, with ``overrides`` applied."""
-    return BCConfig(**{**ENV_DEFAULTS.get(env, {}), **(overrides or {})})
 
 
 Imitator = GraphConditionalMLP | AtariCNN  # vector states: the MLP f([X * G, G]); Atari frames: the CNN

@@ -81,7 +81,7 @@ from causalcore.data import seeds
 from causalcore.data.demonstrations import Demonstrations
 from causalcore.envs.environments import check_setting, make_env
 from causalcore.envs.rollout import Episodes, run_episodes
-from causalcore.imitation.gail_config import GAILConfig, gail_config
+from causalcore.imitation.gail_config import GAILConfig
 from causalcore.imitation.gail_discriminator import (
     Discriminator,
     PairBuffer,
@@ -346,7 +346,7 @@ def gail_rows(
     budget: int,
     *,
     settings: tuple[str, ...] = ("original", "confounded"),
-    config: GAILConfig | None = None,
+    config: GAILConfig,
     n_checkpoints: int = 5,
 ) -> list[dict]:
     """``interventions`` rows of GAIL in each setting, one per checkpoint of a ``budget`` of steps.
@@ -356,7 +356,6 @@ def gail_rows(
     so far, ``n_queries`` is 0, there is no graph (``""``, hamming -1) and no
     prior (``"none"``). The extra column ``n_steps`` counts environment steps.
     """
-    config = config or gail_config(ctx.env)
     rows = []
     for setting in settings:
         for c in train_gail(

@@ -69,25 +69,3 @@ class GAILConfig:
         return asdict(self)
 
 
-# Per environment (measured, not tuned per seed): Hopper runs PPO's MuJoCo settings
-# (2048-step rollouts, minibatches of 64) on 4 environments.
-ENV_DEFAULTS: dict[str, dict] = {
-    "mountaincar": dict(),
-    "hopper": dict(n_envs=4, n_steps=512, batch_size=64),
-}
-
-
-# The study's default budget of environment steps (``ccil intervene --method gail --budget``).
-DEFAULT_STEPS: dict[str, int] = {"mountaincar": 200_000, "hopper": 1_000_000}
-
-
-GENERIC_STEPS = 200_000
-
-
-def default_steps(env: str) -> int:
-    return DEFAULT_STEPS.get(env, GENERIC_STEPS)
-
-
-def gail_config(env: str, overrides: dict | None = None) -> GAILConfig:
-    """The environment's default GAIL configuration, with ``overrides`` applied."""
-    return GAILConfig(**{**ENV_DEFAULTS.get(env, {}), **(overrides or {})})

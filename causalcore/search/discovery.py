@@ -184,27 +184,12 @@ class DiscoveryConfig:
         return asdict(self)
 
 
-# Per-environment defaults: MountainCar is the categorical over 8 graphs, Hopper the latent model.
-# MountainCar's w = 100: its expert acts on (position, velocity) alone, so given both the previous
-# action adds no likelihood (conditional MI 0, Table 4.1) and the sparsity prior removes it, while
-# graphs that swap a cause for it lose likelihood. The sharper the tempered posterior, the more q(G)
-# sees this: over w = 1, 5, 20, 100, 200 (5 seeds each, `ccil intervene --env mountaincar --prior
-# disc --likelihood-weight W`) the true graph "110" held 0.11, 0.19, 0.35, 0.66, 0.71 of the mass,
-# and it was the mode on 0, 1, 5, 5, 5 seeds; w = 100 held on seeds 5-9 too (0.57-0.76, mode on all).
-ENV_DEFAULTS: dict[str, dict] = {
-    "mountaincar": dict(variant="categorical", hidden=128, warmup_steps=2000, steps=3000, likelihood_weight=100.0),
-    "hopper": dict(variant="latent", hidden=256, batch_size=256, warmup_steps=5000, steps=15000),
-}
 
 
 def discovery_label(variant: str, likelihood_weight: float, sparsity: float) -> str:
     """A short name of the q(G) a disc-intervention run used, e.g. "latent-w20-l0.5": its rows say which."""
     return f"{variant}-w{likelihood_weight:g}-l{sparsity:g}"
 
-
-def discovery_config(env: str, overrides: dict | None = None) -> DiscoveryConfig:
-    """The environment's default discovery configuration, with ``overrides`` applied."""
-    return DiscoveryConfig(**{**ENV_DEFAULTS.get(env, {}), **(overrides or {})})
 
 
 # --- the learned distributions, through the causalcore.search.graphs interface ---------------

@@ -1,0 +1,139 @@
+"""Per-environment defaults of every study, in one place, as frozen typed configs.
+
+Measured, not tuned per seed (README, "Protocols"). An environment without an
+entry (``gym:ENV_ID``) gets ``GENERIC``; a config's ``overrides`` replace
+single fields and are validated by the config itself.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+from causalcore.envs.atari import MAX_EPISODE_STEPS
+from causalcore.envs.environments import get_spec
+from causalcore.imitation.bc import BCConfig
+from causalcore.imitation.gail_config import GAILConfig
+from causalcore.search.discovery import DiscoveryConfig
+
+ATARI_GAMES = ("pong", "enduro", "upndown")
+
+
+@dataclass(frozen=True, kw_only=True)
+class StudyBudget:
+    """The intervention study's budgets: policy execution's episodes, expert query's label counts and
+    exploration episodes, DAgger's labels and rounds; ``max_steps`` caps Atari games."""
+
+    episodes: int
+    query_counts: tuple[int, ...]
+    mix_episodes: int
+    dagger_queries: int | None = None
+    dagger_rounds: int | None = None
+    max_steps: int | None = None
+
+    def capped(self, budget: int | None) -> StudyBudget:
+        """``budget`` caps episodes (policy execution) and queries (the others)."""
+        if budget is None:
+            return self
+        counts = tuple(q for q in self.query_counts if q < budget) + (budget,)
+        return replace(self, episodes=budget, query_counts=counts, dagger_queries=budget)
+
+    def to_dict(self) -> dict:
+        """As the tasks take it, and as result file names hash it: the budgets this environment has."""
+        out = {name: getattr(self, name) for name in ("episodes", "query_counts", "mix_episodes", "dagger_queries", "dagger_rounds", "max_steps")}
+        out["query_counts"] = list(self.query_counts)
+        return {k: v for k, v in out.items() if v is not None}
+
+
+@dataclass(frozen=True, kw_only=True)
+class EnvDefaults:
+    """What every study of one environment starts from."""
+
+    bc: BCConfig = field(default_factory=BCConfig)  # plain behavioural cloning (diagnosis, references, DAgger)
+    demonstrator: str = "greedy"  # how the expert acts while recorded (causalcore.data.collection)
+    n_demos: int = 2000  # the intervention study's confounded demonstrations
+    budget: StudyBudget = field(default_factory=lambda: StudyBudget(episodes=30, query_counts=(10, 20, 50, 100, 200, 500), mix_episodes=10, dagger_queries=5000, dagger_rounds=20))
+    graph_bc: dict = field(default_factory=lambda: dict(steps=4000))  # BC overrides of the graph-conditional policy (every graph at once)
+    discovery: DiscoveryConfig = field(default_factory=DiscoveryConfig)
+    gail: GAILConfig = field(default_factory=GAILConfig)
+    gail_steps: int = 200_000  # GAIL's budget of environment steps
+    vae_frames: int | None = None  # Atari: the VAE's own expert frames
+    vae: dict = field(default_factory=dict)  # Atari: VAEConfig overrides
+
+
+GENERIC = EnvDefaults()
+# Atari over VAE latents: full games (capped at max_steps agent steps) cost far more than a
+# MountainCar episode, so fewer episodes.
+ATARI = EnvDefaults(
+    n_demos=10_000,
+    budget=StudyBudget(episodes=20, query_counts=(10, 20, 50, 100, 200, 500), mix_episodes=4, max_steps=MAX_EPISODE_STEPS),
+    graph_bc=dict(steps=10_000, hidden=256),
+    vae_frames=20_000,
+    vae=dict(steps=5000),
+)
+DEFAULTS: dict[str, EnvDefaults] = {
+    "mountaincar": EnvDefaults(
+        bc=BCConfig(steps=500),
+        n_demos=1000,
+        budget=StudyBudget(episodes=20, query_counts=(5, 10, 20, 50, 100, 200, 500), mix_episodes=10, dagger_queries=5000, dagger_rounds=15),
+        graph_bc=dict(steps=5000, hidden=128),
+        # The categorical over 8 graphs. w = 100: the expert acts on (position, velocity) alone, so given
+        # both the previous action adds no likelihood (conditional MI 0, Table 4.1) and the sparsity prior
+        # removes it, while graphs that swap a cause for it lose likelihood. The sharper the tempered
+        # posterior, the more q(G) sees this: over w = 1, 5, 20, 100, 200 (5 seeds each, `ccil intervene
+        # --env mountaincar --prior disc --likelihood-weight W`) the true graph "110" held 0.11, 0.19, 0.35,
+        # 0.66, 0.71 of the mass, and it was the mode on 0, 1, 5, 5, 5 seeds; w = 100 held on seeds 5-9 too.
+        discovery=DiscoveryConfig(variant="categorical", hidden=128, warmup_steps=2000, steps=3000, likelihood_weight=100.0),
+        gail_steps=200_000,
+    ),
+    "hopper": EnvDefaults(
+        bc=BCConfig(hidden=256, steps=5000, batch_size=256),
+        # A greedy TRPO expert repeats one gait, its actions are an exact function of the state (held-out
+        # MSE 1e-4), and neither imitator needs the previous action; sampled demonstrations cover the states
+        # around that gait and give the thesis's regime (losses near 0.3) where the copycat shortcut pays.
+        demonstrator="sampled",
+        n_demos=5000,  # where the diagnosis finds the widest gap: room for the searches to show
+        budget=StudyBudget(episodes=50, query_counts=(10, 20, 50, 100, 200, 500, 1000), mix_episodes=10, dagger_queries=8000, dagger_rounds=8),
+        graph_bc=dict(steps=20000),
+        discovery=DiscoveryConfig(variant="latent", hidden=256, batch_size=256, warmup_steps=5000, steps=15000),
+        gail=GAILConfig(n_envs=4, n_steps=512, batch_size=64),  # PPO's MuJoCo settings: 2048-step rollouts, minibatches of 64
+        gail_steps=1_000_000,
+    ),
+    **dict.fromkeys(ATARI_GAMES, ATARI),
+}
+
+
+def env_defaults(env: str) -> EnvDefaults:
+    return DEFAULTS.get(env, GENERIC)
+
+
+def bc_config(env: str, overrides: dict | None = None) -> BCConfig:
+    """The environment's default BC configuration, with ``overrides`` applied."""
+    return replace(env_defaults(env).bc, **(overrides or {}))
+
+
+def discovery_config(env: str, overrides: dict | None = None) -> DiscoveryConfig:
+    """The environment's default configuration of variational causal discovery, with ``overrides`` applied."""
+    return replace(env_defaults(env).discovery, **(overrides or {}))
+
+
+def gail_config(env: str, overrides: dict | None = None) -> GAILConfig:
+    """The environment's default GAIL configuration, with ``overrides`` applied."""
+    return replace(env_defaults(env).gail, **(overrides or {}))
+
+
+def gail_steps(env: str) -> int:
+    """GAIL's default budget of environment steps (``ccil intervene --method gail --budget``)."""
+    return env_defaults(env).gail_steps
+
+
+def default_demonstrator(env: str) -> str:
+    return env_defaults(get_spec(env).name).demonstrator
+
+
+def study_defaults(env: str, budget: int | None = None) -> dict:
+    """The intervention study's defaults as the flow hands them to tasks; ``budget`` caps them (``StudyBudget.capped``)."""
+    d = env_defaults(env)
+    out = dict(n_demos=d.n_demos, budget=d.budget.capped(budget).to_dict(), graph_bc=dict(d.graph_bc))
+    if d.vae_frames is not None:
+        out["vae"] = dict(n_frames=d.vae_frames, config=dict(d.vae))
+    return out

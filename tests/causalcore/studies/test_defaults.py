@@ -1,0 +1,34 @@
+"""Per-environment defaults: one table of frozen configs, overrides checked by the configs themselves."""
+
+import dataclasses
+
+import pytest
+
+from causalcore.studies import defaults
+
+
+def test_a_budget_caps_episodes_and_queries():
+    b = defaults.StudyBudget(episodes=20, query_counts=(5, 10, 20, 50), mix_episodes=10, dagger_queries=5000, dagger_rounds=15)
+    capped = b.capped(15)
+    assert (capped.episodes, capped.query_counts, capped.dagger_queries, capped.dagger_rounds) == (15, (5, 10, 15), 15, 15)
+    assert b.capped(None) is b
+    # As tasks take it: the budgets the environment has, lists for the counts; no key for what it lacks.
+    atari = defaults.env_defaults("pong").budget.to_dict()
+    assert "dagger_rounds" not in atari and atari["query_counts"] == [10, 20, 50, 100, 200, 500]
+
+
+def test_overrides_replace_fields_and_are_validated():
+    assert defaults.bc_config("mountaincar", {"batch_size": 8}).steps == 500  # the env's own steps stay
+    assert defaults.bc_config("gym:CartPole-v1") == defaults.GENERIC.bc
+    with pytest.raises(ValueError, match="BCConfig.steps must be positive"):
+        defaults.bc_config("hopper", {"steps": 0})
+    with pytest.raises(TypeError):
+        defaults.gail_config("hopper", {"no_such_field": 1})
+
+
+def test_the_defaults_are_frozen():
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        defaults.env_defaults("hopper").n_demos = 1
+    assert defaults.default_demonstrator("hopper") == "sampled" and defaults.default_demonstrator("mountaincar") == "greedy"
+    with pytest.raises(ValueError, match="unknown environment"):
+        defaults.default_demonstrator("nope")
