@@ -1,0 +1,1 @@
+"""Demonstrations, table schemas, atomic writes, results paths, seeds, and the experts."""

@@ -1,4 +1,4 @@
-"""Atari Pong, Enduro and UpNDown: frames, demonstrations, the imitator and its evaluation (thesis ch. 3).
+"""Atari Pong, Enduro and UpNDown: the emulators and the two views of their frames (thesis ch. 3).
 
 One emulator, two views of it. The expert (PPO, SB3's CnnPolicy) sees what it
 was trained on: SB3's ``AtariWrapper`` (no-op starts, frame skip 4 with
@@ -20,7 +20,9 @@ games (``terminal_on_life_loss=False``) with unclipped rewards, capped at
 frames plus the previous action; the confounded state is drawn from it per
 batch ("the white digit indicates the past action", Fig 3.2;
 ``causalcore.envs.digits``), so both settings are cloned from the very same expert
-trajectories (a paired comparison, as for vector states).
+trajectories (a paired comparison, as for vector states). The batched episode
+driver is ``causalcore.envs.atari_rollout``, the demonstrations
+``causalcore.data.atari_demos``, the imitator ``causalcore.imitation.atari_cnn``.
 """
 
 from __future__ import annotations
@@ -115,54 +117,3 @@ def imitator_states(frames, prev_action, setting: str, n_actions: int):
     if setting == "confounded":
         draw_actions_(out, prev_action, n_actions)
     return out
-
-
-# --- batched episodes ------------------------------------------------------------------
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-# --- demonstrations -------------------------------------------------------------------
-
-
-
-
-
-
-
-
-# --- the imitator -----------------------------------------------------------------------
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-

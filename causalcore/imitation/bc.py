@@ -52,8 +52,6 @@ class BCConfig:
         return asdict(self)
 
 
-
-
 Imitator = GraphConditionalMLP | AtariCNN  # vector states: the MLP f([X * G, G]); Atari frames: the CNN
 
 

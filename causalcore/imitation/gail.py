@@ -6,8 +6,8 @@ to tell expert state-action pairs from the generator's, and the generator (a
 PPO policy) is trained on a reward computed from D instead of the
 environment's. Read top to bottom:
 
-1. ``GAILConfig``: the generator's PPO and the discriminator's hyperparameters.
-2. ``PairEncoder``: a discriminator input from (state, action): the state
+1. ``GAILConfig`` (``gail_config``): the generator's PPO and the discriminator's hyperparameters.
+2. ``PairEncoder`` (``gail_discriminator``, as 3 and 4): a discriminator input from (state, action): the state
    standardized with the *demonstration* statistics, a discrete action one-hot,
    a continuous one scaled to [-1, 1] by its bounds, and an absorbing-state flag.
 3. ``Discriminator`` and ``discriminator_loss``: an MLP giving D's logit;
@@ -15,7 +15,7 @@ environment's. Read top to bottom:
 4. ``DiscriminatorReward``: an SB3 ``VecEnvWrapper`` that replaces the
    environment's reward by the discriminator's, keeps the rollout's raw pairs
    for the discriminator, and counts the environment steps and episodes.
-5. ``GAIL``: PPO (with ``VecNormalize`` on the generator's side) whose
+5. ``GAIL`` (here, as 6): PPO (with ``VecNormalize`` on the generator's side) whose
    rollouts end with a few discriminator updates (a callback); ``learn``
    continues training, ``evaluate`` runs the deterministic policy on the TRUE
    environment reward with ``causalcore.envs.rollout.run_episodes``.
@@ -94,41 +94,7 @@ from causalcore.imitation.gail_discriminator import (
 _SB3_GLOBAL_RNG = threading.Lock()  # SB3 draws from torch's and numpy's global generators
 
 
-# --- 1. configuration -------------------------------------------------------------------
-
-
-
-
-
-
-
-
-
-
-
-
-# --- 2. discriminator inputs ------------------------------------------------------------
-
-
-
-
-# --- 3. the discriminator and its loss ----------------------------------------------------
-
-
-
-
-
-
-
-
-# --- 4. the environment wrapper -----------------------------------------------------------
-
-
-
-
-
-
-# --- 5. GAIL ------------------------------------------------------------------------------
+# --- GAIL ---------------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
@@ -302,9 +268,7 @@ def _own_global_rng(gail: GAIL):
             np.random.set_state(outer[1])
 
 
-# --- 6. a budget of steps, as rows --------------------------------------------------------
-
-
+# --- a budget of steps, as rows -----------------------------------------------------------
 
 
 def train_gail(

@@ -67,5 +67,3 @@ class GAILConfig:
 
     def to_dict(self) -> dict:
         return asdict(self)
-
-

@@ -84,12 +84,6 @@ def imitator_for(
     return model
 
 
-
-
-
-
-
-
 class GraphPolicy:
     """The batched act function of one graph's policy: pi_G(obs) -> actions."""
 

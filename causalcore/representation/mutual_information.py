@@ -69,7 +69,6 @@ THESIS_TABLE_4_1 = {
 KD_TREE_MAX_DIMS = 8
 
 
-
 def bits(nats: float) -> float:
     """Convert an information quantity from nats to bits."""
     return nats / math.log(2.0)
@@ -192,9 +191,3 @@ def _count_within(points: np.ndarray, rho: np.ndarray) -> np.ndarray:
     radius = np.where(rho > 0.0, np.nextafter(rho, 0.0), 0.0)
     tree = cKDTree(points)
     return tree.query_ball_point(points, r=radius, p=np.inf, return_length=True).astype(np.float64)
-
-
-
-
-
-

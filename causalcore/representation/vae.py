@@ -40,8 +40,6 @@ MODEL_KIND = "frame-vae"
 LOGVAR_LIMIT = 10.0  # log sigma^2 clamped to +-10: exp() stays finite early in training
 
 
-
-
 class FrameVAE(nn.Module):
     """q(z | s) = N(mu(s), diag sigma^2(s)) and p(s | z) = Bernoulli(sigmoid(decoder(z))) per pixel."""
 
@@ -87,12 +85,6 @@ class FrameVAE(nn.Module):
     @classmethod
     def from_config(cls, config: dict) -> FrameVAE:
         return cls(config["latent_dim"], channels=tuple(config["channels"]), hidden=config["hidden"])
-
-
-
-
-
-
 
 
 @torch.no_grad()

@@ -184,38 +184,12 @@ class DiscoveryConfig:
         return asdict(self)
 
 
-
-
 def discovery_label(variant: str, likelihood_weight: float, sparsity: float) -> str:
     """A short name of the q(G) a disc-intervention run used, e.g. "latent-w20-l0.5": its rows say which."""
     return f"{variant}-w{likelihood_weight:g}-l{sparsity:g}"
 
 
-
-# --- the learned distributions, through the causalcore.search.graphs interface ---------------
-
-
-
-
-
-
-
-
-
-
 # --- the variational families (torch) -------------------------------------------------
-
-
-
-
-
-
-
-
-
-
-
-
 
 
 def _make_q(variant: str, n_vars: int, config: DiscoveryConfig, generator: torch.Generator) -> nn.Module:
@@ -417,10 +391,3 @@ def _marginals_now(q: nn.Module) -> np.ndarray:
         return torch.sigmoid(q.logits).numpy()
     gen = torch.Generator().manual_seed(0)
     return torch.sigmoid(q.g(torch.randn((1024, q.n_latent), generator=gen))).mean(0).numpy()
-
-
-# --- files ----------------------------------------------------------------------------
-
-
-
-

@@ -35,29 +35,6 @@ from causalcore.search.linear_model import (
     linear_graph_search,
 )
 
-# --- the linear model of Algorithms 2 and 3 -----------------------------------------
-
-
-
-
-
-
-
-
-# --- the search history -------------------------------------------------------------
-
-
-
-
-
-
-
-
-# --- Algorithm 3: intervention by policy execution ------------------------------------
-
-
-
-
 # --- Algorithm 1: expert query, exact argmin ------------------------------------------
 
 
@@ -152,8 +129,6 @@ def expert_query_exact(
         [graph_losses(model, states, actions, cand[i : i + per_chunk], label_noise=label_noise) for i in range(0, len(cand), per_chunk)]
     )  # [K]
     return GraphScores(graphs=cand, losses=losses, n_queries=len(states))
-
-
 
 
 def expert_query_exact_incremental(
@@ -270,12 +245,6 @@ def expert_query_linear(
 
 
 # --- collecting intervened states, and the expert on them ---------------------------
-
-
-
-
-
-
 
 
 def expert_on_original_states(

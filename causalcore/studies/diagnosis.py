@@ -101,12 +101,6 @@ def eval_seed(seed: int) -> int:
     return seeds.evaluation_seed(seed)
 
 
-
-
-
-
-
-
 def diagnosis_summary(df: pd.DataFrame) -> pd.DataFrame:
     return summarize(df, ["env", "setting", "n_demos"], ["train_loss", "test_loss", "reward"])
 

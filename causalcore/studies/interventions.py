@@ -159,25 +159,3 @@ def _mix(ctx: StudyContext, n_vars: int, q: GraphDistribution | None) -> GraphDi
             raise ValueError("prior 'disc' needs the learned q(G) (causalcore.search.discovery) for pi_mix")
         return q
     return Uniform(n_vars)
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-

@@ -9,17 +9,8 @@ from causalcore.data.paths import experts_dir
 from flows.cli import main
 
 
-def _one_line_error(capsys, argv, match):
-    code = main(argv)
-    err = capsys.readouterr().err.strip()
-    assert code == 2, err
-    assert len(err.splitlines()) == 1, err
-    assert match in err, err
-    return err
-
-
-def test_unknown_environment_names_the_known_ones(capsys, tmp_path):
-    err = _one_line_error(capsys, ["diagnose", "--env", "nosuch", "--out", str(tmp_path / "r")], "unknown environment 'nosuch'")
+def test_unknown_environment_names_the_known_ones(one_line_error, tmp_path):
+    err = one_line_error(["diagnose", "--env", "nosuch", "--out", str(tmp_path / "r")], "unknown environment 'nosuch'")
     assert "mountaincar" in err and "hopper" in err
     assert not (tmp_path / "r").exists()
 
@@ -30,45 +21,41 @@ def test_unknown_environment_names_the_known_ones(capsys, tmp_path):
         (["diagnose", "--sizes", "0"], "sizes must be positive"),
         (["diagnose", "--sizes", "abc"], "comma-separated positive integers"),
         (["diagnose", "--seeds", "-1"], "--seeds must be positive"),
-        (["diagnose", "--task-runner", "spark"], "unknown task runner 'spark'"),
         (["diagnose", "--demonstrator", "noisy"], "invalid choice: 'noisy'"),
         (["diagnose", "--env", "mountaincar", "--demonstrator", "sampled"], "needs an expert with a Gaussian policy"),
     ],
 )
-def test_bad_numbers_are_refused(capsys, tmp_path, argv, match):
-    _one_line_error(capsys, argv + ["--out", str(tmp_path / "r")], match)
+def test_bad_numbers_are_refused(one_line_error, tmp_path, argv, match):
+    one_line_error(argv + ["--out", str(tmp_path / "r")], match)
     assert not (tmp_path / "r").exists()
 
 
-def test_checksum_mismatch_is_refused(capsys, tmp_path):
+def test_checksum_mismatch_is_refused(one_line_error, tmp_path):
     bad = tmp_path / "experts"
     shutil.copytree(experts_dir(), bad, ignore=shutil.ignore_patterns("hopper", "pong", "enduro", "upndown"))
     model = bad / "mountaincar" / "model.zip"
     model.write_bytes(model.read_bytes()[:-10] + b"0123456789")
-    _one_line_error(capsys, ["diagnose", "--experts", str(bad), "--out", str(tmp_path / "r")], "checksum mismatch")
+    one_line_error(["diagnose", "--experts", str(bad), "--out", str(tmp_path / "r")], "checksum mismatch")
     assert not (tmp_path / "r").exists()
 
 
-def test_truncated_results_file_is_refused(capsys, tmp_path):
+def test_truncated_results_file_is_refused(one_line_error, tmp_path):
     root = tmp_path / "r" / "diagnosis" / "mountaincar"
     root.mkdir(parents=True)
     (root / "broken.parquet").write_bytes(b"PAR1 not really")
-    _one_line_error(capsys, ["diagnose", "--out", str(tmp_path / "r")], "not a readable Parquet file")
-    _one_line_error(capsys, ["results", "diagnosis", "--out", str(tmp_path / "r")], "not a readable Parquet file")
+    one_line_error(["diagnose", "--out", str(tmp_path / "r")], "not a readable Parquet file")
+    one_line_error(["results", "diagnosis", "--out", str(tmp_path / "r")], "not a readable Parquet file")
 
-
-def test_results_of_a_missing_root(capsys, tmp_path):
-    _one_line_error(capsys, ["results", "diagnosis", "--out", str(tmp_path / "none")], "does not exist")
 
 
 @pytest.mark.parametrize("env", ["pong", "enduro", "upndown"])
-def test_atari_interventions_need_an_expert(capsys, tmp_path, env):
+def test_atari_interventions_need_an_expert(one_line_error, tmp_path, env):
     """Interventions over VAE latents start from the game's expert demonstrations: none trained, one line."""
     empty = tmp_path / "experts"
     empty.mkdir()
     argv = ["intervene", "--env", env, "--method", "policy-execution,expert-query,dropout", "--latent-dim", "30",
             "--experts", str(empty), "--out", str(tmp_path / "r")]
-    _one_line_error(capsys, argv, f"no expert for '{env}'")
+    one_line_error(argv, f"no expert for '{env}'")
     assert not (tmp_path / "r").exists()
 
 
@@ -82,8 +69,8 @@ def test_atari_interventions_need_an_expert(capsys, tmp_path, env):
         (["--env", "mountaincar", "--demonstrator", "sampled"], "needs an expert with a Gaussian policy"),
     ],
 )
-def test_latent_interventions_refuse_what_they_cannot_run(capsys, tmp_path, argv, match):
-    _one_line_error(capsys, ["intervene", *argv, "--out", str(tmp_path / "r")], match)
+def test_latent_interventions_refuse_what_they_cannot_run(one_line_error, tmp_path, argv, match):
+    one_line_error(["intervene", *argv, "--out", str(tmp_path / "r")], match)
     assert not (tmp_path / "r").exists()
 
 

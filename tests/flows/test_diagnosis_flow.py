@@ -32,12 +32,13 @@ def test_writes_one_row_per_setting_size_and_seed(tiny_run):
 def test_second_run_comes_from_the_cache(tiny_run):
     from flows.diagnosis import diagnosis_flow
 
-    out, _ = tiny_run
+    out, first = tiny_run
+    before = read_table("diagnosis", out / "diagnosis", env="mountaincar")
     files = {p: p.stat().st_mtime_ns for p in (out / "diagnosis").rglob("*.parquet")}
     state = diagnosis_flow(**TINY, out=str(out), experts=str(experts_dir()), return_state=True)
     assert state.is_completed()
-    # Nothing retrained: every row file is untouched, and the rows are the same.
+    # Nothing retrained: every row file is untouched, and the flow reports the same summary.
     assert {p: p.stat().st_mtime_ns for p in (out / "diagnosis").rglob("*.parquet")} == files
-    again = read_table("diagnosis", out / "diagnosis", env="mountaincar")
-    assert len(again) == 8
-    pd.testing.assert_frame_equal(again, read_table("diagnosis", out / "diagnosis", env="mountaincar"))
+    again = state.result()
+    assert again["rows"] == first["rows"] == len(before) == 8
+    pd.testing.assert_frame_equal(again["summary"], first["summary"])

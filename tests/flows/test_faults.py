@@ -26,7 +26,6 @@ import pytest
 
 from causalcore.data.paths import experts_dir
 from causalcore.data.tables import read_table
-from flows.cli import main
 
 ROOT = Path(__file__).resolve().parents[2]
 # The tiny sweep (2 sizes x 2 seeds x 2 settings = 8 rows).
@@ -148,13 +147,6 @@ def test_two_sweeps_into_one_results_root_at_once_corrupt_nothing(tmp_path, api_
 # --- bad input: one line on stderr, exit 2, no traceback ---------------------------------------
 
 
-def _one_line_error(capsys, argv, match):
-    code = main(argv)
-    err = capsys.readouterr().err.strip()
-    assert code == 2, err
-    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
-    assert match in err, err
-    return err
 
 
 def _copy_experts(tmp_path: Path) -> Path:
@@ -165,51 +157,51 @@ def _copy_experts(tmp_path: Path) -> Path:
     return folder
 
 
-def test_a_results_file_of_another_table_is_refused(capsys, tmp_path):
+def test_a_results_file_of_another_table_is_refused(one_line_error, tmp_path):
     folder = tmp_path / "r" / "diagnosis" / "mountaincar"
     folder.mkdir(parents=True)
     pq.write_table(pa.table({"alpha": [0.0], "beta": [1.0]}), folder / "foreign.parquet")
-    _one_line_error(capsys, ["results", "diagnosis", "--out", str(tmp_path / "r")], "lacks the diagnosis columns")
+    one_line_error(["results", "diagnosis", "--out", str(tmp_path / "r")], "lacks the diagnosis columns")
 
 
-def test_a_truncated_demonstrations_file_is_refused_before_the_sweep(capsys, tmp_path):
+def test_a_truncated_demonstrations_file_is_refused_before_the_sweep(one_line_error, tmp_path):
     folder = tmp_path / "r" / "demos" / "mountaincar" / "standard"
     folder.mkdir(parents=True)
     table = pa.table({"obs": np.arange(100.0)})
     pq.write_table(table, folder / "train.parquet")
     data = (folder / "train.parquet").read_bytes()
     (folder / "train.parquet").write_bytes(data[: len(data) // 2])
-    _one_line_error(capsys, ["diagnose", *TINY, "--out", str(tmp_path / "r")], "not a readable Parquet file")
+    one_line_error(["diagnose", *TINY, "--out", str(tmp_path / "r")], "not a readable Parquet file")
 
 
-def test_an_expert_trained_for_another_environment_is_refused(capsys, tmp_path):
+def test_an_expert_trained_for_another_environment_is_refused(one_line_error, tmp_path):
     folder = _copy_experts(tmp_path)
     manifest = json.loads((folder / "manifest.json").read_text())
     manifest["mountaincar"]["env"] = "hopper"
     (folder / "manifest.json").write_text(json.dumps(manifest))
-    _one_line_error(capsys, ["diagnose", *TINY, "--experts", str(folder), "--out", str(tmp_path / "r")], "was trained for 'hopper'")
+    one_line_error(["diagnose", *TINY, "--experts", str(folder), "--out", str(tmp_path / "r")], "was trained for 'hopper'")
     manifest["mountaincar"]["env"], manifest["mountaincar"]["gym_id"] = "mountaincar", "CartPole-v1"
     (folder / "manifest.json").write_text(json.dumps(manifest))
-    _one_line_error(capsys, ["diagnose", *TINY, "--experts", str(folder), "--out", str(tmp_path / "r")], "trained on CartPole-v1, not MountainCar-v0")
-    _one_line_error(capsys, ["expert", "eval", "--env", "mountaincar", "--experts", str(folder)], "trained on CartPole-v1")
+    one_line_error(["diagnose", *TINY, "--experts", str(folder), "--out", str(tmp_path / "r")], "trained on CartPole-v1, not MountainCar-v0")
+    one_line_error(["expert", "eval", "--env", "mountaincar", "--experts", str(folder)], "trained on CartPole-v1")
     assert not (tmp_path / "r").exists()
 
 
-def test_a_checksum_mismatch_or_a_broken_manifest_is_refused(capsys, tmp_path):
+def test_a_checksum_mismatch_or_a_broken_manifest_is_refused(one_line_error, tmp_path):
     folder = _copy_experts(tmp_path)
     model = folder / "mountaincar" / "model.zip"
     model.write_bytes(model.read_bytes()[:-10] + b"0123456789")
-    _one_line_error(capsys, ["expert", "eval", "--env", "mountaincar", "--experts", str(folder)], "checksum mismatch")
+    one_line_error(["expert", "eval", "--env", "mountaincar", "--experts", str(folder)], "checksum mismatch")
     (folder / "manifest.json").write_text("{ not json")
-    _one_line_error(capsys, ["diagnose", *TINY, "--experts", str(folder), "--out", str(tmp_path / "r")], "not valid JSON")
+    one_line_error(["diagnose", *TINY, "--experts", str(folder), "--out", str(tmp_path / "r")], "not valid JSON")
     model.unlink()
     (folder / "manifest.json").write_text("{}")
-    _one_line_error(capsys, ["expert", "eval", "--env", "mountaincar", "--experts", str(folder)], "no expert for 'mountaincar'")
+    one_line_error(["expert", "eval", "--env", "mountaincar", "--experts", str(folder)], "no expert for 'mountaincar'")
 
 
 @pytest.mark.parametrize("table", ["diagnosis", "mdp", "interventions"])
-def test_a_missing_results_root_is_refused(capsys, tmp_path, table):
-    _one_line_error(capsys, ["results", table, "--out", str(tmp_path / "none")], "does not exist")
+def test_a_missing_results_root_is_refused(one_line_error, tmp_path, table):
+    one_line_error(["results", table, "--out", str(tmp_path / "none")], "does not exist")
 
 
 def _free_port() -> int:
@@ -228,9 +220,9 @@ def _free_port() -> int:
     ],
 )
 @pytest.mark.parametrize("command", ["demo", "diagnose"])
-def test_an_unknown_or_unreachable_task_runner_is_refused(capsys, tmp_path, command, runner, match):
+def test_an_unknown_or_unreachable_task_runner_is_refused(one_line_error, tmp_path, command, runner, match):
     port = _free_port()
-    _one_line_error(capsys, [command, "--task-runner", runner.format(port=port), "--out", str(tmp_path / "r")], match.format(port=port))
+    one_line_error([command, "--task-runner", runner.format(port=port), "--out", str(tmp_path / "r")], match.format(port=port))
     assert not (tmp_path / "r").exists()
 
 
@@ -271,8 +263,8 @@ for _id, (_obs, _act) in _TEST_ENVS.items():
     ],
 )
 @pytest.mark.parametrize("command", ["expert train", "diagnose"])
-def test_an_unsupported_gymnasium_environment_is_named(capsys, tmp_path, command, env, match):
-    err = _one_line_error(capsys, [*command.split(), "--env", env, "--experts", str(tmp_path / "e")], match)
+def test_an_unsupported_gymnasium_environment_is_named(one_line_error, tmp_path, command, env, match):
+    err = one_line_error([*command.split(), "--env", env, "--experts", str(tmp_path / "e")], match)
     if "unsupported" in match:
         assert "supported: a 1-D Box observation (a vector state) and a Discrete or 1-D Box action space" in err
     assert not (tmp_path / "e").exists()
@@ -282,6 +274,6 @@ def test_an_unsupported_gymnasium_environment_is_named(capsys, tmp_path, command
     "env, algo, match",
     [("gym:Pendulum-v1", "dqn", "dqn needs a Discrete action space"), ("gym:CartPole-v1", "sac", "sac needs a continuous (Box) action space")],
 )
-def test_an_algorithm_that_cannot_act_in_the_environment_is_refused(capsys, tmp_path, env, algo, match):
-    _one_line_error(capsys, ["expert", "train", "--env", env, "--algo", algo, "--steps", "100", "--experts", str(tmp_path / "e")], match)
+def test_an_algorithm_that_cannot_act_in_the_environment_is_refused(one_line_error, tmp_path, env, algo, match):
+    one_line_error(["expert", "train", "--env", env, "--algo", algo, "--steps", "100", "--experts", str(tmp_path / "e")], match)
     assert not (tmp_path / "e").exists()
