@@ -3,7 +3,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-slow bench lint clean
+.PHONY: demo test test-fast test-slow bench lint clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || python3 -m venv $(VENV)
@@ -15,9 +15,15 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(VENV)/bin/ccil demo
 
+# The whole suite: what CI runs (.ci/run).
 test: $(STAMP)
 	$(VENV)/bin/pytest -q
 
+# The inner loop: every test not marked slow (under a minute).
+test-fast: $(STAMP)
+	$(VENV)/bin/pytest -q -m "not slow"
+
+# Only the slow tests: flows on the Prefect test server, Atari, the Hopper expert.
 test-slow: $(STAMP)
 	$(VENV)/bin/pytest -q -m slow
 

@@ -38,3 +38,11 @@ def one_torch_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(before)
+
+
+def pytest_collection_modifyitems(items):
+    """Every test that runs flows on the Prefect test server is ``slow`` (the server's start alone takes
+    seconds): ``make test-fast`` leaves them out, ``make test`` and ``make test-slow`` run them."""
+    for item in items:
+        if "prefect_harness" in item.fixturenames:
+            item.add_marker(pytest.mark.slow)

@@ -137,6 +137,7 @@ def _wait_for_health(url: str, server: subprocess.Popen, log: Path, timeout: flo
     pytest.fail(f"prefect server did not answer {url}/health in {timeout} s:\n{log.read_text()[-3000:]}")
 
 
+@pytest.mark.slow  # a Prefect server, a worker and a sweep: tens of seconds
 def test_a_served_deployment_runs_a_tiny_sweep_through_the_api(tmp_path):
     from prefect.client.orchestration import get_client
     from prefect.client.schemas.filters import FlowRunFilter, FlowRunFilterId

@@ -10,6 +10,8 @@ from causalcore.data.paths import experts_dir
 from causalcore.imitation.bc import BCConfig
 from causalcore.studies.diagnosis import clone_and_score
 
+pytestmark = pytest.mark.slow  # the shipped Hopper expert in MuJoCo: seconds per test
+
 
 @pytest.fixture(scope="module")
 def expert():

@@ -26,7 +26,7 @@ from causalcore.studies.diagnosis import clone_and_score_atari
 GAMES = ("pong", "enduro", "upndown")
 
 
-pytestmark = pytest.mark.usefixtures("one_torch_thread")
+pytestmark = [pytest.mark.usefixtures("one_torch_thread"), pytest.mark.slow]  # Atari emulators, SB3 experts and CNN training: tens of seconds together
 
 
 @pytest.fixture(scope="module")

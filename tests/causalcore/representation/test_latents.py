@@ -21,7 +21,7 @@ from causalcore.representation.vae import encode
 from causalcore.representation.vae_training import VAEConfig, train_vae
 from causalcore.search.disagreement import select_queries
 
-pytestmark = pytest.mark.usefixtures("one_torch_thread")
+pytestmark = [pytest.mark.usefixtures("one_torch_thread"), pytest.mark.slow]  # Atari games through a VAE: seconds per test
 
 LATENT_DIM = 16  # above EXACT_MAX_VARS: expert query runs Algorithm 2, the linear model with sampling
 TINY_VAE = VAEConfig(latent_dim=LATENT_DIM, channels=(8, 16, 16), hidden=32, steps=5, batch_size=16)
