@@ -9,10 +9,11 @@ steps and seed, and the evaluation return.
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import json
 import os
-import re
+import sys
 import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -22,7 +23,19 @@ import numpy as np
 
 from causalcore.envs import EnvSpec, get_spec, make_env
 from causalcore.paths import safe_name
+from causalcore.resume_snapshot import (
+    SNAPSHOT_FILE,
+    Snapshot,
+    apply_snapshot,
+    check_snapshot_algo,
+    checkpoints,
+    newest_readable_checkpoint,
+    read_snapshot,
+    snapshot_of,
+    write_snapshot,
+)
 from causalcore.rollout import Episodes, run_episodes
+from causalcore.zoo import zoo_entry, zoo_source
 
 MODEL_FILE = "model.zip"
 NORM_FILE = "obs_norm.npz"
@@ -45,6 +58,7 @@ class ExpertConfig:
     # DQN on MountainCar oscillates between good and poor greedy policies late in training.
     keep_best_every: int = 0
     keep_best_episodes: int = 50  # episodes per periodic evaluation: 20 select lucky policies too often
+    source: str = ""  # where the hyperparameters come from
 
 
 def _linear(start: float) -> Callable[[float], float]:
@@ -74,6 +88,7 @@ EXPERT_CONFIGS: dict[str, ExpertConfig] = {
         ),
         eval_episodes=100,
         keep_best_every=10_000,
+        source="rl-baselines3-zoo hyperparams/dqn.yml MountainCar-v0",
     ),
     "hopper": ExpertConfig(
         algo="trpo",
@@ -92,6 +107,7 @@ EXPERT_CONFIGS: dict[str, ExpertConfig] = {
             sub_sampling_factor=1,
         ),
         eval_episodes=20,
+        source="rl-baselines3-zoo hyperparams/trpo.yml Hopper-v4",
     ),
 }
 
@@ -110,14 +126,32 @@ ATARI_PPO = ExpertConfig(
     ),
     eval_episodes=30,
     linear_decay=("learning_rate", "clip_range"),
+    source="rl-baselines3-zoo hyperparams/ppo.yml atari",
 )
 
+SB3_DEFAULTS = "SB3 defaults (the RL zoo has no entry for this environment and algorithm)"
 GENERIC_DEFAULTS: dict[str, ExpertConfig] = {
-    "dqn": ExpertConfig(algo="dqn", steps=100_000),
-    "ppo": ExpertConfig(algo="ppo", steps=200_000, n_envs=4),
-    "trpo": ExpertConfig(algo="trpo", steps=500_000, n_envs=2, normalize_obs=True),
-    "sac": ExpertConfig(algo="sac", steps=200_000, normalize_obs=False),
+    "dqn": ExpertConfig(algo="dqn", steps=100_000, source=SB3_DEFAULTS),
+    "ppo": ExpertConfig(algo="ppo", steps=200_000, n_envs=4, source=SB3_DEFAULTS),
+    "trpo": ExpertConfig(algo="trpo", steps=500_000, n_envs=2, normalize_obs=True, source=SB3_DEFAULTS),
+    "sac": ExpertConfig(algo="sac", steps=200_000, normalize_obs=False, source=SB3_DEFAULTS),
 }
+
+
+def zoo_config(gym_id: str, algo: str) -> ExpertConfig | None:
+    """The RL zoo's tuned hyperparameters (causalcore.zoo) as an expert configuration, if it has them."""
+    entry = zoo_entry(gym_id, algo)
+    if entry is None:
+        return None
+    steps = int(entry.pop("n_timesteps"))
+    n_envs = int(entry.pop("n_envs", 1))
+    normalize = bool(entry.pop("normalize", False))
+    decayed = tuple(k for k, v in entry.items() if isinstance(v, str) and v.startswith("lin_"))
+    hyperparams = {k: float(v[len("lin_"):]) if k in decayed else v for k, v in entry.items()}
+    return ExpertConfig(
+        algo=algo, steps=steps, n_envs=n_envs, normalize_obs=normalize, hyperparams=hyperparams,
+        linear_decay=decayed, source=zoo_source(gym_id, algo),
+    )
 
 
 def expert_config(env: str, algo: str | None = None, steps: int | None = None) -> ExpertConfig:
@@ -131,7 +165,7 @@ def expert_config(env: str, algo: str | None = None, steps: int | None = None) -
         if chosen not in GENERIC_DEFAULTS:
             raise ValueError(f"unknown algorithm {chosen!r}; expected one of {', '.join(GENERIC_DEFAULTS)}")
         _check_action_space(env, chosen)
-        config = GENERIC_DEFAULTS[chosen]
+        config = zoo_config(spec.gym_id, chosen) or GENERIC_DEFAULTS[chosen]
     if steps is not None:
         if steps <= 0:
             raise ValueError(f"--steps must be positive, got {steps}")
@@ -214,19 +248,10 @@ def make_training_env(spec: EnvSpec, config: ExpertConfig, seed: int):
 
 
 def _hyperparams(config: ExpertConfig) -> dict:
-    params = dict(config.hyperparams)
+    params = copy.deepcopy(config.hyperparams)  # SB3 writes into policy_kwargs
     for name in config.linear_decay:
         params[name] = _linear(params[name])
     return params
-
-
-def _latest_checkpoint(checkpoint_dir: Path) -> tuple[Path, int] | None:
-    best = None
-    for path in checkpoint_dir.glob("ckpt_*_steps.zip"):
-        match = re.fullmatch(r"ckpt_(\d+)_steps\.zip", path.name)
-        if match and (best is None or int(match.group(1)) > best[1]):
-            best = (path, int(match.group(1)))
-    return best
 
 
 def train_expert(
@@ -241,65 +266,111 @@ def train_expert(
     n_envs: int | None = None,
     device: str = "auto",
     progress_bar: bool = False,
+    snapshot: str | Path | None = None,
 ) -> dict:
-    """Train an expert (resuming from the newest checkpoint), save it, and evaluate it.
+    """Train an expert, save it, and evaluate it against a random policy on the same episodes.
 
-    Returns the manifest entry of the new expert (checksums, steps, return).
+    Resumes from the newest of the checkpoints in ``checkpoint_dir`` and the
+    committed resume snapshot (``snapshot``, default ``out_dir/resume.pt.xz``).
+    Returns the manifest entry of the new expert (checksums, steps, returns).
     """
-    from stable_baselines3.common.callbacks import CheckpointCallback
-
     spec = get_spec(env)
     config = expert_config(env, algo, steps)
     if n_envs is not None:
         if n_envs <= 0:
             raise ValueError(f"--n-envs must be positive, got {n_envs}")
         config = ExpertConfig(**{**config.__dict__, "n_envs": n_envs})
-    cls = _algo_class(config.algo)
     out_dir = Path(out_dir)
     checkpoint_dir = Path(checkpoint_dir) if checkpoint_dir else out_dir / "checkpoints"
     checkpoint_dir.mkdir(parents=True, exist_ok=True)
+    snapshot = Path(snapshot) if snapshot else out_dir / SNAPSHOT_FILE
 
     venv = make_training_env(spec, config, seed)
-    latest = _latest_checkpoint(checkpoint_dir)
-    if latest is not None:
-        path, done = latest
-        if config.normalize_obs:
-            from stable_baselines3.common.vec_env import VecNormalize
-
-            norm = checkpoint_dir / f"ckpt_vecnormalize_{done}_steps.pkl"
-            if norm.exists():
-                venv = VecNormalize.load(str(norm), venv.venv)
-        model = cls.load(str(path), env=venv, device=device)
-        buffer = checkpoint_dir / f"ckpt_replay_buffer_{done}_steps.pkl"
-        if buffer.exists() and hasattr(model, "load_replay_buffer"):
-            model.load_replay_buffer(str(buffer))
-    else:
-        done = 0
-        model = cls("CnnPolicy" if spec.state == "image" else "MlpPolicy", venv, seed=seed, device=device, verbose=0, **_hyperparams(config))
-    remaining = config.steps - done
+    model, venv, origin = resume_or_start(spec, config, venv, checkpoint_dir, snapshot, seed=seed, device=device)
+    print(f"{env}: {origin}")
     best_dir = checkpoint_dir / "best"
+    remaining = config.steps - int(model.num_timesteps)
     if remaining > 0:
-        callbacks = [
-            CheckpointCallback(
-                save_freq=max(checkpoint_every // config.n_envs, 1),
-                save_path=str(checkpoint_dir),
-                name_prefix="ckpt",
-                save_replay_buffer=config.algo == "dqn",
-                save_vecnormalize=config.normalize_obs,
-            )
-        ]
-        if config.keep_best_every:
-            from stable_baselines3.common.callbacks import EvalCallback
-
-            eval_env = make_training_env(spec, ExpertConfig(**{**config.__dict__, "n_envs": 1}), seed + 5_000)
-            callbacks.append(
-                EvalCallback(eval_env, n_eval_episodes=config.keep_best_episodes, eval_freq=max(config.keep_best_every // config.n_envs, 1), best_model_save_path=str(best_dir), deterministic=True, verbose=0)
-            )
-        model.learn(total_timesteps=remaining, callback=callbacks, reset_num_timesteps=done == 0, progress_bar=progress_bar)
+        callbacks = _training_callbacks(spec, config, checkpoint_dir, checkpoint_every, best_dir, seed)
+        model.learn(total_timesteps=remaining, callback=callbacks, reset_num_timesteps=model.num_timesteps == 0, progress_bar=progress_bar)
     trained_steps = int(model.num_timesteps)
     if config.keep_best_every and (best_dir / "best_model.zip").exists():
-        model = cls.load(str(best_dir / "best_model.zip"), device=device)
+        model = _algo_class(config.algo).load(str(best_dir / "best_model.zip"), device=device)
+    files = _save_expert(model, venv, config, out_dir)
+    venv.close()
+    return _evaluated_entry(env, Expert(env=env, model=model, normalization=_read_norm(files.get(NORM_FILE))), config, files, trained_steps, seed)
 
+
+def new_model(spec: EnvSpec, config: ExpertConfig, venv, *, seed: int, device: str):
+    """An untrained SB3 model of the configured algorithm and hyperparameters."""
+    policy = "CnnPolicy" if spec.state == "image" else "MlpPolicy"
+    return _algo_class(config.algo)(policy, venv, seed=seed, device=device, verbose=0, **_hyperparams(config))
+
+
+def resume_or_start(spec: EnvSpec, config: ExpertConfig, venv, checkpoint_dir: Path, snapshot: Path, *, seed: int, device: str):
+    """(model, venv, what it started from): the newest of the local checkpoints and the snapshot, else a new model.
+
+    A local checkpoint wins a tie: it holds SB3's whole state (and DQN's replay buffer).
+    A checkpoint that does not load (its writing was cut short) gives way to the one before it.
+    """
+    snap = read_snapshot(snapshot) if snapshot.exists() else None
+    snap_steps = snap.num_timesteps if snap is not None else -1
+    for done, path in checkpoints(checkpoint_dir):
+        if done < snap_steps:
+            break
+        loaded = _load_checkpoint(config, venv, checkpoint_dir, path, done, device)
+        if loaded is not None:
+            return (*loaded, f"resuming from checkpoint {path} ({done} steps)")
+        print(f"skipping {path}: unreadable (cut short while written?)", file=sys.stderr)
+    model = new_model(spec, config, venv, seed=seed, device=device)
+    if snap is None:
+        return model, venv, f"training from scratch ({config.source})"
+    check_snapshot_algo(spec.name, config.algo, config.normalize_obs)
+    apply_snapshot(model, snap, spec.name, config.algo)
+    return model, venv, f"resuming from snapshot {snapshot} ({snap.num_timesteps} steps, taken from {snap.source or 'a checkpoint'})"
+
+
+def _load_checkpoint(config: ExpertConfig, venv, checkpoint_dir: Path, path: Path, done: int, device: str):
+    """(model, venv) from one SB3 checkpoint and its side files (VecNormalize, replay buffer), or None."""
+    if config.normalize_obs:
+        from stable_baselines3.common.vec_env import VecNormalize
+
+        norm = checkpoint_dir / f"ckpt_vecnormalize_{done}_steps.pkl"
+        if norm.exists():
+            venv = VecNormalize.load(str(norm), venv.venv)
+    try:
+        model = _algo_class(config.algo).load(str(path), env=venv, device=device)
+    except Exception:  # noqa: BLE001 - a truncated zip fails in several ways
+        return None
+    buffer = checkpoint_dir / f"ckpt_replay_buffer_{done}_steps.pkl"
+    if buffer.exists() and hasattr(model, "load_replay_buffer"):
+        model.load_replay_buffer(str(buffer))
+    return model, venv
+
+
+def _training_callbacks(spec: EnvSpec, config: ExpertConfig, checkpoint_dir: Path, checkpoint_every: int, best_dir: Path, seed: int) -> list:
+    from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
+
+    callbacks = [
+        CheckpointCallback(
+            save_freq=max(checkpoint_every // config.n_envs, 1),
+            save_path=str(checkpoint_dir),
+            name_prefix="ckpt",
+            save_replay_buffer=config.algo == "dqn",
+            save_vecnormalize=config.normalize_obs,
+        )
+    ]
+    if config.keep_best_every:
+        eval_env = make_training_env(spec, ExpertConfig(**{**config.__dict__, "n_envs": 1}), seed + 5_000)
+        callbacks.append(
+            EvalCallback(eval_env, n_eval_episodes=config.keep_best_episodes, eval_freq=max(config.keep_best_every // config.n_envs, 1),
+                         best_model_save_path=str(best_dir), deterministic=True, verbose=0)
+        )
+    return callbacks
+
+
+def _save_expert(model, venv, config: ExpertConfig, out_dir: Path) -> dict[str, Path]:
+    """The expert's files: the SB3 model and, when trained on normalized observations, their statistics."""
     out_dir.mkdir(parents=True, exist_ok=True)
     files = {MODEL_FILE: out_dir / MODEL_FILE}
     model.save(str(files[MODEL_FILE]))
@@ -307,23 +378,44 @@ def train_expert(
         rms = venv.obs_rms
         files[NORM_FILE] = out_dir / NORM_FILE
         np.savez(files[NORM_FILE], mean=rms.mean, var=rms.var, clip=venv.clip_obs, epsilon=venv.epsilon)
-    venv.close()
+    return files
 
-    expert = Expert(env=env, model=model, normalization=_read_norm(files.get(NORM_FILE)))
-    result = evaluate_expert(expert, n_episodes=config.eval_episodes, seed=10_000 + seed)
+
+def _evaluated_entry(env: str, expert: Expert, config: ExpertConfig, files: dict[str, Path], trained_steps: int, seed: int) -> dict:
+    """The manifest entry: the expert's and a random policy's returns on the same evaluation episodes."""
+    from causalcore.expert_score import random_policy_return
+
+    eval_seed = 10_000 + seed
+    result = evaluate_expert(expert, n_episodes=config.eval_episodes, seed=eval_seed)
     return {
         "env": env,
-        "gym_id": spec.gym_id,
+        "gym_id": get_spec(env).gym_id,
         "algo": config.algo,
         "steps": trained_steps,
         "selection": f"best of evaluations every {config.keep_best_every} steps ({config.keep_best_episodes} episodes each)" if config.keep_best_every else "final policy",
         "seed": seed,
         "hyperparams": {k: repr(v) for k, v in config.hyperparams.items()},
+        "hyperparams_source": config.source,
         "files": {name: sha256(path) for name, path in files.items()},
         "eval_episodes": config.eval_episodes,
         "eval_return_mean": float(np.mean(result.returns)),
         "eval_return_std": float(np.std(result.returns)),
+        "random_return_mean": random_policy_return(env, config.eval_episodes, eval_seed),
     }
+
+
+def take_snapshot(env: str, checkpoint_dir: str | Path, path: str | Path, algo: str | None = None) -> Snapshot:
+    """Write the newest readable checkpoint's resume point to ``path`` (replacing it); returns what was written."""
+    config = expert_config(env, algo)
+    check_snapshot_algo(env, config.algo, config.normalize_obs)
+    cls = _algo_class(config.algo)
+    newest = newest_readable_checkpoint(checkpoint_dir, lambda p: cls.load(str(p), device="cpu"))
+    if newest is None:
+        raise ExpertError(f"no readable checkpoint ckpt_<N>_steps.zip in {checkpoint_dir}; train with `ccil expert train --env {env}` first")
+    _, ckpt, model = newest
+    snap = snapshot_of(model, get_spec(env).name, config.algo, source=ckpt.name)
+    write_snapshot(snap, path)
+    return snap
 
 
 @dataclass

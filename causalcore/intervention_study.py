@@ -28,6 +28,7 @@ from causalcore.bc import BCConfig
 from causalcore.dagger import DAggerConfig, run_dagger
 from causalcore.disagreement import most_disputed
 from causalcore.envs import make_env, state_dims, true_graph
+from causalcore.expert_score import normalized, random_policy_return
 from causalcore.graphs import AllOnes, GraphDistribution, Uniform, all_graphs, hamming, to_bits
 from causalcore.intervention import (
     DEFAULT_TEMPERATURE,
@@ -42,7 +43,7 @@ from causalcore.intervention import (
     policy_execution_search,
 )
 from causalcore.policy import GraphConditionalMLP, GraphPolicy
-from causalcore.rollout import random_policy, run_episodes
+from causalcore.rollout import run_episodes
 
 if TYPE_CHECKING:
     from causalcore.latents import LatentAtari
@@ -301,27 +302,8 @@ def _fixed_graph_rows(ctx: StudyContext, model: GraphConditionalMLP, method: str
 
 
 def random_return(env: str, n_episodes: int, seed: int, start: str = "standard", *, max_steps: int | None = None) -> float:
-    """R_random: the mean return of a uniformly random policy under the same evaluation.
-
-    Atari: full games of the evaluation environment (``causalcore.atari``), capped at ``max_steps``.
-    """
-    from causalcore.envs import get_spec
-
-    if get_spec(env).state == "image":
-        from causalcore.atari import MAX_EPISODE_STEPS, check_start, n_actions, run_atari_episodes
-
-        check_start(start)
-        rng = np.random.default_rng(seed)
-        act = lambda obs: rng.integers(0, n_actions(env), size=len(obs.frames))  # noqa: E731
-        steps = MAX_EPISODE_STEPS if max_steps is None else max_steps
-        return float(run_atari_episodes(env, act, n_episodes, 20_000 + seed, max_steps=steps, expert_view=False).returns.mean())
-    space = make_env(env).action_space
-    return run_episodes(lambda: make_env(env, start=start), random_policy(space, seed), n_episodes, 20_000 + seed).mean_return
-
-
-def normalized(reward: float, random: float, expert: float) -> float:
-    """(R - R_random) / (R_expert - R_random): 0 is random, 1 is the expert."""
-    return (reward - random) / (expert - random)
+    """R_random of study seed ``seed``: its own start states (20,000 + seed), as the imitators' evaluation."""
+    return random_policy_return(env, n_episodes, 20_000 + seed, start, max_steps=max_steps, policy_seed=seed)
 
 
 def curves(rows, random: float, expert: float):

@@ -23,6 +23,7 @@ from causalcore.bc import bc_config
 from causalcore.demos import check_demonstrator, default_demonstrator
 from causalcore.diagnosis import DiagnosisConfig, confusion_verdict, diagnosis_summary
 from causalcore.envs import SETTINGS
+from causalcore.expert_score import ExpertScore, score_expert
 from causalcore.paths import experts_dir as default_experts_dir
 from causalcore.paths import safe_name
 from causalcore.plots import diagnosis_figure, save_figure
@@ -30,7 +31,7 @@ from flows.shared import artifact_key, demos_path, expert_sha, recorded_tag
 from tasks.bc import clone_and_score_task
 from tasks.cache import short_hash, under
 from tasks.demos import generate_demos
-from tasks.experts import evaluate_expert, verify_expert
+from tasks.experts import evaluate_expert, evaluate_random, verify_expert
 
 HELD_OUT_SEED = 10_000  # the held-out demonstrations come from their own episodes
 
@@ -68,12 +69,14 @@ def diagnosis_flow(
     )
     root = Path(out)
     experts_path = str(default_experts_dir(experts))
-    demos_task, expert_eval_task, clone_task = under(root, generate_demos, evaluate_expert, clone_and_score_task)
+    demos_task, expert_eval_task, random_eval_task, clone_task = under(root, generate_demos, evaluate_expert, evaluate_random, clone_and_score_task)
 
-    # 1. The expert, verified against its checksum, and its reward under the same evaluation.
+    # 1. The expert, verified against its checksum, its reward under the same evaluation, and
+    #    its normalized score against a random policy on the same episodes (a weak expert is said so).
     entry = verify_expert(env, experts_path)
     sha = expert_sha(entry)
     expert_reward = expert_eval_task(env, experts_path, sha, n_eval_episodes, HELD_OUT_SEED, start)["mean"]
+    expert_score = score_expert(env, expert_reward, random_eval_task(env, n_eval_episodes, HELD_OUT_SEED, start))
 
     # 2. Demonstrations: a held-out set and one training pool per seed (sizes are nested prefixes).
     largest = max(config.sizes)
@@ -117,11 +120,13 @@ def diagnosis_flow(
     summary = diagnosis_summary(df)
     verdict = confusion_verdict(summary)
     figure = save_figure(diagnosis_figure(df, title=env), root / "figures" / f"fig_3_3_{safe_name(env)}.png")
-    publish(env, summary, verdict, figure, config, root, demonstrator)
-    return {"rows": len(df), "figure": str(figure), "summary": summary, "verdict": verdict}
+    publish(env, summary, verdict, figure, config, root, demonstrator, expert_score)
+    return {"rows": len(df), "figure": str(figure), "summary": summary, "verdict": verdict, "expert_score": expert_score}
 
 
-def publish(env: str, summary, verdict, figure: Path, config: DiagnosisConfig, root: Path, demonstrator: str) -> None:
+def publish(
+    env: str, summary, verdict, figure: Path, config: DiagnosisConfig, root: Path, demonstrator: str, expert_score: ExpertScore
+) -> None:
     """The summary as a table artifact, the figure and the command as markdown."""
     table = [
         {
@@ -140,6 +145,7 @@ def publish(env: str, summary, verdict, figure: Path, config: DiagnosisConfig, r
         f"# Diagnosis: {env} ({demonstrator} demonstrations)\n\n![Fig 3.3]({figure.resolve().as_uri()})\n\nFigure: `{figure}`\n\n"
         f"Table: `{root / 'diagnosis' / safe_name(env)}`\n\n"
         f"Sizes where the confounded reward is more than two standard errors below the original: **{confused}**\n\n"
+        f"{expert_score.report()}\n\n{'**' + expert_score.warning() + '**' if expert_score.warning() else ''}\n\n"
         f"Reproduce: `{reproduce_command(env, config, root, demonstrator)}`\n",
         key=artifact_key("diagnosis", env, "report"),
     )

@@ -5,6 +5,7 @@ from __future__ import annotations
 from prefect import task
 
 from causalcore import experts as core
+from causalcore.expert_score import random_policy_return
 from tasks.cache import CACHED
 from tasks.progress import progress_bar
 
@@ -21,6 +22,12 @@ def evaluate_expert(env: str, experts_dir: str, expert_sha: str, n_episodes: int
     with progress_bar(n_episodes, f"expert {env}") as progress:
         episodes = core.evaluate_expert(expert, n_episodes=n_episodes, seed=seed, start=start, progress=progress)
     return {"mean": float(episodes.returns.mean()), "std": float(episodes.returns.std()), "n_episodes": n_episodes}
+
+
+@task(name="evaluate-random", task_run_name="evaluate-random-{env}-{start}", **CACHED)
+def evaluate_random(env: str, n_episodes: int, seed: int, start: str) -> float:
+    """R_random under the expert's evaluation (same episodes and seed): the zero of its normalized score."""
+    return random_policy_return(env, n_episodes, seed, start)
 
 
 @task(name="train-expert", task_run_name="train-expert-{env}")

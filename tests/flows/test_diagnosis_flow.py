@@ -27,6 +27,10 @@ def test_writes_one_row_per_setting_size_and_seed(tiny_run):
     # MountainCar returns lie in [-200, 0] (-1 per step, 200-step limit).
     assert df.reward.between(-200, 0).all() and df.expert_reward.between(-200, 0).all()
     assert (out / "figures" / "fig_3_3_mountaincar.png").stat().st_size > 10_000
+    # The expert's normalized score: a random policy scores -200 on MountainCar (it never reaches the flag).
+    score = result["expert_score"]
+    assert score.random == -200.0 and score.expert == df.expert_reward.iloc[0] and score.reference == -110.0
+    assert score.normalized == (score.expert + 200) / 90 and score.warning() is None
 
 
 def test_second_run_comes_from_the_cache(tiny_run):
