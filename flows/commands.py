@@ -1,9 +1,10 @@
-"""Core subcommands: demo, diagnose, expert train|eval, results."""
+"""Core subcommands: demo, diagnose, expert train|snapshot|eval, results."""
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -44,6 +45,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     train.add_argument("--experts", default=None, help="experts folder (default: experts/ of this checkout)")
     train.add_argument("--checkpoints", default=None, help="checkpoint folder (default: checkpoints/ENV)")
     train.set_defaults(handler=run_expert_train)
+    snapshot = expert_sub.add_parser(
+        "snapshot", help="write the newest checkpoint's policy, optimizer and step count to experts/ENV/resume.pt.xz (commit it; train resumes from it)"
+    )
+    snapshot.add_argument("--env", required=True)
+    snapshot.add_argument("--algo", choices=["ppo", "trpo"], default=None)
+    snapshot.add_argument("--experts", default=None, help="experts folder (default: experts/ of this checkout)")
+    snapshot.add_argument("--checkpoints", default=None, help="checkpoint folder (default: checkpoints/ENV)")
+    snapshot.set_defaults(handler=run_expert_snapshot)
     evaluate = expert_sub.add_parser("eval", help="evaluate a shipped expert (checksum verified first)")
     evaluate.add_argument("--env", required=True)
     evaluate.add_argument("--episodes", type=positive_int, default=None)
@@ -95,6 +104,7 @@ def _run_diagnosis(args, params: dict) -> int:
     started = time.perf_counter()
     result = diagnosis_flow.with_options(task_runner=make_task_runner(args.task_runner))(**params)
     print_diagnosis(result["summary"], result["verdict"])
+    print_expert_score(result["expert_score"])
     from causalcore.paths import safe_name
 
     print(f"\nfigure: {result['figure']}\ntable:  {Path(params['out']) / 'diagnosis' / safe_name(params['env'])}")
@@ -113,6 +123,7 @@ def run_demo(args) -> int:
     diagnosed, intervened = result["diagnosis"], result["intervention"]
     print("\n== Diagnosis: behavioural cloning in the original and confounded settings (Fig 3.3) ==")
     print_diagnosis(diagnosed["summary"], diagnosed["verdict"])
+    print_expert_score(diagnosed["expert_score"])
     print("\n== The fix: targeted intervention on the confounded setting (chapter 4) ==")
     print_interventions({**intervened, "curve": thinned(intervened["curve"], 6)})  # `ccil results interventions` prints all
     print(f"\nfigures: {', '.join([str(diagnosed['figure']), *intervened['figures']])}")
@@ -171,6 +182,13 @@ def print_diagnosis(summary, verdict) -> None:
                   f"{'' if v.test_loss_no_worse else '  (but its held-out loss is worse)'}")
 
 
+def print_expert_score(score) -> None:
+    """The expert's normalized score against a random policy; a weak expert gets a one-line warning (stderr)."""
+    print(f"\n{score.report()}")
+    if score.warning():
+        print(score.warning(), file=sys.stderr)
+
+
 def run_expert_train(args) -> int:
     from causalcore.envs import get_spec
     from causalcore.experts import expert_config, expert_folder, register_expert
@@ -178,7 +196,9 @@ def run_expert_train(args) -> int:
     from tasks.experts import train_expert
 
     spec = get_spec(args.env)
-    expert_config(args.env, args.algo, args.steps)  # validates algorithm and steps
+    from causalcore.expert_score import score_expert
+
+    config = expert_config(args.env, args.algo, args.steps)  # validates algorithm and steps
     folder = experts_dir(args.experts)
     checkpoints = Path(args.checkpoints) if args.checkpoints else PROJECT_ROOT / "checkpoints" / safe_name(spec.name)
     from prefect import flow
@@ -187,13 +207,31 @@ def run_expert_train(args) -> int:
     def train_flow() -> dict:
         return train_expert(spec.name, str(expert_folder(folder, spec.name)), args.seed, args.algo, args.steps, str(checkpoints), args.n_envs, args.device)
 
+    print(f"{spec.name}: {config.algo} for {config.steps} steps, hyperparameters: {config.source}")
     entry = train_flow()
     register_expert(folder, entry)
-    print(json.dumps({k: entry[k] for k in ("env", "algo", "steps", "seed", "eval_return_mean", "eval_return_std")}, indent=2))
+    print(json.dumps({k: entry[k] for k in ("env", "algo", "steps", "seed", "hyperparams_source", "eval_return_mean", "eval_return_std")}, indent=2))
+    print_expert_score(score_expert(spec.name, entry["eval_return_mean"], entry["random_return_mean"]))
+    return 0
+
+
+def run_expert_snapshot(args) -> int:
+    from causalcore.envs import get_spec
+    from causalcore.experts import expert_folder, take_snapshot
+    from causalcore.paths import PROJECT_ROOT, experts_dir, safe_name
+    from causalcore.resume_snapshot import SNAPSHOT_FILE
+
+    spec = get_spec(args.env)
+    checkpoints = Path(args.checkpoints) if args.checkpoints else PROJECT_ROOT / "checkpoints" / safe_name(spec.name)
+    path = expert_folder(experts_dir(args.experts), spec.name) / SNAPSHOT_FILE
+    snap = take_snapshot(spec.name, checkpoints, path, args.algo)
+    print(f"{spec.name}: {checkpoints / snap.source} -> {path} ({snap.num_timesteps} steps, {path.stat().st_size / 1e6:.1f} MB); "
+          f"commit it so that `ccil expert train --env {spec.name}` resumes from it on another machine")
     return 0
 
 
 def run_expert_eval(args) -> int:
+    from causalcore.expert_score import random_policy_return, score_expert
     from causalcore.experts import EXPERT_CONFIGS, evaluate_expert, load_expert
     from causalcore.paths import experts_dir
 
@@ -204,6 +242,8 @@ def run_expert_eval(args) -> int:
     with progress_bar(n, f"expert {args.env}") as progress:
         episodes = evaluate_expert(expert, n_episodes=n, seed=10_000, start=args.start, progress=progress)
     print(f"{args.env} expert ({args.start} start): return {episodes.returns.mean():.1f} ± {episodes.returns.std():.1f} (std over {n} episodes)")
+    # The same episodes (seed, start states, step cap) played by a uniformly random policy.
+    print_expert_score(score_expert(args.env, episodes.returns.mean(), random_policy_return(args.env, n, seed=10_000, start=args.start)))
     return 0
 
 
