@@ -184,15 +184,21 @@ def test_snapshots_of_another_run_or_of_dqn_are_refused(trained, tmp_path):
         read_snapshot(garbage)
 
 
-def test_an_atari_cnn_policy_snapshot_round_trips_into_a_fresh_model(tmp_path):
-    """The Atari shape: PPO CnnPolicy on 84x84x4 frames, its Adam state after one tiny update."""
-    spec = get_spec("pong")
-    config = replace(ATARI_PPO, n_envs=1, hyperparams={**ATARI_PPO.hyperparams, "n_steps": 16, "batch_size": 16, "n_epochs": 1})
+def test_an_atari_cnn_policy_resumes_from_its_checkpoint_and_from_a_snapshot(tmp_path):
+    """The Atari shape, as `ccil expert train --env enduro` writes it: PPO CnnPolicy on 84x84x4 frames, SB3 checkpoints."""
+    spec = get_spec("enduro")
+    config = replace(ATARI_PPO, n_envs=1, steps=48, hyperparams={**ATARI_PPO.hyperparams, "n_steps": 16, "batch_size": 16, "n_epochs": 1})
     model = new_model(spec, config, make_training_env(spec, config, seed=0), seed=0, device="cpu")
-    model.learn(32)  # two rollouts: the Adam state is not empty
-    live = dict(num_timesteps=32, policy=copy.deepcopy(model.policy.state_dict()), optimizer=copy.deepcopy(model.policy.optimizer.state_dict()))
-    assert adam_steps(model) == 2
-    path = write_snapshot(snapshot_of(model, "pong", "ppo"), tmp_path / "resume.pt.xz")
+    folder, record = tmp_path / "ckpt", RecordAt(32)
+    model.learn(32, callback=[CheckpointCallback(save_freq=16, save_path=str(folder), name_prefix="ckpt"), record])
+    assert {int(torch.as_tensor(s["step"])) for s in record.state["optimizer"]["state"].values()} == {1}  # one update before 32
+    resumed, _, origin = _resume(spec, config, folder, tmp_path / "none.pt.xz")
+    assert origin.startswith("resuming from checkpoint") and "ckpt_32_steps.zip" in origin
+    assert_same_training_state(resumed, record.state)
+    path = tmp_path / "experts" / "enduro" / "resume.pt.xz"
+    assert take_snapshot("enduro", folder, path).num_timesteps == 32
     fresh, _, origin = _resume(spec, config, tmp_path / "none", path)
     assert origin.startswith("resuming from snapshot") and fresh.num_timesteps == 32
-    assert_same_training_state(fresh, live)
+    assert_same_training_state(fresh, record.state)
+    _go_on(fresh, config)
+    assert fresh.num_timesteps == 48 and adam_steps(fresh) == 2
