@@ -191,13 +191,12 @@ def print_expert_score(score) -> None:
 
 def run_expert_train(args) -> int:
     from causalcore.envs import get_spec
+    from causalcore.expert_score import score_expert
     from causalcore.experts import expert_config, expert_folder, register_expert
     from causalcore.paths import PROJECT_ROOT, experts_dir, safe_name
     from tasks.experts import train_expert
 
     spec = get_spec(args.env)
-    from causalcore.expert_score import score_expert
-
     config = expert_config(args.env, args.algo, args.steps)  # validates algorithm and steps
     folder = experts_dir(args.experts)
     checkpoints = Path(args.checkpoints) if args.checkpoints else PROJECT_ROOT / "checkpoints" / safe_name(spec.name)
