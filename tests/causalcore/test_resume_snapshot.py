@@ -8,6 +8,7 @@ collected, before the update on it: ``ckpt_N_steps.zip`` holds N steps and
 """
 
 import copy
+import shutil
 from dataclasses import replace
 
 import pytest
@@ -136,11 +137,9 @@ def _as_model(snapshot):
 def test_a_new_machine_resumes_from_the_committed_snapshot(trained, tmp_path):
     spec, config, live, folder = trained
     snapshot = tmp_path / "resume.pt.xz"
+    folder = shutil.copytree(folder, tmp_path / "ckpt")
     (folder / "ckpt_999999_steps.zip").write_bytes(b"cut short while written")  # the newest, unreadable: skipped
-    try:
-        assert take_snapshot(ENV, folder, snapshot, "ppo").source == f"ckpt_{2 * ROLLOUT}_steps.zip"
-    finally:
-        (folder / "ckpt_999999_steps.zip").unlink()
+    assert take_snapshot(ENV, folder, snapshot, "ppo").source == f"ckpt_{2 * ROLLOUT}_steps.zip"
     empty = tmp_path / "checkpoints"  # a new machine: no local checkpoints
     empty.mkdir()
     resumed, _, origin = _resume(spec, config, empty, snapshot)
@@ -160,13 +159,13 @@ def test_the_newest_of_checkpoints_and_snapshot_wins(trained, tmp_path, capsys):
     write_snapshot(replace(snapshot_of(model, ENV, "ppo"), num_timesteps=2 * ROLLOUT + 8), newer)
     resumed, _, origin = _resume(spec, config, folder, newer)
     assert origin.startswith("resuming from snapshot") and resumed.num_timesteps == 2 * ROLLOUT + 8
-    # train_expert itself: from the local checkpoint on to the budget, the expert saved and scored.
-    entry = train_expert(ENV, tmp_path / "expert", algo="ppo", steps=3 * ROLLOUT, checkpoint_dir=folder, checkpoint_every=ROLLOUT,
+    # train_expert itself (on a copy of the checkpoints): from the local checkpoint on to the budget, saved and scored.
+    copy_dir = shutil.copytree(folder, tmp_path / "ckpt")
+    entry = train_expert(ENV, tmp_path / "expert", algo="ppo", steps=3 * ROLLOUT, checkpoint_dir=copy_dir, checkpoint_every=ROLLOUT,
                          snapshot=older, device="cpu")
-    assert f"resuming from checkpoint {folder / f'ckpt_{2 * ROLLOUT}_steps.zip'}" in capsys.readouterr().out
-    assert entry["steps"] == 3 * ROLLOUT and (folder / f"ckpt_{3 * ROLLOUT}_steps.zip").is_file()
+    assert f"resuming from checkpoint {copy_dir / f'ckpt_{2 * ROLLOUT}_steps.zip'}" in capsys.readouterr().out
+    assert entry["steps"] == 3 * ROLLOUT and (copy_dir / f"ckpt_{3 * ROLLOUT}_steps.zip").is_file()
     assert entry["hyperparams_source"] == "rl-baselines3-zoo hyperparams/ppo.yml CartPole-v1" and "random_return_mean" in entry
-    (folder / f"ckpt_{3 * ROLLOUT}_steps.zip").unlink()  # the other tests resume from the second checkpoint
 
 
 def test_snapshots_of_another_run_or_of_dqn_are_refused(trained, tmp_path):
