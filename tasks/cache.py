@@ -7,10 +7,11 @@ the cache travels with the tables it describes.
 
 from __future__ import annotations
 
-import ast
+import dis
 import functools
 import hashlib
 import importlib.util
+import types
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,15 +30,29 @@ SNAPSHOT: dict[str, bytes] = {
 
 
 def _imported_modules(source: bytes) -> set[str]:
-    """The causalcore modules a source imports anywhere (function-level imports included), by name."""
+    """The causalcore modules a source imports anywhere (function-level imports included), by name.
+
+    Read from the compiled bytecode, not ``ast.parse``: the AST constructor of CPython 3.11
+    keeps its recursion count per interpreter, so parses on concurrent threads fail at random
+    ("AST constructor recursion depth mismatch"); compiling keeps no such shared state.
+    """
     found = set()
-    for node in ast.walk(ast.parse(source)):
-        if isinstance(node, ast.Import):
-            found.update(alias.name for alias in node.names)
-        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-            found.add(node.module)
-            found.update(f"{node.module}.{alias.name}" for alias in node.names)  # `from causalcore import experts`
+    todo = [compile(source, "<imports>", "exec", dont_inherit=True)]
+    while todo:
+        code = todo.pop()
+        todo.extend(const for const in code.co_consts if isinstance(const, types.CodeType))
+        module = None
+        for instruction in dis.get_instructions(code):
+            if instruction.opname == "IMPORT_NAME":  # `import a.b`, `from a.b import c`
+                module = instruction.argval
+                found.add(module)
+            elif instruction.opname == "IMPORT_FROM" and module:  # `from causalcore import experts`
+                found.add(f"{module}.{instruction.argval}")
     return found & SNAPSHOT.keys()
+
+
+# The library's own import graph, built once, on import: a key only looks it up.
+IMPORTS: dict[str, frozenset[str]] = {name: frozenset(_imported_modules(source)) for name, source in SNAPSHOT.items()}
 
 
 @functools.cache
@@ -52,7 +67,7 @@ def library_digest(path: str) -> str:
         name = todo.pop()
         if name not in seen:
             seen.add(name)
-            todo.extend(_imported_modules(SNAPSHOT[name]))
+            todo.extend(IMPORTS[name])
     digest = hashlib.sha256()
     for name in sorted(seen):
         digest.update(name.encode() + SNAPSHOT[name])

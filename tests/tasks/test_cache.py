@@ -1,5 +1,9 @@
 """The library part of the cache key: a task's key follows the causalcore code it reaches, nothing else."""
 
+import threading
+import time
+from pathlib import Path
+
 import pytest
 
 from tasks import cache
@@ -41,3 +45,67 @@ def test_a_transitive_import_counts(edited):
     before = cache.library_digest(bc)
     edited("causalcore.rollout")
     assert cache.library_digest(bc) != before
+
+
+# --- keys under threads: every concurrent task keyed, every one a hit on the rerun -------------
+
+N_CONCURRENT = 48
+
+
+class _Finalized:
+    def __del__(self):
+        sum(range(100))  # Python code run by whichever thread's allocation triggers the collection
+
+
+@pytest.fixture
+def garbage_with_finalizers():
+    """Cyclic garbage with ``__del__``, made on a thread of its own, as a served sweep makes plenty of.
+
+    The cyclic collector runs the finalizers in the middle of another thread's work, so
+    that thread gives up the GIL there: inside ast.parse, concurrent calls failed (CPython 3.11).
+    """
+    stop = threading.Event()
+
+    def churn():
+        while not stop.is_set():
+            cycle = [_Finalized() for _ in range(20)]
+            for item in cycle:
+                item.cycle = cycle
+            time.sleep(0.001)
+
+    thread = threading.Thread(target=churn, daemon=True)
+    thread.start()
+    yield
+    stop.set()
+    thread.join()
+
+
+def _trajectory_files(root: Path) -> dict[Path, tuple[int, int]]:
+    return {path: (path.stat().st_ino, path.stat().st_mtime_ns) for path in sorted(root.glob("seed*.parquet"))}
+
+
+def test_keys_computed_on_many_threads_at_once_all_hit_on_the_rerun(prefect_harness, tmp_path, garbage_with_finalizers):
+    # The first key of a task module walks its imports: many threads do so at once here (the
+    # digests forgotten), as in a served sweep, where concurrent ast.parse calls failed on CPython 3.11.
+    from prefect import flow
+    from prefect.task_runners import ThreadPoolTaskRunner
+
+    from tasks.mdp import confusing_mdp_trajectories
+
+    mdp = dict(flip_prob=0.01)
+    (trajectories,) = cache.under(tmp_path, confusing_mdp_trajectories)
+
+    @flow(task_runner=ThreadPoolTaskRunner(max_workers=N_CONCURRENT))
+    def many() -> list[str]:
+        futures = [trajectories.submit(mdp, (0.5, 0.5), 20, seed, str(tmp_path / f"seed{seed}.parquet")) for seed in range(N_CONCURRENT)]
+        for future in futures:
+            future.wait()
+        return [future.state.name for future in futures]
+
+    cache.library_digest.cache_clear()
+    assert many() == ["Completed"] * N_CONCURRENT
+    written = _trajectory_files(tmp_path)
+    assert len(written) == N_CONCURRENT
+    cache.library_digest.cache_clear()
+    assert many() == ["Cached"] * N_CONCURRENT, "a task was recomputed"
+    assert _trajectory_files(tmp_path) == written, "a finished file was rewritten"
