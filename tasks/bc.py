@@ -12,10 +12,10 @@ from causalcore.data import load_demos
 from causalcore.diagnosis import clone_and_score
 from causalcore.policy import save_policy
 from causalcore.tables import write_rows
-from tasks.cache import CACHED
+from tasks.cache import cached
 
 
-@task(name="clone-and-score", task_run_name="bc-{env}-{setting}-n{n_demos}-seed{seed}", **CACHED)
+@task(name="clone-and-score", task_run_name="bc-{env}-{setting}-n{n_demos}-seed{seed}", **cached("row_path"))
 def clone_and_score_task(
     env: str,
     setting: str,

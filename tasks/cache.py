@@ -12,9 +12,12 @@ import functools
 import hashlib
 import importlib.util
 import types
-from dataclasses import dataclass
+import uuid
+import zipfile
+from dataclasses import dataclass, field
 from pathlib import Path
 
+import pyarrow.parquet as pq
 from prefect import Task
 from prefect.cache_policies import INPUTS, TASK_SOURCE, CachePolicy
 from prefect.filesystems import LocalFileSystem
@@ -87,8 +90,47 @@ class LibrarySource(CachePolicy):
         return library_digest(importlib.util.find_spec(task_ctx.task.fn.__module__).origin)
 
 
+def readable(path: str | Path) -> bool:
+    """True if ``path`` is a whole file: Parquet with its footer, a torch or zip archive whose members check out."""
+    path = Path(path)
+    if not path.is_file() or path.stat().st_size == 0:
+        return False
+    try:
+        if path.suffix == ".parquet":
+            pq.read_metadata(path)
+        elif path.suffix in (".pt", ".zip"):  # torch.save writes a zip archive
+            with zipfile.ZipFile(path) as archive:
+                return archive.testzip() is None
+    except (OSError, ValueError, zipfile.BadZipFile):  # pyarrow's ArrowInvalid is a ValueError
+        return False
+    return True
+
+
 CACHE_POLICY = INPUTS + TASK_SOURCE + LibrarySource()
 CACHED = dict(cache_policy=CACHE_POLICY, persist_result=True, cache_result_in_memory=False)
+
+
+@dataclass
+class OutputsOnDisk(CachePolicy):
+    """``policy``, whose hits also stand for the files the task wrote (its inputs named in ``outputs``).
+
+    Where a hit's file is gone or unreadable, the key is a fresh token instead: the task runs
+    and writes the file again (the record under the first key stays, and serves later runs).
+    """
+
+    policy: CachePolicy = field(default_factory=lambda: CACHE_POLICY)
+    outputs: tuple[str, ...] = ()
+
+    def compute_key(self, task_ctx, inputs, flow_parameters, **kwargs) -> str | None:
+        key = self.policy.compute_key(task_ctx, inputs, flow_parameters, **kwargs)
+        if key is None or all(readable(inputs[name]) for name in self.outputs) or not task_ctx.result_store.exists(key):
+            return key  # a first run has no files yet and no record either
+        return f"{key}-rebuild-{uuid.uuid4().hex}"
+
+
+def cached(*outputs: str) -> dict:
+    """The options of a cached task that writes the files named by its inputs ``outputs`` (checked on every hit)."""
+    return {**CACHED, "cache_policy": OutputsOnDisk(outputs=outputs)}
 
 
 def storage(root: str | Path) -> LocalFileSystem:

@@ -11,10 +11,10 @@ from causalcore.atari import write_atari_demos
 from causalcore.data import save_demos
 from causalcore.demos import collect_demos, demonstrator_policy
 from causalcore.envs import get_spec
-from tasks.cache import CACHED
+from tasks.cache import cached
 
 
-@task(name="generate-demos", task_run_name="demos-{env}-{role}-seed{seed}-n{n_samples}", **CACHED)
+@task(name="generate-demos", task_run_name="demos-{env}-{role}-seed{seed}-n{n_samples}", **cached("path"))
 def generate_demos(
     env: str, role: str, n_samples: int, seed: int, start: str, experts_dir: str, expert_sha: str, path: str, demonstrator: str = "greedy"
 ) -> str:

@@ -9,13 +9,13 @@ from causalcore.data import load_demos
 from causalcore.gail import gail_config, gail_rows
 from causalcore.intervention_study import StudyContext
 from causalcore.tables import write_rows
-from tasks.cache import CACHED
+from tasks.cache import cached
 
 # Beside the schema's columns: GAIL's environment steps, and how the demonstrations were recorded.
 EXTRA_COLUMNS = {"n_steps": pa.int64(), "demonstrator": pa.string()}
 
 
-@task(name="gail", task_run_name="gail-{env}-{setting}-seed{seed}", **CACHED)
+@task(name="gail", task_run_name="gail-{env}-{setting}-seed{seed}", **cached("row_path"))
 def gail_rows_task(
     env: str,
     setting: str,

@@ -24,10 +24,10 @@ from causalcore.experts import load_expert
 from causalcore.latents import LatentAtari, latent_states
 from causalcore.policy import load_policy, save_policy
 from causalcore.tables import write_rows
-from tasks.cache import CACHED
+from tasks.cache import CACHED, cached
 
 
-@task(name="train-graph-policy", task_run_name="graph-policy-{env}-n{n_demos}-seed{seed}", **CACHED)
+@task(name="train-graph-policy", task_run_name="graph-policy-{env}-n{n_demos}-seed{seed}", **cached("model_path"))
 def train_graph_policy(env: str, n_demos: int, seed: int, train_path: str, bc: dict, model_path: str, latent: bool = False) -> dict:
     """f([X * G, G]) on the confounded demonstrations, one uniform graph per sample (eq. 4.1).
 
@@ -44,7 +44,7 @@ def train_graph_policy(env: str, n_demos: int, seed: int, train_path: str, bc: d
     return {"model_path": model_path, "train_loss": result.train_loss}
 
 
-@task(name="fit-discovery", task_run_name="discovery-{env}-n{n_demos}-seed{seed}", **CACHED)
+@task(name="fit-discovery", task_run_name="discovery-{env}-n{n_demos}-seed{seed}", **cached("model_path", "discovery_path", "row_path"))
 def fit_discovery(
     env: str, n_demos: int, seed: int, train_path: str, config: dict, model_path: str, discovery_path: str, row_path: str,
     demonstrator: str = "greedy",
@@ -73,7 +73,7 @@ def fit_discovery(
     return {"model_path": model_path, "discovery_path": discovery_path, "marginals": result.marginals().tolist(), **row}
 
 
-@task(name="intervene", task_run_name="{method}-{env}-{prior}-seed{seed}", **CACHED)
+@task(name="intervene", task_run_name="{method}-{env}-{prior}-seed{seed}", **cached("row_path"))
 def intervention_rows(
     env: str,
     method: str,

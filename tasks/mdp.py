@@ -25,7 +25,7 @@ from prefect.cache_policies import CachePolicy
 
 from causalcore import confusing_mdp as core
 from causalcore.tables import write_parquet_atomic, write_rows
-from tasks.cache import CACHE_POLICY, CACHED
+from tasks.cache import CACHE_POLICY, CACHED, OutputsOnDisk
 
 # Fig 2.5 data (not a results table of DESIGN.md, so not in causalcore.tables.SCHEMAS).
 TRAJECTORY_SCHEMA = pa.schema(
@@ -75,8 +75,9 @@ def grid_file_matches(mdp: dict, resolution: int, half_range: float, path: str) 
         return False
 
 
-GRID_CACHED = {**CACHED, "cache_policy": CACHE_POLICY + GridOnDisk()}
+GRID_CACHED = {**CACHED, "cache_policy": OutputsOnDisk(policy=CACHE_POLICY + GridOnDisk(), outputs=("path",))}
 MDP_CACHED = {**CACHED, "cache_policy": CACHE_POLICY + CoreSource()}
+TRAJECTORIES_CACHED = {**CACHED, "cache_policy": OutputsOnDisk(policy=MDP_CACHED["cache_policy"], outputs=("path",))}
 
 
 def _mdp(mdp: dict) -> core.ConfusingMDP:
@@ -91,7 +92,7 @@ def confusing_mdp_grid(mdp: dict, resolution: int, half_range: float, path: str)
     return str(write_rows("confusing_mdp", rows, path))
 
 
-@task(name="confusing-mdp-trajectories", task_run_name="mdp-trajectories-seed{seed}", **MDP_CACHED)
+@task(name="confusing-mdp-trajectories", task_run_name="mdp-trajectories-seed{seed}", **TRAJECTORIES_CACHED)
 def confusing_mdp_trajectories(mdp: dict, imitator: tuple[float, float], steps: int, seed: int, path: str) -> str:
     """Fig 2.5 data: the expert and the imitator pi_{alpha,beta} under one sampled person path."""
     alpha, beta = imitator

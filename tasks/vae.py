@@ -22,7 +22,7 @@ from causalcore.vae import (
     train_vae,
 )
 from causalcore.vae_plots import reconstruction_figure, traversal_figure
-from tasks.cache import CACHED
+from tasks.cache import CACHED, cached
 
 CHECK_FRAMES = 2000  # states the reconstruction error and the latents' information are measured on
 
@@ -32,7 +32,7 @@ def _draw(frames, setting: str, env: str) -> dict:
     return dict(prev_action=frames.prev_action[:, 0], n_actions=n_actions(env)) if setting == "confounded" else {}
 
 
-@task(name="fit-vae", task_run_name="vae-{env}-{setting}-n{n_frames}", **CACHED)
+@task(name="fit-vae", task_run_name="vae-{env}-{setting}-n{n_frames}", **cached("model_path"))
 def fit_vae(env: str, setting: str, frames_path: str, n_frames: int, config: dict, model_path: str) -> dict:
     """The VAE of one game and setting, on ``n_frames`` expert states (digit drawn if confounded)."""
     frames = load_demos(frames_path, max_rows=n_frames)
@@ -81,7 +81,7 @@ def vae_figures(env: str, setting: str, vae: dict, frames_path: str, n_frames: i
     }
 
 
-@task(name="encode-demos", task_run_name="latents-{env}-{setting}-n{n_demos}-seed{seed}", **CACHED)
+@task(name="encode-demos", task_run_name="latents-{env}-{setting}-n{n_demos}-seed{seed}", **cached("out_path"))
 def encode_demos(env: str, setting: str, n_demos: int, seed: int, train_path: str, vae: dict, out_path: str) -> str:
     """Frame demonstrations as latent ones (``causalcore.latents.latent_demos``), written to ``out_path``."""
     frames = load_demos(train_path, max_rows=n_demos)

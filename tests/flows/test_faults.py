@@ -20,6 +20,7 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
@@ -143,6 +144,41 @@ def test_two_sweeps_into_one_results_root_at_once_corrupt_nothing(tmp_path, api_
     for path in out.rglob("*.parquet"):  # every file whole
         pq.read_metadata(path)
     assert not list(out.rglob(".*.tmp")), "a temporary file was left behind"
+
+
+def _files(out: Path) -> dict[Path, tuple[int, int]]:
+    return {p: (p.stat().st_ino, p.stat().st_mtime_ns) for p in out.glob("[!.]*/**/*") if p.is_file()}
+
+
+def test_a_deleted_or_corrupt_file_is_rebuilt_on_the_rerun(prefect_harness, tmp_path):
+    # A cache hit stands for files: where one is gone or unreadable, its task runs again.
+    from flows.diagnosis import diagnosis_flow
+
+    out = tmp_path / "results"
+    tiny = dict(env="mountaincar", sizes=[40, 80], seeds=2, n_eval_episodes=2, n_test=200, bc={"steps": 30}, out=str(out), experts=str(experts_dir()))
+    diagnosis_flow(**tiny)
+    first = read_table("diagnosis", out / "diagnosis", env="mountaincar")
+    before = _files(out)
+    deleted, corrupt = _row_files(out)[0], _row_files(out)[1]
+    pool = next((out / "demos").rglob("train-seed1-*.parquet"))
+    deleted.unlink()
+    corrupt.write_bytes(corrupt.read_bytes()[: corrupt.stat().st_size // 2])
+    pool.unlink()
+
+    result = diagnosis_flow(**tiny)
+
+    rows = read_table("diagnosis", out / "diagnosis", env="mountaincar")  # every file readable again
+    assert result["rows"] == len(rows) == N_ROWS and not rows.duplicated(["setting", "n_demos", "seed"]).any()
+    pd.testing.assert_frame_equal(rows, first)  # the same numbers: rebuilt, not altered
+    after = _files(out)
+    rebuilt = {deleted, corrupt, pool}
+    assert rebuilt <= after.keys()
+    assert after[corrupt] != before[corrupt]
+    # Everything else came from the cache: the rows of seed 1 too (the pool rebuilt is the same pool).
+    rerun = rebuilt | {deleted.with_suffix(".pt"), corrupt.with_suffix(".pt")}  # an imitator is saved beside its row
+    untouched = {p for p in before if p.suffix in (".parquet", ".pt") and p not in rerun}
+    assert len(untouched) == N_ROWS * 2 + 3 - len(rerun)  # rows, imitators, two pools and the held-out set
+    assert {p: after[p] for p in untouched} == {p: before[p] for p in untouched}
 
 
 # --- bad input: one line on stderr, exit 2, no traceback ---------------------------------------

@@ -109,3 +109,18 @@ def test_keys_computed_on_many_threads_at_once_all_hit_on_the_rerun(prefect_harn
     cache.library_digest.cache_clear()
     assert many() == ["Cached"] * N_CONCURRENT, "a task was recomputed"
     assert _trajectory_files(tmp_path) == written, "a finished file was rewritten"
+
+
+def test_readable_means_whole(tmp_path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    import torch
+
+    table, model = tmp_path / "rows.parquet", tmp_path / "model.pt"
+    pq.write_table(pa.table({"x": [1.0, 2.0]}), table)
+    torch.save({"w": torch.arange(1000.0)}, model)
+    assert cache.readable(table) and cache.readable(model)
+    for path in (table, model):
+        path.write_bytes(path.read_bytes()[:-20])  # cut short, as by a kill or a full disk
+        assert not cache.readable(path)
+    assert not cache.readable(tmp_path / "absent.parquet") and not cache.readable(tmp_path)
