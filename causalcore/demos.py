@@ -7,8 +7,9 @@ collection serves both the ``original`` and the ``confounded`` setting.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -40,49 +41,65 @@ def check_demonstrator(demonstrator: str, env: str | None = None) -> str:
     return demonstrator
 
 
-def demonstrator_policy(expert, demonstrator: str, seed: int) -> ActFn:
-    """The expert as it acts while recorded: greedy, or sampling with its own seeded generator."""
+# Episodes are collected in fixed blocks of this many, run side by side: a block's batches, and so
+# its samples, never depend on how many samples are asked for. A pool of n samples is the first n of
+# the seed's stream, whatever sizes the sweep holds (and a smaller pool is a prefix of a larger one).
+BLOCK_EPISODES = 8
+
+
+@dataclass(frozen=True)
+class SampledExpert:
+    """The expert drawing its actions, from a generator of its own for each block of episodes."""
+
+    expert: Any
+    seed: int
+
+    def for_block(self, block: int) -> ActFn:
+        rng = np.random.default_rng([self.seed, 0x5A4D, block])  # apart from the reset seeds derived from ``seed``
+        return lambda obs: self.expert.sample(obs, rng)
+
+
+def demonstrator_policy(expert, demonstrator: str, seed: int) -> ActFn | SampledExpert:
+    """The expert as it acts while recorded: greedy, or sampling with its own seeded generators."""
     if check_demonstrator(demonstrator) == "greedy":
         return expert.act
-    rng = np.random.default_rng([seed, 0x5A4D])  # apart from the reset seeds derived from ``seed``
-    return lambda obs: expert.sample(obs, rng)
+    return SampledExpert(expert, seed)
 
 
 def collect_demos(
     env: str,
-    act: ActFn,
+    act: ActFn | SampledExpert,
     n_samples: int,
     seed: int,
     *,
     start: str = "standard",
     progress: Callable[[int], None] | None = None,
 ) -> Demonstrations:
-    """At least ``n_samples`` expert samples from whole episodes, truncated to ``n_samples``."""
+    """The first ``n_samples`` expert samples of the seed's stream of whole episodes (``BLOCK_EPISODES`` at a time)."""
     if n_samples <= 0:
         raise ValueError(f"the number of demonstrations must be positive, got {n_samples}")
     probe = make_env(env, "original", start=start)
     space = probe.action_space
-    max_steps = probe.spec.max_episode_steps if probe.spec and probe.spec.max_episode_steps else 1000
     probe.close()
     reset_action = reset_action_vector(get_spec(env), space)
     parts: list[Demonstrations] = []
     collected = 0
-    round_ = 0
+    block = 0
     while collected < n_samples:
-        # Episodes of unknown length: ask for enough full-length ones, then loop if short.
-        n_episodes = max(1, math.ceil((n_samples - collected) / max_steps)) + 1
         episodes = run_episodes(
             lambda: make_env(env, "original", start=start),
-            act,
-            n_episodes,
-            seed=seed * 7919 + round_,
+            act.for_block(block) if isinstance(act, SampledExpert) else act,
+            BLOCK_EPISODES,
+            seed=seed * 7919,
             record=True,
+            max_parallel=BLOCK_EPISODES,
             progress=progress,
+            first_episode=block * BLOCK_EPISODES,
         )
         for obs, actions, rewards in zip(episodes.obs, episodes.actions, episodes.rewards, strict=True):
             parts.append(_episode(len(parts), obs, actions, rewards, reset_action, space))
             collected += len(obs)
-        round_ += 1
+        block += 1
     return concat_demos(parts).head(n_samples)
 
 

@@ -50,8 +50,11 @@ def run_episodes(
     record: bool = False,
     max_parallel: int = 64,
     progress: Callable[[int], None] | None = None,
+    first_episode: int = 0,
 ) -> Episodes:
     """Run ``n_episodes`` episodes, up to ``max_parallel`` environments at a time.
+
+    Episode ``k`` of the call is episode ``first_episode + k`` of the seed's stream (its reset seed).
 
     ``act`` is one batched policy, or one per episode (the policy of episode j
     is ``act[j]``; episodes sharing a policy are still batched together).
@@ -74,7 +77,7 @@ def run_episodes(
             if next_episode >= n_episodes:
                 slots[slot] = None
                 return
-            obs, _ = envs[slot].reset(seed=episode_seed(seed, next_episode))
+            obs, _ = envs[slot].reset(seed=episode_seed(seed, first_episode + next_episode))
             slots[slot] = {"episode": next_episode, "obs": obs, "trace": ([], [], []) if record else None}
             next_episode += 1
 
