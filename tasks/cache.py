@@ -2,7 +2,8 @@
 
 Inputs are configs and paths (never tensors or live environments), so a key
 is stable from run to run; the stored results live in ``ROOT/.prefect/`` so
-the cache travels with the tables it describes.
+the cache travels with the tables it describes. A hit of a task that writes
+files also checks that they are still whole on disk (``OutputsOnDisk``).
 """
 
 from __future__ import annotations
