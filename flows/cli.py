@@ -93,16 +93,37 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
-def check_results_root(root: Path, must_exist: bool = False) -> Path:
-    """Refuse to start on a results root holding unreadable Parquet files."""
+def check_results_root(root: Path, must_exist: bool = False, writable: bool = True) -> Path:
+    """Refuse a results root that is a file, cannot be written (``writable``) or holds unreadable Parquet files."""
     from causalcore.data import read_parquet_metadata
 
+    if root.exists() and not root.is_dir():
+        raise UsageError(f"results root {root} is a file, not a directory; pass --out DIR (created if missing)")
     if must_exist and not root.is_dir():
         raise UsageError(f"results root {root} does not exist; run a study first or pass --out DIR")
+    if writable:
+        check_writable(root)
     if root.is_dir():
         for path in root.rglob("*.parquet"):
             read_parquet_metadata(path)
     return root
+
+
+def check_writable(root: Path) -> None:
+    """A probe file in ``root``, or in the folder that will hold it, written and removed: permissions,
+    read-only file systems and a file standing in the path all show up before any flow starts."""
+    import tempfile
+
+    base = root
+    while not base.exists():
+        base = base.parent
+    if not base.is_dir():
+        raise UsageError(f"results root {root}: {base} is a file, not a directory; pass --out DIR")
+    try:
+        with tempfile.TemporaryFile(dir=base):
+            pass
+    except OSError as exc:
+        raise UsageError(f"results root {root} is not writable ({exc.strerror or exc} in {base}); pass --out a directory you can write") from None
 
 
 if __name__ == "__main__":

@@ -212,7 +212,8 @@ def run_results(args) -> int:
     from causalcore.paths import results_root
     from causalcore.tables import read_table
 
-    root = check_results_root(results_root(args.out), must_exist=True)
+    # Only the interventions table writes (its unif- vs disc-intervention figures).
+    root = check_results_root(results_root(args.out), must_exist=True, writable=args.table == "interventions")
     if args.table == "diagnosis":
         df = read_table("diagnosis", root / "diagnosis", extra=RECORDED, env=args.env,
                         latest=("env", "setting", "start", "n_demos", "seed", "demonstrator"))

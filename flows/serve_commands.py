@@ -70,9 +70,12 @@ def run_serve(args) -> int:
             validate_cron_string(args.cron)
         except ValueError:
             raise UsageError(f"--cron {args.cron!r} is not a cron expression (e.g. \"0 2 * * *\": 02:00 every day)") from None
+    from flows.cli import check_results_root
+
+    out = check_results_root(results_root(args.out))
     url = require_api_server()
     deployments = load_deployments(
-        Path(args.file), only=args.only, out=str(results_root(args.out)), experts=str(experts_dir(args.experts)),
+        Path(args.file), only=args.only, out=str(out), experts=str(experts_dir(args.experts)),
         cron=args.cron, paused=args.paused,
     )
     names = ", ".join(d.name for d in deployments)

@@ -152,3 +152,58 @@ def test_stored_diagnoses_of_two_start_distributions_are_printed_apart(capsys, t
     out = capsys.readouterr().out
     assert "greedy demonstrations, standard start:" in out and "greedy demonstrations, wide start:" in out
     assert "-119.5 ±" in out and "-149.5 ±" in out and "left out" not in out  # both kept, never pooled
+
+
+# Every command that takes --out, on the cheapest arguments that would otherwise start its flow.
+WRITING_COMMANDS = [
+    ["demo"],
+    ["diagnose", "--sizes", "40", "--seeds", "1", "--eval-episodes", "1", "--bc-steps", "1"],
+    ["intervene", "--method", "dropout", "--seeds", "1", "--n-demos", "40", "--eval-episodes", "1"],
+    ["mdp", "--resolution", "3"],
+    ["mi", "--samples", "50"],
+    ["compare"],
+    ["results", "interventions"],
+    ["serve"],
+]
+
+
+def _read_only_folder(tmp_path):
+    """A folder this process cannot write: chmod 0555 (unless root, who writes anyway), else /proc/sys."""
+    import tempfile
+
+    folder = tmp_path / "read-only"
+    folder.mkdir()
+    folder.chmod(0o555)
+    for candidate in (folder, "/proc/sys"):
+        try:
+            with tempfile.TemporaryFile(dir=candidate):
+                pass
+        except OSError:
+            return candidate
+    pytest.skip("no read-only folder on this machine")
+
+
+@pytest.mark.parametrize("argv", WRITING_COMMANDS, ids=lambda a: a[0] + ("-" + a[1] if a[0] == "results" else ""))
+@pytest.mark.parametrize("kind", ["file", "read-only folder"])
+def test_a_bad_out_is_one_line_before_any_flow_starts(prefect_harness, capsys, tmp_path, monkeypatch, argv, kind):
+    if kind == "file":
+        out = tmp_path / "results.txt"
+        out.write_text("not a folder")
+        match = "is a file, not a directory"
+    else:
+        out = _read_only_folder(tmp_path)
+        match = "is not writable"
+    started = []
+    monkeypatch.setattr("prefect.flows.Flow.__call__", lambda self, *a, **k: started.append(self.name))
+    monkeypatch.setattr("prefect.serve", lambda *deployments, **k: started.append("serve"))
+    try:
+        _one_line_error(capsys, [*argv, "--out", str(out)], match)
+    finally:
+        if kind != "file" and str(out) != "/proc/sys":
+            out.chmod(0o755)
+    assert not started, f"{started} started"
+
+
+def test_a_file_inside_the_out_path_is_named(capsys, tmp_path):
+    (tmp_path / "plain").write_text("")
+    _one_line_error(capsys, ["mdp", "--resolution", "3", "--out", str(tmp_path / "plain" / "results")], "is a file, not a directory")
