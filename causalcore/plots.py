@@ -180,3 +180,23 @@ def discovery_figure(rows: pd.DataFrame, truth: str, sparsity: float, title: str
     ax.legend(fontsize=7, loc="best")
     fig.tight_layout()
     return fig
+
+
+def mutual_information_figure(rows: pd.DataFrame, title: str) -> plt.Figure:
+    """Table 4.1 as bars: I(X;A) and I(X;A | S_t-1, A_t-1) in bits per state variable (``mutual_information`` rows).
+
+    Causes in blue, nuisances (the previous action) in red; the conditional bars hatched.
+    """
+    import numpy as np
+
+    x = np.arange(len(rows))
+    colors = ["tab:blue" if cause else "tab:red" for cause in rows.is_cause]
+    fig, ax = plt.subplots(figsize=(max(4.5, 0.5 * len(rows) + 2), 3.4))
+    ax.bar(x - 0.2, rows.mi, width=0.4, color=colors, label="I(X;A)")
+    ax.bar(x + 0.2, rows.conditional_mi, width=0.4, color=colors, hatch="//", alpha=0.5, label="I(X;A | S_t-1, A_t-1)")
+    ax.set_xticks(x, rows.variable, rotation=45 if len(rows) > 6 else 0, ha="right" if len(rows) > 6 else "center", fontsize=8)
+    ax.set_ylabel("bits")
+    ax.set_title(f"{title}: what each variable tells about the action (blue: cause, red: nuisance)", fontsize=9)
+    ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    return fig

@@ -19,7 +19,8 @@
 # experts/ of this checkout); `--cron EXPR` moves every sweep's schedule,
 # `--paused` serves them with schedules paused, `--only NAME` serves a subset.
 # Trigger a run from the UI (http://127.0.0.1:4200) or with
-#   prefect deployment run diagnosis/diagnosis -p env=hopper
+#   prefect deployment run 'diagnosis/diagnosis' -p env=hopper
+# (FLOW/DEPLOYMENT: every flow/deployment name is listed in the README, section "Prefect UI")
 
 name: causal-confusion
 prefect-version: 3.9.4

@@ -23,8 +23,9 @@ def compare_flow(env: str = "mountaincar", out: str = "results", n_demos: int | 
     create_markdown_artifact(
         f"# Comparison: {env} ({n_demos_text})\n\nReward: mean ± standard error over seeds at each method's final budget.\n\n"
         f"{result['markdown']}\n\nTable: `{result['parquet']}`\n\n"
-        f"Fill missing rows with `ccil diagnose --env {env}` and `ccil intervene --env {env} --method all` "
-        f"(GAIL: `--method gail`), then rerun `ccil compare --env {env}`.\n",
+        f"Fill missing rows with `ccil diagnose --env {env} --out {out}` and `ccil intervene --env {env} --method all --out {out}` "
+        f"(GAIL: `--method gail`), then rerun.\n\n"
+        f"Reproduce: `ccil compare --env {env}{'' if n_demos is None else f' --n-demos {n_demos}'} --out {out}`\n",
         key=f"comparison-{env.replace(':', '-').replace('_', '-').lower()}",
     )
     return result

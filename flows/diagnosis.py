@@ -26,7 +26,7 @@ from causalcore.envs import SETTINGS
 from causalcore.paths import experts_dir as default_experts_dir
 from causalcore.paths import safe_name
 from causalcore.plots import diagnosis_figure, save_figure
-from flows.shared import artifact_key, demos_path, expert_sha, recorded_tag
+from flows.shared import artifact_key, demos_path, expert_sha, figure_markdown, recorded_tag
 from tasks.bc import clone_and_score_task
 from tasks.cache import short_hash, under
 from tasks.demos import generate_demos
@@ -137,7 +137,7 @@ def publish(env: str, summary, verdict, figure: Path, config: DiagnosisConfig, r
     create_table_artifact(table, key=artifact_key("diagnosis", env), description=f"Diagnosis of {env}: mean ± standard error over seeds")
     confused = ", ".join(str(int(v.n_demos)) for v in verdict.itertuples() if v.confused) or "none"
     create_markdown_artifact(
-        f"# Diagnosis: {env} ({demonstrator} demonstrations)\n\n![Fig 3.3]({figure.resolve().as_uri()})\n\nFigure: `{figure}`\n\n"
+        f"# Diagnosis: {env} ({demonstrator} demonstrations)\n\n{figure_markdown(figure, 'Fig 3.3')}"
         f"Table: `{root / 'diagnosis' / safe_name(env)}`\n\n"
         f"Sizes where the confounded reward is more than two standard errors below the original: **{confused}**\n\n"
         f"Reproduce: `{reproduce_command(env, config, root, demonstrator)}`\n",

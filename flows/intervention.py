@@ -46,7 +46,7 @@ from causalcore.plots import discovery_figure, intervention_figure, save_figure
 from causalcore.tables import read_parquet
 from causalcore.vae import VAEConfig
 from flows.gail import submit_gail
-from flows.shared import artifact_key, demos_path, expert_sha, recorded_tag
+from flows.shared import artifact_key, demos_path, expert_sha, figure_markdown, recorded_tag
 from tasks.bc import clone_and_score_task
 from tasks.cache import short_hash, under
 from tasks.demos import generate_demos
@@ -98,7 +98,7 @@ def study_defaults(env: str, budget: int | None = None) -> dict:
     return {**d, "budget": b}
 
 
-@flow(name="intervention", flow_run_name="intervention-{env}", log_prints=True)
+@flow(name="interventions", flow_run_name="interventions-{env}", log_prints=True)
 def intervention_flow(
     env: str = "mountaincar",
     methods: list[str] = DEFAULT_METHODS,
@@ -212,7 +212,9 @@ def intervention_flow(
     ]
     if "gail" in methods:
         futures += submit_gail(root, env, seeds, pools, n_demos, gail_steps, gail, n_eval_episodes, start, sha, demonstrator)
-    progress = create_progress_artifact(0.0, description=f"intervention {env}: method x seed runs done")
+    progress = create_progress_artifact(
+        0.0, key=artifact_key("interventions", env, prior, "progress"), description=f"interventions {env}: method x seed runs done"
+    )
     rows = []
     for done, future in enumerate(as_completed(futures), start=1):
         rows.extend(future.result())
@@ -250,7 +252,12 @@ def intervention_flow(
         if fits.graph_probs.notna().all():
             fig = discovery_figure(fits, to_bits(true_graph(env, "confounded")), float(fits.sparsity.iloc[0]), title=env)
             figures.append(save_figure(fig, root / "figures" / f"discovery_{env}_n{n_demos}.png"))
-    publish(env, curve, levels, reach, target, figures, seeds, prior, n_demos, representation, demonstrator, learned)
+    command = reproduce_command(
+        env=env, methods=methods, seeds=seeds, budget=budget, n_demos=n_demos, prior=prior, start=start, n_eval_episodes=n_eval_episodes,
+        out=str(root), gail_steps=gail_steps, gail=gail, discovery=discovery, latent_dim=latent_dim if image else None, vae=vae,
+        demonstrator=demonstrator,
+    )
+    publish(env, curve, levels, reach, target, figures, command, representation, learned, prior)
     return {"rows": len(df), "curve": curve, "levels": levels, "reach": reach, "target": target, "figures": [str(f) for f in figures],
             "vae": representation, "discovery": learned}
 
@@ -287,7 +294,25 @@ def true_graph_text(share: float) -> str:
     return "—" if share != share else f"{share:.0%}"
 
 
-def publish(env, curve, levels, reach, target, figures, seeds, prior, n_demos, representation=None, demonstrator="greedy", learned=()) -> None:
+def reproduce_command(*, env, methods, seeds, budget, n_demos, prior, start, n_eval_episodes, out, gail_steps, gail, discovery,
+                      latent_dim, vae, demonstrator) -> str:
+    """The ``ccil intervene`` command of this run, or the flow call where the CLI has no flag for a setting."""
+    discovery = dict(discovery or {})
+    flags = {"--likelihood-weight": discovery.pop("likelihood_weight", None), "--discovery-variant": discovery.pop("variant", None)}
+    if gail or vae or discovery:  # overrides the CLI cannot pass
+        return (f"python -c \"from flows.intervention import intervention_flow; intervention_flow(env={env!r}, methods={list(methods)!r}, "
+                f"seeds={seeds}, budget={budget!r}, n_demos={n_demos}, prior={prior!r}, start={start!r}, n_eval_episodes={n_eval_episodes}, "
+                f"out={out!r}, gail_steps={gail_steps!r}, gail={gail!r}, discovery={discovery or None!r}, "
+                f"{'' if latent_dim is None else f'latent_dim={latent_dim}, '}vae={vae!r}, demonstrator={demonstrator!r})\"")
+    flags.update({"--budget": budget, "--gail-steps": gail_steps, "--latent-dim": latent_dim})
+    if list(methods) == ["gail"] and gail_steps is not None:  # GAIL alone takes its steps as --budget
+        flags.update({"--budget": gail_steps, "--gail-steps": None})
+    extra = "".join(f" {flag} {value}" for flag, value in flags.items() if value is not None)
+    return (f"ccil intervene --env {env} --method {','.join(methods)} --seeds {seeds} --n-demos {n_demos} --prior {prior} "
+            f"--start {start} --eval-episodes {n_eval_episodes} --demonstrator {demonstrator}{extra} --out {out}")
+
+
+def publish(env, curve, levels, reach, target, figures, command, representation=None, learned=(), prior="uniform") -> None:
     table = [
         {
             "method": r.method,
@@ -303,8 +328,8 @@ def publish(env, curve, levels, reach, target, figures, seeds, prior, n_demos, r
     create_table_artifact(table, key=artifact_key("interventions", env, prior), description=f"Interventions on confounded {env}: mean ± standard error over seeds")
     lines = "\n".join(f"- {k}: {v:.1f}" for k, v in levels.items())
     reached = "\n".join(f"- {m}: {'not within the budget' if np.isnan(b) else int(b)}" for m, b in reach.items())
-    images = "\n".join(f"![{f.stem}]({f.resolve().as_uri()})\n\n`{f}`" for f in figures)
-    latents, flag, how = "", "", "with the true graph"
+    images = "".join(figure_markdown(f, f.stem) for f in figures)
+    latents, how = "", "with the true graph"
     if representation is not None:
         how = "by the score alone (no true graph over latents)"
         r = representation
@@ -314,12 +339,11 @@ def publish(env, curve, levels, reach, target, figures, seeds, prior, n_demos, r
             f"(I = {r['digit_mi']:.2f} nats, accuracy {r['digit_accuracy']:.0%}, chance {r['chance']:.0%}); "
             "Figures: reconstructions and latent traversals below.\n\n"
         )
-        flag = f" --latent-dim {r['latent_dim']}"
     if learned:
         latents += "Variational causal discovery (eq. 4.2), mean ± standard error over seeds:\n" + "\n".join(f"- {x}" for x in learned) + "\n\n"
     create_markdown_artifact(
         f"# Interventions: {env} ({prior} prior)\n\n{latents}Reference levels:\n{lines}\n\n"
         f"Budget to reach 95% of original-BC's normalized score ({target:.2f}) {how}:\n{reached}\n\n{images}\n\n"
-        f"Reproduce: `ccil intervene --env {env} --seeds {seeds} --n-demos {n_demos} --prior {prior} --demonstrator {demonstrator}{flag}`\n",
+        f"Reproduce: `{command}`\n",
         key=artifact_key("interventions", env, prior, "report"),
     )

@@ -10,7 +10,12 @@ from __future__ import annotations
 from pathlib import Path
 
 from prefect import flow
-from prefect.artifacts import create_markdown_artifact, create_table_artifact
+from prefect.artifacts import (
+    create_markdown_artifact,
+    create_progress_artifact,
+    create_table_artifact,
+    update_progress_artifact,
+)
 
 from causalcore.confusing_mdp import (
     CONFUSED_DEMO_MIN,
@@ -22,13 +27,14 @@ from causalcore.confusing_mdp import (
 from causalcore.mdp_plots import fig_2_5, fig_2_6
 from causalcore.plots import save_figure
 from causalcore.tables import read_parquet, read_table
+from flows.shared import figure_markdown
 from tasks.cache import short_hash, under
 from tasks.mdp import confusing_mdp_grid, confusing_mdp_summary, confusing_mdp_trajectories
 
 DEFAULT_MDP = ConfusingMDP()
 
 
-@flow(name="confusing_mdp", flow_run_name="confusing-mdp-{resolution}x{resolution}", log_prints=True)
+@flow(name="confusing-mdp", flow_run_name="confusing-mdp-{resolution}x{resolution}", log_prints=True)
 def confusing_mdp_flow(
     resolution: int = 101,
     half_range: float = 10.0,
@@ -50,8 +56,11 @@ def confusing_mdp_flow(
     grid_task, trajectories_task, summary_task = under(root, confusing_mdp_grid, confusing_mdp_trajectories, confusing_mdp_summary)
     imitator = (float(imitator[0]), float(imitator[1]))
 
+    progress = create_progress_artifact(0.0, key="confusing-mdp-progress", description="confusing MDP: steps done")
+
     # 1. Every imitator of eq. 2.2 on the grid, solved exactly: the confusing_mdp table.
     grid_path = grid_task(mdp, resolution, float(half_range), str(root / "confusing_mdp" / "grid.parquet"))
+    update_progress_artifact(progress, 50.0)
 
     # 2. One sampled person path; the expert and the confused imitator react to it (Fig 2.5 data).
     key = short_hash(mdp, imitator, trajectory_steps, seed)
@@ -64,10 +73,12 @@ def confusing_mdp_flow(
     trajectories = read_parquet(trajectory_path).to_pandas()
     figure_2_6 = save_figure(fig_2_6(grid), root / "figures" / "fig_2_6.png")
     figure_2_5 = save_figure(fig_2_5(trajectories), root / "figures" / "fig_2_5.png")
+    update_progress_artifact(progress, 75.0)
 
     # 4. The exact metrics of the named imitators and the report.
     summary = summary_task(mdp)
-    publish(summary, grid, figure_2_6, figure_2_5, resolution, half_range, mdp, root)
+    publish(summary, grid, figure_2_6, figure_2_5, resolution, half_range, mdp, root, seed)
+    update_progress_artifact(progress, 100.0)
     return {
         "rows": len(grid),
         "grid": grid_path,
@@ -77,7 +88,7 @@ def confusing_mdp_flow(
     }
 
 
-def publish(summary: list[dict], grid, figure_2_6: Path, figure_2_5: Path, resolution: int, half_range: float, mdp: dict, root: Path) -> None:
+def publish(summary: list[dict], grid, figure_2_6: Path, figure_2_5: Path, resolution: int, half_range: float, mdp: dict, root: Path, seed: int = 0) -> None:
     """The named imitators as a table artifact; the figures and the command as markdown."""
     worst = grid.loc[grid.reward.idxmin()]
     rows = [*summary, {"imitator": f"worst on the grid ({worst.alpha:g}, {worst.beta:g})",
@@ -93,15 +104,14 @@ def publish(summary: list[dict], grid, figure_2_6: Path, figure_2_5: Path, resol
     ]
     create_table_artifact(table, key="confusing-mdp", description=f"Confusing MDP (flip probability {mdp['flip_prob']:g}): exact stationary metrics")
     share = 100.0 * causally_confused(grid.demo_accuracy, grid.rollout_accuracy).mean()
-    command = f"ccil mdp --resolution {resolution} --range {half_range:g} --flip-prob {mdp['flip_prob']:g} --out {root}"
+    command = f"ccil mdp --resolution {resolution} --range {half_range:g} --flip-prob {mdp['flip_prob']:g} --seed {seed} --out {root}"
     defaults = dict(reward_no_brake_person=DEFAULT_MDP.reward_no_brake_person, reward_brake_no_person=DEFAULT_MDP.reward_brake_no_person)
     if any(mdp[k] != v for k, v in defaults.items()):
         command = (f"python -c \"from flows.mdp import confusing_mdp_flow; confusing_mdp_flow(resolution={resolution}, "
-                   f"half_range={half_range!r}, out={str(root)!r}, **{mdp!r})\"")
+                   f"half_range={half_range!r}, seed={seed}, out={str(root)!r}, **{mdp!r})\"")
     create_markdown_artifact(
         f"# Confusing MDP (thesis chapter 2)\n\n"
-        f"![Fig 2.6]({figure_2_6.resolve().as_uri()})\n\nFig 2.6: `{figure_2_6}`\n\n"
-        f"![Fig 2.5]({figure_2_5.resolve().as_uri()})\n\nFig 2.5: `{figure_2_5}`\n\n"
+        f"{figure_markdown(figure_2_6, 'Fig 2.6')}{figure_markdown(figure_2_5, 'Fig 2.5')}"
         f"{len(grid)} imitators on [-{half_range:g}, {half_range:g}]^2; causally confused "
         f"(demonstration accuracy >= {100 * CONFUSED_DEMO_MIN:g}%, roll-out accuracy <= {100 * CONFUSED_ROLLOUT_MAX:g}%): "
         f"**{share:.1f}%** of them.\n\n"

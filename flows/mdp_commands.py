@@ -16,7 +16,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     mdp = sub.add_parser(
         "mdp",
         help="the confusing MDP of chapter 2, solved exactly: grid table, Fig 2.6 and Fig 2.5",
-        description="Without --alpha/--beta: run the confusing_mdp flow over a grid of imitators "
+        description="Without --alpha/--beta: run the confusing-mdp flow over a grid of imitators "
         "sigmoid(alpha P + beta L). With --alpha A --beta B: print the three numbers of one imitator.",
     )
     mdp.add_argument("--resolution", type=int, default=None, help="grid points per side (default 101)")

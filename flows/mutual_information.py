@@ -6,16 +6,23 @@ per state variable -> mutual_information/{env}[-sampled].parquet and a table art
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 from prefect import flow
-from prefect.artifacts import create_table_artifact
+from prefect.artifacts import (
+    create_markdown_artifact,
+    create_progress_artifact,
+    create_table_artifact,
+    update_progress_artifact,
+)
 
 from causalcore.demos import check_demonstrator, default_demonstrator
 from causalcore.mutual_information import THESIS_TABLE_4_1
 from causalcore.paths import experts_dir as default_experts_dir
-from flows.shared import demos_path, expert_sha, recorded_suffix
+from causalcore.paths import safe_name
+from causalcore.plots import mutual_information_figure, save_figure
+from causalcore.tables import read_parquet
+from flows.shared import artifact_key, demos_path, expert_sha, figure_markdown, recorded_suffix
 from tasks.cache import under
 from tasks.demos import generate_demos
 from tasks.experts import verify_expert
@@ -45,6 +52,8 @@ def mutual_information_flow(
     experts_path = str(default_experts_dir(experts))
     demos_task, mi_task = under(root, generate_demos, mutual_information_task)
 
+    progress = create_progress_artifact(0.0, key=artifact_key("mutual-information", env, "progress"), description=f"mutual information {env}: steps done")
+
     # 1. The expert, verified against its checksum.
     sha = expert_sha(verify_expert(env, experts_path))
 
@@ -52,11 +61,20 @@ def mutual_information_flow(
     path = demos_task(
         env, "train", n_samples, seed, start, experts_path, sha, demos_path(root, env, start, "train", seed, n_samples, sha, demonstrator), demonstrator
     )
+    update_progress_artifact(progress, 33.0)
 
     # 3. The estimates (cached), then the table file, always in step with this run.
     rows = [{**r, "demonstrator": demonstrator} for r in mi_task(env, path, n_samples, k)]
-    write_mutual_information(env, rows, str(mi_table_path(root, env, demonstrator)))
-    publish(env, rows, n_samples, k)
+    table_path = write_mutual_information(env, rows, str(mi_table_path(root, env, demonstrator)))
+    update_progress_artifact(progress, 67.0)
+
+    # 4. The figure, from the Parquet file read back, and the artifacts.
+    stored = read_parquet(table_path).to_pandas()
+    figure = save_figure(mutual_information_figure(stored, title=env), root / "figures" / f"mutual_information_{safe_name(env)}{recorded_suffix(demonstrator)}.png")
+    command = (f"ccil mi --env {env} --samples {n_samples} --k {k} --seed {seed} --start {start} "
+               f"--demonstrator {demonstrator} --out {root}")
+    publish(env, rows, n_samples, k, figure, table_path, command, demonstrator)
+    update_progress_artifact(progress, 100.0)
     return rows
 
 
@@ -65,8 +83,8 @@ def mi_table_path(root: str | Path, env: str, demonstrator: str) -> Path:
     return Path(root) / "mutual_information" / f"{env}{recorded_suffix(demonstrator)}.parquet"
 
 
-def publish(env: str, rows: list[dict], n_samples: int, k: int) -> None:
-    """The table as an artifact, with the thesis's Table 4.1 beside it for MountainCar."""
+def publish(env: str, rows: list[dict], n_samples: int, k: int, figure: Path, table_path: str, command: str, demonstrator: str) -> None:
+    """The table as an artifact, with the thesis's Table 4.1 beside it for MountainCar; the figure and the command as markdown."""
     table = []
     for r in rows:
         entry = {
@@ -78,7 +96,14 @@ def publish(env: str, rows: list[dict], n_samples: int, k: int) -> None:
         if env == "mountaincar" and r["variable"] in THESIS_TABLE_4_1:
             entry["thesis I(X;A)"], entry["thesis I(X;A|S_t-1,A_t-1)"] = THESIS_TABLE_4_1[r["variable"]]
         table.append(entry)
-    key = re.sub(r"[^a-z0-9-]+", "-", f"mutual-information-{env}".lower())
     create_table_artifact(
-        table, key=key, description=f"Mutual information of {env}'s confounded state and the expert's action ({n_samples} samples, k={k})"
+        table, key=artifact_key("mutual-information", env),
+        description=f"Mutual information of {env}'s confounded state and the expert's action ({n_samples} samples, k={k})",
+    )
+    create_markdown_artifact(
+        f"# Mutual information: {env} ({demonstrator} demonstrations, {n_samples} samples, k = {k})\n\n"
+        f"{figure_markdown(figure, 'Table 4.1')}Table: `{table_path}`\n\n"
+        "A nuisance that informs the action as much as the causes cannot be told from them passively (thesis 4.1).\n\n"
+        f"Reproduce: `{command}`\n",
+        key=artifact_key("mutual-information", env, "report"),
     )

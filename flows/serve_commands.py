@@ -47,6 +47,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run_server(args) -> int:
     """``prefect server start`` in the foreground, loopback-bound, without telemetry."""
     env = {**os.environ, "PREFECT_SERVER_ANALYTICS_ENABLED": "false", "DO_NOT_TRACK": "1"}
+    # The UI's pages call the API at PREFECT_UI_API_URL, which Prefect derives from its own settings
+    # (port 4200), not from --port: without it a UI on another port cannot reach its API.
+    env.setdefault("PREFECT_UI_API_URL", f"http://{args.host}:{args.port}/api")
     print(f"Prefect UI and API on http://{args.host}:{args.port}; in another shell:\n"
           f"  export PREFECT_API_URL=http://{args.host}:{args.port}/api\n  ccil serve", flush=True)
     command = [sys.executable, "-m", "prefect", "server", "start", "--host", args.host, "--port", str(args.port)]

@@ -34,3 +34,16 @@ def demos_path(
 def artifact_key(*parts: str) -> str:
     """A Prefect artifact key (lowercase letters, digits, dashes): ("diagnosis", "gym:CartPole-v1") -> diagnosis-gym-cartpole-v1."""
     return re.sub(r"[^a-z0-9-]+", "-", "-".join(parts).lower()).strip("-")
+
+
+def figure_markdown(path: str | Path, caption: str) -> str:
+    """A figure for a markdown artifact: the PNG embedded as a data: URI, then where the file lives.
+
+    The Prefect UI renders markdown in the browser, which loads no ``file://`` image from a web
+    page; an embedded image shows wherever the UI is opened, even on another machine.
+    """
+    import base64
+
+    path = Path(path)
+    encoded = base64.b64encode(path.read_bytes()).decode("ascii")
+    return f"![{caption}](data:image/png;base64,{encoded})\n\n{caption}: `{path}`\n\n"

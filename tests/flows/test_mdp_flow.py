@@ -95,3 +95,13 @@ def test_results_mdp_without_a_grid(tmp_path, capsys):
     assert main(["results", "mdp", "--out", str(tmp_path / "empty")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "ccil mdp" in err
+
+
+def test_publishes_its_table_report_with_embedded_figures_and_progress(tiny_run):
+    from prefect.artifacts import Artifact
+
+    out, _ = tiny_run
+    report = Artifact.get("confusing-mdp-report")
+    assert report.data.count("](data:image/png;base64,") == 2 and "file://" not in report.data
+    assert f"Reproduce: `ccil mdp --resolution 5 --range 4 --flip-prob 0.01 --seed 1 --out {out}`" in report.data
+    assert Artifact.get("confusing-mdp") is not None and Artifact.get("confusing-mdp-progress").data == 100.0

@@ -44,3 +44,19 @@ def test_hopper_mutual_information_follows_its_sampled_protocol(prefect_harness,
     assert read_parquet(tmp_path / "mutual_information" / "hopper-sampled.parquet").to_pylist() == rows
     (demos,) = (tmp_path / "demos").rglob("*.parquet")
     assert demos.name.endswith("-sampled.parquet")
+
+
+@pytest.mark.skipif(not _has_expert("mountaincar"), reason="experts/manifest.json has no mountaincar expert")
+def test_mutual_information_publishes_its_table_report_figure_and_progress(prefect_harness, tmp_path):
+    from prefect.artifacts import Artifact
+
+    from flows.mutual_information import mutual_information_flow
+
+    mutual_information_flow(env="mountaincar", n_samples=300, k=3, seed=4, out=str(tmp_path))
+    table, report, progress = (Artifact.get(f"mutual-information-mountaincar{s}") for s in ("", "-report", "-progress"))
+    assert [r["variable"] for r in (json.loads(table.data) if isinstance(table.data, str) else table.data)] == ["position", "velocity", "prev_action"]
+    figure = tmp_path / "figures" / "mutual_information_mountaincar.png"
+    assert figure.stat().st_size > 5_000
+    assert report.data.count("](data:image/png;base64,") == 1 and str(figure) in report.data
+    assert f"Reproduce: `ccil mi --env mountaincar --samples 300 --k 3 --seed 4 --start standard --demonstrator greedy --out {tmp_path}`" in report.data
+    assert progress.data == 100.0

@@ -197,6 +197,7 @@ def test_a_served_deployment_runs_a_tiny_sweep_through_the_api(tmp_path):
         assert len(summary) == 2 * 2 and {r["setting"] for r in summary} == {"original", "confounded"}
         (report,) = [a for a in by_type["markdown"] if a.key == "diagnosis-mountaincar-report"]
         assert "fig_3_3_mountaincar.png" in report.data
+        assert report.data.count("](data:image/png;base64,") == 1 and "file://" not in report.data  # shows in the UI
         # n_test has no CLI flag, so the report gives the flow call that reproduces the run.
         assert "Reproduce: `python -c \"from flows.diagnosis import diagnosis_flow; diagnosis_flow(env='mountaincar'" in report.data
         assert "n_test=200" in report.data and f"out={str(out.resolve())!r}" in report.data
@@ -208,3 +209,28 @@ def test_a_served_deployment_runs_a_tiny_sweep_through_the_api(tmp_path):
     finally:
         for process in reversed(processes):
             _stop(process)
+
+
+KEBAB = r"[a-z0-9]+(?:-[a-z0-9]+)*"
+
+
+def test_every_deployment_names_a_flow_by_its_real_name_as_the_readme_lists_it():
+    """`prefect deployment run 'FLOW/DEPLOYMENT'` takes the flow's own name: the README's list must be the real one."""
+    import re
+
+    from flows.serve_commands import PREFECT_YAML, load_deployments, read_deployments_file
+
+    entries = read_deployments_file(PREFECT_YAML)
+    deployments = load_deployments(PREFECT_YAML)
+    assert [d.name for d in deployments] == [e["name"] for e in entries]  # every entrypoint is a flow of this checkout
+    real = {f"{d.flow_name}/{d.name}" for d in deployments}
+    for name in real:
+        assert re.fullmatch(f"{KEBAB}/{KEBAB}", name), f"{name}: flow and deployment names are kebab-case"
+    readme = (ROOT / "README.md").read_text()
+    section = readme[readme.index("## Prefect UI"):]
+    section = section[: section.index("\n## ", 1)]
+    listed = set(re.findall(rf"^\| `({KEBAB}/{KEBAB})` \|", section, flags=re.M))
+    assert listed == real, f"README lists {sorted(listed - real)} that do not exist, misses {sorted(real - listed)}"
+    # Every example command, in the README and in the deployments file, triggers a real deployment.
+    examples = set(re.findall(r"prefect deployment run\s+'([^']+)'", readme + PREFECT_YAML.read_text())) - {"FLOW/DEPLOYMENT"}
+    assert examples and examples <= real, sorted(examples - real)
