@@ -7,6 +7,7 @@ import json
 import time
 from pathlib import Path
 
+from flows.api_server import prefect_api
 from flows.cli import UsageError, _Parser, check_results_root, positive_int, positive_int_list
 from flows.runners import RUNNERS, check_task_runner
 
@@ -93,7 +94,8 @@ def _run_diagnosis(args, params: dict) -> int:
 
     check_task_runner(args.task_runner)
     started = time.perf_counter()
-    result = diagnosis_flow.with_options(task_runner=make_task_runner(args.task_runner))(**params)
+    with prefect_api():
+        result = diagnosis_flow.with_options(task_runner=make_task_runner(args.task_runner))(**params)
     print_diagnosis(result["summary"], result["verdict"])
     from causalcore.paths import safe_name
 
@@ -109,7 +111,8 @@ def run_demo(args) -> int:
     check_task_runner(args.task_runner)
     params = _diagnosis_params(args, **DIAGNOSIS)
     started = time.perf_counter()
-    result = demo_flow(out=params["out"], experts=params["experts"], task_runner=args.task_runner)
+    with prefect_api():
+        result = demo_flow(out=params["out"], experts=params["experts"], task_runner=args.task_runner)
     diagnosed, intervened = result["diagnosis"], result["intervention"]
     print("\n== Diagnosis: behavioural cloning in the original and confounded settings (Fig 3.3) ==")
     print_diagnosis(diagnosed["summary"], diagnosed["verdict"])
@@ -187,7 +190,8 @@ def run_expert_train(args) -> int:
     def train_flow() -> dict:
         return train_expert(spec.name, str(expert_folder(folder, spec.name)), args.seed, args.algo, args.steps, str(checkpoints), args.n_envs, args.device)
 
-    entry = train_flow()
+    with prefect_api():
+        entry = train_flow()
     register_expert(folder, entry)
     print(json.dumps({k: entry[k] for k in ("env", "algo", "steps", "seed", "eval_return_mean", "eval_return_std")}, indent=2))
     return 0

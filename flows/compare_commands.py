@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import time
 
+from flows.api_server import prefect_api
 from flows.cli import check_results_root, positive_int
 
 STUDY_ENVS = ("mountaincar", "hopper", "pong", "enduro", "upndown")
@@ -27,7 +28,8 @@ def run_compare(args) -> int:
     from flows.compare import compare_flow
 
     started = time.perf_counter()
-    result = compare_flow(env=spec.name, out=str(root), n_demos=args.n_demos)
+    with prefect_api():
+        result = compare_flow(env=spec.name, out=str(root), n_demos=args.n_demos)
     print()
     print(result["markdown"])
     print(f"\n{result['found']} of {result['methods']} methods found; table: {result['parquet']}, {result['markdown_path']}")

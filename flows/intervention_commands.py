@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import time
 
+from flows.api_server import prefect_api
 from flows.cli import UsageError, check_results_root, positive_float, positive_int
 from flows.runners import RUNNERS, check_task_runner
 
@@ -90,12 +91,13 @@ def run_intervene(args) -> int:
     from flows.intervention import intervention_flow
 
     started = time.perf_counter()
-    result = intervention_flow.with_options(task_runner=make_task_runner(args.task_runner))(
-        env=spec.name, methods=methods, seeds=args.seeds, budget=budget, n_demos=args.n_demos, prior=args.prior,
-        start=args.start, n_eval_episodes=args.eval_episodes, out=str(root), experts=str(experts_dir(args.experts)),
-        gail_steps=gail_steps, demonstrator=args.demonstrator, **({"latent_dim": args.latent_dim} if image and args.latent_dim else {}),
-        **({"discovery": discovery} if discovery else {}),
-    )
+    with prefect_api():
+        result = intervention_flow.with_options(task_runner=make_task_runner(args.task_runner))(
+            env=spec.name, methods=methods, seeds=args.seeds, budget=budget, n_demos=args.n_demos, prior=args.prior,
+            start=args.start, n_eval_episodes=args.eval_episodes, out=str(root), experts=str(experts_dir(args.experts)),
+            gail_steps=gail_steps, demonstrator=args.demonstrator, **({"latent_dim": args.latent_dim} if image and args.latent_dim else {}),
+            **({"discovery": discovery} if discovery else {}),
+        )
     print_interventions(result)
     print(f"\nfigures: {', '.join(result['figures'])}\nwall time: {time.perf_counter() - started:.1f} s")
     return 0

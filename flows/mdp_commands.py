@@ -6,6 +6,7 @@ import argparse
 import time
 from pathlib import Path
 
+from flows.api_server import prefect_api
 from flows.cli import UsageError, check_results_root
 
 # Imitators whose nearest grid point ``ccil results mdp`` reports.
@@ -49,7 +50,8 @@ def run_mdp(args) -> int:
     from flows.mdp import confusing_mdp_flow
 
     started = time.perf_counter()
-    result = confusing_mdp_flow(resolution=resolution, half_range=half_range, flip_prob=mdp.flip_prob, seed=args.seed, out=str(root))
+    with prefect_api():
+        result = confusing_mdp_flow(resolution=resolution, half_range=half_range, flip_prob=mdp.flip_prob, seed=args.seed, out=str(root))
     print(f"\n{'imitator':<22}{'demo accuracy':>15}{'roll-out accuracy':>19}{'reward/step':>13}")
     for r in result["summary"]:
         print(f"{r['imitator']:<22}{100 * r['demo_accuracy']:>14.2f}%{100 * r['rollout_accuracy']:>18.2f}%{r['reward']:>13.3f}")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import time
 
+from flows.api_server import prefect_api
 from flows.cli import UsageError, check_results_root, positive_int
 
 
@@ -40,10 +41,11 @@ def run_mi(args) -> int:
     from flows.mutual_information import mi_table_path, mutual_information_flow
 
     started = time.perf_counter()
-    rows = mutual_information_flow(
-        env=spec.name, n_samples=args.samples, k=args.k, seed=args.seed, start=args.start,
-        out=str(root), experts=str(experts_dir(args.experts)), demonstrator=demonstrator,
-    )
+    with prefect_api():
+        rows = mutual_information_flow(
+            env=spec.name, n_samples=args.samples, k=args.k, seed=args.seed, start=args.start,
+            out=str(root), experts=str(experts_dir(args.experts)), demonstrator=demonstrator,
+        )
     print(f"\n{spec.name}, {demonstrator} demonstrations ({args.samples} samples, k = {args.k}):")
     print_table(spec.name, rows)
     print(f"\ntable:  {mi_table_path(root, spec.name, demonstrator)}")

@@ -53,10 +53,36 @@ def run_server(args) -> int:
     print(f"Prefect UI and API on http://{args.host}:{args.port}; in another shell:\n"
           f"  export PREFECT_API_URL=http://{args.host}:{args.port}/api\n  ccil serve", flush=True)
     command = [sys.executable, "-m", "prefect", "server", "start", "--host", args.host, "--port", str(args.port)]
+    return run_in_foreground(command, env)
+
+
+def run_in_foreground(command: list[str], env: dict) -> int:
+    """Run a server as a child that stops with this process: SIGTERM, SIGINT and SIGHUP are passed on
+    and waited for, and the kernel sends it SIGTERM should this process die without a word (SIGKILL)."""
+    import signal
+
+    from flows.api_server import die_with_parent
+
+    child = subprocess.Popen(command, env=env, preexec_fn=die_with_parent)
+    forwarded = []
+
+    def forward(sig, frame):
+        forwarded.append(sig)
+        if child.poll() is None:
+            child.send_signal(signal.SIGTERM if sig == signal.SIGHUP else sig)
+
+    previous = {sig: signal.signal(sig, forward) for sig in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP)}
     try:
-        return subprocess.call(command, env=env)
-    except KeyboardInterrupt:
-        return 0
+        while True:
+            try:
+                code = child.wait()
+                break
+            except KeyboardInterrupt:  # a second Ctrl-C while the child shuts down: keep waiting
+                continue
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    return 0 if forwarded else code
 
 
 def run_serve(args) -> int:

@@ -8,6 +8,7 @@ rest call the CLI in-process.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
@@ -285,3 +286,111 @@ def test_an_unsupported_gymnasium_environment_is_named(capsys, tmp_path, command
 def test_an_algorithm_that_cannot_act_in_the_environment_is_refused(capsys, tmp_path, env, algo, match):
     _one_line_error(capsys, ["expert", "train", "--env", env, "--algo", algo, "--steps", "100", "--experts", str(tmp_path / "e")], match)
     assert not (tmp_path / "e").exists()
+
+
+# --- nothing of the project outlives a command, however it ends ---------------------------------
+
+
+def _descendants(pid: int) -> set[int]:
+    """Every process below ``pid`` (from /proc)."""
+    children: dict[int, list[int]] = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        children.setdefault(int(fields[1]), []).append(int(stat.parent.name))
+    found, todo = set(), [pid]
+    while todo:
+        for child in children.get(todo.pop(), []):
+            found.add(child)
+            todo.append(child)
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"  # a zombie is gone
+    except OSError:
+        return False
+
+
+def _wait_until_gone(pids: set[int], timeout: float) -> set[int]:
+    deadline = time.monotonic() + timeout
+    while (alive := {p for p in pids if _alive(p)}) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    return alive
+
+
+def _no_api_env(tmp_path: Path) -> dict:
+    """A ``ccil`` subprocess on its own embedded API (no PREFECT_API_URL), with a throwaway PREFECT_HOME."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith("PREFECT_")}
+    return {**env, "PREFECT_HOME": str(tmp_path / "prefect-home"), "PREFECT_SERVER_ANALYTICS_ENABLED": "false", "DO_NOT_TRACK": "1"}
+
+
+def _listening(port: int) -> bool:
+    with socket.socket() as s:
+        return s.connect_ex(("127.0.0.1", port)) == 0
+
+
+def test_a_sigkilled_diagnose_leaves_no_server_behind(tmp_path):
+    log = tmp_path / "ccil.log"
+    with open(log, "w") as stream:
+        process = subprocess.Popen(_ccil(tmp_path / "results", bc_steps=3000), cwd=ROOT, env=_no_api_env(tmp_path),
+                                   stdout=stream, stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 300
+        while "Beginning flow run" not in log.read_text():  # its API answers: a flow runs on it
+            assert process.poll() is None, log.read_text()[-3000:]
+            assert time.monotonic() < deadline, log.read_text()[-3000:]
+            time.sleep(0.2)
+        children = _descendants(process.pid)
+        assert children, "the embedded API runs in a child process"
+        os.kill(process.pid, signal.SIGKILL)  # ccil alone, as the OOM killer would
+        process.wait(timeout=30)
+        assert not _wait_until_gone(children, timeout=10), f"left running: {_wait_until_gone(children, 0)}"
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(process.pid, signal.SIGKILL)
+
+
+def test_sigterm_to_ccil_server_stops_its_server(tmp_path):
+    import httpx
+
+    port = _free_port()
+    process = subprocess.Popen([sys.executable, "-m", "flows.cli", "server", "--port", str(port)], cwd=ROOT,
+                               env=_no_api_env(tmp_path), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 240
+        while True:
+            assert process.poll() is None and time.monotonic() < deadline, "ccil server did not start"
+            with contextlib.suppress(httpx.HTTPError):
+                if httpx.get(f"http://127.0.0.1:{port}/api/health", timeout=5).status_code == 200:
+                    break
+            time.sleep(1)
+        children = _descendants(process.pid)
+        os.kill(process.pid, signal.SIGTERM)  # ccil alone, as a service manager would
+        process.wait(timeout=60)
+        assert not _wait_until_gone(children, timeout=10), "a child of ccil server outlived it"
+        assert not _listening(port), f"something still listens on 127.0.0.1:{port}"
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(process.pid, signal.SIGKILL)
+
+
+def test_a_successful_run_ends_quietly_twice(tmp_path):
+    """The second run is all cache hits: many events right before exit, once met by tracebacks of the
+    embedded API's shutdown (``Error flushing 1 events``, ``CancelledError``) after the results.
+
+    Those came from the API's own loggers (``prefect.server``) writing onto ccil's stderr. Here they
+    log at DEBUG, so that any line of theirs reaching the terminal shows, race or not.
+    """
+    env = {**_no_api_env(tmp_path), "PREFECT_SERVER_LOGGING_LEVEL": "DEBUG"}
+    command = [sys.executable, "-m", "flows.cli", "mdp", "--resolution", "5", "--range", "4", "--out", str(tmp_path / "results")]
+    for attempt in range(2):
+        run = subprocess.run(command, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+        assert run.returncode == 0, run.stderr[-3000:]
+        for word in ("Traceback", "ERROR", "DEBUG"):
+            assert word not in run.stderr, f"run {attempt + 1}:\n{run.stderr[-3000:]}"
+        assert "reward/step" in run.stdout
+    assert not list((tmp_path / "prefect-home").glob("ccil-embedded-api-*.log")), "the API's log outlived a clean stop"
