@@ -207,3 +207,22 @@ def test_a_bad_out_is_one_line_before_any_flow_starts(prefect_harness, capsys, t
 def test_a_file_inside_the_out_path_is_named(capsys, tmp_path):
     (tmp_path / "plain").write_text("")
     _one_line_error(capsys, ["mdp", "--resolution", "3", "--out", str(tmp_path / "plain" / "results")], "is a file, not a directory")
+
+
+def test_the_interventions_report_command_parses_back_to_the_run():
+    import shlex
+
+    from flows.cli import build_parser
+    from flows.intervention import reproduce_command
+
+    command = reproduce_command(
+        env="mountaincar", methods=["dropout", "dagger"], seeds=3, budget=7, n_demos=100, prior="disc", start="wide", n_eval_episodes=4,
+        out="/data/r", gail_steps=None, gail=None, discovery={"likelihood_weight": 5.0}, latent_dim=None, vae=None, demonstrator="greedy",
+    )
+    args = build_parser().parse_args(shlex.split(command)[1:])
+    assert (args.command, args.method, args.seeds, args.budget, args.n_demos, args.prior) == ("intervene", "dropout,dagger", 3, 7, 100, "disc")
+    assert (args.start, args.eval_episodes, args.likelihood_weight, args.demonstrator, args.out) == ("wide", 4, 5.0, "greedy", "/data/r")
+    # A setting the CLI has no flag for: the flow call instead.
+    assert reproduce_command(**{**dict(env="hopper", methods=["gail"], seeds=1, budget=None, n_demos=10, prior="uniform", start="standard",
+                                       n_eval_episodes=1, out="/r", gail_steps=100, discovery=None, latent_dim=None, vae=None,
+                                       demonstrator="sampled"), "gail": {"lr": 1e-3}}).startswith("python -c")
