@@ -8,6 +8,7 @@ import sys
 import time
 from pathlib import Path
 
+from flows.api_server import prefect_api
 from flows.cli import UsageError, _Parser, check_results_root, positive_int, positive_int_list
 from flows.runners import RUNNERS, check_task_runner
 
@@ -102,7 +103,8 @@ def _run_diagnosis(args, params: dict) -> int:
 
     check_task_runner(args.task_runner)
     started = time.perf_counter()
-    result = diagnosis_flow.with_options(task_runner=make_task_runner(args.task_runner))(**params)
+    with prefect_api():
+        result = diagnosis_flow.with_options(task_runner=make_task_runner(args.task_runner))(**params)
     print_diagnosis(result["summary"], result["verdict"])
     print_expert_score(result["expert_score"])
     from causalcore.paths import safe_name
@@ -119,7 +121,8 @@ def run_demo(args) -> int:
     check_task_runner(args.task_runner)
     params = _diagnosis_params(args, **DIAGNOSIS)
     started = time.perf_counter()
-    result = demo_flow(out=params["out"], experts=params["experts"], task_runner=args.task_runner)
+    with prefect_api():
+        result = demo_flow(out=params["out"], experts=params["experts"], task_runner=args.task_runner)
     diagnosed, intervened = result["diagnosis"], result["intervention"]
     print("\n== Diagnosis: behavioural cloning in the original and confounded settings (Fig 3.3) ==")
     print_diagnosis(diagnosed["summary"], diagnosed["verdict"])
@@ -207,7 +210,8 @@ def run_expert_train(args) -> int:
         return train_expert(spec.name, str(expert_folder(folder, spec.name)), args.seed, args.algo, args.steps, str(checkpoints), args.n_envs, args.device)
 
     print(f"{spec.name}: {config.algo} for {config.steps} steps, hyperparameters: {config.source}")
-    entry = train_flow()
+    with prefect_api():
+        entry = train_flow()
     register_expert(folder, entry)
     print(json.dumps({k: entry[k] for k in ("env", "algo", "steps", "seed", "hyperparams_source", "eval_return_mean", "eval_return_std")}, indent=2))
     print_expert_score(score_expert(spec.name, entry["eval_return_mean"], entry["random_return_mean"]))
@@ -251,7 +255,8 @@ def run_results(args) -> int:
     from causalcore.paths import results_root
     from causalcore.tables import read_table
 
-    root = check_results_root(results_root(args.out), must_exist=True)
+    # Only the interventions table writes (its unif- vs disc-intervention figures).
+    root = check_results_root(results_root(args.out), must_exist=True, writable=args.table == "interventions")
     if args.table == "diagnosis":
         df = read_table("diagnosis", root / "diagnosis", extra=RECORDED, env=args.env,
                         latest=("env", "setting", "start", "n_demos", "seed", "demonstrator"))
