@@ -1,12 +1,14 @@
-"""Core subcommands: demo, diagnose, expert train|eval, results."""
+"""Core subcommands: demo, diagnose, expert train|snapshot|eval, results."""
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
+from flows.api_server import prefect_api
 from flows.cli import UsageError, _Parser, check_results_root, positive_int, positive_int_list
 from flows.runners import RUNNERS, check_task_runner
 
@@ -44,6 +46,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     train.add_argument("--experts", default=None, help="experts folder (default: experts/ of this checkout)")
     train.add_argument("--checkpoints", default=None, help="checkpoint folder (default: checkpoints/ENV)")
     train.set_defaults(handler=run_expert_train)
+    snapshot = expert_sub.add_parser(
+        "snapshot", help="write the newest checkpoint's policy, optimizer and step count to experts/ENV/resume.pt.xz (commit it; train resumes from it)"
+    )
+    snapshot.add_argument("--env", required=True)
+    snapshot.add_argument("--algo", choices=["ppo", "trpo"], default=None)
+    snapshot.add_argument("--experts", default=None, help="experts folder (default: experts/ of this checkout)")
+    snapshot.add_argument("--checkpoints", default=None, help="checkpoint folder (default: checkpoints/ENV)")
+    snapshot.set_defaults(handler=run_expert_snapshot)
     evaluate = expert_sub.add_parser("eval", help="evaluate a shipped expert (checksum verified first)")
     evaluate.add_argument("--env", required=True)
     evaluate.add_argument("--episodes", type=positive_int, default=None)
@@ -93,8 +103,10 @@ def _run_diagnosis(args, params: dict) -> int:
 
     check_task_runner(args.task_runner)
     started = time.perf_counter()
-    result = diagnosis_flow.with_options(task_runner=make_task_runner(args.task_runner))(**params)
+    with prefect_api():
+        result = diagnosis_flow.with_options(task_runner=make_task_runner(args.task_runner))(**params)
     print_diagnosis(result["summary"], result["verdict"])
+    print_expert_score(result["expert_score"])
     from causalcore.data.paths import safe_name
 
     print(f"\nfigure: {result['figure']}\ntable:  {Path(params['out']) / 'diagnosis' / safe_name(params['env'])}")
@@ -109,10 +121,12 @@ def run_demo(args) -> int:
     check_task_runner(args.task_runner)
     params = _diagnosis_params(args, **DIAGNOSIS)
     started = time.perf_counter()
-    result = demo_flow(out=params["out"], experts=params["experts"], task_runner=args.task_runner)
+    with prefect_api():
+        result = demo_flow(out=params["out"], experts=params["experts"], task_runner=args.task_runner)
     diagnosed, intervened = result["diagnosis"], result["intervention"]
     print("\n== Diagnosis: behavioural cloning in the original and confounded settings (Fig 3.3) ==")
     print_diagnosis(diagnosed["summary"], diagnosed["verdict"])
+    print_expert_score(diagnosed["expert_score"])
     print("\n== The fix: targeted intervention on the confounded setting (chapter 4) ==")
     print_interventions({**intervened, "curve": thinned(intervened["curve"], 6)})  # `ccil results interventions` prints all
     print(f"\nfigures: {', '.join([str(diagnosed['figure']), *intervened['figures']])}")
@@ -171,14 +185,22 @@ def print_diagnosis(summary, verdict) -> None:
                   f"{'' if v.test_loss_no_worse else '  (but its held-out loss is worse)'}")
 
 
+def print_expert_score(score) -> None:
+    """The expert's normalized score against a random policy; a weak expert gets a one-line warning (stderr)."""
+    print(f"\n{score.report()}")
+    if score.warning():
+        print(score.warning(), file=sys.stderr)
+
+
 def run_expert_train(args) -> int:
+    from causalcore.data.expert_score import score_expert
     from causalcore.data.experts import expert_config, expert_folder, register_expert
     from causalcore.data.paths import PROJECT_ROOT, experts_dir, safe_name
     from causalcore.envs.environments import get_spec
     from tasks.experts import train_expert
 
     spec = get_spec(args.env)
-    expert_config(args.env, args.algo, args.steps)  # validates algorithm and steps
+    config = expert_config(args.env, args.algo, args.steps)  # validates algorithm and steps
     folder = experts_dir(args.experts)
     checkpoints = Path(args.checkpoints) if args.checkpoints else PROJECT_ROOT / "checkpoints" / safe_name(spec.name)
     from prefect import flow
@@ -187,13 +209,32 @@ def run_expert_train(args) -> int:
     def train_flow() -> dict:
         return train_expert(spec.name, str(expert_folder(folder, spec.name)), args.seed, args.algo, args.steps, str(checkpoints), args.n_envs, args.device)
 
-    entry = train_flow()
+    print(f"{spec.name}: {config.algo} for {config.steps} steps, hyperparameters: {config.source}")
+    with prefect_api():
+        entry = train_flow()
     register_expert(folder, entry)
-    print(json.dumps({k: entry[k] for k in ("env", "algo", "steps", "seed", "eval_return_mean", "eval_return_std")}, indent=2))
+    print(json.dumps({k: entry[k] for k in ("env", "algo", "steps", "seed", "hyperparams_source", "eval_return_mean", "eval_return_std")}, indent=2))
+    print_expert_score(score_expert(spec.name, entry["eval_return_mean"], entry["random_return_mean"]))
+    return 0
+
+
+def run_expert_snapshot(args) -> int:
+    from causalcore.data.experts import expert_folder, take_snapshot
+    from causalcore.data.paths import PROJECT_ROOT, experts_dir, safe_name
+    from causalcore.data.resume_snapshot import SNAPSHOT_FILE
+    from causalcore.envs.environments import get_spec
+
+    spec = get_spec(args.env)
+    checkpoints = Path(args.checkpoints) if args.checkpoints else PROJECT_ROOT / "checkpoints" / safe_name(spec.name)
+    path = expert_folder(experts_dir(args.experts), spec.name) / SNAPSHOT_FILE
+    snap = take_snapshot(spec.name, checkpoints, path, args.algo)
+    print(f"{spec.name}: {checkpoints / snap.source} -> {path} ({snap.num_timesteps} steps, {path.stat().st_size / 1e6:.1f} MB); "
+          f"commit it so that `ccil expert train --env {spec.name}` resumes from it on another machine")
     return 0
 
 
 def run_expert_eval(args) -> int:
+    from causalcore.data.expert_score import random_policy_return, score_expert
     from causalcore.data.experts import EXPERT_CONFIGS, evaluate_expert, load_expert
     from causalcore.data.paths import experts_dir
 
@@ -204,6 +245,8 @@ def run_expert_eval(args) -> int:
     with progress_bar(n, f"expert {args.env}") as progress:
         episodes = evaluate_expert(expert, n_episodes=n, seed=10_000, start=args.start, progress=progress)
     print(f"{args.env} expert ({args.start} start): return {episodes.returns.mean():.1f} ± {episodes.returns.std():.1f} (std over {n} episodes)")
+    # The same episodes (seed, start states, step cap) played by a uniformly random policy.
+    print_expert_score(score_expert(args.env, episodes.returns.mean(), random_policy_return(args.env, n, seed=10_000, start=args.start)))
     return 0
 
 
@@ -212,7 +255,8 @@ def run_results(args) -> int:
     from causalcore.data.tables import read_table
     from causalcore.studies.diagnosis import confusion_verdict, diagnosis_summary
 
-    root = check_results_root(results_root(args.out), must_exist=True)
+    # Only the interventions table writes (its unif- vs disc-intervention figures).
+    root = check_results_root(results_root(args.out), must_exist=True, writable=args.table == "interventions")
     if args.table == "diagnosis":
         df = read_table("diagnosis", root / "diagnosis", extra=RECORDED, env=args.env,
                         latest=("env", "setting", "start", "n_demos", "seed", "demonstrator"))

@@ -47,13 +47,42 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run_server(args) -> int:
     """``prefect server start`` in the foreground, loopback-bound, without telemetry."""
     env = {**os.environ, "PREFECT_SERVER_ANALYTICS_ENABLED": "false", "DO_NOT_TRACK": "1"}
+    # The UI's pages call the API at PREFECT_UI_API_URL, which Prefect derives from its own settings
+    # (port 4200), not from --port: without it a UI on another port cannot reach its API.
+    env.setdefault("PREFECT_UI_API_URL", f"http://{args.host}:{args.port}/api")
     print(f"Prefect UI and API on http://{args.host}:{args.port}; in another shell:\n"
           f"  export PREFECT_API_URL=http://{args.host}:{args.port}/api\n  ccil serve", flush=True)
     command = [sys.executable, "-m", "prefect", "server", "start", "--host", args.host, "--port", str(args.port)]
+    return run_in_foreground(command, env)
+
+
+def run_in_foreground(command: list[str], env: dict) -> int:
+    """Run a server as a child that stops with this process: SIGTERM, SIGINT and SIGHUP are passed on
+    and waited for, and the kernel sends it SIGTERM should this process die without a word (SIGKILL)."""
+    import signal
+
+    from flows.api_server import die_with_parent
+
+    child = subprocess.Popen(command, env=env, preexec_fn=die_with_parent)
+    forwarded = []
+
+    def forward(sig, frame):
+        forwarded.append(sig)
+        if child.poll() is None:
+            child.send_signal(signal.SIGTERM if sig == signal.SIGHUP else sig)
+
+    previous = {sig: signal.signal(sig, forward) for sig in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP)}
     try:
-        return subprocess.call(command, env=env)
-    except KeyboardInterrupt:
-        return 0
+        while True:
+            try:
+                code = child.wait()
+                break
+            except KeyboardInterrupt:  # a second Ctrl-C while the child shuts down: keep waiting
+                continue
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    return 0 if forwarded else code
 
 
 def run_serve(args) -> int:
@@ -70,9 +99,12 @@ def run_serve(args) -> int:
             validate_cron_string(args.cron)
         except ValueError:
             raise UsageError(f"--cron {args.cron!r} is not a cron expression (e.g. \"0 2 * * *\": 02:00 every day)") from None
+    from flows.cli import check_results_root
+
+    out = check_results_root(results_root(args.out))
     url = require_api_server()
     deployments = load_deployments(
-        Path(args.file), only=args.only, out=str(results_root(args.out)), experts=str(experts_dir(args.experts)),
+        Path(args.file), only=args.only, out=str(out), experts=str(experts_dir(args.experts)),
         cron=args.cron, paused=args.paused,
     )
     names = ", ".join(d.name for d in deployments)

@@ -2,18 +2,23 @@
 
 Inputs are configs and paths (never tensors or live environments), so a key
 is stable from run to run; the stored results live in ``ROOT/.prefect/`` so
-the cache travels with the tables it describes.
+the cache travels with the tables it describes. A hit of a task that writes
+files also checks that they are still whole on disk (``OutputsOnDisk``).
 """
 
 from __future__ import annotations
 
-import ast
+import dis
 import functools
 import hashlib
 import importlib.util
-from dataclasses import dataclass
+import types
+import uuid
+import zipfile
+from dataclasses import dataclass, field
 from pathlib import Path
 
+import pyarrow.parquet as pq
 from prefect import Task
 from prefect.cache_policies import INPUTS, TASK_SOURCE, CachePolicy
 from prefect.filesystems import LocalFileSystem
@@ -32,27 +37,41 @@ PACKAGES = {".".join(["causalcore", *path.parent.relative_to(LIBRARY).parts]) fo
 def _imported_modules(source: bytes, package: str = "") -> set[str]:
     """The causalcore modules a source imports anywhere (function-level imports included), by name.
 
+    Read from the compiled bytecode, not ``ast.parse``: the AST constructor of CPython 3.11
+    keeps its recursion count per interpreter, so parses on concurrent threads fail at random
+    ("AST constructor recursion depth mismatch"); compiling keeps no such shared state.
     ``package`` resolves relative imports (``from .graphs import ...`` inside ``causalcore.search``).
     Importing ``causalcore.search.graphs`` runs the ``__init__`` of ``causalcore`` and of
     ``causalcore.search`` too: those count as well.
     """
     found = set()
-    for node in ast.walk(ast.parse(source)):
-        if isinstance(node, ast.Import):
-            found.update(alias.name for alias in node.names)
-        elif isinstance(node, ast.ImportFrom):
-            module = node.module or ""
-            if node.level:
-                parts = package.split(".")[: len(package.split(".")) - node.level + 1]
-                module = ".".join(parts + ([module] if module else []))
-            found.add(module)
-            found.update(f"{module}.{alias.name}" for alias in node.names)  # `from causalcore.search import graphs`
+    todo = [compile(source, "<imports>", "exec", dont_inherit=True)]
+    while todo:
+        code = todo.pop()
+        todo.extend(const for const in code.co_consts if isinstance(const, types.CodeType))
+        module, loaded = None, []
+        for instruction in dis.get_instructions(code):
+            if instruction.opname == "IMPORT_NAME":  # `import a.b`, `from a.b import c`; level is the const loaded two before
+                level = loaded[-2] if len(loaded) >= 2 and isinstance(loaded[-2], int) else 0
+                module = instruction.argval
+                if level:
+                    parts = package.split(".")[: len(package.split(".")) - level + 1]
+                    module = ".".join(parts + ([module] if module else []))
+                found.add(module)
+            elif instruction.opname == "IMPORT_FROM" and module:  # `from causalcore.search import graphs`
+                found.add(f"{module}.{instruction.argval}")
+            if instruction.opname == "LOAD_CONST":
+                loaded.append(instruction.argval)
     found |= {".".join(name.split(".")[:i]) for name in found for i in range(1, name.count(".") + 1)}
     return found & SNAPSHOT.keys()
 
 
 def _package_of(name: str) -> str:
     return name if name in PACKAGES else name.rpartition(".")[0]
+
+
+# The library's own import graph, built once, on import: a key only looks it up.
+IMPORTS: dict[str, frozenset[str]] = {name: frozenset(_imported_modules(source, _package_of(name))) for name, source in SNAPSHOT.items()}
 
 
 @functools.cache
@@ -67,7 +86,7 @@ def library_digest(path: str) -> str:
         name = todo.pop()
         if name not in seen:
             seen.add(name)
-            todo.extend(_imported_modules(SNAPSHOT[name], _package_of(name)))
+            todo.extend(IMPORTS[name])
     digest = hashlib.sha256()
     for name in sorted(seen):
         digest.update(name.encode() + SNAPSHOT[name])
@@ -87,8 +106,47 @@ class LibrarySource(CachePolicy):
         return library_digest(importlib.util.find_spec(task_ctx.task.fn.__module__).origin)
 
 
+def readable(path: str | Path) -> bool:
+    """True if ``path`` is a whole file: Parquet with its footer, a torch or zip archive whose members check out."""
+    path = Path(path)
+    if not path.is_file() or path.stat().st_size == 0:
+        return False
+    try:
+        if path.suffix == ".parquet":
+            pq.read_metadata(path)
+        elif path.suffix in (".pt", ".zip"):  # torch.save writes a zip archive
+            with zipfile.ZipFile(path) as archive:
+                return archive.testzip() is None
+    except (OSError, ValueError, zipfile.BadZipFile):  # pyarrow's ArrowInvalid is a ValueError
+        return False
+    return True
+
+
 CACHE_POLICY = INPUTS + TASK_SOURCE + LibrarySource()
 CACHED = dict(cache_policy=CACHE_POLICY, persist_result=True, cache_result_in_memory=False)
+
+
+@dataclass
+class OutputsOnDisk(CachePolicy):
+    """``policy``, whose hits also stand for the files the task wrote (its inputs named in ``outputs``).
+
+    Where a hit's file is gone or unreadable, the key is a fresh token instead: the task runs
+    and writes the file again (the record under the first key stays, and serves later runs).
+    """
+
+    policy: CachePolicy = field(default_factory=lambda: CACHE_POLICY)
+    outputs: tuple[str, ...] = ()
+
+    def compute_key(self, task_ctx, inputs, flow_parameters, **kwargs) -> str | None:
+        key = self.policy.compute_key(task_ctx, inputs, flow_parameters, **kwargs)
+        if key is None or all(readable(inputs[name]) for name in self.outputs) or not task_ctx.result_store.exists(key):
+            return key  # a first run has no files yet and no record either
+        return f"{key}-rebuild-{uuid.uuid4().hex}"
+
+
+def cached(*outputs: str) -> dict:
+    """The options of a cached task that writes the files named by its inputs ``outputs`` (checked on every hit)."""
+    return {**CACHED, "cache_policy": OutputsOnDisk(outputs=outputs)}
 
 
 def storage(root: str | Path) -> LocalFileSystem:

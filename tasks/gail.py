@@ -10,13 +10,13 @@ from causalcore.data.tables import write_rows
 from causalcore.imitation.gail import gail_rows
 from causalcore.studies.defaults import gail_config
 from causalcore.studies.interventions import StudyContext
-from tasks.cache import CACHED
+from tasks.cache import cached
 
 # Beside the schema's columns: GAIL's environment steps, and how the demonstrations were recorded.
 EXTRA_COLUMNS = {"n_steps": pa.int64(), "demonstrator": pa.string()}
 
 
-@task(name="gail", task_run_name="gail-{env}-{setting}-seed{seed}", **CACHED)
+@task(name="gail", task_run_name="gail-{env}-{setting}-seed{seed}", **cached("row_path"))
 def gail_rows_task(
     env: str,
     setting: str,

@@ -5,34 +5,13 @@ from __future__ import annotations
 import numpy as np
 
 from causalcore.data import seeds
-from causalcore.envs.environments import make_env
-from causalcore.envs.rollout import random_policy, run_episodes
+from causalcore.data.expert_score import normalized, random_policy_return
 from causalcore.studies.methods import EPISODE_BUDGET, POLICY_ANSWERS
 
 
 def random_return(env: str, n_episodes: int, seed: int, start: str = "standard", *, max_steps: int | None = None) -> float:
-    """R_random: the mean return of a uniformly random policy under the same evaluation.
-
-    Atari: full games of the evaluation environment (``causalcore.envs.atari``), capped at ``max_steps``.
-    """
-    from causalcore.envs.environments import get_spec
-
-    if get_spec(env).state == "image":
-        from causalcore.envs.atari import MAX_EPISODE_STEPS, check_start, n_actions
-        from causalcore.envs.atari_rollout import run_atari_episodes
-
-        check_start(start)
-        rng = np.random.default_rng(seed)
-        act = lambda obs: rng.integers(0, n_actions(env), size=len(obs.frames))  # noqa: E731
-        steps = MAX_EPISODE_STEPS if max_steps is None else max_steps
-        return float(run_atari_episodes(env, act, n_episodes, seeds.evaluation_seed(seed), max_steps=steps, expert_view=False).returns.mean())
-    space = make_env(env).action_space
-    return run_episodes(lambda: make_env(env, start=start), random_policy(space, seed), n_episodes, seeds.evaluation_seed(seed)).mean_return
-
-
-def normalized(reward: float, random: float, expert: float) -> float:
-    """(R - R_random) / (R_expert - R_random): 0 is random, 1 is the expert."""
-    return (reward - random) / (expert - random)
+    """R_random of study seed ``seed``: its own start states (the evaluation seed), as the imitators' evaluation."""
+    return random_policy_return(env, n_episodes, seeds.evaluation_seed(seed), start, max_steps=max_steps, policy_seed=seed)
 
 
 def curves(rows, random: float, expert: float):

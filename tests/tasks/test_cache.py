@@ -1,5 +1,9 @@
 """The library part of the cache key: a task's key follows the causalcore code it reaches, nothing else."""
 
+import threading
+import time
+from pathlib import Path
+
 import pytest
 
 from tasks import cache
@@ -39,7 +43,9 @@ def test_relative_imports_inside_the_library_are_resolved():
 def test_a_relative_import_in_the_library_reaches_the_digest(edited, monkeypatch, tmp_path):
     # A library module that imports a sibling relatively: an edit of the sibling changes the key.
     graphs = "causalcore.search.graphs"
-    monkeypatch.setitem(cache.SNAPSHOT, graphs, cache.SNAPSHOT[graphs] + b"\nfrom .linear_model import fit_linear\n")
+    edited_source = cache.SNAPSHOT[graphs] + b"\nfrom .linear_model import fit_linear\n"
+    monkeypatch.setitem(cache.SNAPSHOT, graphs, edited_source)
+    monkeypatch.setitem(cache.IMPORTS, graphs, frozenset(cache._imported_modules(edited_source, "causalcore.search")))
     task = tmp_path / "probe.py"
     task.write_text("from causalcore.search.graphs import to_bits\n")
     before = cache.library_digest(str(task))
@@ -63,3 +69,82 @@ def test_a_transitive_import_counts(edited):
     before = cache.library_digest(bc)
     edited("causalcore.envs.rollout")
     assert cache.library_digest(bc) != before
+
+
+# --- keys under threads: every concurrent task keyed, every one a hit on the rerun -------------
+
+N_CONCURRENT = 48
+
+
+class _Finalized:
+    def __del__(self):
+        sum(range(100))  # Python code run by whichever thread's allocation triggers the collection
+
+
+@pytest.fixture
+def garbage_with_finalizers():
+    """Cyclic garbage with ``__del__``, made on a thread of its own, as a served sweep makes plenty of.
+
+    The cyclic collector runs the finalizers in the middle of another thread's work, so
+    that thread gives up the GIL there: inside ast.parse, concurrent calls failed (CPython 3.11).
+    """
+    stop = threading.Event()
+
+    def churn():
+        while not stop.is_set():
+            cycle = [_Finalized() for _ in range(20)]
+            for item in cycle:
+                item.cycle = cycle
+            time.sleep(0.001)
+
+    thread = threading.Thread(target=churn, daemon=True)
+    thread.start()
+    yield
+    stop.set()
+    thread.join()
+
+
+def _trajectory_files(root: Path) -> dict[Path, tuple[int, int]]:
+    return {path: (path.stat().st_ino, path.stat().st_mtime_ns) for path in sorted(root.glob("seed*.parquet"))}
+
+
+def test_keys_computed_on_many_threads_at_once_all_hit_on_the_rerun(prefect_harness, tmp_path, garbage_with_finalizers):
+    # The first key of a task module walks its imports: many threads do so at once here (the
+    # digests forgotten), as in a served sweep, where concurrent ast.parse calls failed on CPython 3.11.
+    from prefect import flow
+    from prefect.task_runners import ThreadPoolTaskRunner
+
+    from tasks.mdp import confusing_mdp_trajectories
+
+    mdp = dict(flip_prob=0.01)
+    (trajectories,) = cache.under(tmp_path, confusing_mdp_trajectories)
+
+    @flow(task_runner=ThreadPoolTaskRunner(max_workers=N_CONCURRENT))
+    def many() -> list[str]:
+        futures = [trajectories.submit(mdp, (0.5, 0.5), 20, seed, str(tmp_path / f"seed{seed}.parquet")) for seed in range(N_CONCURRENT)]
+        for future in futures:
+            future.wait()
+        return [future.state.name for future in futures]
+
+    cache.library_digest.cache_clear()
+    assert many() == ["Completed"] * N_CONCURRENT
+    written = _trajectory_files(tmp_path)
+    assert len(written) == N_CONCURRENT
+    cache.library_digest.cache_clear()
+    assert many() == ["Cached"] * N_CONCURRENT, "a task was recomputed"
+    assert _trajectory_files(tmp_path) == written, "a finished file was rewritten"
+
+
+def test_readable_means_whole(tmp_path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    import torch
+
+    table, model = tmp_path / "rows.parquet", tmp_path / "model.pt"
+    pq.write_table(pa.table({"x": [1.0, 2.0]}), table)
+    torch.save({"w": torch.arange(1000.0)}, model)
+    assert cache.readable(table) and cache.readable(model)
+    for path in (table, model):
+        path.write_bytes(path.read_bytes()[:-20])  # cut short, as by a kill or a full disk
+        assert not cache.readable(path)
+    assert not cache.readable(tmp_path / "absent.parquet") and not cache.readable(tmp_path)
