@@ -26,7 +26,8 @@ import torch
 
 from causalcore.data.atari_demos import write_atari_demos
 from causalcore.data.demonstrations import load_demos
-from causalcore.data.experts import ATARI_PPO, Expert, make_training_env
+from causalcore.data.expert_configs import ATARI_PPO
+from causalcore.data.experts import Expert, make_training_env
 from causalcore.data.paths import PROJECT_ROOT
 from causalcore.envs.atari import make_eval_env, n_actions
 from causalcore.envs.atari_rollout import run_atari_episodes

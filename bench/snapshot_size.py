@@ -24,7 +24,8 @@ import torch
 
 
 def trained_model():
-    from causalcore.data.experts import ATARI_PPO, make_training_env, new_model
+    from causalcore.data.expert_configs import ATARI_PPO
+    from causalcore.data.experts import make_training_env, new_model
     from causalcore.envs.environments import get_spec
 
     spec = get_spec("enduro")

@@ -193,8 +193,9 @@ def print_expert_score(score) -> None:
 
 
 def run_expert_train(args) -> int:
+    from causalcore.data.expert_configs import expert_config
     from causalcore.data.expert_score import score_expert
-    from causalcore.data.experts import expert_config, expert_folder, register_expert
+    from causalcore.data.experts import expert_folder, register_expert
     from causalcore.data.paths import PROJECT_ROOT, experts_dir, safe_name
     from causalcore.envs.environments import get_spec
     from tasks.experts import train_expert
@@ -234,8 +235,9 @@ def run_expert_snapshot(args) -> int:
 
 
 def run_expert_eval(args) -> int:
+    from causalcore.data.expert_configs import EXPERT_CONFIGS
     from causalcore.data.expert_score import random_policy_return, score_expert
-    from causalcore.data.experts import EXPERT_CONFIGS, evaluate_expert, load_expert
+    from causalcore.data.experts import evaluate_expert, load_expert
     from causalcore.data.paths import experts_dir
 
     expert = load_expert(args.env, experts_dir(args.experts))

@@ -10,7 +10,8 @@ def untrained_expert():
     """A PPO CnnPolicy expert for Pong (untrained: the pipeline is under test, not the score)."""
     from stable_baselines3 import PPO
 
-    from causalcore.data.experts import ATARI_PPO, Expert, make_training_env
+    from causalcore.data.expert_configs import ATARI_PPO
+    from causalcore.data.experts import Expert, make_training_env
     from causalcore.envs.environments import get_spec
 
     venv = make_training_env(get_spec("pong"), replace(ATARI_PPO, n_envs=1), seed=0)

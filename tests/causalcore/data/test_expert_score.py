@@ -2,6 +2,7 @@
 
 import pytest
 
+from causalcore.data.expert_configs import SB3_DEFAULTS, expert_config
 from causalcore.data.expert_score import (
     LOW_SCORE,
     ExpertScore,
@@ -9,7 +10,7 @@ from causalcore.data.expert_score import (
     reference_return,
     score_expert,
 )
-from causalcore.data.experts import SB3_DEFAULTS, expert_config, make_training_env, new_model
+from causalcore.data.experts import make_training_env, new_model
 from causalcore.envs.environments import get_spec
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")

@@ -15,9 +15,8 @@ import pytest
 import torch
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
 
+from causalcore.data.expert_configs import ATARI_PPO, expert_config
 from causalcore.data.experts import (
-    ATARI_PPO,
-    expert_config,
     make_training_env,
     new_model,
     resume_or_start,

@@ -249,11 +249,11 @@ def test_training_env_builds_in_subprocesses(monkeypatch):
     """On a many-core (GPU) machine the emulators run in SubprocVecEnv children, which must find the ROMs."""
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
-    from causalcore.data import experts
+    from causalcore.data import expert_configs, experts
     from causalcore.envs.environments import get_spec
 
     monkeypatch.setattr(experts.os, "cpu_count", lambda: 16)
-    venv = experts.make_training_env(get_spec("pong"), replace(experts.ATARI_PPO, n_envs=2), seed=0)
+    venv = experts.make_training_env(get_spec("pong"), replace(expert_configs.ATARI_PPO, n_envs=2), seed=0)
     try:
         assert isinstance(venv.venv, SubprocVecEnv)
         assert venv.reset().shape == (2, 84, 84, 4)
