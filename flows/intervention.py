@@ -12,7 +12,7 @@ policy execution, expert query and dropout then run over the latents.
 
 from __future__ import annotations
 
-from dataclasses import asdict
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -86,102 +86,26 @@ def intervention_flow(
     causalcore.data.collection); the expert's labels for queries and DAgger are always its greedy actions.
     """
     demonstrator = check_demonstrator(demonstrator or default_demonstrator(env), env)
-    recorded = recorded_tag(demonstrator)
-    unknown = sorted(set(methods) - set(METHODS))
-    if unknown:
-        raise ValueError(f"unknown methods {unknown}; expected some of {', '.join(METHODS)}")
-    if prior not in PRIORS:
-        raise ValueError(f"unknown prior {prior!r}; expected one of {', '.join(PRIORS)}")
-    image = get_spec(env).state == "image"
-    if image:
-        check_latent_study(env, methods, prior)
+    check_study(env, methods, prior)
     defaults = study_defaults(env, budget)
     n_demos = n_demos or defaults["n_demos"]
-    root = Path(out)
-    experts_path = str(default_experts_dir(experts))
-    demos_task, expert_eval_task, clone_task, policy_task, rows_task, random_task, discovery_task = under(
-        root, generate_demos, evaluate_expert, clone_and_score_task, train_graph_policy, intervention_rows, random_return, fit_discovery
-    )
-    vae_task, vae_figures_task, encode_task = under(root, fit_vae, vae_figures, encode_demos)
+    run = StudyRun(env, Path(out), str(default_experts_dir(experts)), start, n_eval_episodes, demonstrator, defaults)
 
     # 1. The expert and the random policy: the two ends of the normalized score.
-    sha = expert_sha(verify_expert(env, experts_path))
-    expert_reward = expert_eval_task(env, experts_path, sha, n_eval_episodes, HELD_OUT_SEED, start)["mean"]
-    capped = dict(max_steps=defaults["budget"]["max_steps"]) if image else {}  # Atari: games as long as the imitator's
-    random_reward = float(np.mean([random_task(env, n_eval_episodes, s, start, **capped) for s in range(seeds)]))
-    if not expert_reward > random_reward:  # the normalized score (R - R_random) / (R_expert - R_random) needs a gap
-        raise ValueError(f"{env}: the expert ({expert_reward:.1f}) does not beat a random policy ({random_reward:.1f}); scores cannot be normalized")
+    expert_reward, random_reward = run.score_ends(seeds)
 
     # 1b. Atari: the representation, one VAE for the game's confounded frames (every seed shares it).
-    vae_record = vae_report = None
-    vae_tag = ""
-    if image:
-        n_frames = defaults["vae"]["n_frames"]
-        vae_cfg = VAEConfig(**{**defaults["vae"]["config"], **(vae or {}), "latent_dim": latent_dim}).to_dict()
-        vae_tag = short_hash(vae_cfg, n_frames, start, sha)
-        frames = demos_task.submit(env, "vae", n_frames, VAE_SEED, start, experts_path, sha, demos_path(root, env, start, "vae", VAE_SEED, n_frames, sha))
-        vae_record = vae_task.submit(env, "confounded", frames, n_frames, vae_cfg, str(root / "models" / env / f"vae-confounded-{vae_tag}.pt"))
-        vae_report = vae_figures_task.submit(env, "confounded", vae_record, frames, n_frames, str(root / "figures"))
+    representation = run.representation(vae, latent_dim) if run.image else None
 
-    # 2. Per seed: demonstrations, the two BC references, and the graph-conditional policy.
-    bc = asdict(bc_config(env))
-    graph_bc = {**bc, **defaults["graph_bc"]}  # every graph at once needs more capacity and steps
-    test = demos_task.submit(
-        env, "test", 5000, HELD_OUT_SEED, start, experts_path, sha, demos_path(root, env, start, "test", HELD_OUT_SEED, 5000, sha, demonstrator), demonstrator
-    )
-    model_tag = short_hash(graph_bc, start, sha, *recorded, *([vae_tag] if image else []))  # the policy and the references do not depend on the budgets
-    ref_tag = short_hash(bc, n_eval_episodes, start, sha, *recorded)
-    tag = short_hash(bc, graph_bc, defaults["budget"], n_eval_episodes, start, sha, *recorded, *([vae_tag] if image else []))
-    references, policies, pools, discovery_rows = [], {}, {}, []
-    disc = discovery_config(env, discovery).to_dict() if prior == "disc" else None
-    run_tag = tag if disc is None else short_hash(tag, disc)  # runs with another q(G) keep their own files
-    for seed in range(seeds):
-        pools[seed] = demos_task.submit(
-            env, "train", n_demos, seed, start, experts_path, sha, demos_path(root, env, start, "train", seed, n_demos, sha, demonstrator), demonstrator
-        )
-        for setting in ("original", "confounded"):
-            path = root / "references" / env / f"{setting}-n{n_demos}-seed{seed}-{ref_tag}.parquet"
-            references.append(
-                clone_task.submit(env, setting, n_demos, seed, pools[seed], test, bc, n_eval_episodes, start, expert_reward, str(path), demonstrator)
-            )
-        if set(methods) - {"gail"}:  # GAIL needs no graph-conditional policy
-            if disc is not None:  # q(G) jointly with the policy, from the demonstrations alone
-                stem = root / "models" / env / f"n{n_demos}-seed{seed}-{run_tag}"
-                discovery_rows.append(root / "discovery" / env / f"n{n_demos}-seed{seed}-{run_tag}.parquet")
-                policies[seed] = discovery_task.submit(
-                    env, n_demos, seed, pools[seed], disc, f"{stem}-disc-policy.pt", f"{stem}-discovery.pt", str(discovery_rows[-1]), demonstrator
-                )
-            elif image:  # the policy over the latents of the confounded frames
-                latent_path = root / "latents" / env / f"train-n{n_demos}-seed{seed}-{vae_tag}.parquet"
-                latent_pool = encode_task.submit(env, "confounded", n_demos, seed, pools[seed], vae_record, str(latent_path))
-                policies[seed] = policy_task.submit(env, n_demos, seed, latent_pool, graph_bc, str(root / "models" / env / f"latent-graph-policy-n{n_demos}-seed{seed}-{model_tag}.pt"), latent=True)
-            else:
-                policies[seed] = policy_task.submit(env, n_demos, seed, pools[seed], graph_bc, str(root / "models" / env / f"graph-policy-n{n_demos}-seed{seed}-{model_tag}.pt"))
+    # 2. Per seed: demonstrations, the two BC references, and the graph-conditional policy (or q(G) with it).
+    seeded = run.per_seed(seeds, n_demos, methods, expert_reward, discovery_config(env, discovery).to_dict() if prior == "disc" else None)
 
     # 3. Every method on every seed; each task writes its own rows.
-    futures = [
-        rows_task.submit(
-            env, method, prior, seed, n_demos, policies[seed], pools[seed], experts_path, sha, defaults["budget"], bc,
-            n_eval_episodes, start, str(root / "interventions" / env / f"{method}-{prior}-n{n_demos}-seed{seed}-{run_tag}.parquet"),
-            **({"vae": vae_record} if image else {}), demonstrator=demonstrator,
-        )
-        for seed in range(seeds)
-        for method in methods
-        if BY_NAME[method].rows is not None
-    ]
-    if "gail" in methods:
-        futures += submit_gail(root, env, seeds, pools, n_demos, gail_steps, gail, n_eval_episodes, start, sha, demonstrator)
-    progress = create_progress_artifact(
-        0.0, key=artifact_key("interventions", env, prior, "progress"), description=f"interventions {env}: method x seed runs done"
-    )
-    rows = []
-    for done, future in enumerate(as_completed(futures), start=1):
-        rows.extend(future.result())
-        update_progress_artifact(progress, 100.0 * done / len(futures))
+    rows = run.method_rows(methods, prior, seeds, n_demos, seeded, gail_steps, gail)
 
     # 4. Summary, goal check, figures and artifacts.
     df = pd.DataFrame(rows)
-    refs = pd.DataFrame([f.result() for f in references])
+    refs = pd.DataFrame([f.result() for f in seeded.references])
     levels = {
         "expert": expert_reward,
         "BC original": float(refs[refs.setting == "original"].reward.mean()),
@@ -192,33 +116,159 @@ def intervention_flow(
     target = 0.95 * (levels["BC original"] - random_reward) / (expert_reward - random_reward)
     answered = [x for m in methods if m not in NO_BUDGET for x in BY_NAME[m].written_as]
     reach = {m: budget_to_reach(curve, m, target) for m in answered}  # GAIL: in environment steps
-    figures = []
-    for axis, spent in (("n_episodes", "episodes"), ("n_queries", "queries")):
-        chosen = [m for m in METHODS if m in methods and BY_NAME[m].budget == spent]
-        if chosen:
-            fig = intervention_figure(curve[curve.method.isin(chosen + [m for m in NO_BUDGET if m in methods])], levels, axis, title=env)
-            figures.append(save_figure(fig, root / "figures" / f"interventions_{env}_{axis}_{prior}.png"))
-    representation = None
-    if image:
-        representation = {**vae_record.result(), **vae_report.result()}
+    figures = run.figures(curve, levels, methods, prior)
+    if representation is not None:
+        representation = {**representation[0].result(), **representation[1].result()}
         figures += [Path(f) for f in representation["figures"]]
-    learned = []
-    if discovery_rows:  # disc: q(G) as this run's fits wrote it, read back from Parquet
-        for future in policies.values():
-            future.result()
-        fits = pd.concat([read_parquet(path).to_pandas() for path in discovery_rows], ignore_index=True)
-        learned = discovery_lines(fits)
-        if fits.graph_probs.notna().all():
-            fig = discovery_figure(fits, to_bits(true_graph(env, "confounded")), float(fits.sparsity.iloc[0]), title=env)
-            figures.append(save_figure(fig, root / "figures" / f"discovery_{env}_n{n_demos}.png"))
+    learned = run.learned(seeded, n_demos, figures)
     command = reproduce_command(
         env=env, methods=methods, seeds=seeds, budget=budget, n_demos=n_demos, prior=prior, start=start, n_eval_episodes=n_eval_episodes,
-        out=str(root), gail_steps=gail_steps, gail=gail, discovery=discovery, latent_dim=latent_dim if image else None, vae=vae,
+        out=str(run.root), gail_steps=gail_steps, gail=gail, discovery=discovery, latent_dim=latent_dim if run.image else None, vae=vae,
         demonstrator=demonstrator,
     )
     publish(env, curve, levels, reach, target, figures, command, representation, learned, prior)
     return {"rows": len(df), "curve": curve, "levels": levels, "reach": reach, "target": target, "figures": [str(f) for f in figures],
             "vae": representation, "discovery": learned}
+
+
+def check_study(env: str, methods: list[str], prior: str) -> None:
+    """Known methods and prior; over Atari latents, what can run there."""
+    unknown = sorted(set(methods) - set(METHODS))
+    if unknown:
+        raise ValueError(f"unknown methods {unknown}; expected some of {', '.join(METHODS)}")
+    if prior not in PRIORS:
+        raise ValueError(f"unknown prior {prior!r}; expected one of {', '.join(PRIORS)}")
+    if get_spec(env).state == "image":
+        check_latent_study(env, methods, prior)
+
+
+@dataclass
+class Seeded:
+    """What every seed's methods start from: its demonstrations, BC references and graph-conditional policy."""
+
+    pools: dict = field(default_factory=dict)
+    references: list = field(default_factory=list)
+    policies: dict = field(default_factory=dict)
+    discovery_rows: list = field(default_factory=list)
+    run_tag: str = ""
+
+
+class StudyRun:
+    """The steps of one intervention study: its tasks (results under ``root``) and the names of their files."""
+
+    def __init__(self, env: str, root: Path, experts_path: str, start: str, n_eval_episodes: int, demonstrator: str, defaults: dict):
+        self.env, self.root, self.experts_path, self.start = env, root, experts_path, start
+        self.n_eval_episodes, self.demonstrator, self.defaults = n_eval_episodes, demonstrator, defaults
+        self.recorded = recorded_tag(demonstrator)
+        self.image = get_spec(env).state == "image"
+        (self.demos_task, self.expert_eval_task, self.clone_task, self.policy_task, self.rows_task, self.random_task,
+         self.discovery_task) = under(root, generate_demos, evaluate_expert, clone_and_score_task, train_graph_policy, intervention_rows, random_return, fit_discovery)
+        self.vae_task, self.vae_figures_task, self.encode_task = under(root, fit_vae, vae_figures, encode_demos)
+        self.sha = expert_sha(verify_expert(env, experts_path))
+        self.bc = asdict(bc_config(env))
+        self.graph_bc = {**self.bc, **defaults["graph_bc"]}  # every graph at once needs more capacity and steps
+        self.vae_record, self.vae_tag = None, ""
+
+    def demos(self, kind: str, n: int, seed: int, *, demonstrator: bool = True):
+        extra = (self.demonstrator,) if demonstrator else ()
+        path = demos_path(self.root, self.env, self.start, kind, seed, n, self.sha, *extra)
+        return self.demos_task.submit(self.env, kind, n, seed, self.start, self.experts_path, self.sha, path, *extra)
+
+    def score_ends(self, n_seeds: int) -> tuple[float, float]:
+        """The expert's reward on held-out episodes and the random policy's over the seeds' evaluation episodes."""
+        env, start, n_eval = self.env, self.start, self.n_eval_episodes
+        expert_reward = self.expert_eval_task(env, self.experts_path, self.sha, n_eval, HELD_OUT_SEED, start)["mean"]
+        capped = dict(max_steps=self.defaults["budget"]["max_steps"]) if self.image else {}  # Atari: games as long as the imitator's
+        random_reward = float(np.mean([self.random_task(env, n_eval, s, start, **capped) for s in range(n_seeds)]))
+        if not expert_reward > random_reward:  # the normalized score (R - R_random) / (R_expert - R_random) needs a gap
+            raise ValueError(f"{env}: the expert ({expert_reward:.1f}) does not beat a random policy ({random_reward:.1f}); scores cannot be normalized")
+        return expert_reward, random_reward
+
+    def representation(self, vae: dict | None, latent_dim: int):
+        """Atari: the VAE over the game's confounded frames, and its report (futures)."""
+        n_frames = self.defaults["vae"]["n_frames"]
+        vae_cfg = VAEConfig(**{**self.defaults["vae"]["config"], **(vae or {}), "latent_dim": latent_dim}).to_dict()
+        self.vae_tag = short_hash(vae_cfg, n_frames, self.start, self.sha)
+        frames = self.demos("vae", n_frames, VAE_SEED, demonstrator=False)
+        self.vae_record = self.vae_task.submit(self.env, "confounded", frames, n_frames, vae_cfg, str(self.root / "models" / self.env / f"vae-confounded-{self.vae_tag}.pt"))
+        report = self.vae_figures_task.submit(self.env, "confounded", self.vae_record, frames, n_frames, str(self.root / "figures"))
+        return self.vae_record, report
+
+    def per_seed(self, n_seeds: int, n_demos: int, methods: list[str], expert_reward: float, disc: dict | None) -> Seeded:
+        env, root, latent = self.env, self.root, [self.vae_tag] if self.image else []
+        test = self.demos("test", 5000, HELD_OUT_SEED)
+        model_tag = short_hash(self.graph_bc, self.start, self.sha, *self.recorded, *latent)  # the policy and the references do not depend on the budgets
+        ref_tag = short_hash(self.bc, self.n_eval_episodes, self.start, self.sha, *self.recorded)
+        tag = short_hash(self.bc, self.graph_bc, self.defaults["budget"], self.n_eval_episodes, self.start, self.sha, *self.recorded, *latent)
+        out = Seeded(run_tag=tag if disc is None else short_hash(tag, disc))  # runs with another q(G) keep their own files
+        for seed in range(n_seeds):
+            pool = out.pools[seed] = self.demos("train", n_demos, seed)
+            for setting in ("original", "confounded"):
+                path = root / "references" / env / f"{setting}-n{n_demos}-seed{seed}-{ref_tag}.parquet"
+                out.references.append(
+                    self.clone_task.submit(env, setting, n_demos, seed, pool, test, self.bc, self.n_eval_episodes, self.start, expert_reward, str(path), self.demonstrator)
+                )
+            if set(methods) - {"gail"}:  # GAIL needs no graph-conditional policy
+                out.policies[seed] = self.graph_policy(seed, n_demos, pool, disc, out, model_tag)
+        return out
+
+    def graph_policy(self, seed: int, n_demos: int, pool, disc: dict | None, out: Seeded, model_tag: str):
+        env, models = self.env, self.root / "models" / self.env
+        if disc is not None:  # q(G) jointly with the policy, from the demonstrations alone
+            stem = models / f"n{n_demos}-seed{seed}-{out.run_tag}"
+            out.discovery_rows.append(self.root / "discovery" / env / f"n{n_demos}-seed{seed}-{out.run_tag}.parquet")
+            return self.discovery_task.submit(
+                env, n_demos, seed, pool, disc, f"{stem}-disc-policy.pt", f"{stem}-discovery.pt", str(out.discovery_rows[-1]), self.demonstrator
+            )
+        if self.image:  # the policy over the latents of the confounded frames
+            latent_path = self.root / "latents" / env / f"train-n{n_demos}-seed{seed}-{self.vae_tag}.parquet"
+            latent_pool = self.encode_task.submit(env, "confounded", n_demos, seed, pool, self.vae_record, str(latent_path))
+            return self.policy_task.submit(env, n_demos, seed, latent_pool, self.graph_bc, str(models / f"latent-graph-policy-n{n_demos}-seed{seed}-{model_tag}.pt"), latent=True)
+        return self.policy_task.submit(env, n_demos, seed, pool, self.graph_bc, str(models / f"graph-policy-n{n_demos}-seed{seed}-{model_tag}.pt"))
+
+    def method_rows(self, methods: list[str], prior: str, n_seeds: int, n_demos: int, seeded: Seeded, gail_steps, gail) -> list[dict]:
+        env, root = self.env, self.root
+        futures = [
+            self.rows_task.submit(
+                env, method, prior, seed, n_demos, seeded.policies[seed], seeded.pools[seed], self.experts_path, self.sha, self.defaults["budget"], self.bc,
+                self.n_eval_episodes, self.start, str(root / "interventions" / env / f"{method}-{prior}-n{n_demos}-seed{seed}-{seeded.run_tag}.parquet"),
+                **({"vae": self.vae_record} if self.image else {}), demonstrator=self.demonstrator,
+            )
+            for seed in range(n_seeds)
+            for method in methods
+            if BY_NAME[method].rows is not None
+        ]
+        if "gail" in methods:
+            futures += submit_gail(root, env, n_seeds, seeded.pools, n_demos, gail_steps, gail, self.n_eval_episodes, self.start, self.sha, self.demonstrator)
+        progress = create_progress_artifact(
+            0.0, key=artifact_key("interventions", env, prior, "progress"), description=f"interventions {env}: method x seed runs done"
+        )
+        rows = []
+        for done, future in enumerate(as_completed(futures), start=1):
+            rows.extend(future.result())
+            update_progress_artifact(progress, 100.0 * done / len(futures))
+        return rows
+
+    def figures(self, curve: pd.DataFrame, levels: dict, methods: list[str], prior: str) -> list[Path]:
+        figures = []
+        for axis, spent in (("n_episodes", "episodes"), ("n_queries", "queries")):
+            chosen = [m for m in METHODS if m in methods and BY_NAME[m].budget == spent]
+            if chosen:
+                fig = intervention_figure(curve[curve.method.isin(chosen + [m for m in NO_BUDGET if m in methods])], levels, axis, title=self.env)
+                figures.append(save_figure(fig, self.root / "figures" / f"interventions_{self.env}_{axis}_{prior}.png"))
+        return figures
+
+    def learned(self, seeded: Seeded, n_demos: int, figures: list[Path]) -> list[str]:
+        """disc: q(G) as this run's fits wrote it, read back from Parquet (and its figure, added to ``figures``)."""
+        if not seeded.discovery_rows:
+            return []
+        for future in seeded.policies.values():
+            future.result()
+        fits = pd.concat([read_parquet(path).to_pandas() for path in seeded.discovery_rows], ignore_index=True)
+        if fits.graph_probs.notna().all():
+            fig = discovery_figure(fits, to_bits(true_graph(self.env, "confounded")), float(fits.sparsity.iloc[0]), title=self.env)
+            figures.append(save_figure(fig, self.root / "figures" / f"discovery_{self.env}_n{n_demos}.png"))
+        return discovery_lines(fits)
 
 
 def discovery_lines(rows: pd.DataFrame) -> list[str]:
