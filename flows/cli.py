@@ -12,6 +12,8 @@ import os
 import sys
 from pathlib import Path
 
+from flows.runners import RUNNERS
+
 # Subcommand modules: each defines register(subparsers) and sets a handler.
 COMMAND_MODULES = ["flows.commands", "flows.intervention_commands"]
 OPTIONAL_COMMAND_MODULES = ["flows.mdp_commands", "flows.mi_commands", "flows.serve_commands", "flows.compare_commands"]
@@ -54,6 +56,25 @@ def positive_int_list(text: str) -> list[int]:
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # one line, exit 2, no usage dump
         raise UsageError(message)
+
+
+def _option(*flags: str, **kwargs) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(add_help=False)
+    parser.add_argument(*flags, **kwargs)
+    return parser
+
+
+# The options several subcommands share, each declared once: subcommands take them as argparse parents.
+OUT = _option("--out", default=None, help="results root (default $CCIL_RESULTS or ./results)")
+EXPERTS = _option("--experts", default=None, help="experts folder (default: experts/ of this checkout)")
+TASK_RUNNER = _option("--task-runner", default="threads", help=f"one of: {RUNNERS}")
+START = _option("--start", choices=["standard", "wide"], default="standard", help="start-state distribution")
+DEMONSTRATOR = _option(
+    "--demonstrator", choices=["greedy", "sampled"], default=None,
+    help="the expert's actions while recorded: greedy, or sampled from its Gaussian policy (default: hopper sampled, else greedy)",
+)
+CHECKPOINTS = _option("--checkpoints", default=None, help="checkpoint folder (default: checkpoints/ENV)")
+STUDY = [OUT, EXPERTS, TASK_RUNNER]  # every command that runs a study flow
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -9,8 +9,20 @@ import time
 from pathlib import Path
 
 from flows.api_server import prefect_api
-from flows.cli import UsageError, _Parser, check_results_root, positive_int, positive_int_list
-from flows.runners import RUNNERS, check_task_runner
+from flows.cli import (
+    CHECKPOINTS,
+    DEMONSTRATOR,
+    EXPERTS,
+    OUT,
+    START,
+    STUDY,
+    UsageError,
+    _Parser,
+    check_results_root,
+    positive_int,
+    positive_int_list,
+)
+from flows.runners import check_task_runner
 
 # Stored rows carry their demonstrator; rows written before demonstrators could sample were greedy.
 # Read with it, so that the two protocols are never pooled.
@@ -18,60 +30,44 @@ RECORDED = {"demonstrator": "greedy"}
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    demo = sub.add_parser("demo", help="MountainCar: the diagnosis and the intervention study, on the embedded default (what `make demo` runs)")
-    _common(demo)
+    demo = sub.add_parser("demo", parents=STUDY, help="MountainCar: the diagnosis and the intervention study, on the embedded default (what `make demo` runs)")
     demo.set_defaults(handler=run_demo)
 
-    diag = sub.add_parser("diagnose", help="the diagnosis sweep (Fig 3.3) for one environment")
+    diag = sub.add_parser("diagnose", parents=[*STUDY, START, DEMONSTRATOR], help="the diagnosis sweep (Fig 3.3) for one environment")
     diag.add_argument("--env", default="mountaincar", help="mountaincar, hopper, pong, enduro, upndown or gym:ENV_ID")
     diag.add_argument("--sizes", type=positive_int_list, default=None, help="comma-separated dataset sizes (samples)")
     diag.add_argument("--seeds", type=int, default=None, help="number of seeds (default per environment)")
-    diag.add_argument("--start", choices=["standard", "wide"], default="standard", help="start-state distribution")
     diag.add_argument("--eval-episodes", type=positive_int, default=50, help="evaluation episodes per imitator")
     diag.add_argument("--bc-steps", type=positive_int, default=None, help="gradient steps of behavioural cloning")
-    diag.add_argument("--demonstrator", choices=["greedy", "sampled"], default=None,
-                      help="the expert's actions while recorded: greedy, or sampled from its Gaussian policy (default: hopper sampled, else greedy)")
-    _common(diag)
     diag.set_defaults(handler=run_diagnose)
 
     expert = sub.add_parser("expert", help="train or evaluate an expert")
     expert_sub = expert.add_subparsers(dest="expert_command", required=True, parser_class=_Parser)
-    train = expert_sub.add_parser("train", help="train an expert with the thesis's algorithm (resumes from checkpoints)")
+    train = expert_sub.add_parser("train", parents=[EXPERTS, CHECKPOINTS], help="train an expert with the thesis's algorithm (resumes from checkpoints)")
     train.add_argument("--env", required=True)
     train.add_argument("--algo", choices=["dqn", "ppo", "trpo", "sac"], default=None)
     train.add_argument("--steps", type=positive_int, default=None)
     train.add_argument("--seed", type=int, default=0)
     train.add_argument("--n-envs", type=positive_int, default=None, help="parallel environments (more on a big machine)")
     train.add_argument("--device", default="auto", help="torch device: auto, cpu, cuda")
-    train.add_argument("--experts", default=None, help="experts folder (default: experts/ of this checkout)")
-    train.add_argument("--checkpoints", default=None, help="checkpoint folder (default: checkpoints/ENV)")
     train.set_defaults(handler=run_expert_train)
     snapshot = expert_sub.add_parser(
-        "snapshot", help="write the newest checkpoint's policy, optimizer and step count to experts/ENV/resume.pt.xz (commit it; train resumes from it)"
+        "snapshot", parents=[EXPERTS, CHECKPOINTS], help="write the newest checkpoint's policy, optimizer and step count to experts/ENV/resume.pt.xz (commit it; train resumes from it)"
     )
     snapshot.add_argument("--env", required=True)
     snapshot.add_argument("--algo", choices=["ppo", "trpo"], default=None)
-    snapshot.add_argument("--experts", default=None, help="experts folder (default: experts/ of this checkout)")
-    snapshot.add_argument("--checkpoints", default=None, help="checkpoint folder (default: checkpoints/ENV)")
     snapshot.set_defaults(handler=run_expert_snapshot)
-    evaluate = expert_sub.add_parser("eval", help="evaluate a shipped expert (checksum verified first)")
+    evaluate = expert_sub.add_parser("eval", parents=[EXPERTS, START], help="evaluate a shipped expert (checksum verified first)")
     evaluate.add_argument("--env", required=True)
     evaluate.add_argument("--episodes", type=positive_int, default=None)
-    evaluate.add_argument("--start", choices=["standard", "wide"], default="standard")
-    evaluate.add_argument("--experts", default=None)
     evaluate.set_defaults(handler=run_expert_eval)
 
-    results = sub.add_parser("results", help="print the stored tables (mean ± standard error)")
+    results = sub.add_parser("results", parents=[OUT], help="print the stored tables (mean ± standard error)")
     results.add_argument("table", choices=["diagnosis", "interventions", "mdp"])
     results.add_argument("--env", default=None)
-    results.add_argument("--out", default=None, help="results root (default $CCIL_RESULTS or ./results)")
     results.set_defaults(handler=run_results)
 
 
-def _common(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--out", default=None, help="results root (default $CCIL_RESULTS or ./results)")
-    parser.add_argument("--task-runner", default="threads", help=f"one of: {RUNNERS}")
-    parser.add_argument("--experts", default=None, help="experts folder (default: experts/ of this checkout)")
 
 
 def _diagnosis_params(args, **overrides) -> dict:

@@ -6,16 +6,15 @@ import argparse
 import time
 
 from flows.api_server import prefect_api
-from flows.cli import check_results_root, positive_int
+from flows.cli import OUT, check_results_root, positive_int
 
 STUDY_ENVS = ("mountaincar", "hopper", "pong", "enduro", "upndown")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("compare", help="compare every method on one environment: reward, episodes, queries, graph")
+    p = sub.add_parser("compare", parents=[OUT], help="compare every method on one environment: reward, episodes, queries, graph")
     p.add_argument("--env", default="mountaincar", help=f"{', '.join(STUDY_ENVS)} or gym:ENV_ID")
     p.add_argument("--n-demos", type=positive_int, default=None, help="demonstrations of the runs to compare (default: the study's)")
-    p.add_argument("--out", default=None, help="results root to read and write (default $CCIL_RESULTS or ./results)")
     p.set_defaults(handler=run_compare)
 
 

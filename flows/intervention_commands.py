@@ -7,12 +7,20 @@ import time
 
 from causalcore.studies.methods import methods_help
 from flows.api_server import prefect_api
-from flows.cli import UsageError, check_results_root, positive_float, positive_int
-from flows.runners import RUNNERS, check_task_runner
+from flows.cli import (
+    DEMONSTRATOR,
+    START,
+    STUDY,
+    UsageError,
+    check_results_root,
+    positive_float,
+    positive_int,
+)
+from flows.runners import check_task_runner
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("intervene", help="targeted intervention on the confounded setting (thesis chapters 4-5)")
+    p = sub.add_parser("intervene", parents=[*STUDY, START, DEMONSTRATOR], help="targeted intervention on the confounded setting (thesis chapters 4-5)")
     p.add_argument("--env", default="mountaincar", help="mountaincar, hopper, pong, enduro, upndown or gym:ENV_ID")
     p.add_argument("--method", default="all", help=methods_help())
     p.add_argument("--budget", type=positive_int, default=None, help="episodes (policy execution) or expert queries (the others); with --method gail alone: GAIL's environment steps")
@@ -29,13 +37,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "independent Bernoullis show the collapse the thesis reports)")
     p.add_argument("--latent-dim", type=positive_int, default=None,
                    help="Atari: VAE latents that serve as the state variables (default 30; the thesis used 30 or 50)")
-    p.add_argument("--demonstrator", choices=["greedy", "sampled"], default=None,
-                   help="the expert's actions while recorded: greedy, or sampled from its Gaussian policy (default: hopper sampled, else greedy)")
     p.add_argument("--eval-episodes", type=positive_int, default=20)
-    p.add_argument("--start", choices=["standard", "wide"], default="standard")
-    p.add_argument("--out", default=None, help="results root (default $CCIL_RESULTS or ./results)")
-    p.add_argument("--experts", default=None)
-    p.add_argument("--task-runner", default="threads", help=f"one of: {RUNNERS}")
     p.set_defaults(handler=run_intervene)
 
 

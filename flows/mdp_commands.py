@@ -7,7 +7,7 @@ import time
 from pathlib import Path
 
 from flows.api_server import prefect_api
-from flows.cli import UsageError, check_results_root
+from flows.cli import OUT, UsageError, check_results_root
 
 # Imitators whose nearest grid point ``ccil results mdp`` reports.
 LANDMARKS = {"expert-like (10, 0)": (10.0, 0.0), "confused (-8, 10)": (-8.0, 10.0), "light follower (0, 10)": (0.0, 10.0)}
@@ -15,7 +15,7 @@ LANDMARKS = {"expert-like (10, 0)": (10.0, 0.0), "confused (-8, 10)": (-8.0, 10.
 
 def register(sub: argparse._SubParsersAction) -> None:
     mdp = sub.add_parser(
-        "mdp",
+        "mdp", parents=[OUT],
         help="the confusing MDP of chapter 2, solved exactly: grid table, Fig 2.6 and Fig 2.5",
         description="Without --alpha/--beta: run the confusing-mdp flow over a grid of imitators "
         "sigmoid(alpha P + beta L). With --alpha A --beta B: print the three numbers of one imitator.",
@@ -26,7 +26,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     mdp.add_argument("--alpha", type=float, default=None, help="one imitator's person parameter (inf allowed)")
     mdp.add_argument("--beta", type=float, default=None, help="one imitator's brake-light parameter")
     mdp.add_argument("--seed", type=int, default=0, help="seed of the sampled Fig 2.5 trajectories")
-    mdp.add_argument("--out", default=None, help="results root (default $CCIL_RESULTS or ./results)")
     mdp.set_defaults(handler=run_mdp)
 
 

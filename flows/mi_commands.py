@@ -6,20 +6,23 @@ import argparse
 import time
 
 from flows.api_server import prefect_api
-from flows.cli import UsageError, check_results_root, positive_int
+from flows.cli import (
+    DEMONSTRATOR,
+    EXPERTS,
+    OUT,
+    START,
+    UsageError,
+    check_results_root,
+    positive_int,
+)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    mi = sub.add_parser("mi", help="mutual information of each confounded state variable with the action (Table 4.1)")
+    mi = sub.add_parser("mi", parents=[OUT, EXPERTS, START, DEMONSTRATOR], help="mutual information of each confounded state variable with the action (Table 4.1)")
     mi.add_argument("--env", default="mountaincar", help="mountaincar, hopper or gym:ENV_ID (vector states)")
     mi.add_argument("--samples", type=positive_int, default=10_000, help="expert demonstrations (samples) to estimate from")
     mi.add_argument("--k", type=positive_int, default=3, help="nearest neighbours of the estimator")
     mi.add_argument("--seed", type=int, default=0, help="seed of the demonstration episodes")
-    mi.add_argument("--start", choices=["standard", "wide"], default="standard", help="start-state distribution")
-    mi.add_argument("--demonstrator", choices=["greedy", "sampled"], default=None,
-                    help="the expert's actions while recorded: greedy, or sampled from its Gaussian policy (default: hopper sampled, else greedy)")
-    mi.add_argument("--out", default=None, help="results root (default $CCIL_RESULTS or ./results)")
-    mi.add_argument("--experts", default=None, help="experts folder (default: experts/ of this checkout)")
     mi.set_defaults(handler=run_mi)
 
 

@@ -19,7 +19,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from flows.cli import UsageError
+from flows.cli import EXPERTS, OUT, UsageError
 
 PREFECT_YAML = Path(__file__).resolve().parents[1] / "deployments" / "prefect.yaml"
 DEFAULT_PORT = 4200
@@ -33,11 +33,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     server.add_argument("--port", type=int, default=DEFAULT_PORT)
     server.set_defaults(handler=run_server)
 
-    serve = sub.add_parser("serve", help="serve the study deployments and their schedules (needs `ccil server`)")
+    serve = sub.add_parser("serve", parents=[OUT, EXPERTS], help="serve the study deployments and their schedules (needs `ccil server`)")
     serve.add_argument("--file", default=str(PREFECT_YAML), help="deployments file (default: deployments/prefect.yaml)")
     serve.add_argument("--only", action="append", default=None, metavar="NAME", help="serve only this deployment (repeatable)")
-    serve.add_argument("--out", default=None, help="results root of every run (default $CCIL_RESULTS or ./results)")
-    serve.add_argument("--experts", default=None, help="experts folder (default: experts/ of this checkout)")
     serve.add_argument("--cron", default=None, help="replace every sweep's schedule by this cron expression (UTC)")
     serve.add_argument("--paused", action="store_true", help="register the schedules paused (trigger runs by hand)")
     serve.add_argument("--limit", type=int, default=None, help="most flow runs executing at once (default: no limit)")
