@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from pathlib import Path
 
@@ -22,11 +21,8 @@ from flows.cli import (
     positive_int,
     positive_int_list,
 )
+from flows.report import RECORDED, print_diagnosis, print_expert_score, print_stored_interventions
 from flows.runners import check_task_runner
-
-# Stored rows carry their demonstrator; rows written before demonstrators could sample were greedy.
-# Read with it, so that the two protocols are never pooled.
-RECORDED = {"demonstrator": "greedy"}
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -112,7 +108,7 @@ def _run_diagnosis(args, params: dict) -> int:
 
 def run_demo(args) -> int:
     from flows.demo import DIAGNOSIS, demo_flow
-    from flows.intervention_commands import print_interventions
+    from flows.report import print_interventions
 
     check_task_runner(args.task_runner)
     params = _diagnosis_params(args, **DIAGNOSIS)
@@ -165,27 +161,8 @@ def run_diagnose(args) -> int:
     return _run_diagnosis(args, _diagnosis_params(args, **params))
 
 
-def print_diagnosis(summary, verdict) -> None:
-    w = max([12, *(len(e) + 2 for e in summary.env)])  # gym:ENV_ID names are long
-    print(f"\n{'env':<{w}}{'setting':<12}{'n_demos':>8}{'seeds':>6}  {'train loss':>15}  {'held-out loss':>15}  {'reward':>15}")
-    for r in summary.itertuples():
-        print(
-            f"{r.env:<{w}}{r.setting:<12}{int(r.n_demos):>8}{int(r.n_seeds):>6}  "
-            f"{r.train_loss_mean:>7.3g} ± {r.train_loss_se:<5.2g}  {r.test_loss_mean:>7.3g} ± {r.test_loss_se:<5.2g}  "
-            f"{r.reward_mean:>7.1f} ± {r.reward_se:<5.1f}"
-        )
-    if len(verdict):
-        print("\ncausal confusion (confounded reward more than 2 standard errors below original):")
-        for v in verdict.itertuples():
-            print(f"  n={int(v.n_demos):>6}: gap {v.reward_gap:6.1f} ± {v.gap_se:4.1f}  {'YES' if v.confused else 'no'}"
-                  f"{'' if v.test_loss_no_worse else '  (but its held-out loss is worse)'}")
 
 
-def print_expert_score(score) -> None:
-    """The expert's normalized score against a random policy; a weak expert gets a one-line warning (stderr)."""
-    print(f"\n{score.report()}")
-    if score.warning():
-        print(score.warning(), file=sys.stderr)
 
 
 def run_expert_train(args) -> int:
@@ -268,45 +245,10 @@ def run_results(args) -> int:
             print_diagnosis(summary, confusion_verdict(summary))
         return 0
     if args.table == "mdp":
-        from flows.mdp_commands import print_mdp_results
+        from flows.report import print_mdp_results
 
         print_mdp_results(root)
         return 0
     return print_stored_interventions(root, args.env)
 
 
-def print_stored_interventions(root: Path, env: str | None) -> int:
-    """Reward per method and budget, mean ± standard error over seeds, from the stored rows."""
-    from causalcore.data.paths import safe_name
-    from causalcore.data.tables import read_table
-    from causalcore.plots.figures import prior_figure, save_figure
-    from causalcore.studies.curves import curves, paired_by_prior
-    from flows.intervention import true_graph_text
-
-    # One study's seed can be stored by several runs (another expert, config or budget): the newest counts.
-    df = read_table("interventions", root / "interventions", extra={**RECORDED, "discovery": ""}, env=env,
-                    latest=("env", "method", "prior", "discovery", "n_demos", "seed", "demonstrator"))
-    if df.empty:
-        raise UsageError(f"no intervention rows under {root}; run `ccil intervene` first")
-    # Runs with different q(G) (likelihood weight, variant, sparsity) are different studies: never pooled.
-    df["prior"] = df.prior.where(df.discovery == "", df.prior + ":" + df.discovery)
-    refs = read_table("diagnosis", root / "references", extra=RECORDED, env=env, latest=("env", "setting", "start", "n_demos", "seed", "demonstrator"))
-    if df.attrs["stale_files"]:
-        print(f"(left out: {df.attrs['stale_files']} files of earlier runs of the same seeds)")
-    for (name, demonstrator, n_demos), part in df.groupby(["env", "demonstrator", "n_demos"]):
-        ref = refs[(refs.env == name) & (refs.demonstrator == demonstrator) & (refs.n_demos == n_demos)]
-        levels = {"expert": ref.expert_reward.mean()} if len(ref) else {}
-        levels.update({f"BC {s}": ref[ref.setting == s].reward.mean() for s in ("original", "confounded") if (ref.setting == s).any()})
-        print(f"\n{name} ({demonstrator} demonstrations, {n_demos} samples): {', '.join(f'{k} {v:.1f}' for k, v in levels.items())}")
-        width = max(9, part.prior.str.len().max() + 2)
-        print(f"{'method':<18}{'prior':<{width}}{'budget':>8}{'seeds':>6}  {'reward':>16}  true graph")
-        for r in curves(part, random=float("nan"), expert=float("nan")).itertuples():
-            print(f"{r.method:<18}{r.prior:<{width}}{r.budget:>8.0f}{int(r.n_seeds):>6}  {r.reward_mean:>8.1f} ± {r.reward_se:<5.1f}  {true_graph_text(r.true_graph):>6}")
-        for learned in sorted(set(part.prior) - {"uniform"}):
-            paired = paired_by_prior(part, learned)
-            if len(paired):  # unif- vs disc-intervention on the seeds both ran
-                fig = prior_figure(curves(paired, random=float("nan"), expert=float("nan")), levels, title=name)
-                label = learned.partition(":")[2]
-                path = save_figure(fig, root / "figures" / f"priors_{safe_name(name)}_{demonstrator}_n{n_demos}{'_' + label if label else ''}.png")
-                print(f"uniform vs {learned} prior on the same seeds: {path}")
-    return 0

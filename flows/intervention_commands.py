@@ -16,6 +16,7 @@ from flows.cli import (
     positive_float,
     positive_int,
 )
+from flows.report import print_interventions
 from flows.runners import check_task_runner
 
 
@@ -103,20 +104,3 @@ def run_intervene(args) -> int:
     return 0
 
 
-def print_interventions(result: dict) -> None:
-    from flows.intervention import true_graph_text  # "—" over Atari latents and for DAgger, GAIL
-
-    levels = result["levels"]
-    print("\nreference levels: " + ", ".join(f"{k} {v:.1f}" for k, v in levels.items()))
-    print(f"\n{'method':<18}{'budget':>7}{'seeds':>6}  {'reward':>16}  {'normalized':>13}  true graph")
-    for r in result["curve"].itertuples():
-        print(f"{r.method:<18}{int(r.budget):>7}{int(r.n_seeds):>6}  {r.reward_mean:>8.1f} ± {r.reward_se:<5.1f}  "
-              f"{r.normalized_mean:>5.2f} ± {r.normalized_se:<4.2f}  {true_graph_text(r.true_graph):>7}")
-    print(f"\nbudget to reach 95% of original BC's normalized score ({result['target']:.2f}) with the true graph:")
-    for method, b in result["reach"].items():
-        unit = " environment steps" if method.startswith("gail") else ""
-        print(f"  {method:<18} {'not within the budget' if b != b else f'{int(b)}{unit}'}")
-    if result.get("discovery"):
-        print("\nvariational causal discovery (mean ± standard error over seeds):")
-        for line in result["discovery"]:
-            print(f"  {line}")

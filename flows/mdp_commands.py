@@ -4,13 +4,10 @@ from __future__ import annotations
 
 import argparse
 import time
-from pathlib import Path
 
 from flows.api_server import prefect_api
 from flows.cli import OUT, UsageError, check_results_root
-
-# Imitators whose nearest grid point ``ccil results mdp`` reports.
-LANDMARKS = {"expert-like (10, 0)": (10.0, 0.0), "confused (-8, 10)": (-8.0, 10.0), "light follower (0, 10)": (0.0, 10.0)}
+from flows.report import print_one_imitator
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -61,40 +58,5 @@ def run_mdp(args) -> int:
     return 0
 
 
-def print_one_imitator(mdp, alpha: float, beta: float) -> int:
-    from causalcore.envs.confusing_mdp import evaluate
-
-    metrics = evaluate(mdp, alpha, beta)
-    print(f"imitator sigmoid({alpha:g} P + {beta:g} L), flip probability {mdp.flip_prob:g}, exact stationary values:")
-    print(f"  demo accuracy      {100 * float(metrics.demo_accuracy):.4f}%")
-    print(f"  roll-out accuracy  {100 * float(metrics.rollout_accuracy):.4f}%")
-    print(f"  reward per step    {float(metrics.reward):.4f}")
-    return 0
 
 
-def print_mdp_results(root: str | Path) -> None:
-    """``ccil results mdp``: the stored grid at a few landmark imitators (nearest grid point), its worst, its confused share."""
-    from causalcore.data.tables import read_table
-    from causalcore.envs.confusing_mdp import (
-        CONFUSED_DEMO_MIN,
-        CONFUSED_ROLLOUT_MAX,
-        causally_confused,
-    )
-
-    root = Path(root)
-    grid = read_table("confusing_mdp", root / "confusing_mdp")
-    if grid.empty:
-        raise UsageError(f"no confusing_mdp grid under {root}; run `ccil mdp --out {root}` first")
-    n_alpha, n_beta = grid.alpha.nunique(), grid.beta.nunique()
-    print(f"confusing MDP grid: {len(grid)} imitators ({n_alpha} x {n_beta}), "
-          f"alpha in [{grid.alpha.min():g}, {grid.alpha.max():g}], beta in [{grid.beta.min():g}, {grid.beta.max():g}]")
-    print(f"\n{'imitator':<26}{'alpha':>8}{'beta':>8}{'demo acc.':>11}{'roll-out acc.':>15}{'reward/step':>13}")
-    picks = {name: ((grid.alpha - a) ** 2 + (grid.beta - b) ** 2).idxmin() for name, (a, b) in LANDMARKS.items()}
-    picks["worst reward on the grid"] = grid.reward.idxmin()
-    picks["best reward on the grid"] = grid.reward.idxmax()
-    for name, index in picks.items():
-        r = grid.loc[index]
-        print(f"{name:<26}{r.alpha:>8.2f}{r.beta:>8.2f}{100 * r.demo_accuracy:>10.2f}%{100 * r.rollout_accuracy:>14.2f}%{r.reward:>13.3f}")
-    confused = causally_confused(grid.demo_accuracy, grid.rollout_accuracy)
-    print(f"\ncausally confused (demo accuracy >= {100 * CONFUSED_DEMO_MIN:g}%, roll-out accuracy <= "
-          f"{100 * CONFUSED_ROLLOUT_MAX:g}%): {100 * confused.mean():.1f}% of the grid")

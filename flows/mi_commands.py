@@ -15,6 +15,7 @@ from flows.cli import (
     check_results_root,
     positive_int,
 )
+from flows.report import print_mi_table
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -51,22 +52,9 @@ def run_mi(args) -> int:
             out=str(root), experts=str(experts_dir(args.experts)), demonstrator=demonstrator,
         )
     print(f"\n{spec.name}, {demonstrator} demonstrations ({args.samples} samples, k = {args.k}):")
-    print_table(spec.name, rows)
+    print_mi_table(spec.name, rows)
     print(f"\ntable:  {mi_table_path(root, spec.name, demonstrator)}")
     print(f"wall time: {time.perf_counter() - started:.1f} s")
     return 0
 
 
-def print_table(env: str, rows: list[dict]) -> None:
-    from causalcore.representation.mutual_information import THESIS_TABLE_4_1
-
-    thesis = env == "mountaincar"
-    header = f"\n{'variable':<16}{'cause':<8}{'I(X;A) bits':>13}{'I(X;A|S_t-1,A_t-1) bits':>26}"
-    print(header + (f"{'thesis I(X;A)':>16}{'thesis cond.':>14}" if thesis else ""))
-    for r in rows:
-        mi, cmi = (round(v, 3) + 0.0 for v in (r["mi"], r["conditional_mi"]))  # + 0.0: no "-0.000"
-        line = f"{r['variable']:<16}{'yes' if r['is_cause'] else 'no':<8}{mi:>13.3f}{cmi:>26.3f}"
-        if thesis and r["variable"] in THESIS_TABLE_4_1:
-            thesis_mi, thesis_cmi = THESIS_TABLE_4_1[r["variable"]]
-            line += f"{thesis_mi:>16.3f}{thesis_cmi:>14.3f}"
-        print(line)
