@@ -64,8 +64,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     results.set_defaults(handler=run_results)
 
 
-
-
 def _diagnosis_params(args, **overrides) -> dict:
     from causalcore.data.collection import check_demonstrator
     from causalcore.data.experts import verify_expert
@@ -77,8 +75,7 @@ def _diagnosis_params(args, **overrides) -> dict:
     spec = get_spec(params["env"])
     if spec.state == "image" and params["start"] != "standard":
         raise UsageError(f"{spec.name}: Atari games start with random no-ops only; use --start standard")
-    if params["seeds"] <= 0:
-        raise UsageError(f"--seeds must be positive, got {params['seeds']}")
+    # Checked where the sweep's config is built (the flow builds the same one), before any flow starts.
     DiagnosisConfig(env=params["env"], sizes=tuple(params["sizes"]), seeds=params["seeds"], start=params["start"], n_eval_episodes=params["n_eval_episodes"])
     if params.get("demonstrator"):
         check_demonstrator(params["demonstrator"], spec.name)

@@ -20,7 +20,7 @@ def test_unknown_environment_names_the_known_ones(one_line_error, tmp_path):
     [
         (["diagnose", "--sizes", "0"], "sizes must be positive"),
         (["diagnose", "--sizes", "abc"], "comma-separated positive integers"),
-        (["diagnose", "--seeds", "-1"], "--seeds must be positive"),
+        (["diagnose", "--seeds", "-1"], "the number of seeds must be positive"),
         (["diagnose", "--demonstrator", "noisy"], "invalid choice: 'noisy'"),
         (["diagnose", "--env", "mountaincar", "--demonstrator", "sampled"], "needs an expert with a Gaussian policy"),
     ],
