@@ -361,6 +361,7 @@ def _listening(port: int) -> bool:
         return s.connect_ex(("127.0.0.1", port)) == 0
 
 
+@pytest.mark.slow  # a ccil run in a subprocess, killed, and its server awaited
 def test_a_sigkilled_diagnose_leaves_no_server_behind(tmp_path):
     log = tmp_path / "ccil.log"
     with open(log, "w") as stream:
@@ -382,6 +383,7 @@ def test_a_sigkilled_diagnose_leaves_no_server_behind(tmp_path):
             os.killpg(process.pid, signal.SIGKILL)
 
 
+@pytest.mark.slow  # a Prefect server started, signalled and awaited
 def test_sigterm_to_ccil_server_stops_its_server(tmp_path):
     import httpx
 
@@ -406,6 +408,7 @@ def test_sigterm_to_ccil_server_stops_its_server(tmp_path):
             os.killpg(process.pid, signal.SIGKILL)
 
 
+@pytest.mark.slow  # two ccil runs in subprocesses, each starting Prefect
 def test_a_successful_run_ends_quietly_twice(tmp_path):
     """The second run is all cache hits: many events right before exit, once met by tracebacks of the
     embedded API's shutdown (``Error flushing 1 events``, ``CancelledError``) after the results.

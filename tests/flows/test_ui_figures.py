@@ -101,6 +101,7 @@ def _loaded_images(driver, page: str, expected: int, timeout: float = 120) -> li
         time.sleep(0.5)
 
 
+@pytest.mark.slow  # a Prefect server and headless Chromium
 def test_the_confusing_mdp_report_shows_its_figures_in_the_ui(prefect_server, tmp_path):
     from prefect.client.orchestration import get_client
     from prefect.settings import PREFECT_API_URL, temporary_settings

@@ -187,6 +187,7 @@ def test_snapshots_of_another_run_or_of_dqn_are_refused(trained, tmp_path):
         read_snapshot(garbage)
 
 
+@pytest.mark.slow  # PPO on Atari frames, trained and resumed: tens of seconds
 def test_an_atari_cnn_policy_resumes_from_its_checkpoint_and_from_a_snapshot(tmp_path):
     """The Atari shape, as `ccil expert train --env enduro` writes it: PPO CnnPolicy on 84x84x4 frames, SB3 checkpoints."""
     spec = get_spec("enduro")
