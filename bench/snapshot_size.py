@@ -24,8 +24,9 @@ import torch
 
 
 def trained_model():
-    from causalcore.envs import get_spec
-    from causalcore.experts import ATARI_PPO, make_training_env, new_model
+    from causalcore.data.expert_configs import ATARI_PPO
+    from causalcore.data.experts import make_training_env, new_model
+    from causalcore.envs.environments import get_spec
 
     spec = get_spec("enduro")
     venv = make_training_env(spec, ATARI_PPO, seed=0)

@@ -4,89 +4,78 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from pathlib import Path
 
 from flows.api_server import prefect_api
-from flows.cli import UsageError, _Parser, check_results_root, positive_int, positive_int_list
-from flows.runners import RUNNERS, check_task_runner
-
-# Stored rows carry their demonstrator; rows written before demonstrators could sample were greedy.
-# Read with it, so that the two protocols are never pooled.
-RECORDED = {"demonstrator": "greedy"}
+from flows.cli import (
+    CHECKPOINTS,
+    DEMONSTRATOR,
+    EXPERTS,
+    OUT,
+    START,
+    STUDY,
+    UsageError,
+    _Parser,
+    check_results_root,
+    positive_int,
+    positive_int_list,
+)
+from flows.report import RECORDED, print_diagnosis, print_expert_score, print_stored_interventions
+from flows.runners import check_task_runner
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    demo = sub.add_parser("demo", help="MountainCar: the diagnosis and the intervention study, on the embedded default (what `make demo` runs)")
-    _common(demo)
+    demo = sub.add_parser("demo", parents=STUDY, help="MountainCar: the diagnosis and the intervention study, on the embedded default (what `make demo` runs)")
     demo.set_defaults(handler=run_demo)
 
-    diag = sub.add_parser("diagnose", help="the diagnosis sweep (Fig 3.3) for one environment")
+    diag = sub.add_parser("diagnose", parents=[*STUDY, START, DEMONSTRATOR], help="the diagnosis sweep (Fig 3.3) for one environment")
     diag.add_argument("--env", default="mountaincar", help="mountaincar, hopper, pong, enduro, upndown or gym:ENV_ID")
     diag.add_argument("--sizes", type=positive_int_list, default=None, help="comma-separated dataset sizes (samples)")
     diag.add_argument("--seeds", type=int, default=None, help="number of seeds (default per environment)")
-    diag.add_argument("--start", choices=["standard", "wide"], default="standard", help="start-state distribution")
     diag.add_argument("--eval-episodes", type=positive_int, default=50, help="evaluation episodes per imitator")
     diag.add_argument("--bc-steps", type=positive_int, default=None, help="gradient steps of behavioural cloning")
-    diag.add_argument("--demonstrator", choices=["greedy", "sampled"], default=None,
-                      help="the expert's actions while recorded: greedy, or sampled from its Gaussian policy (default: hopper sampled, else greedy)")
-    _common(diag)
     diag.set_defaults(handler=run_diagnose)
 
     expert = sub.add_parser("expert", help="train or evaluate an expert")
     expert_sub = expert.add_subparsers(dest="expert_command", required=True, parser_class=_Parser)
-    train = expert_sub.add_parser("train", help="train an expert with the thesis's algorithm (resumes from checkpoints)")
+    train = expert_sub.add_parser("train", parents=[EXPERTS, CHECKPOINTS], help="train an expert with the thesis's algorithm (resumes from checkpoints)")
     train.add_argument("--env", required=True)
     train.add_argument("--algo", choices=["dqn", "ppo", "trpo", "sac"], default=None)
     train.add_argument("--steps", type=positive_int, default=None)
     train.add_argument("--seed", type=int, default=0)
     train.add_argument("--n-envs", type=positive_int, default=None, help="parallel environments (more on a big machine)")
     train.add_argument("--device", default="auto", help="torch device: auto, cpu, cuda")
-    train.add_argument("--experts", default=None, help="experts folder (default: experts/ of this checkout)")
-    train.add_argument("--checkpoints", default=None, help="checkpoint folder (default: checkpoints/ENV)")
     train.set_defaults(handler=run_expert_train)
     snapshot = expert_sub.add_parser(
-        "snapshot", help="write the newest checkpoint's policy, optimizer and step count to experts/ENV/resume.pt.xz (commit it; train resumes from it)"
+        "snapshot", parents=[EXPERTS, CHECKPOINTS], help="write the newest checkpoint's policy, optimizer and step count to experts/ENV/resume.pt.xz (commit it; train resumes from it)"
     )
     snapshot.add_argument("--env", required=True)
     snapshot.add_argument("--algo", choices=["ppo", "trpo"], default=None)
-    snapshot.add_argument("--experts", default=None, help="experts folder (default: experts/ of this checkout)")
-    snapshot.add_argument("--checkpoints", default=None, help="checkpoint folder (default: checkpoints/ENV)")
     snapshot.set_defaults(handler=run_expert_snapshot)
-    evaluate = expert_sub.add_parser("eval", help="evaluate a shipped expert (checksum verified first)")
+    evaluate = expert_sub.add_parser("eval", parents=[EXPERTS, START], help="evaluate a shipped expert (checksum verified first)")
     evaluate.add_argument("--env", required=True)
     evaluate.add_argument("--episodes", type=positive_int, default=None)
-    evaluate.add_argument("--start", choices=["standard", "wide"], default="standard")
-    evaluate.add_argument("--experts", default=None)
     evaluate.set_defaults(handler=run_expert_eval)
 
-    results = sub.add_parser("results", help="print the stored tables (mean ± standard error)")
+    results = sub.add_parser("results", parents=[OUT], help="print the stored tables (mean ± standard error)")
     results.add_argument("table", choices=["diagnosis", "interventions", "mdp"])
     results.add_argument("--env", default=None)
-    results.add_argument("--out", default=None, help="results root (default $CCIL_RESULTS or ./results)")
     results.set_defaults(handler=run_results)
 
 
-def _common(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--out", default=None, help="results root (default $CCIL_RESULTS or ./results)")
-    parser.add_argument("--task-runner", default="threads", help=f"one of: {RUNNERS}")
-    parser.add_argument("--experts", default=None, help="experts folder (default: experts/ of this checkout)")
-
-
 def _diagnosis_params(args, **overrides) -> dict:
-    from causalcore.demos import check_demonstrator
-    from causalcore.diagnosis import DiagnosisConfig
-    from causalcore.envs import get_spec
-    from causalcore.experts import verify_expert
-    from causalcore.paths import experts_dir, results_root
+    from causalcore.data.collection import check_demonstrator
+    from causalcore.data.experts import verify_expert
+    from causalcore.data.paths import experts_dir, results_root
+    from causalcore.envs.environments import get_spec
+    from causalcore.studies.diagnosis import DiagnosisConfig
 
     params = {**overrides}
     spec = get_spec(params["env"])
     if spec.state == "image" and params["start"] != "standard":
         raise UsageError(f"{spec.name}: Atari games start with random no-ops only; use --start standard")
-    if params["seeds"] <= 0:
-        raise UsageError(f"--seeds must be positive, got {params['seeds']}")
+    # Checked where the sweep's config is built (the flow builds the same one), before any flow starts.
     DiagnosisConfig(env=params["env"], sizes=tuple(params["sizes"]), seeds=params["seeds"], start=params["start"], n_eval_episodes=params["n_eval_episodes"])
     if params.get("demonstrator"):
         check_demonstrator(params["demonstrator"], spec.name)
@@ -107,7 +96,7 @@ def _run_diagnosis(args, params: dict) -> int:
         result = diagnosis_flow.with_options(task_runner=make_task_runner(args.task_runner))(**params)
     print_diagnosis(result["summary"], result["verdict"])
     print_expert_score(result["expert_score"])
-    from causalcore.paths import safe_name
+    from causalcore.data.paths import safe_name
 
     print(f"\nfigure: {result['figure']}\ntable:  {Path(params['out']) / 'diagnosis' / safe_name(params['env'])}")
     print(f"wall time: {time.perf_counter() - started:.1f} s")
@@ -116,7 +105,7 @@ def _run_diagnosis(args, params: dict) -> int:
 
 def run_demo(args) -> int:
     from flows.demo import DIAGNOSIS, demo_flow
-    from flows.intervention_commands import print_interventions
+    from flows.report import print_interventions
 
     check_task_runner(args.task_runner)
     params = _diagnosis_params(args, **DIAGNOSIS)
@@ -169,34 +158,16 @@ def run_diagnose(args) -> int:
     return _run_diagnosis(args, _diagnosis_params(args, **params))
 
 
-def print_diagnosis(summary, verdict) -> None:
-    w = max([12, *(len(e) + 2 for e in summary.env)])  # gym:ENV_ID names are long
-    print(f"\n{'env':<{w}}{'setting':<12}{'n_demos':>8}{'seeds':>6}  {'train loss':>15}  {'held-out loss':>15}  {'reward':>15}")
-    for r in summary.itertuples():
-        print(
-            f"{r.env:<{w}}{r.setting:<12}{int(r.n_demos):>8}{int(r.n_seeds):>6}  "
-            f"{r.train_loss_mean:>7.3g} ± {r.train_loss_se:<5.2g}  {r.test_loss_mean:>7.3g} ± {r.test_loss_se:<5.2g}  "
-            f"{r.reward_mean:>7.1f} ± {r.reward_se:<5.1f}"
-        )
-    if len(verdict):
-        print("\ncausal confusion (confounded reward more than 2 standard errors below original):")
-        for v in verdict.itertuples():
-            print(f"  n={int(v.n_demos):>6}: gap {v.reward_gap:6.1f} ± {v.gap_se:4.1f}  {'YES' if v.confused else 'no'}"
-                  f"{'' if v.test_loss_no_worse else '  (but its held-out loss is worse)'}")
 
 
-def print_expert_score(score) -> None:
-    """The expert's normalized score against a random policy; a weak expert gets a one-line warning (stderr)."""
-    print(f"\n{score.report()}")
-    if score.warning():
-        print(score.warning(), file=sys.stderr)
 
 
 def run_expert_train(args) -> int:
-    from causalcore.envs import get_spec
-    from causalcore.expert_score import score_expert
-    from causalcore.experts import expert_config, expert_folder, register_expert
-    from causalcore.paths import PROJECT_ROOT, experts_dir, safe_name
+    from causalcore.data.expert_configs import expert_config
+    from causalcore.data.expert_score import score_expert
+    from causalcore.data.experts import expert_folder, register_expert
+    from causalcore.data.paths import PROJECT_ROOT, experts_dir, safe_name
+    from causalcore.envs.environments import get_spec
     from tasks.experts import train_expert
 
     spec = get_spec(args.env)
@@ -219,10 +190,10 @@ def run_expert_train(args) -> int:
 
 
 def run_expert_snapshot(args) -> int:
-    from causalcore.envs import get_spec
-    from causalcore.experts import expert_folder, take_snapshot
-    from causalcore.paths import PROJECT_ROOT, experts_dir, safe_name
-    from causalcore.resume_snapshot import SNAPSHOT_FILE
+    from causalcore.data.experts import expert_folder, take_snapshot
+    from causalcore.data.paths import PROJECT_ROOT, experts_dir, safe_name
+    from causalcore.data.resume_snapshot import SNAPSHOT_FILE
+    from causalcore.envs.environments import get_spec
 
     spec = get_spec(args.env)
     checkpoints = Path(args.checkpoints) if args.checkpoints else PROJECT_ROOT / "checkpoints" / safe_name(spec.name)
@@ -234,9 +205,10 @@ def run_expert_snapshot(args) -> int:
 
 
 def run_expert_eval(args) -> int:
-    from causalcore.expert_score import random_policy_return, score_expert
-    from causalcore.experts import EXPERT_CONFIGS, evaluate_expert, load_expert
-    from causalcore.paths import experts_dir
+    from causalcore.data.expert_configs import EXPERT_CONFIGS
+    from causalcore.data.expert_score import random_policy_return, score_expert
+    from causalcore.data.experts import evaluate_expert, load_expert
+    from causalcore.data.paths import experts_dir
 
     expert = load_expert(args.env, experts_dir(args.experts))
     n = args.episodes or (EXPERT_CONFIGS[args.env].eval_episodes if args.env in EXPERT_CONFIGS else 30)
@@ -251,9 +223,9 @@ def run_expert_eval(args) -> int:
 
 
 def run_results(args) -> int:
-    from causalcore.diagnosis import confusion_verdict, diagnosis_summary
-    from causalcore.paths import results_root
-    from causalcore.tables import read_table
+    from causalcore.data.paths import results_root
+    from causalcore.data.tables import read_table
+    from causalcore.studies.diagnosis import confusion_verdict, diagnosis_summary
 
     # Only the interventions table writes (its unif- vs disc-intervention figures).
     root = check_results_root(results_root(args.out), must_exist=True, writable=args.table == "interventions")
@@ -270,45 +242,10 @@ def run_results(args) -> int:
             print_diagnosis(summary, confusion_verdict(summary))
         return 0
     if args.table == "mdp":
-        from flows.mdp_commands import print_mdp_results
+        from flows.report import print_mdp_results
 
         print_mdp_results(root)
         return 0
     return print_stored_interventions(root, args.env)
 
 
-def print_stored_interventions(root: Path, env: str | None) -> int:
-    """Reward per method and budget, mean ± standard error over seeds, from the stored rows."""
-    from causalcore.intervention_study import curves, paired_by_prior
-    from causalcore.paths import safe_name
-    from causalcore.plots import prior_figure, save_figure
-    from causalcore.tables import read_table
-    from flows.intervention import true_graph_text
-
-    # One study's seed can be stored by several runs (another expert, config or budget): the newest counts.
-    df = read_table("interventions", root / "interventions", extra={**RECORDED, "discovery": ""}, env=env,
-                    latest=("env", "method", "prior", "discovery", "n_demos", "seed", "demonstrator"))
-    if df.empty:
-        raise UsageError(f"no intervention rows under {root}; run `ccil intervene` first")
-    # Runs with different q(G) (likelihood weight, variant, sparsity) are different studies: never pooled.
-    df["prior"] = df.prior.where(df.discovery == "", df.prior + ":" + df.discovery)
-    refs = read_table("diagnosis", root / "references", extra=RECORDED, env=env, latest=("env", "setting", "start", "n_demos", "seed", "demonstrator"))
-    if df.attrs["stale_files"]:
-        print(f"(left out: {df.attrs['stale_files']} files of earlier runs of the same seeds)")
-    for (name, demonstrator, n_demos), part in df.groupby(["env", "demonstrator", "n_demos"]):
-        ref = refs[(refs.env == name) & (refs.demonstrator == demonstrator) & (refs.n_demos == n_demos)]
-        levels = {"expert": ref.expert_reward.mean()} if len(ref) else {}
-        levels.update({f"BC {s}": ref[ref.setting == s].reward.mean() for s in ("original", "confounded") if (ref.setting == s).any()})
-        print(f"\n{name} ({demonstrator} demonstrations, {n_demos} samples): {', '.join(f'{k} {v:.1f}' for k, v in levels.items())}")
-        width = max(9, part.prior.str.len().max() + 2)
-        print(f"{'method':<18}{'prior':<{width}}{'budget':>8}{'seeds':>6}  {'reward':>16}  true graph")
-        for r in curves(part, random=float("nan"), expert=float("nan")).itertuples():
-            print(f"{r.method:<18}{r.prior:<{width}}{r.budget:>8.0f}{int(r.n_seeds):>6}  {r.reward_mean:>8.1f} ± {r.reward_se:<5.1f}  {true_graph_text(r.true_graph):>6}")
-        for learned in sorted(set(part.prior) - {"uniform"}):
-            paired = paired_by_prior(part, learned)
-            if len(paired):  # unif- vs disc-intervention on the seeds both ran
-                fig = prior_figure(curves(paired, random=float("nan"), expert=float("nan")), levels, title=name)
-                label = learned.partition(":")[2]
-                path = save_figure(fig, root / "figures" / f"priors_{safe_name(name)}_{demonstrator}_n{n_demos}{'_' + label if label else ''}.png")
-                print(f"uniform vs {learned} prior on the same seeds: {path}")
-    return 0

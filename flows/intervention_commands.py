@@ -5,17 +5,25 @@ from __future__ import annotations
 import argparse
 import time
 
+from causalcore.studies.methods import methods_help
 from flows.api_server import prefect_api
-from flows.cli import UsageError, check_results_root, positive_float, positive_int
-from flows.runners import RUNNERS, check_task_runner
+from flows.cli import (
+    DEMONSTRATOR,
+    START,
+    STUDY,
+    UsageError,
+    check_results_root,
+    positive_float,
+    positive_int,
+)
+from flows.report import print_interventions
+from flows.runners import check_task_runner
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("intervene", help="targeted intervention on the confounded setting (thesis chapters 4-5)")
+    p = sub.add_parser("intervene", parents=[*STUDY, START, DEMONSTRATOR], help="targeted intervention on the confounded setting (thesis chapters 4-5)")
     p.add_argument("--env", default="mountaincar", help="mountaincar, hopper, pong, enduro, upndown or gym:ENV_ID")
-    p.add_argument("--method", default="all",
-                   help="policy-execution, expert-query, dagger, dropout, true-graph, gail, a comma list, or all (all but gail; "
-                        "Atari: policy-execution, expert-query, dropout)")
+    p.add_argument("--method", default="all", help=methods_help())
     p.add_argument("--budget", type=positive_int, default=None, help="episodes (policy execution) or expert queries (the others); with --method gail alone: GAIL's environment steps")
     p.add_argument("--gail-steps", type=positive_int, default=None, help="GAIL's budget of environment steps beside other methods (default: mountaincar 200000, hopper 1000000)")
     p.add_argument("--seeds", type=positive_int, default=5)
@@ -30,34 +38,27 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "independent Bernoullis show the collapse the thesis reports)")
     p.add_argument("--latent-dim", type=positive_int, default=None,
                    help="Atari: VAE latents that serve as the state variables (default 30; the thesis used 30 or 50)")
-    p.add_argument("--demonstrator", choices=["greedy", "sampled"], default=None,
-                   help="the expert's actions while recorded: greedy, or sampled from its Gaussian policy (default: hopper sampled, else greedy)")
     p.add_argument("--eval-episodes", type=positive_int, default=20)
-    p.add_argument("--start", choices=["standard", "wide"], default="standard")
-    p.add_argument("--out", default=None, help="results root (default $CCIL_RESULTS or ./results)")
-    p.add_argument("--experts", default=None)
-    p.add_argument("--task-runner", default="threads", help=f"one of: {RUNNERS}")
     p.set_defaults(handler=run_intervene)
 
 
 def parse_methods(text: str, image: bool = False) -> list[str]:
-    from causalcore.intervention_study import DEFAULT_METHODS, LATENT_METHODS, METHODS
+    from causalcore.studies.methods import DEFAULT_METHODS, LATENT_METHODS, METHODS
 
-    # "all" leaves GAIL out: thousands of episodes, CPU-minutes per seed and setting; name it to run it.
-    # On Atari it is what runs over VAE latents.
+    # "all" leaves out what the registry marks so (GAIL: CPU-minutes per seed and setting); on Atari it is what runs over VAE latents.
     everything = LATENT_METHODS if image else DEFAULT_METHODS
     methods = list(everything) if text == "all" else [m.strip() for m in text.split(",") if m.strip()]
     unknown = [m for m in methods if m not in METHODS]
     if unknown or not methods:
-        raise UsageError(f"unknown method {', '.join(unknown) or text!r}; expected {', '.join(METHODS)} or all (all but gail)")
+        raise UsageError(f"unknown method {', '.join(unknown) or text!r}; expected {', '.join(METHODS)} or all (all but {', '.join(sorted(set(METHODS) - set(DEFAULT_METHODS)))})")
     return methods
 
 
 def run_intervene(args) -> int:
-    from causalcore.demos import check_demonstrator
-    from causalcore.envs import get_spec
-    from causalcore.experts import verify_expert
-    from causalcore.paths import experts_dir, results_root
+    from causalcore.data.collection import check_demonstrator
+    from causalcore.data.experts import verify_expert
+    from causalcore.data.paths import experts_dir, results_root
+    from causalcore.envs.environments import get_spec
     from flows.runners import make_task_runner
 
     spec = get_spec(args.env)
@@ -103,20 +104,3 @@ def run_intervene(args) -> int:
     return 0
 
 
-def print_interventions(result: dict) -> None:
-    from flows.intervention import true_graph_text  # "—" over Atari latents and for DAgger, GAIL
-
-    levels = result["levels"]
-    print("\nreference levels: " + ", ".join(f"{k} {v:.1f}" for k, v in levels.items()))
-    print(f"\n{'method':<18}{'budget':>7}{'seeds':>6}  {'reward':>16}  {'normalized':>13}  true graph")
-    for r in result["curve"].itertuples():
-        print(f"{r.method:<18}{int(r.budget):>7}{int(r.n_seeds):>6}  {r.reward_mean:>8.1f} ± {r.reward_se:<5.1f}  "
-              f"{r.normalized_mean:>5.2f} ± {r.normalized_se:<4.2f}  {true_graph_text(r.true_graph):>7}")
-    print(f"\nbudget to reach 95% of original BC's normalized score ({result['target']:.2f}) with the true graph:")
-    for method, b in result["reach"].items():
-        unit = " environment steps" if method.startswith("gail") else ""
-        print(f"  {method:<18} {'not within the budget' if b != b else f'{int(b)}{unit}'}")
-    if result.get("discovery"):
-        print("\nvariational causal discovery (mean ± standard error over seeds):")
-        for line in result["discovery"]:
-            print(f"  {line}")

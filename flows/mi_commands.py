@@ -6,28 +6,33 @@ import argparse
 import time
 
 from flows.api_server import prefect_api
-from flows.cli import UsageError, check_results_root, positive_int
+from flows.cli import (
+    DEMONSTRATOR,
+    EXPERTS,
+    OUT,
+    START,
+    UsageError,
+    check_results_root,
+    positive_int,
+)
+from flows.report import print_mi_table
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    mi = sub.add_parser("mi", help="mutual information of each confounded state variable with the action (Table 4.1)")
+    mi = sub.add_parser("mi", parents=[OUT, EXPERTS, START, DEMONSTRATOR], help="mutual information of each confounded state variable with the action (Table 4.1)")
     mi.add_argument("--env", default="mountaincar", help="mountaincar, hopper or gym:ENV_ID (vector states)")
     mi.add_argument("--samples", type=positive_int, default=10_000, help="expert demonstrations (samples) to estimate from")
     mi.add_argument("--k", type=positive_int, default=3, help="nearest neighbours of the estimator")
     mi.add_argument("--seed", type=int, default=0, help="seed of the demonstration episodes")
-    mi.add_argument("--start", choices=["standard", "wide"], default="standard", help="start-state distribution")
-    mi.add_argument("--demonstrator", choices=["greedy", "sampled"], default=None,
-                    help="the expert's actions while recorded: greedy, or sampled from its Gaussian policy (default: hopper sampled, else greedy)")
-    mi.add_argument("--out", default=None, help="results root (default $CCIL_RESULTS or ./results)")
-    mi.add_argument("--experts", default=None, help="experts folder (default: experts/ of this checkout)")
     mi.set_defaults(handler=run_mi)
 
 
 def run_mi(args) -> int:
-    from causalcore.demos import check_demonstrator, default_demonstrator
-    from causalcore.envs import get_spec
-    from causalcore.experts import verify_expert
-    from causalcore.paths import experts_dir, results_root
+    from causalcore.data.collection import check_demonstrator
+    from causalcore.data.experts import verify_expert
+    from causalcore.data.paths import experts_dir, results_root
+    from causalcore.envs.environments import get_spec
+    from causalcore.studies.defaults import default_demonstrator
 
     spec = get_spec(args.env)
     if spec.state == "image":
@@ -47,22 +52,9 @@ def run_mi(args) -> int:
             out=str(root), experts=str(experts_dir(args.experts)), demonstrator=demonstrator,
         )
     print(f"\n{spec.name}, {demonstrator} demonstrations ({args.samples} samples, k = {args.k}):")
-    print_table(spec.name, rows)
+    print_mi_table(spec.name, rows)
     print(f"\ntable:  {mi_table_path(root, spec.name, demonstrator)}")
     print(f"wall time: {time.perf_counter() - started:.1f} s")
     return 0
 
 
-def print_table(env: str, rows: list[dict]) -> None:
-    from causalcore.mutual_information import THESIS_TABLE_4_1
-
-    thesis = env == "mountaincar"
-    header = f"\n{'variable':<16}{'cause':<8}{'I(X;A) bits':>13}{'I(X;A|S_t-1,A_t-1) bits':>26}"
-    print(header + (f"{'thesis I(X;A)':>16}{'thesis cond.':>14}" if thesis else ""))
-    for r in rows:
-        mi, cmi = (round(v, 3) + 0.0 for v in (r["mi"], r["conditional_mi"]))  # + 0.0: no "-0.000"
-        line = f"{r['variable']:<16}{'yes' if r['is_cause'] else 'no':<8}{mi:>13.3f}{cmi:>26.3f}"
-        if thesis and r["variable"] in THESIS_TABLE_4_1:
-            thesis_mi, thesis_cmi = THESIS_TABLE_4_1[r["variable"]]
-            line += f"{thesis_mi:>16.3f}{thesis_cmi:>14.3f}"
-        print(line)

@@ -16,12 +16,13 @@ from prefect.artifacts import (
     update_progress_artifact,
 )
 
-from causalcore.demos import check_demonstrator, default_demonstrator
-from causalcore.mutual_information import THESIS_TABLE_4_1
-from causalcore.paths import experts_dir as default_experts_dir
-from causalcore.paths import safe_name
-from causalcore.plots import mutual_information_figure, save_figure
-from causalcore.tables import read_parquet
+from causalcore.data.collection import check_demonstrator
+from causalcore.data.paths import experts_dir as default_experts_dir
+from causalcore.data.paths import safe_name
+from causalcore.data.tables import read_parquet
+from causalcore.plots.figures import mutual_information_figure, save_figure
+from causalcore.representation.mutual_information import THESIS_TABLE_4_1
+from causalcore.studies.defaults import default_demonstrator
 from flows.shared import artifact_key, demos_path, expert_sha, figure_markdown, recorded_suffix
 from tasks.cache import under
 from tasks.demos import generate_demos

@@ -31,32 +31,47 @@ SNAPSHOT: dict[str, bytes] = {
     ".".join(["causalcore", *path.relative_to(LIBRARY).with_suffix("").parts]).removesuffix(".__init__"): path.read_bytes()
     for path in sorted(LIBRARY.rglob("*.py"))
 }
+PACKAGES = {".".join(["causalcore", *path.parent.relative_to(LIBRARY).parts]) for path in LIBRARY.rglob("__init__.py")}
 
 
-def _imported_modules(source: bytes) -> set[str]:
+def _imported_modules(source: bytes, package: str = "") -> set[str]:
     """The causalcore modules a source imports anywhere (function-level imports included), by name.
 
     Read from the compiled bytecode, not ``ast.parse``: the AST constructor of CPython 3.11
     keeps its recursion count per interpreter, so parses on concurrent threads fail at random
     ("AST constructor recursion depth mismatch"); compiling keeps no such shared state.
+    ``package`` resolves relative imports (``from .graphs import ...`` inside ``causalcore.search``).
+    Importing ``causalcore.search.graphs`` runs the ``__init__`` of ``causalcore`` and of
+    ``causalcore.search`` too: those count as well.
     """
     found = set()
     todo = [compile(source, "<imports>", "exec", dont_inherit=True)]
     while todo:
         code = todo.pop()
         todo.extend(const for const in code.co_consts if isinstance(const, types.CodeType))
-        module = None
+        module, loaded = None, []
         for instruction in dis.get_instructions(code):
-            if instruction.opname == "IMPORT_NAME":  # `import a.b`, `from a.b import c`
+            if instruction.opname == "IMPORT_NAME":  # `import a.b`, `from a.b import c`; level is the const loaded two before
+                level = loaded[-2] if len(loaded) >= 2 and isinstance(loaded[-2], int) else 0
                 module = instruction.argval
+                if level:
+                    parts = package.split(".")[: len(package.split(".")) - level + 1]
+                    module = ".".join(parts + ([module] if module else []))
                 found.add(module)
-            elif instruction.opname == "IMPORT_FROM" and module:  # `from causalcore import experts`
+            elif instruction.opname == "IMPORT_FROM" and module:  # `from causalcore.search import graphs`
                 found.add(f"{module}.{instruction.argval}")
+            if instruction.opname == "LOAD_CONST":
+                loaded.append(instruction.argval)
+    found |= {".".join(name.split(".")[:i]) for name in found for i in range(1, name.count(".") + 1)}
     return found & SNAPSHOT.keys()
 
 
+def _package_of(name: str) -> str:
+    return name if name in PACKAGES else name.rpartition(".")[0]
+
+
 # The library's own import graph, built once, on import: a key only looks it up.
-IMPORTS: dict[str, frozenset[str]] = {name: frozenset(_imported_modules(source)) for name, source in SNAPSHOT.items()}
+IMPORTS: dict[str, frozenset[str]] = {name: frozenset(_imported_modules(source, _package_of(name))) for name, source in SNAPSHOT.items()}
 
 
 @functools.cache

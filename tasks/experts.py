@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from prefect import task
 
-from causalcore import experts as core
-from causalcore.expert_score import random_policy_return
+from causalcore.data import experts as core
+from causalcore.data.expert_score import random_policy_return
 from tasks.cache import CACHED
 from tasks.progress import progress_bar
 

@@ -7,23 +7,20 @@ from pathlib import Path
 import pyarrow as pa
 from prefect import task
 
-from causalcore import intervention_study as study
-from causalcore.bc import BCConfig, train_bc
-from causalcore.data import load_demos
-from causalcore.diagnosis import n_action_outputs
-from causalcore.discovery import (
-    DiscoveryConfig,
-    discovery_label,
-    graph_mass,
-    load_discovery,
-    save_discovery,
-)
-from causalcore.discovery import fit_discovery as fit_variational_discovery
-from causalcore.envs import state_dims, true_graph
-from causalcore.experts import load_expert
-from causalcore.latents import LatentAtari, latent_states
-from causalcore.policy import load_policy, save_policy
-from causalcore.tables import write_rows
+from causalcore.data.demonstrations import load_demos
+from causalcore.data.experts import load_expert
+from causalcore.data.tables import write_rows
+from causalcore.envs.environments import state_dims, true_graph
+from causalcore.imitation.bc import BCConfig, train_bc
+from causalcore.imitation.serialize import load_policy, save_policy
+from causalcore.representation.latents import LatentAtari, latent_states
+from causalcore.search.discovery import DiscoveryConfig, discovery_label
+from causalcore.search.discovery import fit_discovery as fit_variational_discovery
+from causalcore.search.discovery_serialize import load_discovery, save_discovery
+from causalcore.search.graph_mass import graph_mass
+from causalcore.studies import curves, methods
+from causalcore.studies import interventions as study
+from causalcore.studies.diagnosis import n_action_outputs
 from tasks.cache import CACHED, cached
 
 
@@ -99,8 +96,8 @@ def intervention_rows(
     """
     latents = None
     if vae is not None:
-        from causalcore.atari import MAX_EPISODE_STEPS
-        from causalcore.vae import load_vae
+        from causalcore.envs.atari import MAX_EPISODE_STEPS
+        from causalcore.representation.vae_serialize import load_vae
 
         latents = LatentAtari(env, load_vae(vae["vae_path"]), max_steps=budget.get("max_steps", MAX_EPISODE_STEPS))
     ctx = study.StudyContext(
@@ -109,27 +106,14 @@ def intervention_rows(
     model = load_policy(policy["model_path"])
     discovery = load_discovery(policy["discovery_path"]) if prior == "disc" else None
     q = None if discovery is None else discovery.distribution
-    if method == "policy-execution":
-        rows = study.policy_execution_rows(ctx, model, budget["episodes"], q=q)
-    elif method == "expert-query":
-        expert = load_expert(env, experts_dir)
-        rows = study.expert_query_rows(
-            ctx, model, expert.act, budget["query_counts"], n_mix_episodes=budget["mix_episodes"], q=q,
-            nll_scale=1.0 if discovery is None else discovery.nll_scale(),
-        )
-    elif method == "dagger":
-        expert = load_expert(env, experts_dir)
-        demos = load_demos(train_path, max_rows=n_demos)
-        rows = study.dagger_rows(
-            ctx, demos.states("confounded"), demos.action, expert.act, discrete=demos.discrete,
-            n_actions=n_action_outputs(demos, env), bc=BCConfig(**bc), max_queries=budget["dagger_queries"], rounds=budget["dagger_rounds"],
-        )
-    elif method == "dropout":
-        rows = study.dropout_rows(ctx, model)
-    elif method == "true-graph":
-        rows = study.true_graph_rows(ctx, model)
-    else:
-        raise ValueError(f"unknown method {method!r}; expected one of {', '.join(study.METHODS)}")
+    spec = methods.method(method)
+    demos = load_demos(train_path, max_rows=n_demos) if spec.needs_demos else None
+    inputs = methods.MethodInputs(
+        model=model, budget=budget, bc=BCConfig(**bc), q=q, nll_scale=1.0 if discovery is None else discovery.nll_scale(),
+        expert_act=load_expert(env, experts_dir).act if spec.needs_expert else None,
+        demos=demos, n_actions=0 if demos is None else n_action_outputs(demos, env),
+    )
+    rows = methods.method_rows(method, ctx, inputs)
     # Beside the schema: how the demonstrations were recorded, and which q(G) a disc run used ("" for uniform).
     learned = "" if discovery is None else discovery_label(policy["variant"], policy["likelihood_weight"], policy["sparsity"])
     rows = [{**row, "demonstrator": demonstrator, "discovery": learned} for row in rows]
@@ -140,4 +124,4 @@ def intervention_rows(
 @task(name="random-return", task_run_name="random-{env}-seed{seed}", **CACHED)
 def random_return(env: str, n_episodes: int, seed: int, start: str, max_steps: int | None = None) -> float:
     """R_random; ``max_steps`` caps Atari games (None: full games)."""
-    return study.random_return(env, n_episodes, seed, start, max_steps=max_steps)
+    return curves.random_return(env, n_episodes, seed, start, max_steps=max_steps)

@@ -5,21 +5,12 @@ import shutil
 
 import pytest
 
-from causalcore.paths import experts_dir
+from causalcore.data.paths import experts_dir
 from flows.cli import main
 
 
-def _one_line_error(capsys, argv, match):
-    code = main(argv)
-    err = capsys.readouterr().err.strip()
-    assert code == 2, err
-    assert len(err.splitlines()) == 1, err
-    assert match in err, err
-    return err
-
-
-def test_unknown_environment_names_the_known_ones(capsys, tmp_path):
-    err = _one_line_error(capsys, ["diagnose", "--env", "nosuch", "--out", str(tmp_path / "r")], "unknown environment 'nosuch'")
+def test_unknown_environment_names_the_known_ones(one_line_error, tmp_path):
+    err = one_line_error(["diagnose", "--env", "nosuch", "--out", str(tmp_path / "r")], "unknown environment 'nosuch'")
     assert "mountaincar" in err and "hopper" in err
     assert not (tmp_path / "r").exists()
 
@@ -29,46 +20,42 @@ def test_unknown_environment_names_the_known_ones(capsys, tmp_path):
     [
         (["diagnose", "--sizes", "0"], "sizes must be positive"),
         (["diagnose", "--sizes", "abc"], "comma-separated positive integers"),
-        (["diagnose", "--seeds", "-1"], "--seeds must be positive"),
-        (["diagnose", "--task-runner", "spark"], "unknown task runner 'spark'"),
+        (["diagnose", "--seeds", "-1"], "the number of seeds must be positive"),
         (["diagnose", "--demonstrator", "noisy"], "invalid choice: 'noisy'"),
         (["diagnose", "--env", "mountaincar", "--demonstrator", "sampled"], "needs an expert with a Gaussian policy"),
     ],
 )
-def test_bad_numbers_are_refused(capsys, tmp_path, argv, match):
-    _one_line_error(capsys, argv + ["--out", str(tmp_path / "r")], match)
+def test_bad_numbers_are_refused(one_line_error, tmp_path, argv, match):
+    one_line_error(argv + ["--out", str(tmp_path / "r")], match)
     assert not (tmp_path / "r").exists()
 
 
-def test_checksum_mismatch_is_refused(capsys, tmp_path):
+def test_checksum_mismatch_is_refused(one_line_error, tmp_path):
     bad = tmp_path / "experts"
     shutil.copytree(experts_dir(), bad, ignore=shutil.ignore_patterns("hopper", "pong", "enduro", "upndown"))
     model = bad / "mountaincar" / "model.zip"
     model.write_bytes(model.read_bytes()[:-10] + b"0123456789")
-    _one_line_error(capsys, ["diagnose", "--experts", str(bad), "--out", str(tmp_path / "r")], "checksum mismatch")
+    one_line_error(["diagnose", "--experts", str(bad), "--out", str(tmp_path / "r")], "checksum mismatch")
     assert not (tmp_path / "r").exists()
 
 
-def test_truncated_results_file_is_refused(capsys, tmp_path):
+def test_truncated_results_file_is_refused(one_line_error, tmp_path):
     root = tmp_path / "r" / "diagnosis" / "mountaincar"
     root.mkdir(parents=True)
     (root / "broken.parquet").write_bytes(b"PAR1 not really")
-    _one_line_error(capsys, ["diagnose", "--out", str(tmp_path / "r")], "not a readable Parquet file")
-    _one_line_error(capsys, ["results", "diagnosis", "--out", str(tmp_path / "r")], "not a readable Parquet file")
+    one_line_error(["diagnose", "--out", str(tmp_path / "r")], "not a readable Parquet file")
+    one_line_error(["results", "diagnosis", "--out", str(tmp_path / "r")], "not a readable Parquet file")
 
-
-def test_results_of_a_missing_root(capsys, tmp_path):
-    _one_line_error(capsys, ["results", "diagnosis", "--out", str(tmp_path / "none")], "does not exist")
 
 
 @pytest.mark.parametrize("env", ["pong", "enduro", "upndown"])
-def test_atari_interventions_need_an_expert(capsys, tmp_path, env):
+def test_atari_interventions_need_an_expert(one_line_error, tmp_path, env):
     """Interventions over VAE latents start from the game's expert demonstrations: none trained, one line."""
     empty = tmp_path / "experts"
     empty.mkdir()
     argv = ["intervene", "--env", env, "--method", "policy-execution,expert-query,dropout", "--latent-dim", "30",
             "--experts", str(empty), "--out", str(tmp_path / "r")]
-    _one_line_error(capsys, argv, f"no expert for '{env}'")
+    one_line_error(argv, f"no expert for '{env}'")
     assert not (tmp_path / "r").exists()
 
 
@@ -82,15 +69,15 @@ def test_atari_interventions_need_an_expert(capsys, tmp_path, env):
         (["--env", "mountaincar", "--demonstrator", "sampled"], "needs an expert with a Gaussian policy"),
     ],
 )
-def test_latent_interventions_refuse_what_they_cannot_run(capsys, tmp_path, argv, match):
-    _one_line_error(capsys, ["intervene", *argv, "--out", str(tmp_path / "r")], match)
+def test_latent_interventions_refuse_what_they_cannot_run(one_line_error, tmp_path, argv, match):
+    one_line_error(["intervene", *argv, "--out", str(tmp_path / "r")], match)
     assert not (tmp_path / "r").exists()
 
 
 def test_stored_interventions_of_two_demonstrators_are_printed_apart(capsys, tmp_path):
     import pyarrow as pa
 
-    from causalcore.tables import write_rows
+    from causalcore.data.tables import write_rows
 
     def rows(demonstrator, reward):
         return [dict(env="hopper", method="dropout", prior="uniform", seed=seed, n_demos=100, n_episodes=0, n_queries=0,
@@ -110,7 +97,7 @@ def test_stored_interventions_of_two_demonstrators_are_printed_apart(capsys, tmp
 
 
 def test_stored_searches_under_both_priors_get_a_figure_on_their_common_seeds(capsys, tmp_path):
-    from causalcore.tables import write_rows
+    from causalcore.data.tables import write_rows
 
     def rows(prior, seeds):
         return [dict(env="mountaincar", method="policy-execution", prior=prior, seed=seed, n_demos=100, n_episodes=e, n_queries=0,
@@ -138,7 +125,7 @@ def test_stored_searches_under_both_priors_get_a_figure_on_their_common_seeds(ca
 
 
 def test_stored_diagnoses_of_two_start_distributions_are_printed_apart(capsys, tmp_path):
-    from causalcore.tables import write_rows
+    from causalcore.data.tables import write_rows
 
     def rows(start, reward):
         return [dict(env="mountaincar", setting=setting, n_demos=100, seed=seed, train_loss=0.1, test_loss=0.2, reward=reward + seed,
@@ -185,7 +172,7 @@ def _read_only_folder(tmp_path):
 
 @pytest.mark.parametrize("argv", WRITING_COMMANDS, ids=lambda a: a[0] + ("-" + a[1] if a[0] == "results" else ""))
 @pytest.mark.parametrize("kind", ["file", "read-only folder"])
-def test_a_bad_out_is_one_line_before_any_flow_starts(prefect_harness, capsys, tmp_path, monkeypatch, argv, kind):
+def test_a_bad_out_is_one_line_before_any_flow_starts(one_line_error, prefect_harness, capsys, tmp_path, monkeypatch, argv, kind):
     if kind == "file":
         out = tmp_path / "results.txt"
         out.write_text("not a folder")
@@ -197,16 +184,16 @@ def test_a_bad_out_is_one_line_before_any_flow_starts(prefect_harness, capsys, t
     monkeypatch.setattr("prefect.flows.Flow.__call__", lambda self, *a, **k: started.append(self.name))
     monkeypatch.setattr("prefect.serve", lambda *deployments, **k: started.append("serve"))
     try:
-        _one_line_error(capsys, [*argv, "--out", str(out)], match)
+        one_line_error([*argv, "--out", str(out)], match)
     finally:
         if kind != "file" and str(out) != "/proc/sys":
             out.chmod(0o755)
     assert not started, f"{started} started"
 
 
-def test_a_file_inside_the_out_path_is_named(capsys, tmp_path):
+def test_a_file_inside_the_out_path_is_named(one_line_error, tmp_path):
     (tmp_path / "plain").write_text("")
-    _one_line_error(capsys, ["mdp", "--resolution", "3", "--out", str(tmp_path / "plain" / "results")], "is a file, not a directory")
+    one_line_error(["mdp", "--resolution", "3", "--out", str(tmp_path / "plain" / "results")], "is a file, not a directory")
 
 
 def test_the_interventions_report_command_parses_back_to_the_run():

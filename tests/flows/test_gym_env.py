@@ -6,8 +6,8 @@ a filesystem-safe name; the manifest is keyed by the name the user typed.
 
 import json
 
-from causalcore.experts import expert_folder, load_expert, verify_expert
-from causalcore.tables import read_table
+from causalcore.data.experts import expert_folder, load_expert, verify_expert
+from causalcore.data.tables import read_table
 from flows.cli import main
 
 ENV = "gym:CartPole-v1"
@@ -50,7 +50,7 @@ def _planted_untrained_expert(experts) -> None:
     """An untrained DQN for CartPole, registered with its checksum as a shipped expert would be."""
     from stable_baselines3 import DQN
 
-    from causalcore.experts import register_expert, sha256
+    from causalcore.data.experts import register_expert, sha256
 
     folder = expert_folder(experts, ENV)
     folder.mkdir(parents=True)
@@ -79,7 +79,7 @@ def test_expert_eval_of_the_shipped_mountaincar_expert_needs_no_warning(capsys):
 def test_expert_snapshot_writes_the_newest_checkpoint_and_refuses_what_it_cannot_hold(tmp_path, capsys):
     from stable_baselines3 import PPO
 
-    from causalcore.resume_snapshot import read_snapshot
+    from causalcore.data.resume_snapshot import read_snapshot
 
     checkpoints, experts = tmp_path / "ckpt", tmp_path / "experts"
     checkpoints.mkdir()

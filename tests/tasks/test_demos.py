@@ -4,8 +4,8 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from causalcore.experts import read_manifest
-from causalcore.paths import experts_dir
+from causalcore.data.experts import read_manifest
+from causalcore.data.paths import experts_dir
 from tasks.demos import generate_demos
 
 
