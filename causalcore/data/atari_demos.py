@@ -2,6 +2,9 @@
 
 Both settings share the file: the confounded state is drawn from it per batch
 (``causalcore.envs.atari.imitator_states``), so their comparison is paired.
+Beside each state, column ``ram`` holds the emulator's 128 bytes of RAM at the
+step whose frame is the state's newest (``ale.getRAM()``): the ground truth of
+the representation probes (``causalcore.envs.atari_ram``), read by ``load_ram``.
 """
 
 from __future__ import annotations
@@ -10,11 +13,13 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 import pyarrow.parquet as pq
 
 from causalcore.data import seeds
 from causalcore.data.atomic import atomic_path
-from causalcore.data.demonstrations import Demonstrations, demo_schema
+from causalcore.data.demonstrations import Demonstrations, demo_schema, iter_demo_batches, read_parquet_metadata
+from causalcore.data.tables import ResultsError
 from causalcore.envs.atari import (
     MAX_EPISODE_STEPS,
     STATE_SHAPE,
@@ -22,19 +27,22 @@ from causalcore.envs.atari import (
     check_start,
     pair_frames,
 )
+from causalcore.envs.atari_ram import RAM_SIZE
 from causalcore.envs.atari_rollout import EpisodeTrace, _drive, _Slot
+
+RAM_TYPE = pa.list_(pa.uint8(), RAM_SIZE)
 
 
 def frame_demo_schema():
-    """The demonstration schema for frames: uint8 obs [2, 32, 32], one discrete previous action."""
-    schema = demo_schema(STATE_SHAPE, np.uint8, 1, True)
-    note = b"state t = (frame[t-1], frame[t]), state 0 = (frame[0], frame[0]); no digit drawn"
+    """The demonstration schema for frames: uint8 obs [2, 32, 32], one discrete previous action, uint8 ram [128]."""
+    schema = demo_schema(STATE_SHAPE, np.uint8, 1, True).append(pa.field("ram", RAM_TYPE))
+    note = b"state t = (frame[t-1], frame[t]), state 0 = (frame[0], frame[0]); no digit drawn; ram at frame[t]"
     return schema.with_metadata({**schema.metadata, b"frames": note})
 
 
-def _episode_demos(trace: EpisodeTrace, rows: int) -> Demonstrations:
+def _episode_table(trace: EpisodeTrace, rows: int, schema: pa.Schema) -> pa.Table:
     t = min(rows, len(trace.action))
-    return Demonstrations(
+    demos = Demonstrations(
         episode=np.full(t, trace.episode, dtype=np.int32),
         step=np.arange(t, dtype=np.int32),
         obs=pair_frames(trace.frames[:t]),  # [t, 2, 32, 32]
@@ -42,6 +50,27 @@ def _episode_demos(trace: EpisodeTrace, rows: int) -> Demonstrations:
         action=trace.action[:t],
         reward=trace.reward[:t],
     )
+    ram = pa.FixedSizeListArray.from_arrays(pa.array(trace.ram[:t].reshape(-1), type=pa.uint8()), RAM_SIZE)  # [t, 128]
+    return demos.to_arrow().append_column(schema.field("ram"), ram).replace_schema_metadata(schema.metadata)
+
+
+def load_ram(path: str | Path, max_rows: int | None = None) -> np.ndarray:
+    """The RAM beside each state of an Atari demonstration file, in row order: uint8 [n, 128]."""
+    meta = read_parquet_metadata(path)
+    if "ram" not in meta.schema.to_arrow_schema().names:
+        raise ResultsError(f"{path}: no RAM recorded beside its frames (written before RAM was); delete it and rerun")
+    n = meta.num_rows if max_rows is None else max_rows
+    if n > meta.num_rows:
+        raise ValueError(f"{path}: asked for {n} RAM rows, only {meta.num_rows} exist")
+    out = np.empty((n, RAM_SIZE), np.uint8)
+    read = 0
+    for batch in iter_demo_batches(path, columns=["ram"]):
+        take = min(batch.num_rows, n - read)
+        out[read : read + take] = batch.column(0).flatten().to_numpy(zero_copy_only=False)[: take * RAM_SIZE].reshape(take, RAM_SIZE)
+        read += take
+        if read >= n:
+            break
+    return out
 
 
 def write_atari_demos(
@@ -92,11 +121,11 @@ def write_atari_demos(
             def finish(slot: _Slot, trace: EpisodeTrace | None) -> bool:
                 nonlocal written
                 lengths.append(slot.length)
-                part = _episode_demos(trace, n_samples - written)
-                writer.write_table(part.to_arrow().replace_schema_metadata(schema.metadata))
-                written += len(part)
+                part = _episode_table(trace, n_samples - written, schema)
+                writer.write_table(part)
+                written += part.num_rows
                 if progress is not None:
-                    progress(len(part))
+                    progress(part.num_rows)
                 return written >= n_samples
 
             n_slots = max(1, min(max_parallel, -(-n_samples // samples_per_game)))

@@ -177,7 +177,7 @@ def _load_frames(path: str | Path, max_rows: int | None, batch_rows: int = 4096)
         raise ValueError(f"{path}: asked for {n} demonstrations, only {meta.num_rows} exist")
     out: dict[str, np.ndarray] | None = None
     read = 0
-    for batch in iter_demo_batches(path, batch_rows=batch_rows):
+    for batch in iter_demo_batches(path, batch_rows=batch_rows, columns=list(_FIELDS)):  # not the RAM beside Atari frames
         take = min(batch.num_rows, n - read)
         part = Demonstrations.from_arrow(pa.Table.from_batches([batch.slice(0, take)]))
         if out is None:  # shapes and dtypes from the first chunk, storage for all n rows
@@ -192,12 +192,12 @@ def _load_frames(path: str | Path, max_rows: int | None, batch_rows: int = 4096)
     return Demonstrations(**out)
 
 
-def iter_demo_batches(path: str | Path, batch_rows: int = 65536) -> Iterator[pa.RecordBatch]:
-    """Stream a demonstration file in record batches (never the whole file at once)."""
+def iter_demo_batches(path: str | Path, batch_rows: int = 65536, columns: list[str] | None = None) -> Iterator[pa.RecordBatch]:
+    """Stream a demonstration file in record batches (never the whole file at once); ``columns``: only those."""
     read_parquet_metadata(path)
     # pre_buffer (pyarrow's default) would hold the whole compressed file in memory while iterating.
     file = pq.ParquetFile(path, pre_buffer=False)
-    yield from file.iter_batches(batch_size=batch_rows)
+    yield from file.iter_batches(batch_size=batch_rows, columns=columns)
 
 
 def read_parquet_metadata(path: str | Path) -> pq.FileMetaData:

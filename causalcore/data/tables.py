@@ -106,6 +106,25 @@ SCHEMAS: dict[str, pa.Schema] = {
             ("conditional_mi", pa.float64()),
         ]
     ),
+    # What a representation's latents hold (causalcore.representation.probes): one row per object coordinate
+    # (r2: held-out R²) and per previous-action probe (r2: held-out accuracy; latent -1 = all latents).
+    "probes": pa.schema(
+        [
+            ("env", pa.string()),
+            ("representation", pa.string()),
+            ("target", pa.string()),
+            ("r2", pa.float64()),
+            ("seed", pa.int64()),
+            ("resolution", pa.string()),
+            ("setting", pa.string()),
+            ("metric", pa.string()),
+            ("latent", pa.int64()),
+            ("chance", pa.float64()),
+            ("top3_share", pa.float64()),
+            ("n_train", pa.int64()),
+            ("n_test", pa.int64()),
+        ]
+    ),
 }
 
 

@@ -51,7 +51,8 @@ class _Slot:
     prev_action: int = 0
     ret: float = 0.0
     length: int = 0
-    trace: tuple[list, list, list, list] | None = None  # frames, prev actions, actions, rewards
+    ram: np.ndarray | None = None  # uint8 [128], the emulator's RAM when ``current`` was shown (recording only)
+    trace: tuple[list, list, list, list, list] | None = None  # frames, prev actions, actions, rewards, RAM
 
     def reset(self, episode: int, seed: int, reset_action: int, record: bool) -> None:
         obs, _ = self.env.reset(seed=episode_seed(seed, episode))
@@ -60,7 +61,11 @@ class _Slot:
         self.stack[-1] = obs[..., 0]
         self.current = downsample(obs)
         self.previous = self.current  # no earlier frame: the first frame twice
-        self.trace = ([], [], [], []) if record else None
+        self.trace = ([], [], [], [], []) if record else None
+        self.ram = self._read_ram() if record else None
+
+    def _read_ram(self) -> np.ndarray:
+        return self.env.unwrapped.ale.getRAM().copy()  # [128]; the emulator reuses its buffer
 
     def step(self, action: int) -> bool:
         """Play one agent step (4 emulator frames); True when the game is over."""
@@ -68,6 +73,7 @@ class _Slot:
             self.trace[0].append(self.current)
             self.trace[1].append(self.prev_action)
             self.trace[2].append(action)
+            self.trace[4].append(self.ram)
         obs, reward, terminated, truncated, _ = self.env.step(action)
         self.ret += float(reward)
         self.length += 1
@@ -77,16 +83,19 @@ class _Slot:
         self.stack[-1] = obs[..., 0]
         self.previous, self.current = self.current, downsample(obs)
         self.prev_action = action
+        if self.trace is not None:
+            self.ram = self._read_ram()  # after the frame skip: the RAM of the last emulator frame of ``current``
         return bool(terminated or truncated)
 
     def recorded(self) -> EpisodeTrace:
-        frames, prevs, actions, rewards = self.trace
+        frames, prevs, actions, rewards, ram = self.trace
         return EpisodeTrace(
             self.episode,
             np.stack(frames),  # [T, 32, 32]
             np.asarray(prevs, dtype=np.int64),
             np.asarray(actions, dtype=np.int64),
             np.asarray(rewards, dtype=np.float32),
+            np.stack(ram),  # [T, 128]
         )
 
 
@@ -99,6 +108,7 @@ class EpisodeTrace:
     prev_action: np.ndarray  # int64 [T]
     action: np.ndarray  # int64 [T]
     reward: np.ndarray  # float32 [T]
+    ram: np.ndarray  # uint8 [T, 128], the emulator's RAM at frame t (``causalcore.envs.atari_ram`` reads it)
 
 
 NextEpisode = Callable[[list[_Slot]], "int | None"]  # running games -> index of the next game, or None
