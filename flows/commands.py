@@ -52,7 +52,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     evaluate.set_defaults(handler=run_expert_eval)
 
     results = sub.add_parser("results", help="print the stored tables (mean ± standard error)")
-    results.add_argument("table", choices=["diagnosis", "interventions", "mdp"])
+    results.add_argument("table", choices=["diagnosis", "interventions", "mdp", "probes"])
     results.add_argument("--env", default=None)
     results.add_argument("--out", default=None, help="results root (default $CCIL_RESULTS or ./results)")
     results.set_defaults(handler=run_results)
@@ -230,6 +230,10 @@ def run_results(args) -> int:
 
         print_mdp_results(root)
         return 0
+    if args.table == "probes":
+        from flows.probe_commands import print_stored_probes
+
+        return print_stored_probes(root, args.env)
     return print_stored_interventions(root, args.env)
 
 

@@ -34,6 +34,7 @@ from causalcore.envs.atari import MAX_EPISODE_STEPS
 from causalcore.envs.environments import get_spec, true_graph
 from causalcore.imitation.bc import bc_config
 from causalcore.plots.figures import discovery_figure, intervention_figure, save_figure
+from causalcore.representation.probes import summary_text
 from causalcore.representation.vae_training import VAEConfig
 from causalcore.search.discovery import discovery_config
 from causalcore.search.graphs import to_bits
@@ -47,6 +48,7 @@ from tasks.cache import short_hash, under
 from tasks.demos import generate_demos
 from tasks.experts import evaluate_expert, verify_expert
 from tasks.interventions import fit_discovery, intervention_rows, random_return, train_graph_policy
+from tasks.probes import probe_vae
 from tasks.vae import encode_demos, fit_vae, vae_figures
 
 HELD_OUT_SEED = seeds.HELD_OUT
@@ -137,7 +139,7 @@ def intervention_flow(
     demos_task, expert_eval_task, clone_task, policy_task, rows_task, random_task, discovery_task = under(
         root, generate_demos, evaluate_expert, clone_and_score_task, train_graph_policy, intervention_rows, random_return, fit_discovery
     )
-    vae_task, vae_figures_task, encode_task = under(root, fit_vae, vae_figures, encode_demos)
+    vae_task, vae_figures_task, encode_task, probe_task = under(root, fit_vae, vae_figures, encode_demos, probe_vae)
 
     # 1. The expert and the random policy: the two ends of the normalized score.
     sha = expert_sha(verify_expert(env, experts_path))
@@ -148,7 +150,7 @@ def intervention_flow(
         raise ValueError(f"{env}: the expert ({expert_reward:.1f}) does not beat a random policy ({random_reward:.1f}); scores cannot be normalized")
 
     # 1b. Atari: the representation, one VAE for the game's confounded frames (every seed shares it).
-    vae_record = vae_report = None
+    vae_record = vae_report = probes = None
     vae_tag = ""
     if image:
         n_frames = defaults["vae"]["n_frames"]
@@ -157,6 +159,7 @@ def intervention_flow(
         frames = demos_task.submit(env, "vae", n_frames, VAE_SEED, start, experts_path, sha, demos_path(root, env, start, "vae", VAE_SEED, n_frames, sha))
         vae_record = vae_task.submit(env, "confounded", frames, n_frames, vae_cfg, str(root / "models" / env / f"vae-confounded-{vae_tag}.pt"))
         vae_report = vae_figures_task.submit(env, "confounded", vae_record, frames, n_frames, str(root / "figures"))
+        probes = probe_task.submit(env, "confounded", vae_record, vae_cfg, frames, n_frames, str(root / "probes" / env / f"vae-confounded-{vae_tag}.parquet"), str(root / "figures"))
 
     # 2. Per seed: demonstrations, the two BC references, and the graph-conditional policy.
     bc = asdict(bc_config(env))
@@ -233,8 +236,8 @@ def intervention_flow(
             figures.append(save_figure(fig, root / "figures" / f"interventions_{env}_{axis}_{prior}.png"))
     representation = None
     if image:
-        representation = {**vae_record.result(), **vae_report.result()}
-        figures += [Path(f) for f in representation["figures"]]
+        representation = {**vae_record.result(), **vae_report.result(), "probes": probes.result()}
+        figures += [Path(f) for f in representation["figures"]] + [Path(representation["probes"]["figure"])]
     learned = []
     if discovery_rows:  # disc: q(G) as this run's fits wrote it, read back from Parquet
         for future in policies.values():
@@ -307,6 +310,7 @@ def publish(env, curve, levels, reach, target, figures, seeds, prior, n_demos, r
             f"mean-image MSE {r['pixel_variance']:.4f}). The previous action is best predicted by z{r['digit_dim']} "
             f"(I = {r['digit_mi']:.2f} nats, accuracy {r['digit_accuracy']:.0%}, chance {r['chance']:.0%}); "
             "Figures: reconstructions and latent traversals below.\n\n"
+            f"Probes against the emulator's RAM (held-out episodes): {summary_text(r['probes']['summary'][0])}.\n\n"
         )
         flag = f" --latent-dim {r['latent_dim']}"
     if learned:

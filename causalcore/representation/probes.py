@@ -11,7 +11,7 @@ The probes measure that against the emulator's RAM (``causalcore.envs.atari_ram`
   held-out accuracy of a 1-D classifier (quantile bins, majority action per
   bin) against chance (the majority action's share of the held-out states),
   the share of the latents' total above-chance accuracy that the three best
-  carry, and a ridge classifier over all latents (one-hot targets, argmax).
+  carry, and a multinomial logistic regression over all latents (L2, L-BFGS).
 
 Held-out states are whole episodes (consecutive frames are near copies, so
 alternate rows would leak); with a single episode, its last rows.
@@ -129,7 +129,7 @@ class ActionSpread:
     accuracy: np.ndarray  # [D] held-out accuracy of each latent alone
     chance: float  # the train majority action's share of the held-out states
     top_share: float  # share of sum_d max(accuracy_d - chance, 0) carried by the TOP_K best latents (NaN: none above chance)
-    joint_accuracy: float  # a ridge classifier over all latents
+    joint_accuracy: float  # a multinomial logistic regression over all latents
 
 
 def action_spread(
@@ -147,9 +147,37 @@ def action_spread(
     )
     excess = np.sort(np.clip(accuracy - chance, 0.0, None))[::-1]  # [D], best first
     top_share = float(excess[:TOP_K].sum() / excess.sum()) if excess.sum() > 0 else float("nan")
-    one_hot = np.eye(a.max() + 1)[a]  # [n, A]
-    joint = ridge_fit(z[train], one_hot[train], alpha).predict(z[test]).argmax(axis=1)
-    return ActionSpread(accuracy, chance, top_share, float((joint == a[test]).mean()))
+    joint = softmax_fit(z[train], a[train], n_classes=int(a.max()) + 1, l2=alpha)
+    return ActionSpread(accuracy, chance, top_share, float((joint.predict(z[test]).argmax(axis=1) == a[test]).mean()))
+
+
+def softmax_fit(x: np.ndarray, labels: np.ndarray, *, n_classes: int, l2: float = 1e-3, max_iter: int = 500) -> RidgeFit:
+    """Multinomial logistic regression on standardized inputs, mean cross-entropy + l2 |W|^2 / 2 by L-BFGS.
+
+    Returns the logits' affine map (``RidgeFit.predict`` gives logits [n, n_classes]).
+    """
+    from scipy.optimize import minimize
+
+    x = np.asarray(x, np.float64)
+    n, d = x.shape
+    x_mean, scale = x.mean(axis=0), x.std(axis=0)
+    scale = np.where(scale > 0, scale, 1.0)
+    xs = np.c_[(x - x_mean) / scale, np.ones(n)]  # [n, D + 1], the bias last (not penalized)
+    one_hot = np.eye(n_classes)[np.asarray(labels, np.int64)]  # [n, A]
+
+    def loss_and_grad(flat: np.ndarray) -> tuple[float, np.ndarray]:
+        w = flat.reshape(d + 1, n_classes)
+        logits = xs @ w  # [n, A]
+        logits -= logits.max(axis=1, keepdims=True)
+        log_p = logits - np.log(np.exp(logits).sum(axis=1, keepdims=True))
+        penalty = 0.5 * l2 * (w[:-1] ** 2).sum()
+        grad = xs.T @ (np.exp(log_p) - one_hot) / n  # [D + 1, A]
+        grad[:-1] += l2 * w[:-1]
+        return float(-(one_hot * log_p).sum() / n + penalty), grad.reshape(-1)
+
+    flat = minimize(loss_and_grad, np.zeros((d + 1) * n_classes), jac=True, method="L-BFGS-B", options=dict(maxiter=max_iter)).x
+    w = flat.reshape(d + 1, n_classes)
+    return RidgeFit(x_mean, scale, w[:-1], w[-1])
 
 
 MIN_STATES = 10  # fewer train or held-out states with the object on screen: no R² (NaN)
@@ -205,3 +233,40 @@ def probe_rows(
 def describe_vae(config: dict) -> str:
     """The ``representation`` name of a frame VAE: the encoder and the settings that change what it keeps."""
     return f"vae(latents={config['latent_dim']},beta={config['beta']:g},steps={config['steps']})"
+
+
+def probe_summary(rows):
+    """One line per probed representation (env, representation, resolution, setting, seed): each
+    coordinate's R², and for the previous action the joint accuracy, chance, the top-3 share and the
+    best and median single-latent accuracy. ``rows``: a DataFrame of the ``probes`` table."""
+    import pandas as pd
+
+    keys = ["env", "representation", "resolution", "setting", "seed"]
+    out = []
+    for key, part in rows.groupby(keys, sort=True):
+        line = dict(zip(keys, key, strict=True))
+        for r in part[part.metric == "r2"].itertuples():
+            line[r.target] = r.r2
+        action = part[part.target == PREV_ACTION]
+        joint, single = action[action.latent == ALL_LATENTS], action[action.latent != ALL_LATENTS]
+        if len(joint):
+            line.update(action_accuracy=float(joint.r2.iloc[0]), chance=float(joint.chance.iloc[0]),
+                        top3_share=float(joint.top3_share.iloc[0]), best_latent_accuracy=float(single.r2.max()),
+                        median_latent_accuracy=float(single.r2.median()), n_latents=len(single))  # fmt: skip
+        out.append(line)
+    return pd.DataFrame(out)
+
+
+def summary_text(line: dict) -> str:
+    """One ``probe_summary`` line in words: the coordinates' R² and where the previous action sits."""
+    fixed = {"env", "representation", "resolution", "setting", "seed", "action_accuracy", "chance", "top3_share",
+             "best_latent_accuracy", "median_latent_accuracy", "n_latents"}  # fmt: skip
+    coords = ", ".join(f"{k} {v:.2f}" for k, v in line.items() if k not in fixed)
+    text = f"{line['representation']} on {line['resolution']} ({line['setting']}): held-out R² {coords or 'none'}"
+    if "action_accuracy" in line and line["action_accuracy"] == line["action_accuracy"]:
+        text += (
+            f"; previous action: all latents {line['action_accuracy']:.2f}, one latent best {line['best_latent_accuracy']:.2f} "
+            f"median {line['median_latent_accuracy']:.2f} (chance {line['chance']:.2f}), "
+            f"top-3 share of the above-chance accuracy {line['top3_share']:.2f} over {line['n_latents']} latents"
+        )
+    return text

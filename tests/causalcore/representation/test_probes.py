@@ -187,3 +187,15 @@ def test_a_digit_spread_over_every_latent_is_not_concentrated(world):
     spread = action_spread(latents, prev, train, test)
     assert (spread.accuracy > spread.chance + 0.05).sum() >= 5  # each latent knows a little
     assert spread.top_share < 0.6, spread  # 3 of 12 alike latents would carry 0.25
+
+
+def test_the_joint_classifier_reads_a_middle_class_a_linear_regression_cannot():
+    """Three classes as intervals of one latent: least squares on one-hot targets never predicts the middle one."""
+    from causalcore.representation.probes import softmax_fit
+
+    z = np.linspace(-3, 3, 600)[:, None]
+    labels = np.digitize(z[:, 0], [-1, 1])  # 0 | 1 | 2
+    logits = softmax_fit(z[::2], labels[::2], n_classes=3).predict(z[1::2])
+    assert (logits.argmax(axis=1) == labels[1::2]).mean() >= 0.97
+    regression = ridge_fit(z[::2], np.eye(3)[labels[::2]], alpha=0.0).predict(z[1::2]).argmax(axis=1)
+    assert (regression == labels[1::2]).mean() < 0.8  # why the joint probe is not a ridge classifier

@@ -1,0 +1,40 @@
+"""Task: probe a VAE's latents against the emulator's RAM (``causalcore.representation.probes``); table and figure."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from prefect import task
+
+from causalcore.data.atari_demos import load_ram
+from causalcore.data.demonstrations import load_demos
+from causalcore.data.tables import read_parquet, write_rows
+from causalcore.envs.atari import n_actions
+from causalcore.envs.atari_ram import object_coordinates
+from causalcore.plots.figures import save_figure
+from causalcore.plots.probes import probe_figure
+from causalcore.representation.probes import describe_vae, probe_rows, probe_summary
+from causalcore.representation.vae import encode
+from causalcore.representation.vae_serialize import load_vae
+from tasks.cache import CACHED
+
+
+@task(name="probe-vae", task_run_name="probe-{env}-{setting}-n{n_frames}", **CACHED)
+def probe_vae(env: str, setting: str, vae: dict, config: dict, frames_path: str, n_frames: int, out_path: str, figures_dir: str) -> dict:
+    """Probe the VAE's latent means of ``n_frames`` states (digit drawn if confounded) against the RAM recorded beside them.
+
+    Writes the ``probes`` rows to ``out_path`` and the figure, drawn from that file, to ``figures_dir``.
+    """
+    frames = load_demos(frames_path, max_rows=n_frames)
+    ram = load_ram(frames_path, max_rows=n_frames)
+    prev = frames.prev_action[:, 0]
+    draw = dict(prev_action=prev, n_actions=n_actions(env)) if setting == "confounded" else {}
+    latents = encode(load_vae(vae["vae_path"]), frames.obs, **draw)  # [n, D]
+    rows = probe_rows(
+        latents, object_coordinates(env, ram), prev, frames.episode, env=env, representation=describe_vae(config),
+        resolution="x".join(map(str, frames.obs.shape[-2:])), setting=setting, seed=int(config["seed"]),
+    )  # fmt: skip
+    write_rows("probes", rows, out_path)
+    stored = read_parquet(out_path).to_pandas()  # figures from the table on disk, not from memory
+    figure = save_figure(probe_figure(stored, title=env), Path(figures_dir) / f"probes_{env}_{setting}.png")
+    return {"path": out_path, "figure": str(figure), "summary": probe_summary(stored).to_dict(orient="records")}
