@@ -18,7 +18,12 @@ import pyarrow.parquet as pq
 
 from causalcore.data import seeds
 from causalcore.data.atomic import atomic_path
-from causalcore.data.demonstrations import Demonstrations, demo_schema, iter_demo_batches, read_parquet_metadata
+from causalcore.data.demonstrations import (
+    Demonstrations,
+    demo_schema,
+    iter_demo_batches,
+    read_parquet_metadata,
+)
 from causalcore.data.tables import ResultsError
 from causalcore.envs.atari import (
     MAX_EPISODE_STEPS,
