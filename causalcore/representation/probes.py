@@ -231,8 +231,13 @@ def probe_rows(
 
 
 def describe_vae(config: dict) -> str:
-    """The ``representation`` name of a frame VAE: the encoder and the settings that change what it keeps."""
-    return f"vae(latents={config['latent_dim']},beta={config['beta']:g},steps={config['steps']})"
+    """The ``representation`` name of a frame VAE: latents, beta and steps, then any other setting off its default."""
+    from causalcore.representation.vae_training import VAEConfig
+
+    cfg, default = VAEConfig(**config).to_dict(), VAEConfig().to_dict()
+    shown = [f"latents={cfg['latent_dim']}", f"beta={cfg['beta']:g}", f"steps={cfg['steps']}"]
+    shown += [f"{k}={v}".replace(" ", "") for k, v in cfg.items() if k not in ("latent_dim", "beta", "steps") and v != default[k]]
+    return f"vae({','.join(shown)})"
 
 
 def probe_summary(rows):

@@ -27,7 +27,7 @@ def test_probe_task_writes_the_table_and_its_figure(tmp_path):
     assert list(df[df.metric == "r2"].target) == ["ball_x", "ball_y", "player_y", "enemy_y"]
     action = df[df.target == "prev_action"]
     assert sorted(action.latent) == [-1, 0, 1, 2, 3, 4] and action.r2.between(0, 1).all()
-    assert (df.representation == "vae(latents=5,beta=1,steps=10)").all() and (df.resolution == "32x32").all()
+    assert (df.representation == "vae(latents=5,beta=1,steps=10,batch_size=16,channels=[8,16,16],hidden=32)").all() and (df.resolution == "32x32").all()
     assert (df.n_train + df.n_test <= 120).all() and (df[df.target == "player_y"].n_test == 40).all()  # 3 games of 40: the last held out
     assert record["figure"].endswith("probes_pong_confounded.png") and (tmp_path / "figures" / "probes_pong_confounded.png").stat().st_size > 0
     assert record["summary"][0]["n_latents"] == 5

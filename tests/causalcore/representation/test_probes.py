@@ -199,3 +199,12 @@ def test_the_joint_classifier_reads_a_middle_class_a_linear_regression_cannot():
     assert (logits.argmax(axis=1) == labels[1::2]).mean() >= 0.97
     regression = ridge_fit(z[::2], np.eye(3)[labels[::2]], alpha=0.0).predict(z[1::2]).argmax(axis=1)
     assert (regression == labels[1::2]).mean() < 0.8  # why the joint probe is not a ridge classifier
+
+
+def test_a_vae_is_named_by_the_settings_that_differ():
+    from causalcore.representation.probes import describe_vae
+    from causalcore.representation.vae_training import VAEConfig
+
+    assert describe_vae(VAEConfig().to_dict()) == "vae(latents=30,beta=1,steps=5000)"
+    named = describe_vae(VAEConfig(latent_dim=5, beta=0.1, channels=(8, 16, 16), seed=2).to_dict())
+    assert named == "vae(latents=5,beta=0.1,steps=5000,seed=2,channels=[8,16,16])"
