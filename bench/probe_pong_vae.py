@@ -3,7 +3,10 @@
 The flow's representation step on its own (the tasks called as plain functions,
 no Prefect): ``n_frames`` expert states of the VAE's seed (RAM recorded beside
 them), the VAE fitted on the confounded frames, and the probes
-(``causalcore.representation.probes``) on held-out episodes of those frames.
+(``causalcore.representation.probes``) on held-out episodes of those frames;
+beside it, as a reference row, the same probes on the raw confounded pixels
+(2 x 32 x 32 values). A rerun reuses the demonstrations and the VAE already in
+``--out``. ``ccil results probes --out OUT`` then prints both side by side.
 
 Run: OMP_NUM_THREADS=1 nice -n 5 .venv/bin/python bench/probe_pong_vae.py --out /tmp/probe-pong [--frames 20000] [--steps 5000]
 """
@@ -14,12 +17,20 @@ import argparse
 import time
 from pathlib import Path
 
+import numpy as np
+import pandas as pd
 import torch
 
 from causalcore.data import seeds
+from causalcore.data.atari_demos import load_ram
+from causalcore.data.demonstrations import load_demos
 from causalcore.data.experts import verify_expert
 from causalcore.data.paths import experts_dir
-from causalcore.representation.probes import summary_text
+from causalcore.data.tables import write_rows
+from causalcore.envs.atari_ram import object_coordinates
+from causalcore.envs.digits import draw_actions
+from causalcore.representation.probes import probe_rows, probe_summary, summary_text
+from causalcore.representation.vae_serialize import load_vae
 from causalcore.representation.vae_training import VAEConfig
 from tasks.demos import generate_demos
 from tasks.probes import probe_vae
@@ -39,15 +50,30 @@ def main() -> None:
     sha = verify_expert(env, experts_dir())["files"]["model.zip"]
     config = VAEConfig(latent_dim=args.latent_dim, steps=args.steps).to_dict()
     started = time.perf_counter()
-    frames = generate_demos.fn(env, "vae", args.frames, seeds.VAE_FRAMES, "standard", str(experts_dir()), sha,
-                               str(root / "demos" / f"vae-n{args.frames}.parquet"))  # fmt: skip
+    frames = str(root / "demos" / f"vae-n{args.frames}.parquet")
+    if not Path(frames).exists():
+        generate_demos.fn(env, "vae", args.frames, seeds.VAE_FRAMES, "standard", str(experts_dir()), sha, frames)
     print(f"{args.frames} expert states with RAM: {time.perf_counter() - started:.0f} s", flush=True)
     started = time.perf_counter()
-    vae = fit_vae.fn(env, "confounded", frames, args.frames, config, str(root / "models" / "vae.pt"))
-    print(f"VAE ({config}): {time.perf_counter() - started:.0f} s, recon MSE {vae['recon_mse']:.5f} (mean image {vae['pixel_variance']:.5f})", flush=True)
-    record = probe_vae.fn(env, "confounded", vae, config, frames, args.frames, str(root / "probes" / env / "vae.parquet"), str(root / "figures"))
+    model = root / "models" / f"vae-z{args.latent_dim}-s{args.steps}.pt"
+    if model.exists():
+        vae = {"vae_path": str(model), "latent_dim": load_vae(model).latent_dim}
+    else:
+        vae = fit_vae.fn(env, "confounded", frames, args.frames, config, str(model))
+        print(f"recon MSE {vae['recon_mse']:.5f} (mean image {vae['pixel_variance']:.5f})")
+    print(f"VAE ({config}): {time.perf_counter() - started:.0f} s", flush=True)
+    record = probe_vae.fn(env, "confounded", vae, config, frames, args.frames, str(root / "probes" / env / model.with_suffix(".parquet").name),
+                          str(root / "figures"))  # fmt: skip
     print(summary_text(record["summary"][0]))
     print(f"table: {record['path']}\nfigure: {record['figure']}")
+    # The reference: a linear read-out of the very pixels the VAE encodes (the digit drawn).
+    demos = load_demos(frames)
+    prev = demos.prev_action[:, 0].astype(np.int64)
+    pixels = draw_actions(demos.obs, prev, 6).reshape(len(demos), -1).astype(np.float32) / 255  # [n, 2048]
+    rows = probe_rows(pixels, object_coordinates(env, load_ram(frames)), prev, demos.episode, env=env,
+                      representation="pixels(2 frames)", resolution="32x32", setting="confounded", seed=0)  # fmt: skip
+    write_rows("probes", rows, root / "probes" / env / "pixels.parquet")
+    print(summary_text(probe_summary(pd.DataFrame(rows)).to_dict(orient="records")[0]))
 
 
 if __name__ == "__main__":
