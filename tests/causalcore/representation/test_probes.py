@@ -208,3 +208,16 @@ def test_a_vae_is_named_by_the_settings_that_differ():
     assert describe_vae(VAEConfig().to_dict()) == "vae(latents=30,beta=1,steps=5000)"
     named = describe_vae(VAEConfig(latent_dim=5, beta=0.1, channels=(8, 16, 16), seed=2).to_dict())
     assert named == "vae(latents=5,beta=0.1,steps=5000,seed=2,channels=[8,16,16])"
+
+
+def test_a_coordinate_is_scored_only_where_its_object_is_on_screen(world):
+    frames, coordinates, prev, episode = world
+    x, _ = coordinates["square_x"]
+    latents = planted_encoder(frames, np.random.default_rng(0), position=True)
+    garbage = np.where(np.arange(len(x)) % 2 == 0, x, 1e6)  # off screen: the RAM holds anything
+    on_screen = np.arange(len(x)) % 2 == 0
+    rows = probe_rows(latents, {"masked": (garbage, on_screen), "never": (x, np.zeros(len(x), bool))}, None, episode,
+                      env="sprites", representation="planted", resolution="32x32", setting="confounded", seed=0)  # fmt: skip
+    masked, never = rows
+    assert masked["r2"] >= 0.9 and masked["n_test"] == 75 and masked["n_train"] == 225
+    assert np.isnan(never["r2"]) and never["n_train"] == 0 and len(rows) == 2  # no previous action given: no action rows
