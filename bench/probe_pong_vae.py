@@ -5,8 +5,11 @@ no Prefect): ``n_frames`` expert states of the VAE's seed (RAM recorded beside
 them), the VAE fitted on the confounded frames, and the probes
 (``causalcore.representation.probes``) on held-out episodes of those frames;
 beside it, as a reference row, the same probes on the raw confounded pixels
-(2 x 32 x 32 values). A rerun reuses the demonstrations and the VAE already in
-``--out``. ``ccil results probes --out OUT`` then prints both side by side.
+(2 x 32 x 32 values), and a non-linear read-out of the VAE's latents (the mean
+of the 10 nearest train states, standardized latents) on the same split: is
+what a linear probe misses absent, or only not linear? A rerun reuses the
+demonstrations and the VAE already in ``--out``. ``ccil results probes --out
+OUT`` then prints the two linear rows side by side.
 
 Run: OMP_NUM_THREADS=1 nice -n 5 .venv/bin/python bench/probe_pong_vae.py --out /tmp/probe-pong [--frames 20000] [--steps 5000]
 """
@@ -29,12 +32,30 @@ from causalcore.data.paths import experts_dir
 from causalcore.data.tables import write_rows
 from causalcore.envs.atari_ram import object_coordinates
 from causalcore.envs.digits import draw_actions
-from causalcore.representation.probes import probe_rows, probe_summary, summary_text
+from causalcore.representation.probes import (
+    held_out_split,
+    probe_rows,
+    probe_summary,
+    r2_score,
+    summary_text,
+)
+from causalcore.representation.vae import encode
 from causalcore.representation.vae_serialize import load_vae
 from causalcore.representation.vae_training import VAEConfig
 from tasks.demos import generate_demos
 from tasks.probes import probe_vae
 from tasks.vae import fit_vae
+
+
+def knn_r2(z: np.ndarray, value: np.ndarray, train: np.ndarray, test: np.ndarray, k: int = 10) -> float:
+    """Held-out R² of the mean of the ``k`` nearest train states (Euclidean, standardized ``z``)."""
+    z = (z - z[train].mean(0)) / (z[train].std(0) + 1e-9)
+    tr, te = np.flatnonzero(train), np.flatnonzero(test)
+    pred = np.empty(len(te))
+    for i in range(0, len(te), 500):
+        dist = ((z[te[i : i + 500], None, :] - z[tr][None]) ** 2).sum(-1)  # [500, n_train]
+        pred[i : i + 500] = value[tr][np.argpartition(dist, k, axis=1)[:, :k]].mean(axis=1)
+    return r2_score(value[te], pred)
 
 
 def main() -> None:
@@ -74,6 +95,10 @@ def main() -> None:
                       representation="pixels(2 frames)", resolution="32x32", setting="confounded", seed=0)  # fmt: skip
     write_rows("probes", rows, root / "probes" / env / "pixels.parquet")
     print(summary_text(probe_summary(pd.DataFrame(rows)).to_dict(orient="records")[0]))
+    latents = encode(load_vae(vae["vae_path"]), demos.obs, prev_action=prev, n_actions=6)  # [n, D]
+    train, test = held_out_split(demos.episode)
+    knn = {name: knn_r2(latents, v, train & on, test & on) for name, (v, on) in object_coordinates(env, load_ram(frames)).items()}
+    print("VAE latents, 10-nearest-neighbour read-out, held-out R²: " + ", ".join(f"{k} {v:.2f}" for k, v in knn.items()))
 
 
 if __name__ == "__main__":
