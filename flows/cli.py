@@ -12,6 +12,8 @@ import os
 import sys
 from pathlib import Path
 
+from flows.runners import RUNNERS
+
 # Subcommand modules: each defines register(subparsers) and sets a handler.
 COMMAND_MODULES = ["flows.commands", "flows.intervention_commands"]
 OPTIONAL_COMMAND_MODULES = ["flows.mdp_commands", "flows.mi_commands", "flows.serve_commands", "flows.compare_commands"]
@@ -56,6 +58,25 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(message)
 
 
+def _option(*flags: str, **kwargs) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(add_help=False)
+    parser.add_argument(*flags, **kwargs)
+    return parser
+
+
+# The options several subcommands share, each declared once: subcommands take them as argparse parents.
+OUT = _option("--out", default=None, help="results root (default $CCIL_RESULTS or ./results)")
+EXPERTS = _option("--experts", default=None, help="experts folder (default: experts/ of this checkout)")
+TASK_RUNNER = _option("--task-runner", default="threads", help=f"one of: {RUNNERS}")
+START = _option("--start", choices=["standard", "wide"], default="standard", help="start-state distribution")
+DEMONSTRATOR = _option(
+    "--demonstrator", choices=["greedy", "sampled"], default=None,
+    help="the expert's actions while recorded: greedy, or sampled from its Gaussian policy (default: hopper sampled, else greedy)",
+)
+CHECKPOINTS = _option("--checkpoints", default=None, help="checkpoint folder (default: checkpoints/ENV)")
+STUDY = [OUT, EXPERTS, TASK_RUNNER]  # every command that runs a study flow
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="ccil", description="Causal confusion in imitation learning: studies as Prefect flows.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -93,16 +114,37 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
-def check_results_root(root: Path, must_exist: bool = False) -> Path:
-    """Refuse to start on a results root holding unreadable Parquet files."""
+def check_results_root(root: Path, must_exist: bool = False, writable: bool = True) -> Path:
+    """Refuse a results root that is a file, cannot be written (``writable``) or holds unreadable Parquet files."""
     from causalcore.data.demonstrations import read_parquet_metadata
 
+    if root.exists() and not root.is_dir():
+        raise UsageError(f"results root {root} is a file, not a directory; pass --out DIR (created if missing)")
     if must_exist and not root.is_dir():
         raise UsageError(f"results root {root} does not exist; run a study first or pass --out DIR")
+    if writable:
+        check_writable(root)
     if root.is_dir():
         for path in root.rglob("*.parquet"):
             read_parquet_metadata(path)
     return root
+
+
+def check_writable(root: Path) -> None:
+    """A probe file in ``root``, or in the folder that will hold it, written and removed: permissions,
+    read-only file systems and a file standing in the path all show up before any flow starts."""
+    import tempfile
+
+    base = root
+    while not base.exists():
+        base = base.parent
+    if not base.is_dir():
+        raise UsageError(f"results root {root}: {base} is a file, not a directory; pass --out DIR")
+    try:
+        with tempfile.TemporaryFile(dir=base):
+            pass
+    except OSError as exc:
+        raise UsageError(f"results root {root} is not writable ({exc.strerror or exc} in {base}); pass --out a directory you can write") from None
 
 
 if __name__ == "__main__":

@@ -19,7 +19,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from flows.cli import UsageError
+from flows.cli import EXPERTS, OUT, UsageError
 
 PREFECT_YAML = Path(__file__).resolve().parents[1] / "deployments" / "prefect.yaml"
 DEFAULT_PORT = 4200
@@ -33,11 +33,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     server.add_argument("--port", type=int, default=DEFAULT_PORT)
     server.set_defaults(handler=run_server)
 
-    serve = sub.add_parser("serve", help="serve the study deployments and their schedules (needs `ccil server`)")
+    serve = sub.add_parser("serve", parents=[OUT, EXPERTS], help="serve the study deployments and their schedules (needs `ccil server`)")
     serve.add_argument("--file", default=str(PREFECT_YAML), help="deployments file (default: deployments/prefect.yaml)")
     serve.add_argument("--only", action="append", default=None, metavar="NAME", help="serve only this deployment (repeatable)")
-    serve.add_argument("--out", default=None, help="results root of every run (default $CCIL_RESULTS or ./results)")
-    serve.add_argument("--experts", default=None, help="experts folder (default: experts/ of this checkout)")
     serve.add_argument("--cron", default=None, help="replace every sweep's schedule by this cron expression (UTC)")
     serve.add_argument("--paused", action="store_true", help="register the schedules paused (trigger runs by hand)")
     serve.add_argument("--limit", type=int, default=None, help="most flow runs executing at once (default: no limit)")
@@ -47,13 +45,42 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run_server(args) -> int:
     """``prefect server start`` in the foreground, loopback-bound, without telemetry."""
     env = {**os.environ, "PREFECT_SERVER_ANALYTICS_ENABLED": "false", "DO_NOT_TRACK": "1"}
+    # The UI's pages call the API at PREFECT_UI_API_URL, which Prefect derives from its own settings
+    # (port 4200), not from --port: without it a UI on another port cannot reach its API.
+    env.setdefault("PREFECT_UI_API_URL", f"http://{args.host}:{args.port}/api")
     print(f"Prefect UI and API on http://{args.host}:{args.port}; in another shell:\n"
           f"  export PREFECT_API_URL=http://{args.host}:{args.port}/api\n  ccil serve", flush=True)
     command = [sys.executable, "-m", "prefect", "server", "start", "--host", args.host, "--port", str(args.port)]
+    return run_in_foreground(command, env)
+
+
+def run_in_foreground(command: list[str], env: dict) -> int:
+    """Run a server as a child that stops with this process: SIGTERM, SIGINT and SIGHUP are passed on
+    and waited for, and the kernel sends it SIGTERM should this process die without a word (SIGKILL)."""
+    import signal
+
+    from flows.api_server import die_with_parent
+
+    child = subprocess.Popen(command, env=env, preexec_fn=die_with_parent)
+    forwarded = []
+
+    def forward(sig, frame):
+        forwarded.append(sig)
+        if child.poll() is None:
+            child.send_signal(signal.SIGTERM if sig == signal.SIGHUP else sig)
+
+    previous = {sig: signal.signal(sig, forward) for sig in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP)}
     try:
-        return subprocess.call(command, env=env)
-    except KeyboardInterrupt:
-        return 0
+        while True:
+            try:
+                code = child.wait()
+                break
+            except KeyboardInterrupt:  # a second Ctrl-C while the child shuts down: keep waiting
+                continue
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    return 0 if forwarded else code
 
 
 def run_serve(args) -> int:
@@ -70,9 +97,12 @@ def run_serve(args) -> int:
             validate_cron_string(args.cron)
         except ValueError:
             raise UsageError(f"--cron {args.cron!r} is not a cron expression (e.g. \"0 2 * * *\": 02:00 every day)") from None
+    from flows.cli import check_results_root
+
+    out = check_results_root(results_root(args.out))
     url = require_api_server()
     deployments = load_deployments(
-        Path(args.file), only=args.only, out=str(results_root(args.out)), experts=str(experts_dir(args.experts)),
+        Path(args.file), only=args.only, out=str(out), experts=str(experts_dir(args.experts)),
         cron=args.cron, paused=args.paused,
     )
     names = ", ".join(d.name for d in deployments)

@@ -21,10 +21,10 @@ from causalcore.search.graph_mass import graph_mass
 from causalcore.studies import curves, methods
 from causalcore.studies import interventions as study
 from causalcore.studies.diagnosis import n_action_outputs
-from tasks.cache import CACHED
+from tasks.cache import CACHED, cached
 
 
-@task(name="train-graph-policy", task_run_name="graph-policy-{env}-n{n_demos}-seed{seed}", **CACHED)
+@task(name="train-graph-policy", task_run_name="graph-policy-{env}-n{n_demos}-seed{seed}", **cached("model_path"))
 def train_graph_policy(env: str, n_demos: int, seed: int, train_path: str, bc: dict, model_path: str, latent: bool = False) -> dict:
     """f([X * G, G]) on the confounded demonstrations, one uniform graph per sample (eq. 4.1).
 
@@ -41,7 +41,7 @@ def train_graph_policy(env: str, n_demos: int, seed: int, train_path: str, bc: d
     return {"model_path": model_path, "train_loss": result.train_loss}
 
 
-@task(name="fit-discovery", task_run_name="discovery-{env}-n{n_demos}-seed{seed}", **CACHED)
+@task(name="fit-discovery", task_run_name="discovery-{env}-n{n_demos}-seed{seed}", **cached("model_path", "discovery_path", "row_path"))
 def fit_discovery(
     env: str, n_demos: int, seed: int, train_path: str, config: dict, model_path: str, discovery_path: str, row_path: str,
     demonstrator: str = "greedy",
@@ -70,7 +70,7 @@ def fit_discovery(
     return {"model_path": model_path, "discovery_path": discovery_path, "marginals": result.marginals().tolist(), **row}
 
 
-@task(name="intervene", task_run_name="{method}-{env}-{prior}-seed{seed}", **CACHED)
+@task(name="intervene", task_run_name="{method}-{env}-{prior}-seed{seed}", **cached("row_path"))
 def intervention_rows(
     env: str,
     method: str,

@@ -16,10 +16,10 @@ from causalcore.plots.probes import probe_figure
 from causalcore.representation.probes import describe_vae, probe_rows, probe_summary
 from causalcore.representation.vae import encode
 from causalcore.representation.vae_serialize import load_vae
-from tasks.cache import CACHED
+from tasks.cache import cached
 
 
-@task(name="probe-vae", task_run_name="probe-{env}-{setting}-n{n_frames}", **CACHED)
+@task(name="probe-vae", task_run_name="probe-{env}-{setting}-n{n_frames}", **cached("out_path"))
 def probe_vae(env: str, setting: str, vae: dict, config: dict, frames_path: str, n_frames: int, out_path: str, figures_dir: str) -> dict:
     """Probe the VAE's latent means of ``n_frames`` states (digit drawn if confounded) against the RAM recorded beside them.
 

@@ -18,7 +18,7 @@ VAE_FRAMES = 10_001  # the VAE's own expert games, apart from every seed's demon
 EVALUATION = 20_000  # + s: the evaluation episodes of every imitator and answer of seed s
 INTERVENTION = 30_000  # + s: Algorithm 3's intervention episodes
 DISPUTED = 40_000  # + s: the pi_mix episodes whose states expert query disputes
-DEMO_STRIDE = 7919  # demonstrations of seed s reset from s * 7919 (+ the collection round)
+DEMO_STRIDE = 7919  # demonstrations of seed s: the episodes of the reset-seed stream s * 7919
 EXPERT_SELECTION = 5_000  # + training seed: the episodes that pick an expert's best checkpoint
 EXPERT_EVALUATION = 10_000  # + training seed: the trained expert's evaluation episodes
 SAMPLED_ACTIONS = 0x5A4D  # with s: the generator of a sampling demonstrator's actions
@@ -36,10 +36,10 @@ def disputed_seed(seed: int) -> int:
     return DISPUTED + seed
 
 
-def demo_seed(seed: int, round_: int = 0) -> int:
-    return seed * DEMO_STRIDE + round_
+def demo_seed(seed: int) -> int:
+    return seed * DEMO_STRIDE
 
 
-def sampled_actions_rng(seed: int) -> np.random.Generator:
-    """The generator of a sampling demonstrator's actions, apart from the reset seeds derived from ``seed``."""
-    return np.random.default_rng([seed, SAMPLED_ACTIONS])
+def sampled_actions_rng(seed: int, block: int) -> np.random.Generator:
+    """The generator of a sampling demonstrator's actions in one block of episodes, apart from the reset seeds."""
+    return np.random.default_rng([seed, SAMPLED_ACTIONS, block])

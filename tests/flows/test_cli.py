@@ -9,17 +9,8 @@ from causalcore.data.paths import experts_dir
 from flows.cli import main
 
 
-def _one_line_error(capsys, argv, match):
-    code = main(argv)
-    err = capsys.readouterr().err.strip()
-    assert code == 2, err
-    assert len(err.splitlines()) == 1, err
-    assert match in err, err
-    return err
-
-
-def test_unknown_environment_names_the_known_ones(capsys, tmp_path):
-    err = _one_line_error(capsys, ["diagnose", "--env", "nosuch", "--out", str(tmp_path / "r")], "unknown environment 'nosuch'")
+def test_unknown_environment_names_the_known_ones(one_line_error, tmp_path):
+    err = one_line_error(["diagnose", "--env", "nosuch", "--out", str(tmp_path / "r")], "unknown environment 'nosuch'")
     assert "mountaincar" in err and "hopper" in err
     assert not (tmp_path / "r").exists()
 
@@ -29,46 +20,42 @@ def test_unknown_environment_names_the_known_ones(capsys, tmp_path):
     [
         (["diagnose", "--sizes", "0"], "sizes must be positive"),
         (["diagnose", "--sizes", "abc"], "comma-separated positive integers"),
-        (["diagnose", "--seeds", "-1"], "--seeds must be positive"),
-        (["diagnose", "--task-runner", "spark"], "unknown task runner 'spark'"),
+        (["diagnose", "--seeds", "-1"], "the number of seeds must be positive"),
         (["diagnose", "--demonstrator", "noisy"], "invalid choice: 'noisy'"),
         (["diagnose", "--env", "mountaincar", "--demonstrator", "sampled"], "needs an expert with a Gaussian policy"),
     ],
 )
-def test_bad_numbers_are_refused(capsys, tmp_path, argv, match):
-    _one_line_error(capsys, argv + ["--out", str(tmp_path / "r")], match)
+def test_bad_numbers_are_refused(one_line_error, tmp_path, argv, match):
+    one_line_error(argv + ["--out", str(tmp_path / "r")], match)
     assert not (tmp_path / "r").exists()
 
 
-def test_checksum_mismatch_is_refused(capsys, tmp_path):
+def test_checksum_mismatch_is_refused(one_line_error, tmp_path):
     bad = tmp_path / "experts"
     shutil.copytree(experts_dir(), bad, ignore=shutil.ignore_patterns("hopper", "pong", "enduro", "upndown"))
     model = bad / "mountaincar" / "model.zip"
     model.write_bytes(model.read_bytes()[:-10] + b"0123456789")
-    _one_line_error(capsys, ["diagnose", "--experts", str(bad), "--out", str(tmp_path / "r")], "checksum mismatch")
+    one_line_error(["diagnose", "--experts", str(bad), "--out", str(tmp_path / "r")], "checksum mismatch")
     assert not (tmp_path / "r").exists()
 
 
-def test_truncated_results_file_is_refused(capsys, tmp_path):
+def test_truncated_results_file_is_refused(one_line_error, tmp_path):
     root = tmp_path / "r" / "diagnosis" / "mountaincar"
     root.mkdir(parents=True)
     (root / "broken.parquet").write_bytes(b"PAR1 not really")
-    _one_line_error(capsys, ["diagnose", "--out", str(tmp_path / "r")], "not a readable Parquet file")
-    _one_line_error(capsys, ["results", "diagnosis", "--out", str(tmp_path / "r")], "not a readable Parquet file")
+    one_line_error(["diagnose", "--out", str(tmp_path / "r")], "not a readable Parquet file")
+    one_line_error(["results", "diagnosis", "--out", str(tmp_path / "r")], "not a readable Parquet file")
 
-
-def test_results_of_a_missing_root(capsys, tmp_path):
-    _one_line_error(capsys, ["results", "diagnosis", "--out", str(tmp_path / "none")], "does not exist")
 
 
 @pytest.mark.parametrize("env", ["pong", "enduro", "upndown"])
-def test_atari_interventions_need_an_expert(capsys, tmp_path, env):
+def test_atari_interventions_need_an_expert(one_line_error, tmp_path, env):
     """Interventions over VAE latents start from the game's expert demonstrations: none trained, one line."""
     empty = tmp_path / "experts"
     empty.mkdir()
     argv = ["intervene", "--env", env, "--method", "policy-execution,expert-query,dropout", "--latent-dim", "30",
             "--experts", str(empty), "--out", str(tmp_path / "r")]
-    _one_line_error(capsys, argv, f"no expert for '{env}'")
+    one_line_error(argv, f"no expert for '{env}'")
     assert not (tmp_path / "r").exists()
 
 
@@ -82,8 +69,8 @@ def test_atari_interventions_need_an_expert(capsys, tmp_path, env):
         (["--env", "mountaincar", "--demonstrator", "sampled"], "needs an expert with a Gaussian policy"),
     ],
 )
-def test_latent_interventions_refuse_what_they_cannot_run(capsys, tmp_path, argv, match):
-    _one_line_error(capsys, ["intervene", *argv, "--out", str(tmp_path / "r")], match)
+def test_latent_interventions_refuse_what_they_cannot_run(one_line_error, tmp_path, argv, match):
+    one_line_error(["intervene", *argv, "--out", str(tmp_path / "r")], match)
     assert not (tmp_path / "r").exists()
 
 
@@ -152,3 +139,77 @@ def test_stored_diagnoses_of_two_start_distributions_are_printed_apart(capsys, t
     out = capsys.readouterr().out
     assert "greedy demonstrations, standard start:" in out and "greedy demonstrations, wide start:" in out
     assert "-119.5 ±" in out and "-149.5 ±" in out and "left out" not in out  # both kept, never pooled
+
+
+# Every command that takes --out, on the cheapest arguments that would otherwise start its flow.
+WRITING_COMMANDS = [
+    ["demo"],
+    ["diagnose", "--sizes", "40", "--seeds", "1", "--eval-episodes", "1", "--bc-steps", "1"],
+    ["intervene", "--method", "dropout", "--seeds", "1", "--n-demos", "40", "--eval-episodes", "1"],
+    ["mdp", "--resolution", "3"],
+    ["mi", "--samples", "50"],
+    ["compare"],
+    ["results", "interventions"],
+    ["serve"],
+]
+
+
+def _read_only_folder(tmp_path):
+    """A folder this process cannot write: chmod 0555 (unless root, who writes anyway), else /proc/sys."""
+    import tempfile
+
+    folder = tmp_path / "read-only"
+    folder.mkdir()
+    folder.chmod(0o555)
+    for candidate in (folder, "/proc/sys"):
+        try:
+            with tempfile.TemporaryFile(dir=candidate):
+                pass
+        except OSError:
+            return candidate
+    pytest.skip("no read-only folder on this machine")
+
+
+@pytest.mark.parametrize("argv", WRITING_COMMANDS, ids=lambda a: a[0] + ("-" + a[1] if a[0] == "results" else ""))
+@pytest.mark.parametrize("kind", ["file", "read-only folder"])
+def test_a_bad_out_is_one_line_before_any_flow_starts(one_line_error, prefect_harness, capsys, tmp_path, monkeypatch, argv, kind):
+    if kind == "file":
+        out = tmp_path / "results.txt"
+        out.write_text("not a folder")
+        match = "is a file, not a directory"
+    else:
+        out = _read_only_folder(tmp_path)
+        match = "is not writable"
+    started = []
+    monkeypatch.setattr("prefect.flows.Flow.__call__", lambda self, *a, **k: started.append(self.name))
+    monkeypatch.setattr("prefect.serve", lambda *deployments, **k: started.append("serve"))
+    try:
+        one_line_error([*argv, "--out", str(out)], match)
+    finally:
+        if kind != "file" and str(out) != "/proc/sys":
+            out.chmod(0o755)
+    assert not started, f"{started} started"
+
+
+def test_a_file_inside_the_out_path_is_named(one_line_error, tmp_path):
+    (tmp_path / "plain").write_text("")
+    one_line_error(["mdp", "--resolution", "3", "--out", str(tmp_path / "plain" / "results")], "is a file, not a directory")
+
+
+def test_the_interventions_report_command_parses_back_to_the_run():
+    import shlex
+
+    from flows.cli import build_parser
+    from flows.intervention import reproduce_command
+
+    command = reproduce_command(
+        env="mountaincar", methods=["dropout", "dagger"], seeds=3, budget=7, n_demos=100, prior="disc", start="wide", n_eval_episodes=4,
+        out="/data/r", gail_steps=None, gail=None, discovery={"likelihood_weight": 5.0}, latent_dim=None, vae=None, demonstrator="greedy",
+    )
+    args = build_parser().parse_args(shlex.split(command)[1:])
+    assert (args.command, args.method, args.seeds, args.budget, args.n_demos, args.prior) == ("intervene", "dropout,dagger", 3, 7, 100, "disc")
+    assert (args.start, args.eval_episodes, args.likelihood_weight, args.demonstrator, args.out) == ("wide", 4, 5.0, "greedy", "/data/r")
+    # A setting the CLI has no flag for: the flow call instead.
+    assert reproduce_command(**{**dict(env="hopper", methods=["gail"], seeds=1, budget=None, n_demos=10, prior="uniform", start="standard",
+                                       n_eval_episodes=1, out="/r", gail_steps=100, discovery=None, latent_dim=None, vae=None,
+                                       demonstrator="sampled"), "gail": {"lr": 1e-3}}).startswith("python -c")

@@ -27,17 +27,22 @@ def test_writes_one_row_per_setting_size_and_seed(tiny_run):
     # MountainCar returns lie in [-200, 0] (-1 per step, 200-step limit).
     assert df.reward.between(-200, 0).all() and df.expert_reward.between(-200, 0).all()
     assert (out / "figures" / "fig_3_3_mountaincar.png").stat().st_size > 10_000
+    # The expert's normalized score: a random policy scores -200 on MountainCar (it never reaches the flag).
+    score = result["expert_score"]
+    assert score.random == -200.0 and score.expert == df.expert_reward.iloc[0] and score.reference == -110.0
+    assert score.normalized == (score.expert + 200) / 90 and score.warning() is None
 
 
 def test_second_run_comes_from_the_cache(tiny_run):
     from flows.diagnosis import diagnosis_flow
 
-    out, _ = tiny_run
+    out, first = tiny_run
+    before = read_table("diagnosis", out / "diagnosis", env="mountaincar")
     files = {p: p.stat().st_mtime_ns for p in (out / "diagnosis").rglob("*.parquet")}
     state = diagnosis_flow(**TINY, out=str(out), experts=str(experts_dir()), return_state=True)
     assert state.is_completed()
-    # Nothing retrained: every row file is untouched, and the rows are the same.
+    # Nothing retrained: every row file is untouched, and the flow reports the same summary.
     assert {p: p.stat().st_mtime_ns for p in (out / "diagnosis").rglob("*.parquet")} == files
-    again = read_table("diagnosis", out / "diagnosis", env="mountaincar")
-    assert len(again) == 8
-    pd.testing.assert_frame_equal(again, read_table("diagnosis", out / "diagnosis", env="mountaincar"))
+    again = state.result()
+    assert again["rows"] == first["rows"] == len(before) == 8
+    pd.testing.assert_frame_equal(again["summary"], first["summary"])
