@@ -11,7 +11,7 @@ from causalcore.representation.vae_training import VAEConfig
 from tasks.probes import probe_vae
 from tasks.vae import fit_vae
 
-pytestmark = pytest.mark.usefixtures("one_torch_thread")
+pytestmark = [pytest.mark.usefixtures("one_torch_thread"), pytest.mark.slow]  # a Pong emulator and a VAE: seconds
 
 TINY = VAEConfig(latent_dim=5, channels=(8, 16, 16), hidden=32, steps=10, batch_size=16).to_dict()
 

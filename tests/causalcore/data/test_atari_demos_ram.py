@@ -14,6 +14,8 @@ from causalcore.envs.rollout import episode_seed
 UP, DOWN = 2, 3  # Pong's RIGHT and LEFT move the player's paddle up and down
 SEED, STEPS = 5, 150
 
+pytestmark = pytest.mark.slow  # a Pong emulator: seconds
+
 
 def paddle_sweeps(frames84: np.ndarray) -> np.ndarray:
     """A scripted player (one game at a time): 15 steps up, 15 down, over and over."""
