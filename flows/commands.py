@@ -59,7 +59,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     evaluate.set_defaults(handler=run_expert_eval)
 
     results = sub.add_parser("results", parents=[OUT], help="print the stored tables (mean ± standard error)")
-    results.add_argument("table", choices=["diagnosis", "interventions", "mdp"])
+    results.add_argument("table", choices=["diagnosis", "interventions", "mdp", "probes"])
     results.add_argument("--env", default=None)
     results.set_defaults(handler=run_results)
 
@@ -227,8 +227,8 @@ def run_results(args) -> int:
     from causalcore.data.tables import read_table
     from causalcore.studies.diagnosis import confusion_verdict, diagnosis_summary
 
-    # Only the interventions table writes (its unif- vs disc-intervention figures).
-    root = check_results_root(results_root(args.out), must_exist=True, writable=args.table == "interventions")
+    # Only the interventions and probes tables write (their comparison figures).
+    root = check_results_root(results_root(args.out), must_exist=True, writable=args.table in ("interventions", "probes"))
     if args.table == "diagnosis":
         df = read_table("diagnosis", root / "diagnosis", extra=RECORDED, env=args.env,
                         latest=("env", "setting", "start", "n_demos", "seed", "demonstrator"))
@@ -246,6 +246,10 @@ def run_results(args) -> int:
 
         print_mdp_results(root)
         return 0
+    if args.table == "probes":
+        from flows.probe_commands import print_stored_probes
+
+        return print_stored_probes(root, args.env)
     return print_stored_interventions(root, args.env)
 
 

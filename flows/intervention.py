@@ -32,6 +32,7 @@ from causalcore.data.paths import experts_dir as default_experts_dir
 from causalcore.data.tables import read_parquet
 from causalcore.envs.environments import get_spec, true_graph
 from causalcore.plots.figures import discovery_figure, intervention_figure, save_figure
+from causalcore.representation.probes import summary_text
 from causalcore.representation.vae_training import VAEConfig
 from causalcore.search.graphs import to_bits
 from causalcore.studies.curves import budget_to_reach, curves
@@ -50,6 +51,7 @@ from tasks.cache import short_hash, under
 from tasks.demos import generate_demos
 from tasks.experts import evaluate_expert, verify_expert
 from tasks.interventions import fit_discovery, intervention_rows, random_return, train_graph_policy
+from tasks.probes import probe_vae
 from tasks.vae import encode_demos, fit_vae, vae_figures
 
 HELD_OUT_SEED = seeds.HELD_OUT
@@ -118,8 +120,9 @@ def intervention_flow(
     reach = {m: budget_to_reach(curve, m, target) for m in answered}  # GAIL: in environment steps
     figures = run.figures(curve, levels, methods, prior)
     if representation is not None:
-        representation = {**representation[0].result(), **representation[1].result()}
-        figures += [Path(f) for f in representation["figures"]]
+        record, report, probes = representation
+        representation = {**record.result(), **report.result(), "probes": probes.result()}
+        figures += [Path(f) for f in representation["figures"]] + [Path(representation["probes"]["figure"])]
     learned = run.learned(seeded, n_demos, figures)
     command = reproduce_command(
         env=env, methods=methods, seeds=seeds, budget=budget, n_demos=n_demos, prior=prior, start=start, n_eval_episodes=n_eval_episodes,
@@ -163,7 +166,7 @@ class StudyRun:
         self.image = get_spec(env).state == "image"
         (self.demos_task, self.expert_eval_task, self.clone_task, self.policy_task, self.rows_task, self.random_task,
          self.discovery_task) = under(root, generate_demos, evaluate_expert, clone_and_score_task, train_graph_policy, intervention_rows, random_return, fit_discovery)
-        self.vae_task, self.vae_figures_task, self.encode_task = under(root, fit_vae, vae_figures, encode_demos)
+        self.vae_task, self.vae_figures_task, self.encode_task, self.probe_task = under(root, fit_vae, vae_figures, encode_demos, probe_vae)
         self.sha = expert_sha(verify_expert(env, experts_path))
         self.bc = asdict(bc_config(env))
         self.graph_bc = {**self.bc, **defaults["graph_bc"]}  # every graph at once needs more capacity and steps
@@ -185,14 +188,16 @@ class StudyRun:
         return expert_reward, random_reward
 
     def representation(self, vae: dict | None, latent_dim: int):
-        """Atari: the VAE over the game's confounded frames, and its report (futures)."""
+        """Atari: the VAE over the game's confounded frames, its report, and its probes against the RAM (futures)."""
         n_frames = self.defaults["vae"]["n_frames"]
         vae_cfg = VAEConfig(**{**self.defaults["vae"]["config"], **(vae or {}), "latent_dim": latent_dim}).to_dict()
         self.vae_tag = short_hash(vae_cfg, n_frames, self.start, self.sha)
         frames = self.demos("vae", n_frames, VAE_SEED, demonstrator=False)
         self.vae_record = self.vae_task.submit(self.env, "confounded", frames, n_frames, vae_cfg, str(self.root / "models" / self.env / f"vae-confounded-{self.vae_tag}.pt"))
         report = self.vae_figures_task.submit(self.env, "confounded", self.vae_record, frames, n_frames, str(self.root / "figures"))
-        return self.vae_record, report
+        probes = self.probe_task.submit(self.env, "confounded", self.vae_record, vae_cfg, frames, n_frames,
+                                        str(self.root / "probes" / self.env / f"vae-confounded-{self.vae_tag}.parquet"), str(self.root / "figures"))  # fmt: skip
+        return self.vae_record, report, probes
 
     def per_seed(self, n_seeds: int, n_demos: int, methods: list[str], expert_reward: float, disc: dict | None) -> Seeded:
         env, root, latent = self.env, self.root, [self.vae_tag] if self.image else []
@@ -347,6 +352,7 @@ def publish(env, curve, levels, reach, target, figures, command, representation=
             f"mean-image MSE {r['pixel_variance']:.4f}). The previous action is best predicted by z{r['digit_dim']} "
             f"(I = {r['digit_mi']:.2f} nats, accuracy {r['digit_accuracy']:.0%}, chance {r['chance']:.0%}); "
             "Figures: reconstructions and latent traversals below.\n\n"
+            f"Probes against the emulator's RAM (held-out episodes): {summary_text(r['probes']['summary'][0])}.\n\n"
         )
     if learned:
         latents += "Variational causal discovery (eq. 4.2), mean ± standard error over seeds:\n" + "\n".join(f"- {x}" for x in learned) + "\n\n"
