@@ -79,7 +79,7 @@ deployments:
     work_pool: {name: ccil}
 
   - name: disc-interventions
-    description: "disc-intervention: q(G) by variational causal discovery (eq. 4.2) as the searches' prior, the README's 10 seeds."
+    description: "disc-intervention: q(G) by variational causal discovery (eq. 4.2) as the searches' prior, 10 seeds."
     entrypoint: flows/intervention.py:intervention_flow
     tags: [study, interventions, discovery]
     parameters:
@@ -101,7 +101,7 @@ deployments:
 
   # --- scheduled: a nightly sweep over dataset sizes per environment ---------------
   - name: nightly-sweep-mountaincar
-    description: "Nightly diagnosis sweep over dataset sizes on MountainCar (the README's protocol)."
+    description: "Nightly diagnosis sweep over dataset sizes on MountainCar (the protocol of docs/protocols.md)."
     entrypoint: flows/diagnosis.py:diagnosis_flow
     tags: [sweep, diagnosis, mountaincar]
     parameters:

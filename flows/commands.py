@@ -63,8 +63,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     evaluate.set_defaults(handler=run_expert_eval)
 
     results = sub.add_parser("results", parents=[OUT], help="print the stored tables (mean ± standard error)")
-    results.add_argument("table", choices=["diagnosis", "interventions", "mdp"])
+    results.add_argument("table", choices=["diagnosis", "interventions", "mdp", "markdown"],
+                         help="markdown: every stored study as one document (RESULTS.md), its figures copied to docs/figures/ beside it")
     results.add_argument("--env", default=None)
+    results.add_argument("--to", default=None, help="markdown: the document to write (default: RESULTS.md of this checkout)")
     results.set_defaults(handler=run_results)
 
 
@@ -255,6 +257,12 @@ def run_results(args) -> int:
 
     # Only the interventions table writes (its unif- vs disc-intervention figures).
     root = check_results_root(results_root(args.out), must_exist=True, writable=args.table == "interventions")
+    if args.to is not None and args.table != "markdown":
+        raise UsageError(f"--to names the markdown document; `ccil results {args.table}` prints to the terminal")
+    if args.table == "markdown":
+        from flows.results_document import run_markdown
+
+        return run_markdown(root, args.to, args.env)
     if args.table == "diagnosis":
         df = read_table("diagnosis", root / "diagnosis", extra=RECORDED, env=args.env,
                         latest=("env", "setting", "start", "n_demos", "seed", "demonstrator"))

@@ -14,7 +14,7 @@ from flows.diagnosis import diagnosis_flow
 from flows.intervention import intervention_flow
 from flows.runners import make_task_runner
 
-# The demo's protocol (README, "Protocols").
+# The demo's protocol (docs/protocols.md says why).
 DIAGNOSIS = dict(env="mountaincar", sizes=[100, 300, 1000, 3000], seeds=7, start="standard", n_eval_episodes=50)
 INTERVENTION = dict(env="mountaincar", methods=["dropout", "true-graph", "policy-execution", "expert-query", "dagger"], seeds=5, n_eval_episodes=20)
 

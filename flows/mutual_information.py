@@ -65,7 +65,8 @@ def mutual_information_flow(
     update_progress_artifact(progress, 33.0)
 
     # 3. The estimates (cached), then the table file, always in step with this run.
-    rows = [{**r, "demonstrator": demonstrator} for r in mi_task(env, path, n_samples, k)]
+    # The table says how it was estimated, so that its command can be read back from it (ccil results markdown).
+    rows = [{**r, "demonstrator": demonstrator, "n_samples": n_samples, "k": k} for r in mi_task(env, path, n_samples, k)]
     table_path = write_mutual_information(env, rows, str(mi_table_path(root, env, demonstrator)))
     update_progress_artifact(progress, 67.0)
 

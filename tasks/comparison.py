@@ -9,20 +9,15 @@ from prefect import task
 from prefect.cache_policies import NO_CACHE
 
 from causalcore.data.atomic import write_text_atomic
-from causalcore.data.tables import read_table, write_rows
-from causalcore.studies.comparison import comparison_rows, comparison_table, markdown_table
+from causalcore.data.tables import write_rows
+from causalcore.studies.comparison import comparison_rows, markdown_table, stored_comparison
 
 
 @task(name="compare", task_run_name="compare-{env}", cache_policy=NO_CACHE)
 def build_comparison(env: str, root: str, n_demos: int | None = None) -> dict:
     """Never cached: the tables it reads grow between runs. Returns the paths and the markdown."""
     root = Path(root)
-    # The newest run of each seed (a rerun with another expert or config writes files of its own).
-    interventions = read_table("interventions", root / "interventions", extra=("n_steps",), env=env,
-                               latest=("env", "method", "prior", "n_demos", "seed"))
-    references = read_table("diagnosis", root / "references", env=env, latest=("env", "setting", "start", "n_demos", "seed"))
-    diagnosis = read_table("diagnosis", root / "diagnosis", env=env, latest=("env", "setting", "start", "n_demos", "seed"))
-    table = comparison_table(env, interventions, references, diagnosis, n_demos=n_demos)
+    table = stored_comparison(env, root, n_demos)
     parquet = write_rows("comparison", comparison_rows(table), root / "comparison" / f"{env}.parquet")
     markdown = markdown_table(table)
     md_path = root / "comparison" / f"{env}.md"

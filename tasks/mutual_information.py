@@ -10,6 +10,9 @@ from causalcore.data.tables import write_rows
 from causalcore.studies.mutual_information_table import table_4_1_rows
 from tasks.cache import CACHED
 
+# Beside the schema: how the rows were estimated.
+EXTRA_COLUMNS = {"demonstrator": pa.string(), "n_samples": pa.int64(), "k": pa.int64()}
+
 
 @task(name="mutual-information", task_run_name="mutual-information-{env}-n{n_samples}-k{k}", **CACHED)
 def mutual_information_task(env: str, demos_path: str, n_samples: int, k: int) -> list[dict]:
@@ -20,4 +23,4 @@ def mutual_information_task(env: str, demos_path: str, n_samples: int, k: int) -
 @task(name="write-mutual-information", task_run_name="write-mutual-information-{env}")
 def write_mutual_information(env: str, rows: list[dict], path: str) -> str:
     """Write the table atomically. Not cached, so the file always holds the latest run's rows."""
-    return str(write_rows("mutual_information", rows, path, extra={"demonstrator": pa.string()}))
+    return str(write_rows("mutual_information", rows, path, extra=EXTRA_COLUMNS))

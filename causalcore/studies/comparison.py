@@ -174,6 +174,21 @@ def _intervention_row(env: str, m: ComparisonRow, interventions: pd.DataFrame, n
     return row
 
 
+def stored_comparison(env: str, root, n_demos: int | None = None) -> pd.DataFrame:
+    """``comparison_table`` of the tables stored under ``root``: the newest run of each seed (a rerun with
+    another expert or config writes files of its own)."""
+    from pathlib import Path
+
+    from causalcore.data.tables import read_table
+
+    root = Path(root)
+    interventions = read_table("interventions", root / "interventions", extra=("n_steps",), env=env,
+                               latest=("env", "method", "prior", "n_demos", "seed"))
+    references = read_table("diagnosis", root / "references", env=env, latest=("env", "setting", "start", "n_demos", "seed"))
+    diagnosis = read_table("diagnosis", root / "diagnosis", env=env, latest=("env", "setting", "start", "n_demos", "seed"))
+    return comparison_table(env, interventions, references, diagnosis, n_demos=n_demos)
+
+
 # --- presentation -------------------------------------------------------------------------
 
 

@@ -1,6 +1,6 @@
 """Per-environment defaults of every study, in one place, as frozen typed configs.
 
-Measured, not tuned per seed (README, "Protocols"). An environment without an
+Measured, not tuned per seed (docs/protocols.md says why). An environment without an
 entry (``gym:ENV_ID``) gets ``GENERIC``; a config's ``overrides`` replace
 single fields and are validated by the config itself.
 """

@@ -26,6 +26,7 @@ def test_mutual_information_flow(prefect_harness, tmp_path):
     schema = SCHEMAS["mutual_information"]
     assert table.select(schema.names).schema.equals(schema, check_metadata=False)
     assert table.to_pylist() == rows and {r["demonstrator"] for r in rows} == {"greedy"}
+    assert {(r["n_samples"], r["k"]) for r in rows} == {(600, 3)}  # how it was estimated, for its command (ccil results markdown)
     # The demonstrations are cached: a rerun reuses them and returns the same numbers.
     demos = sorted((tmp_path / "demos").rglob("*.parquet"))
     assert len(demos) == 1

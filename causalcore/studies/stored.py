@@ -1,0 +1,42 @@
+"""The stored tables as every reader of a results root sees them: the newest run of each seed, protocols never pooled.
+
+One study's seed can be stored by several runs (another expert, config or budget, each in files of
+its own): only the newest file of a key counts. Rows written before a column existed get the value
+it stood for then (``RECORDED``). The ``ccil results`` printers and the results document read here.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+
+from causalcore.data.tables import read_table
+
+# Stored rows carry their demonstrator; rows written before demonstrators could sample were greedy.
+# Read with it, so that the two protocols are never pooled.
+RECORDED = {"demonstrator": "greedy"}
+DIAGNOSIS_KEY = ("env", "setting", "start", "n_demos", "seed", "demonstrator")
+INTERVENTIONS_KEY = ("env", "method", "prior", "discovery", "n_demos", "seed", "demonstrator")
+
+
+def stored_diagnosis(root: str | Path, env: str | None = None, folder: str = "diagnosis") -> pd.DataFrame:
+    """The ``diagnosis`` rows under ``root/folder`` (``references`` holds the intervention studies' BC levels)."""
+    return read_table("diagnosis", Path(root) / folder, extra=RECORDED, env=env, latest=DIAGNOSIS_KEY)
+
+
+def stored_interventions(root: str | Path, env: str | None = None) -> pd.DataFrame:
+    """The ``interventions`` rows; ``prior`` names a disc run's q(G) (``disc:categorical-w100-l0.5``),
+    because runs with different q(G) are different studies and never pool."""
+    df = read_table("interventions", Path(root) / "interventions", extra={**RECORDED, "discovery": ""}, env=env,
+                    latest=INTERVENTIONS_KEY)
+    df["prior"] = df.prior.where(df.discovery == "", df.prior + ":" + df.discovery)
+    return df
+
+
+def reference_levels(refs: pd.DataFrame, env: str, demonstrator: str, n_demos: int) -> dict[str, float]:
+    """The expert's and the two BC imitators' mean rewards on one intervention study's own pools."""
+    ref = refs[(refs.env == env) & (refs.demonstrator == demonstrator) & (refs.n_demos == n_demos)]
+    levels = {"expert": float(ref.expert_reward.mean())} if len(ref) else {}
+    levels.update({f"BC {s}": float(ref[ref.setting == s].reward.mean()) for s in ("original", "confounded") if (ref.setting == s).any()})
+    return levels

@@ -1,0 +1,132 @@
+"""`ccil results markdown`: the results document from a tiny stored study, its numbers checked against the rows."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pyarrow as pa
+import pytest
+
+from causalcore.data.paths import experts_dir
+from causalcore.data.tables import write_rows
+from causalcore.envs.confusing_mdp import CONFUSED_DEMO_MIN, CONFUSED_ROLLOUT_MAX
+from flows.cli import main
+
+SIZES, SEEDS = (40, 80), 3
+PNG = b"\x89PNG\r\n\x1a\n" + bytes(range(256))  # any bytes: the document copies figures, it does not read them
+
+
+def mean_se(values) -> str:
+    values = np.asarray(values, dtype=float)
+    return f"{values.mean():.1f} ± {values.std(ddof=1) / np.sqrt(len(values)):.1f}"
+
+
+@pytest.fixture
+def study(tmp_path):
+    """A tiny stored study: the diagnosis, an intervention study with its references, Table 4.1, the MDP grid."""
+    root, rng = tmp_path / "results", np.random.default_rng(7)
+    diagnosis = []
+    for setting in ("original", "confounded"):
+        for n in SIZES:
+            for seed in range(SEEDS):
+                row = dict(env="mountaincar", setting=setting, n_demos=n, seed=seed, train_loss=float(rng.uniform(0.01, 0.1)),
+                           test_loss=float(rng.uniform(0.05, 0.5)), reward=float(rng.uniform(-200, -100) - (30 if setting == "confounded" else 0)),
+                           reward_std=1.0, expert_reward=-104.25, n_eval_episodes=5, start="standard", demonstrator="greedy")
+                diagnosis.append(row)
+                write_rows("diagnosis", [row], root / "diagnosis" / "mountaincar" / f"{setting}-n{n}-seed{seed}-t.parquet", extra={"demonstrator": pa.string()})
+                if n == 80:
+                    write_rows("diagnosis", [{**row, "reward": row["reward"] + 1}], root / "references" / "mountaincar" / f"{setting}-n80-seed{seed}-t.parquet",
+                               extra={"demonstrator": pa.string()})
+    interventions = []
+    for seed in range(SEEDS):
+        rows = [dict(env="mountaincar", method="dropout", prior="uniform", seed=seed, n_demos=80, n_episodes=0, n_queries=0,
+                     reward=float(rng.uniform(-150, -100)), graph="111", graph_hamming=1, demonstrator="greedy", discovery="")]
+        rows += [dict(env="mountaincar", method="policy-execution", prior="uniform", seed=seed, n_demos=80, n_episodes=e, n_queries=0,
+                      reward=float(rng.uniform(-200, -100)), graph="110" if e == 2 or seed else "011", graph_hamming=0 if e == 2 or seed else 2,
+                      demonstrator="greedy", discovery="") for e in range(3)]
+        interventions += rows
+        for method in ("dropout", "policy-execution"):
+            write_rows("interventions", [r for r in rows if r["method"] == method], root / "interventions" / "mountaincar" / f"{method}-uniform-n80-seed{seed}-t.parquet",
+                       extra={"demonstrator": pa.string(), "discovery": pa.string()})
+    mi = [dict(env="mountaincar", variable=v, is_cause=v != "prev_action", mi=float(rng.uniform(0, 1)), conditional_mi=float(rng.uniform(-0.01, 0.01)),
+               demonstrator="greedy", n_samples=600, k=3) for v in ("position", "velocity", "prev_action")]
+    write_rows("mutual_information", mi, root / "mutual_information" / "mountaincar.parquet",
+               extra={"demonstrator": pa.string(), "n_samples": pa.int64(), "k": pa.int64()})
+    grid = [dict(alpha=a, beta=b, demo_accuracy=float(rng.uniform(0.5, 1)), rollout_accuracy=float(rng.uniform(0, 1)), reward=float(rng.uniform(-1, 0)))
+            for a in (-10.0, 0.0, 10.0) for b in (-10.0, 0.0, 10.0)]
+    write_rows("confusing_mdp", grid, root / "confusing_mdp" / "grid.parquet")
+    (root / "figures").mkdir()
+    (root / "figures" / "fig_3_3_mountaincar.png").write_bytes(PNG)
+    return root, diagnosis, interventions, mi, grid
+
+
+def test_the_document_holds_every_stored_study_computed_from_its_rows(study, tmp_path):
+    root, diagnosis, interventions, mi, grid = study
+    doc = tmp_path / "RESULTS.md"
+    assert main(["results", "markdown", "--out", str(root), "--to", str(doc)]) == 0
+    text = doc.read_text()
+
+    # The diagnosis: mean ± standard error over seeds per setting and size, and the verdict per size.
+    for setting in ("original", "confounded"):
+        for n in SIZES:
+            rewards = [r["reward"] for r in diagnosis if r["setting"] == setting and r["n_demos"] == n]
+            assert f"| {setting} | {n} | {SEEDS} |" in text and f"| {mean_se(rewards)} |" in text
+    for n in SIZES:
+        o, c = ([r["reward"] for r in diagnosis if r["setting"] == s and r["n_demos"] == n] for s in ("original", "confounded"))
+        se = np.hypot(np.std(o, ddof=1) / np.sqrt(SEEDS), np.std(c, ddof=1) / np.sqrt(SEEDS))
+        gap = np.mean(o) - np.mean(c)
+        assert f"| {n} | {gap:.1f} ± {se:.1f} | {'yes' if gap > 2 * se else 'no'} |" in text
+    assert "ccil diagnose --env mountaincar --sizes 40,80 --seeds 3 --start standard --eval-episodes 5 --bc-steps 500 --demonstrator greedy --out results" in text
+    assert "Expert, on the same evaluation: -104.2." in text  # -104.25 to one decimal (round half to even)
+
+    # The intervention study: reward per method and budget; the share of seeds on the true graph.
+    for e in range(3):
+        part = [r for r in interventions if r["method"] == "policy-execution" and r["n_episodes"] == e]
+        share = np.mean([r["graph_hamming"] == 0 for r in part])
+        assert f"| policy-execution | uniform | {e} | {SEEDS} | {mean_se([r['reward'] for r in part])} | {share:.0%} |" in text
+    refs = {s: np.mean([r["reward"] + 1 for r in diagnosis if r["setting"] == s and r["n_demos"] == 80]) for s in ("original", "confounded")}
+    assert f"expert -104.2, BC original {refs['original']:.1f}, BC confounded {refs['confounded']:.1f}" in text
+    assert "ccil intervene --env mountaincar --method dropout,policy-execution --seeds 3 --n-demos 80 --prior uniform --start standard --eval-episodes 5" in text
+    assert "ccil compare --env mountaincar --out results" in text
+
+    # Table 4.1, with the thesis beside it, and the command with the stored sample count and k.
+    for r in mi:
+        assert f"| `{r['variable']}` | {'yes' if r['is_cause'] else 'no'} | {r['mi']:.3f} | {round(r['conditional_mi'], 3) + 0.0:.3f} |" in text
+    assert "ccil mi --env mountaincar --samples 600 --k 3 --demonstrator greedy --out results" in text
+
+    # The MDP grid: its share of confused imitators and its worst imitator.
+    share = np.mean([g["demo_accuracy"] >= CONFUSED_DEMO_MIN and g["rollout_accuracy"] <= CONFUSED_ROLLOUT_MAX for g in grid])
+    assert f"{100 * share:.1f}% of the grid" in text
+    worst = min(grid, key=lambda g: g["reward"])
+    assert f"| worst reward on the grid | {worst['alpha']:.2f} | {worst['beta']:.2f} |" in text and "ccil mdp --resolution 3 --range 10 --out results" in text
+
+    # The experts, from the manifest.
+    manifest = json.loads((experts_dir() / "manifest.json").read_text())
+    for env, entry in manifest.items():
+        assert f"| `{env}` | `{entry['gym_id']}` | {entry['algo']} | {entry['steps']:,} |" in text
+
+    # Figures copied beside the document, linked relatively; absent studies say what produces them.
+    assert "](docs/figures/fig_3_3_mountaincar.png)" in text and (tmp_path / "docs" / "figures" / "fig_3_3_mountaincar.png").read_bytes() == PNG
+    assert "- hopper: `ccil diagnose --env hopper`" in text and "- pong: `ccil intervene --env pong`" in text
+    assert str(tmp_path) not in text  # commands name the root relative to the document
+
+
+def test_regenerating_from_the_same_rows_gives_the_identical_file(study, tmp_path):
+    root = study[0]
+    doc = tmp_path / "RESULTS.md"
+    assert main(["results", "markdown", "--out", str(root), "--to", str(doc)]) == 0
+    first = doc.read_bytes()
+    assert main(["results", "markdown", "--out", str(root), "--to", str(doc)]) == 0
+    assert doc.read_bytes() == first
+
+
+def test_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys):
+    doc = tmp_path / "RESULTS.md"
+    assert main(["results", "markdown", "--out", str(tmp_path / "missing"), "--to", str(doc)]) == 2
+    assert main(["results", "markdown", "--out", str(tmp_path), "--to", str(doc), "--env", "hopper"]) == 2
+    assert main(["results", "diagnosis", "--out", str(tmp_path), "--to", str(doc)]) == 2
+    assert main(["results", "markdown", "--out", str(tmp_path), "--to", str(tmp_path)]) == 2
+    errors = capsys.readouterr().err.strip().splitlines()
+    assert len(errors) == 4 and all(line.startswith("ccil: error: ") for line in errors)
+    assert not doc.exists() and not (tmp_path / "docs").exists()
