@@ -41,6 +41,12 @@ class Document:
     path: Path
     shown_root: str
     figures: dict[str, Path] = field(default_factory=dict)  # copied name -> source
+    commands: list[str] = field(default_factory=list)  # every reproducing command, in the document's order
+
+    def code(self, command: str) -> list[str]:
+        """A section's reproducing command (the header lists them all)."""
+        self.commands.extend(line for line in command.splitlines() if not line.startswith("#"))
+        return ["Reproduce:", "", "```", command, "```", ""]
 
     def figure(self, name: str, caption: str) -> list[str]:
         """A figure stored under the root's figures/ (copied beside the document), or nothing if absent."""
@@ -97,6 +103,12 @@ def render(doc: Document) -> str:
         f"what each protocol is and why: {protocols_link(doc.path)}.",
         "",
         *([preface, ""] if preface else []),
+        "The commands whose rows are here (studies missing from this root are listed, with their commands, in each section):",
+        "",
+        "```",
+        *doc.commands,
+        "```",
+        "",
     ]
     return "\n".join(head + [line for section in sections for line in section]).rstrip() + "\n"
 
@@ -113,6 +125,11 @@ def protocols_link(path: Path) -> str:
 
 def missing(value) -> bool:
     return value is None or (isinstance(value, float) and math.isnan(value))
+
+
+def fixed(value: float, digits: int) -> str:
+    """``value`` to ``digits`` decimals, never "-0.000" for a value that rounds to zero."""
+    return f"{round(value, digits) + 0.0:.{digits}f}"
 
 
 def mean_se(mean: float, se: float, fmt: str, se_fmt: str | None = None) -> str:
@@ -132,17 +149,13 @@ def absent(what: str, command: str) -> list[str]:
     return [f"Not in this results root: {what}. `{command}` produces it.", ""]
 
 
-def absent_envs(command: str, present) -> list[str]:
+def absent_envs(command: str, present, envs: tuple[str, ...] = STUDY_ENVS) -> list[str]:
     """One line per study environment with no rows here, naming the command that produces them."""
-    missing_envs = [env for env in STUDY_ENVS if env not in set(present)]
+    missing_envs = [env for env in envs if env not in set(present)]
     if not missing_envs:
         return []
     return ["Not in this results root (not run here yet), each with the command that produces it:", "",
             *(f"- {env}: `{command.format(env=env)}`" for env in missing_envs), ""]
-
-
-def code(command: str) -> list[str]:
-    return ["Reproduce:", "", "```", command, "```", ""]
 
 
 # --- sections --------------------------------------------------------------------------------
@@ -187,13 +200,13 @@ def mdp_section(doc: Document) -> list[str]:
         "(stationary distributions by linear algebra). Named imitators at their nearest grid point:",
         "",
     ]
-    rows = [[r.imitator, f"{r.alpha:.2f}", f"{r.beta:.2f}", f"{100 * r.demo_accuracy:.2f}%", f"{100 * r.rollout_accuracy:.2f}%", f"{r.reward:.3f}"]
+    rows = [[r.imitator, fixed(r.alpha, 2), fixed(r.beta, 2), fixed(100 * r.demo_accuracy, 2) + "%", fixed(100 * r.rollout_accuracy, 2) + "%", fixed(r.reward, 3)]
             for r in landmark_rows(grid).itertuples()]
     lines += table(["imitator", "alpha", "beta", "demonstration accuracy", "roll-out accuracy", "reward per step"], rows, "lrrrrr")
     lines += [f"Causally confused (demonstration accuracy >= {100 * CONFUSED_DEMO_MIN:g}%, roll-out accuracy <= "
               f"{100 * CONFUSED_ROLLOUT_MAX:g}%): {100 * confused_share(grid):.1f}% of the grid. "
               "One imitator exactly: `ccil mdp --alpha A --beta B`.", ""]
-    lines += code(f"ccil mdp --resolution {resolution} --range {half_range:g} --out {doc.shown_root}")
+    lines += doc.code(f"ccil mdp --resolution {resolution} --range {half_range:g} --out {doc.shown_root}")
     lines += doc.figure("fig_2_6.png", "Fig 2.6: demonstration and roll-out accuracy, reward, over the grid")
     lines += doc.figure("fig_2_5.png", "Fig 2.5: the expert and the confused imitator on one sampled path")
     return lines
@@ -209,7 +222,7 @@ def diagnosis_section(doc: Document) -> list[str]:
         for (demonstrator, start), part in sorted(df[df.env == env].groupby(["demonstrator", "start"])):
             summary = diagnosis_summary(part)
             lines += [f"### {env}: {demonstrator} demonstrations, {start} start", ""]
-            lines += code(diagnosis_command(doc, env, part, demonstrator, start))
+            lines += doc.code(diagnosis_command(doc, env, part, demonstrator, start))
             lines += [f"Expert, on the same evaluation: {part.expert_reward.mean():.1f}.", ""]
             rows = [[r.setting, f"{int(r.n_demos):,}", str(int(r.n_seeds)), mean_se(r.train_loss_mean, r.train_loss_se, ".3g", ".2g"),
                      mean_se(r.test_loss_mean, r.test_loss_se, ".3g", ".2g"), mean_se(r.reward_mean, r.reward_se, ".1f")]
@@ -245,8 +258,9 @@ def mi_section(doc: Document) -> list[str]:
 
     lines = ["## Mutual information (Table 4.1)", ""]
     df = read_table("mutual_information", doc.root / "mutual_information", extra={**RECORDED, "n_samples": float("nan"), "k": float("nan")})
+    vector_envs = ("mountaincar", "hopper")  # Table 4.1 needs vector states
     if df.empty:
-        return lines + absent("the mutual-information table", "ccil mi --env mountaincar")
+        return lines + absent_envs("ccil mi --env {env}", (), vector_envs)
     lines += ["I(X;A): what each variable of the confounded state tells about the expert's action; given the previous "
               "state and action, I(X;A | S_t-1, A_t-1). Bits, the mixed k-NN estimator of Gao et al. (2017).", ""]
     for (env, demonstrator), part in sorted(df.groupby(["env", "demonstrator"])):
@@ -254,10 +268,10 @@ def mi_section(doc: Document) -> list[str]:
         lines += [f"### {env}: {demonstrator} demonstrations", ""]
         # Tables written before these columns existed do not say: the command then shows the defaults.
         flags = "".join(f" --{flag} {int(part[name].iloc[0])}" for flag, name in (("samples", "n_samples"), ("k", "k")) if not missing(part[name].iloc[0]))
-        lines += code(f"ccil mi --env {env}{flags} --demonstrator {demonstrator} --out {doc.shown_root}")
+        lines += doc.code(f"ccil mi --env {env}{flags} --demonstrator {demonstrator} --out {doc.shown_root}")
         rows = []
         for r in part.itertuples():
-            row = [f"`{r.variable}`", "yes" if r.is_cause else "no", *(f"{round(v, 3) + 0.0:.3f}" for v in (r.mi, r.conditional_mi))]  # no "-0.000"
+            row = [f"`{r.variable}`", "yes" if r.is_cause else "no", fixed(r.mi, 3), fixed(r.conditional_mi, 3)]
             if thesis:
                 row += [f"{v:.3f}" for v in THESIS_TABLE_4_1[r.variable]] if r.variable in THESIS_TABLE_4_1 else ["—", "—"]
             rows.append(row)
@@ -265,7 +279,7 @@ def mi_section(doc: Document) -> list[str]:
         lines += table(header, rows, "llrr" + ("rr" if thesis else ""))
         suffix = "" if demonstrator == "greedy" else f"-{demonstrator}"
         lines += doc.figure(f"mutual_information_{safe_name(env)}{suffix}.png", f"Mutual information, {env} ({demonstrator})")
-    return lines
+    return lines + absent_envs("ccil mi --env {env}", df.env, vector_envs)
 
 
 def interventions_section(doc: Document) -> list[str]:
@@ -283,7 +297,7 @@ def interventions_section(doc: Document) -> list[str]:
         for (demonstrator, n_demos), part in sorted(df[df.env == env].groupby(["demonstrator", "n_demos"])):
             levels = reference_levels(refs, env, demonstrator, n_demos)
             lines += [f"#### {demonstrator} demonstrations, {int(n_demos):,} samples", ""]
-            lines += code("\n".join(intervention_command(doc, env, p, refs, demonstrator, int(n_demos), prior) for prior, p in sorted(part.groupby("prior"))))
+            lines += doc.code("\n".join(intervention_command(doc, env, p, refs, demonstrator, int(n_demos), prior) for prior, p in sorted(part.groupby("prior"))))
             if levels:
                 lines += ["Reference levels on these pools: " + ", ".join(f"{k} {v:.1f}" for k, v in levels.items()) + ".", ""]
             rows = [[r.method, r.prior, f"{r.budget:.0f}", str(int(r.n_seeds)), mean_se(r.reward_mean, r.reward_se, ".1f"), true_graph_text(r.true_graph)]
@@ -299,7 +313,7 @@ def interventions_section(doc: Document) -> list[str]:
         lines += intervention_figures(doc, env, df[df.env == env])
         lines += ["#### Every method in one table", "", "The comparison `ccil compare` writes: each method at its final budget.", ""]
         lines += [markdown_table(stored_comparison(env, doc.root)), ""]
-        lines += code(f"ccil compare --env {env} --out {doc.shown_root}")
+        lines += doc.code(f"ccil compare --env {env} --out {doc.shown_root}")
     return lines + absent_envs("ccil intervene --env {env}", df.env)
 
 
@@ -323,6 +337,7 @@ def intervention_command(doc: Document, env: str, rows: pd.DataFrame, refs: pd.D
     evaluation episodes and start of its BC references."""
     from causalcore.studies.defaults import study_defaults
     from causalcore.studies.methods import REGISTRY
+    from flows.demo import INTERVENTION
     from flows.intervention import reproduce_command
 
     stored = set(rows.method)
@@ -338,12 +353,16 @@ def intervention_command(doc: Document, env: str, rows: pd.DataFrame, refs: pd.D
     if label:  # variant-wW-lL (causalcore.search.discovery): the sparsity is the variant's default
         variant, weight = label.split("-")[0], label.split("-w")[-1].split("-")[0]
         discovery = {"variant": variant, "likelihood_weight": float(weight)}
-    return reproduce_command(
+    command = reproduce_command(
         env=env, methods=methods, seeds=int(rows.seed.max()) + 1, budget=budget, n_demos=n_demos, prior=base,
         start=ref.start.iloc[0] if len(ref) else "standard", n_eval_episodes=int(ref.n_eval_episodes.max()) if len(ref) else 20,
         out=doc.shown_root, gail_steps=None, gail=None, discovery=discovery, latent_dim=30 if get_spec(env).state == "image" else None,
         vae=None, demonstrator=demonstrator,
     )
+    demo = (env == INTERVENTION["env"] and set(methods) == set(INTERVENTION["methods"]) and int(rows.seed.max()) + 1 == INTERVENTION["seeds"]
+            and prior == "uniform" and budget is None and n_demos == study_defaults(env)["n_demos"] and len(ref) and ref.start.iloc[0] == "standard"
+            and int(ref.n_eval_episodes.max()) == INTERVENTION["n_eval_episodes"] and demonstrator == "greedy")
+    return command + (f"\n# or: ccil demo --out {doc.shown_root}  (its intervention study)" if demo else "")
 
 
 def probes_section(doc: Document) -> list[str]:

@@ -109,6 +109,7 @@ def test_the_document_holds_every_stored_study_computed_from_its_rows(study, tmp
     # Figures copied beside the document, linked relatively; absent studies say what produces them.
     assert "](docs/figures/fig_3_3_mountaincar.png)" in text and (tmp_path / "docs" / "figures" / "fig_3_3_mountaincar.png").read_bytes() == PNG
     assert "- hopper: `ccil diagnose --env hopper`" in text and "- pong: `ccil intervene --env pong`" in text
+    assert "- hopper: `ccil mi --env hopper`" in text and "- mountaincar: `ccil mi" not in text
     assert str(tmp_path) not in text  # commands name the root relative to the document
 
 
@@ -119,6 +120,16 @@ def test_regenerating_from_the_same_rows_gives_the_identical_file(study, tmp_pat
     first = doc.read_bytes()
     assert main(["results", "markdown", "--out", str(root), "--to", str(doc)]) == 0
     assert doc.read_bytes() == first
+
+
+def test_an_empty_root_names_the_command_of_every_study(tmp_path):
+    (tmp_path / "results").mkdir()
+    doc = tmp_path / "RESULTS.md"
+    assert main(["results", "markdown", "--out", str(tmp_path / "results"), "--to", str(doc)]) == 0
+    text = doc.read_text()
+    for command in ("ccil mdp", "ccil diagnose --env mountaincar", "ccil mi --env mountaincar", "ccil intervene --env hopper"):
+        assert f"`{command}`" in text, command
+    assert "| setting |" not in text and "![" not in text
 
 
 def test_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys):
