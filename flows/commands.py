@@ -21,7 +21,7 @@ from flows.cli import (
     positive_int,
     positive_int_list,
 )
-from flows.report import RECORDED, print_diagnosis, print_expert_score, print_stored_interventions
+from flows.report import print_diagnosis, print_expert_score, print_stored_interventions
 from flows.runners import check_task_runner
 
 
@@ -226,8 +226,8 @@ def run_expert_eval(args) -> int:
 
 def run_results(args) -> int:
     from causalcore.data.paths import results_root
-    from causalcore.data.tables import read_table
     from causalcore.studies.diagnosis import confusion_verdict, diagnosis_summary
+    from causalcore.studies.stored import stored_diagnosis
 
     # Only the interventions table writes (its unif- vs disc-intervention figures).
     root = check_results_root(results_root(args.out), must_exist=True, writable=args.table == "interventions")
@@ -238,8 +238,7 @@ def run_results(args) -> int:
 
         return run_markdown(root, args.to, args.env)
     if args.table == "diagnosis":
-        df = read_table("diagnosis", root / "diagnosis", extra=RECORDED, env=args.env,
-                        latest=("env", "setting", "start", "n_demos", "seed", "demonstrator"))
+        df = stored_diagnosis(root, args.env)  # the newest run of each seed, demonstrators apart
         if df.empty:
             raise UsageError(f"no diagnosis rows under {root}; run `ccil diagnose` first")
         if df.attrs["stale_files"]:

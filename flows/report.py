@@ -9,13 +9,6 @@ from flows.cli import (
     UsageError,
 )
 
-# Stored rows carry their demonstrator; rows written before demonstrators could sample were greedy.
-# Read with it, so that the two protocols are never pooled.
-RECORDED = {"demonstrator": "greedy"}
-
-# Imitators whose nearest grid point ``ccil results mdp`` reports.
-LANDMARKS = {"expert-like (10, 0)": (10.0, 0.0), "confused (-8, 10)": (-8.0, 10.0), "light follower (0, 10)": (0.0, 10.0)}
-
 
 def print_diagnosis(summary, verdict) -> None:
     w = max([12, *(len(e) + 2 for e in summary.env)])  # gym:ENV_ID names are long
@@ -43,25 +36,19 @@ def print_expert_score(score) -> None:
 def print_stored_interventions(root: Path, env: str | None) -> int:
     """Reward per method and budget, mean ± standard error over seeds, from the stored rows."""
     from causalcore.data.paths import safe_name
-    from causalcore.data.tables import read_table
     from causalcore.plots.figures import prior_figure, save_figure
     from causalcore.studies.curves import curves, paired_by_prior
+    from causalcore.studies.stored import reference_levels, stored_diagnosis, stored_interventions
     from flows.intervention import true_graph_text
 
-    # One study's seed can be stored by several runs (another expert, config or budget): the newest counts.
-    df = read_table("interventions", root / "interventions", extra={**RECORDED, "discovery": ""}, env=env,
-                    latest=("env", "method", "prior", "discovery", "n_demos", "seed", "demonstrator"))
+    df = stored_interventions(root, env)  # the newest run of each seed; runs of different q(G) apart
     if df.empty:
         raise UsageError(f"no intervention rows under {root}; run `ccil intervene` first")
-    # Runs with different q(G) (likelihood weight, variant, sparsity) are different studies: never pooled.
-    df["prior"] = df.prior.where(df.discovery == "", df.prior + ":" + df.discovery)
-    refs = read_table("diagnosis", root / "references", extra=RECORDED, env=env, latest=("env", "setting", "start", "n_demos", "seed", "demonstrator"))
+    refs = stored_diagnosis(root, env, folder="references")
     if df.attrs["stale_files"]:
         print(f"(left out: {df.attrs['stale_files']} files of earlier runs of the same seeds)")
     for (name, demonstrator, n_demos), part in df.groupby(["env", "demonstrator", "n_demos"]):
-        ref = refs[(refs.env == name) & (refs.demonstrator == demonstrator) & (refs.n_demos == n_demos)]
-        levels = {"expert": ref.expert_reward.mean()} if len(ref) else {}
-        levels.update({f"BC {s}": ref[ref.setting == s].reward.mean() for s in ("original", "confounded") if (ref.setting == s).any()})
+        levels = reference_levels(refs, name, demonstrator, n_demos)
         print(f"\n{name} ({demonstrator} demonstrations, {n_demos} samples): {', '.join(f'{k} {v:.1f}' for k, v in levels.items())}")
         width = max(9, part.prior.str.len().max() + 2)
         print(f"{'method':<18}{'prior':<{width}}{'budget':>8}{'seeds':>6}  {'reward':>16}  true graph")
@@ -110,11 +97,8 @@ def print_one_imitator(mdp, alpha: float, beta: float) -> int:
 def print_mdp_results(root: str | Path) -> None:
     """``ccil results mdp``: the stored grid at a few landmark imitators (nearest grid point), its worst, its confused share."""
     from causalcore.data.tables import read_table
-    from causalcore.envs.confusing_mdp import (
-        CONFUSED_DEMO_MIN,
-        CONFUSED_ROLLOUT_MAX,
-        causally_confused,
-    )
+    from causalcore.envs.confusing_mdp import CONFUSED_DEMO_MIN, CONFUSED_ROLLOUT_MAX
+    from causalcore.studies.mdp_grid import confused_share, landmark_rows
 
     root = Path(root)
     grid = read_table("confusing_mdp", root / "confusing_mdp")
@@ -124,15 +108,10 @@ def print_mdp_results(root: str | Path) -> None:
     print(f"confusing MDP grid: {len(grid)} imitators ({n_alpha} x {n_beta}), "
           f"alpha in [{grid.alpha.min():g}, {grid.alpha.max():g}], beta in [{grid.beta.min():g}, {grid.beta.max():g}]")
     print(f"\n{'imitator':<26}{'alpha':>8}{'beta':>8}{'demo acc.':>11}{'roll-out acc.':>15}{'reward/step':>13}")
-    picks = {name: ((grid.alpha - a) ** 2 + (grid.beta - b) ** 2).idxmin() for name, (a, b) in LANDMARKS.items()}
-    picks["worst reward on the grid"] = grid.reward.idxmin()
-    picks["best reward on the grid"] = grid.reward.idxmax()
-    for name, index in picks.items():
-        r = grid.loc[index]
-        print(f"{name:<26}{r.alpha:>8.2f}{r.beta:>8.2f}{100 * r.demo_accuracy:>10.2f}%{100 * r.rollout_accuracy:>14.2f}%{r.reward:>13.3f}")
-    confused = causally_confused(grid.demo_accuracy, grid.rollout_accuracy)
+    for r in landmark_rows(grid).itertuples():
+        print(f"{r.imitator:<26}{r.alpha:>8.2f}{r.beta:>8.2f}{100 * r.demo_accuracy:>10.2f}%{100 * r.rollout_accuracy:>14.2f}%{r.reward:>13.3f}")
     print(f"\ncausally confused (demo accuracy >= {100 * CONFUSED_DEMO_MIN:g}%, roll-out accuracy <= "
-          f"{100 * CONFUSED_ROLLOUT_MAX:g}%): {100 * confused.mean():.1f}% of the grid")
+          f"{100 * CONFUSED_ROLLOUT_MAX:g}%): {100 * confused_share(grid):.1f}% of the grid")
 
 
 def print_mi_table(env: str, rows: list[dict]) -> None:
