@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -68,8 +69,12 @@ def run_markdown(root: Path, to: str | None, env: str | None) -> int:
         raise UsageError(f"--to {path} is a directory; name the document, e.g. --to {path / 'RESULTS.md'}")
     check_writable(path.parent)
     written = write_results_document(root, path)
-    doc_figures = sorted((written.parent / FIGURES).glob("*.png")) if (written.parent / FIGURES).is_dir() else []
-    print(f"{written}: {len(written.read_text().splitlines())} lines; figures in {written.parent / FIGURES} ({len(doc_figures)} files)")
+    folder = written.parent / FIGURES
+    shown = set(re.findall(r"\]\(" + re.escape(FIGURES.as_posix()) + r"/([^)]+)\)", written.read_text()))
+    print(f"{written}: {len(written.read_text().splitlines())} lines, {len(shown)} figures in {folder}")
+    unused = sorted(p.name for p in folder.glob("*.png") if p.name not in shown)
+    if unused:  # left by an earlier document; removing files is the user's call
+        print(f"not shown by the document (delete them if no longer wanted): {', '.join(unused)}")
     return 0
 
 
