@@ -21,7 +21,7 @@ from flows.cli import (
     positive_int,
     positive_int_list,
 )
-from flows.report import RECORDED, print_diagnosis, print_expert_score, print_stored_interventions
+from flows.report import print_diagnosis, print_expert_score, print_stored_interventions
 from flows.runners import check_task_runner
 
 
@@ -59,8 +59,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     evaluate.set_defaults(handler=run_expert_eval)
 
     results = sub.add_parser("results", parents=[OUT], help="print the stored tables (mean ± standard error)")
-    results.add_argument("table", choices=["diagnosis", "interventions", "mdp", "probes"])
+    results.add_argument("table", choices=["diagnosis", "interventions", "mdp", "probes", "markdown"],
+                         help="markdown: every stored study as one document (RESULTS.md), its figures copied to docs/figures/ beside it")
     results.add_argument("--env", default=None)
+    results.add_argument("--to", default=None, help="markdown: the document to write (default: RESULTS.md of this checkout)")
     results.set_defaults(handler=run_results)
 
 
@@ -224,14 +226,19 @@ def run_expert_eval(args) -> int:
 
 def run_results(args) -> int:
     from causalcore.data.paths import results_root
-    from causalcore.data.tables import read_table
     from causalcore.studies.diagnosis import confusion_verdict, diagnosis_summary
+    from causalcore.studies.stored import stored_diagnosis
 
     # Only the interventions and probes tables write (their comparison figures).
     root = check_results_root(results_root(args.out), must_exist=True, writable=args.table in ("interventions", "probes"))
+    if args.to is not None and args.table != "markdown":
+        raise UsageError(f"--to names the markdown document; `ccil results {args.table}` prints to the terminal")
+    if args.table == "markdown":
+        from flows.results_document import run_markdown
+
+        return run_markdown(root, args.to, args.env)
     if args.table == "diagnosis":
-        df = read_table("diagnosis", root / "diagnosis", extra=RECORDED, env=args.env,
-                        latest=("env", "setting", "start", "n_demos", "seed", "demonstrator"))
+        df = stored_diagnosis(root, args.env)  # the newest run of each seed, demonstrators apart
         if df.empty:
             raise UsageError(f"no diagnosis rows under {root}; run `ccil diagnose` first")
         if df.attrs["stale_files"]:
