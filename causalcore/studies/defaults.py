@@ -91,7 +91,9 @@ DEFAULTS: dict[str, EnvDefaults] = {
         # MSE 1e-4), and neither imitator needs the previous action; sampled demonstrations cover the states
         # around that gait and give the thesis's regime (losses near 0.3) where the copycat shortcut pays.
         demonstrator="sampled",
-        n_demos=5000,  # where the diagnosis finds the widest gap: room for the searches to show
+        # Where the diagnosis on the seed-independent pools finds its widest gap (10 seeds, RESULTS.md), though
+        # not above two standard errors; at 5,000 samples there is none (issue 16 measures the protocol).
+        n_demos=2000,
         budget=StudyBudget(episodes=50, query_counts=(10, 20, 50, 100, 200, 500, 1000), mix_episodes=10, dagger_queries=8000, dagger_rounds=8),
         graph_bc=dict(steps=20000),
         discovery=DiscoveryConfig(variant="latent", hidden=256, batch_size=256, warmup_steps=5000, steps=15000),
