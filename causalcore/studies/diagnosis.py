@@ -144,9 +144,7 @@ def clone_and_score_atari(
     start: str = "standard",
     max_steps: int = MAX_EPISODE_STEPS,
 ):
-    """``causalcore.studies.diagnosis.clone_and_score`` for a game: train, held-out loss, reward."""
-    pass
-
+    """:func:`clone_and_score` for a game: train, held-out loss, reward."""
     check_image_env(env)
     check_start(start)
     actions = n_actions(env)

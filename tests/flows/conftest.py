@@ -1,5 +1,7 @@
 """Fixtures of the flow and CLI tests."""
 
+import time
+
 import pytest
 
 
@@ -17,3 +19,25 @@ def one_line_error(capsys):
         return err
 
     return check
+
+
+@pytest.fixture
+def wait_for_health():
+    """Wait until a started Prefect server answers ``API_URL/health``; fail with its log if it exits or stays silent."""
+
+    def wait(api_url: str, server, log, timeout: float = 240) -> None:
+        import httpx
+
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if server.poll() is not None:
+                pytest.fail(f"prefect server exited with {server.returncode}:\n{log.read_text()[-3000:]}")
+            try:
+                if httpx.get(api_url + "/health", timeout=5).status_code == 200:
+                    return
+            except httpx.HTTPError:
+                pass
+            time.sleep(1)
+        pytest.fail(f"prefect server did not answer {api_url}/health in {timeout} s:\n{log.read_text()[-3000:]}")
+
+    return wait

@@ -121,24 +121,8 @@ def _stop(process: subprocess.Popen) -> None:
             continue
 
 
-def _wait_for_health(url: str, server: subprocess.Popen, log: Path, timeout: float = 240) -> None:
-    import httpx
-
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if server.poll() is not None:
-            pytest.fail(f"prefect server exited with {server.returncode}:\n{log.read_text()[-3000:]}")
-        try:
-            if httpx.get(url + "/health", timeout=5).status_code == 200:
-                return
-        except httpx.HTTPError:
-            pass
-        time.sleep(1)
-    pytest.fail(f"prefect server did not answer {url}/health in {timeout} s:\n{log.read_text()[-3000:]}")
-
-
 @pytest.mark.slow  # a Prefect server, a worker and a sweep: tens of seconds
-def test_a_served_deployment_runs_a_tiny_sweep_through_the_api(tmp_path):
+def test_a_served_deployment_runs_a_tiny_sweep_through_the_api(tmp_path, wait_for_health):
     from prefect.client.orchestration import get_client
     from prefect.client.schemas.filters import FlowRunFilter, FlowRunFilterId
     from prefect.deployments import run_deployment
@@ -161,7 +145,7 @@ def test_a_served_deployment_runs_a_tiny_sweep_through_the_api(tmp_path):
                 [sys.executable, "-m", "flows.cli", "server", "--port", str(port)],
                 cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
             ))
-        _wait_for_health(url, processes[0], server_log)
+        wait_for_health(url, processes[0], server_log)
 
         serve_env = {**env, "PREFECT_API_URL": url, "PREFECT_RUNNER_POLL_FREQUENCY": "1"}
         with open(serve_log, "w") as log:

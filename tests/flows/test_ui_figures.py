@@ -56,10 +56,8 @@ def _stop(process: subprocess.Popen) -> None:
 
 
 @pytest.fixture
-def prefect_server(tmp_path):
+def prefect_server(tmp_path, wait_for_health):
     """``ccil server`` on a free port with its own PREFECT_HOME: (API URL, UI URL, environment for clients)."""
-    import httpx
-
     port = _free_port()
     env = {k: v for k, v in os.environ.items() if not k.startswith("PREFECT_")}
     env.update(PREFECT_HOME=str(tmp_path / "prefect-home"), PREFECT_SERVER_ANALYTICS_ENABLED="false", DO_NOT_TRACK="1")
@@ -69,16 +67,7 @@ def prefect_server(tmp_path):
                                   stdout=stream, stderr=subprocess.STDOUT, start_new_session=True)
     url = f"http://127.0.0.1:{port}"
     try:
-        deadline = time.monotonic() + 240
-        while True:
-            assert server.poll() is None, log.read_text()[-3000:]
-            assert time.monotonic() < deadline, f"no answer from {url}/api/health:\n{log.read_text()[-3000:]}"
-            try:
-                if httpx.get(url + "/api/health", timeout=5).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                pass
-            time.sleep(1)
+        wait_for_health(url + "/api", server, log)
         yield url + "/api", url, {**env, "PREFECT_API_URL": url + "/api"}
     finally:
         _stop(server)
