@@ -24,7 +24,7 @@ from causalcore.data.collection import check_demonstrator
 from causalcore.data.expert_score import ExpertScore, score_expert
 from causalcore.data.paths import experts_dir as default_experts_dir
 from causalcore.data.paths import safe_name
-from causalcore.envs.environments import SETTINGS
+from causalcore.envs.environments import SETTINGS, get_spec
 from causalcore.plots.figures import diagnosis_figure, save_figure
 from causalcore.studies.defaults import bc_config, default_demonstrator
 from causalcore.studies.diagnosis import DiagnosisConfig, confusion_verdict, diagnosis_summary
@@ -63,11 +63,7 @@ def diagnosis_flow(
 
     ``demonstrator``: "greedy" or "sampled" expert actions in the demonstrations (default per env, causalcore.data.collection).
     """
-    demonstrator = check_demonstrator(demonstrator or default_demonstrator(env), env)
-    config = DiagnosisConfig(
-        env=env, sizes=tuple(int(n) for n in sizes), seeds=seeds, start=start,
-        n_eval_episodes=n_eval_episodes, n_test=n_test, bc=bc_config(env, bc),
-    )
+    config, demonstrator = diagnosis_config(env, sizes, seeds, start, n_eval_episodes, n_test, bc, demonstrator)
     root = Path(out)
     experts_path = str(default_experts_dir(experts))
     demos_task, expert_eval_task, random_eval_task, clone_task = under(root, generate_demos, evaluate_expert, evaluate_random, clone_and_score_task)
@@ -123,6 +119,22 @@ def diagnosis_flow(
     figure = save_figure(diagnosis_figure(df, title=env), root / "figures" / f"fig_3_3_{safe_name(env)}.png")
     publish(env, summary, verdict, figure, config, root, demonstrator, expert_score)
     return {"rows": len(df), "figure": str(figure), "summary": summary, "verdict": verdict, "expert_score": expert_score}
+
+
+def diagnosis_config(
+    env: str, sizes, seeds: int, start: str, n_eval_episodes: int, n_test: int = DiagnosisConfig.n_test,
+    bc: dict | None = None, demonstrator: str | None = None,
+) -> tuple[DiagnosisConfig, str]:
+    """The sweep's config and its demonstrator, checked once, here: the flow builds them with it, and
+    ``ccil diagnose`` calls it before any flow starts."""
+    spec = get_spec(env)
+    if spec.state == "image" and start != "standard":
+        raise ValueError(f"{spec.name}: Atari games start with random no-ops only; use --start standard")
+    config = DiagnosisConfig(
+        env=env, sizes=tuple(int(n) for n in sizes), seeds=seeds, start=start,
+        n_eval_episodes=n_eval_episodes, n_test=n_test, bc=bc_config(env, bc),
+    )
+    return config, check_demonstrator(demonstrator or default_demonstrator(env), env)
 
 
 def publish(

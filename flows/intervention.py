@@ -87,8 +87,7 @@ def intervention_flow(
     ``demonstrator``: "greedy" or "sampled" expert actions in the demonstrations (default per env,
     causalcore.data.collection); the expert's labels for queries and DAgger are always its greedy actions.
     """
-    demonstrator = check_demonstrator(demonstrator or default_demonstrator(env), env)
-    check_study(env, methods, prior)
+    demonstrator = check_study(env, methods, prior, start, demonstrator)
     defaults = study_defaults(env, budget)
     n_demos = n_demos or defaults["n_demos"]
     run = StudyRun(env, Path(out), str(default_experts_dir(experts)), start, n_eval_episodes, demonstrator, defaults)
@@ -134,15 +133,21 @@ def intervention_flow(
             "vae": representation, "discovery": learned}
 
 
-def check_study(env: str, methods: list[str], prior: str) -> None:
-    """Known methods and prior; over Atari latents, what can run there."""
+def check_study(env: str, methods: list[str], prior: str, start: str = "standard", demonstrator: str | None = None) -> str:
+    """The study's inputs, checked once, here (the flow starts with it, ``ccil intervene`` calls it before
+    any flow starts): known methods and prior, over Atari latents what can run there; returns the
+    demonstrator, the environment's default where none is given."""
     unknown = sorted(set(methods) - set(METHODS))
     if unknown:
         raise ValueError(f"unknown methods {unknown}; expected some of {', '.join(METHODS)}")
     if prior not in PRIORS:
         raise ValueError(f"unknown prior {prior!r}; expected one of {', '.join(PRIORS)}")
-    if get_spec(env).state == "image":
-        check_latent_study(env, methods, prior)
+    spec = get_spec(env)
+    if spec.state == "image":
+        check_latent_study(spec.name, methods, prior)
+        if start != "standard":
+            raise ValueError(f"{spec.name}: Atari games start with random no-ops only; use --start standard")
+    return check_demonstrator(demonstrator or default_demonstrator(env), env)
 
 
 @dataclass

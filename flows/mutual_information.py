@@ -20,6 +20,7 @@ from causalcore.data.collection import check_demonstrator
 from causalcore.data.paths import experts_dir as default_experts_dir
 from causalcore.data.paths import safe_name
 from causalcore.data.tables import read_parquet
+from causalcore.envs.environments import get_spec
 from causalcore.plots.figures import mutual_information_figure, save_figure
 from causalcore.representation.mutual_information import THESIS_TABLE_4_1
 from causalcore.studies.defaults import default_demonstrator
@@ -46,9 +47,7 @@ def mutual_information_flow(
     ``demonstrator``: the expert greedy or sampling while recorded (default per env, as in the
     other studies: Hopper samples); the table is ``mutual_information/ENV[-sampled].parquet``.
     """
-    demonstrator = check_demonstrator(demonstrator or default_demonstrator(env), env)
-    if n_samples <= 0 or k <= 0:
-        raise ValueError(f"n_samples and k must be positive, got n_samples={n_samples}, k={k}")
+    demonstrator = check_mi_study(env, n_samples, k, demonstrator)
     root = Path(out)
     experts_path = str(default_experts_dir(experts))
     demos_task, mi_task = under(root, generate_demos, mutual_information_task)
@@ -78,6 +77,19 @@ def mutual_information_flow(
     publish(env, rows, n_samples, k, figure, table_path, command, demonstrator)
     update_progress_artifact(progress, 100.0)
     return rows
+
+
+def check_mi_study(env: str, n_samples: int, k: int, demonstrator: str | None = None) -> str:
+    """The study's inputs, checked once, here (the flow starts with it, ``ccil mi`` calls it before any
+    flow starts); returns the demonstrator, the environment's default where none is given."""
+    spec = get_spec(env)
+    if spec.state == "image":
+        raise ValueError(f"{spec.name}: the mutual-information diagnosis needs vector states (Atari latents are not available yet)")
+    if n_samples <= 0 or k <= 0:
+        raise ValueError(f"n_samples and k must be positive, got n_samples={n_samples}, k={k}")
+    if k >= n_samples:
+        raise ValueError(f"--k must be smaller than --samples, got k={k}, samples={n_samples}")
+    return check_demonstrator(demonstrator or default_demonstrator(spec.name), spec.name)
 
 
 def mi_table_path(root: str | Path, env: str, demonstrator: str) -> Path:

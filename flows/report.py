@@ -2,12 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
-
-from flows.cli import (
-    UsageError,
-)
 
 
 def print_diagnosis(summary, verdict) -> None:
@@ -33,20 +30,16 @@ def print_expert_score(score) -> None:
         print(score.warning(), file=sys.stderr)
 
 
-def print_stored_interventions(root: Path, env: str | None) -> int:
-    """Reward per method and budget, mean ± standard error over seeds, from the stored rows."""
+def print_stored_interventions(root: Path, df, refs) -> None:
+    """Reward per method and budget, mean ± standard error over seeds, from the stored rows (``df``: interventions,
+    ``refs``: their BC references); where a study ran under two priors, their figure on the seeds both ran."""
     from causalcore.data.paths import safe_name
     from causalcore.plots.figures import prior_figure, save_figure
     from causalcore.studies.curves import curves, paired_by_prior
-    from causalcore.studies.stored import reference_levels, stored_diagnosis, stored_interventions
+    from causalcore.studies.stored import reference_levels
     from flows.intervention import true_graph_text
 
-    df = stored_interventions(root, env)  # the newest run of each seed; runs of different q(G) apart
-    if df.empty:
-        raise UsageError(f"no intervention rows under {root}; run `ccil intervene` first")
-    refs = stored_diagnosis(root, env, folder="references")
-    if df.attrs["stale_files"]:
-        print(f"(left out: {df.attrs['stale_files']} files of earlier runs of the same seeds)")
+    print_stale(df, "runs of the same seeds")
     for (name, demonstrator, n_demos), part in df.groupby(["env", "demonstrator", "n_demos"]):
         levels = reference_levels(refs, name, demonstrator, n_demos)
         print(f"\n{name} ({demonstrator} demonstrations, {n_demos} samples): {', '.join(f'{k} {v:.1f}' for k, v in levels.items())}")
@@ -61,7 +54,23 @@ def print_stored_interventions(root: Path, env: str | None) -> int:
                 label = learned.partition(":")[2]
                 path = save_figure(fig, root / "figures" / f"priors_{safe_name(name)}_{demonstrator}_n{n_demos}{'_' + label if label else ''}.png")
                 print(f"uniform vs {learned} prior on the same seeds: {path}")
-    return 0
+
+
+def print_stale(df, what: str) -> None:
+    """The count of files that a newer run of the same key replaced (``read_table(latest=...)``)."""
+    if df.attrs["stale_files"]:
+        print(f"(left out: {df.attrs['stale_files']} files of earlier {what})")
+
+
+def print_stored_diagnosis(df) -> None:
+    """``ccil results diagnosis``: one table per demonstrator and start distribution, never pooled."""
+    from causalcore.studies.diagnosis import confusion_verdict, diagnosis_summary
+
+    print_stale(df, "runs of the same seeds")
+    for (demonstrator, start), part in df.groupby(["demonstrator", "start"]):
+        summary = diagnosis_summary(part)
+        print(f"\n{demonstrator} demonstrations, {start} start:")
+        print_diagnosis(summary, confusion_verdict(summary))
 
 
 def print_interventions(result: dict) -> None:
@@ -94,16 +103,11 @@ def print_one_imitator(mdp, alpha: float, beta: float) -> int:
     return 0
 
 
-def print_mdp_results(root: str | Path) -> None:
+def print_mdp_results(grid) -> None:
     """``ccil results mdp``: the stored grid at a few landmark imitators (nearest grid point), its worst, its confused share."""
-    from causalcore.data.tables import read_table
     from causalcore.envs.confusing_mdp import CONFUSED_DEMO_MIN, CONFUSED_ROLLOUT_MAX
     from causalcore.studies.mdp_grid import confused_share, landmark_rows
 
-    root = Path(root)
-    grid = read_table("confusing_mdp", root / "confusing_mdp")
-    if grid.empty:
-        raise UsageError(f"no confusing_mdp grid under {root}; run `ccil mdp --out {root}` first")
     n_alpha, n_beta = grid.alpha.nunique(), grid.beta.nunique()
     print(f"confusing MDP grid: {len(grid)} imitators ({n_alpha} x {n_beta}), "
           f"alpha in [{grid.alpha.min():g}, {grid.alpha.max():g}], beta in [{grid.beta.min():g}, {grid.beta.max():g}]")
@@ -129,5 +133,138 @@ def print_mi_table(env: str, rows: list[dict]) -> None:
         print(line)
 
 
+def print_stored_probes(root: Path, df) -> None:
+    """``ccil results probes``: one line per probed representation (newest file per key), and one figure per game comparing them."""
+    from causalcore.data.paths import safe_name
+    from causalcore.plots.figures import save_figure
+    from causalcore.plots.probes import probe_figure
+    from causalcore.representation.probes import probe_summary, summary_text
+
+    print_stale(df, "probes of the same representations")
+    for name, part in df.groupby("env"):
+        print(f"\n{name}:")
+        for line in probe_summary(part).to_dict(orient="records"):
+            print(f"- {summary_text(line)}")
+        path = save_figure(probe_figure(part, title=name), root / "figures" / f"probes_{safe_name(name)}_compared.png")
+        print(f"figure: {path}")
 
 
+def print_markdown_written(written: Path) -> None:
+    """``ccil results markdown``: what the document holds, and figures beside it that it no longer shows."""
+    import re
+
+    from flows.results_document import FIGURES
+
+    folder = written.parent / FIGURES
+    shown = set(re.findall(r"\]\(" + re.escape(FIGURES.as_posix()) + r"/([^)]+)\)", written.read_text()))
+    print(f"{written}: {len(written.read_text().splitlines())} lines, {len(shown)} figures in {folder}")
+    unused = sorted(p.name for p in folder.glob("*.png") if p.name not in shown)
+    if unused:  # left by an earlier document; removing files is the user's call
+        print(f"not shown by the document (delete them if no longer wanted): {', '.join(unused)}")
+
+
+def print_wall_time(seconds: float) -> None:
+    print(f"wall time: {seconds:.1f} s")
+
+
+def print_diagnosis_run(result: dict, out: str, env: str, seconds: float) -> None:
+    """``ccil diagnose``: the summary, its verdict, the expert's score, where the figure and the table are."""
+    from causalcore.data.paths import safe_name
+
+    print_diagnosis(result["summary"], result["verdict"])
+    print_expert_score(result["expert_score"])
+    print(f"\nfigure: {result['figure']}\ntable:  {Path(out) / 'diagnosis' / safe_name(env)}")
+    print_wall_time(seconds)
+
+
+def print_demo(result: dict, out: str, seconds: float) -> None:
+    """``ccil demo``: the diagnosis, then the intervention study's curve (thinned: `ccil results interventions` prints all)."""
+    diagnosed, intervened = result["diagnosis"], result["intervention"]
+    print("\n== Diagnosis: behavioural cloning in the original and confounded settings (Fig 3.3) ==")
+    print_diagnosis(diagnosed["summary"], diagnosed["verdict"])
+    print_expert_score(diagnosed["expert_score"])
+    print("\n== The fix: targeted intervention on the confounded setting (chapter 4) ==")
+    print_interventions({**intervened, "curve": thinned(intervened["curve"], 6)})
+    print(f"\nfigures: {', '.join([str(diagnosed['figure']), *intervened['figures']])}")
+    print(f"tables:  {Path(out) / 'diagnosis' / 'mountaincar'}, {Path(out) / 'interventions' / 'mountaincar'}")
+    print_wall_time(seconds)
+
+
+def thinned(curve, rows_per_method: int):
+    """Each method's curve at most ``rows_per_method`` evenly spaced budgets, its first and last among them."""
+    import numpy as np
+
+    keep = []
+    for _, c in curve.groupby("method", sort=False):
+        picks = np.unique(np.round(np.linspace(0, len(c) - 1, min(len(c), rows_per_method))).astype(int))
+        keep.extend(c.index[picks])
+    return curve.loc[keep]
+
+
+def print_intervention_run(result: dict, seconds: float) -> None:
+    print_interventions(result)
+    print(f"\nfigures: {', '.join(result['figures'])}")
+    print_wall_time(seconds)
+
+
+def print_mdp_run(result: dict, seconds: float) -> None:
+    """``ccil mdp``: the landmark imitators of the grid, where its table and figures are."""
+    print(f"\n{'imitator':<22}{'demo accuracy':>15}{'roll-out accuracy':>19}{'reward/step':>13}")
+    for r in result["summary"]:
+        print(f"{r['imitator']:<22}{100 * r['demo_accuracy']:>14.2f}%{100 * r['rollout_accuracy']:>18.2f}%{r['reward']:>13.3f}")
+    print(f"\ntable:   {result['grid']} ({result['rows']} imitators)")
+    for figure in result["figures"]:
+        print(f"figure:  {figure}")
+    print_wall_time(seconds)
+
+
+def print_mi_run(env: str, demonstrator: str, n_samples: int, k: int, rows: list[dict], table: Path, seconds: float) -> None:
+    print(f"\n{env}, {demonstrator} demonstrations ({n_samples} samples, k = {k}):")
+    print_mi_table(env, rows)
+    print(f"\ntable:  {table}")
+    print_wall_time(seconds)
+
+
+def print_comparison(result: dict, seconds: float) -> None:
+    print()
+    print(result["markdown"])
+    print(f"\n{result['found']} of {result['methods']} methods found; table: {result['parquet']}, {result['markdown_path']}")
+    print_wall_time(seconds)
+
+
+def print_training_plan(env: str, config) -> None:
+    print(f"{env}: {config.algo} for {config.steps} steps, hyperparameters: {config.source}")
+
+
+def print_expert_trained(entry: dict) -> None:
+    keys = ("env", "algo", "steps", "seed", "hyperparams_source", "eval_return_mean", "eval_return_std")
+    print(json.dumps({k: entry[k] for k in keys}, indent=2))
+
+
+def print_snapshot(env: str, source: Path, path: Path, num_timesteps: int) -> None:
+    print(f"{env}: {source} -> {path} ({num_timesteps} steps, {path.stat().st_size / 1e6:.1f} MB); "
+          f"commit it so that `ccil expert train --env {env}` resumes from it on another machine")
+
+
+def print_expert_eval(env: str, start: str, returns, n: int) -> None:
+    print(f"{env} expert ({start} start): return {returns.mean():.1f} ± {returns.std():.1f} (std over {n} episodes)")
+
+
+def print_server_banner(host: str, port: int) -> None:
+    print(f"Prefect UI and API on http://{host}:{port}; in another shell:\n"
+          f"  export PREFECT_API_URL=http://{host}:{port}/api\n  ccil serve", flush=True)
+
+
+def print_serving(deployments: list, url: str) -> None:
+    names = ", ".join(d.name for d in deployments)
+    print(f"serving {len(deployments)} deployments against {url}: {names} (Ctrl-C stops; schedules pause on shutdown)", flush=True)
+
+
+def warn(message: str) -> None:
+    """A line on stderr that does not stop the command."""
+    print(message, file=sys.stderr)
+
+
+def print_error(message: str) -> None:
+    """The one line of a refused command (exit 2) or an interrupted one."""
+    print(f"ccil: {message}", file=sys.stderr)

@@ -11,7 +11,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import re
 import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -56,26 +55,6 @@ class Document:
             return []
         self.figures[name] = source
         return [f"![{caption}]({(FIGURES / name).as_posix()})", "", f"*{caption}* (`{name}`)", ""]
-
-
-def run_markdown(root: Path, to: str | None, env: str | None) -> int:
-    """``ccil results markdown [--to PATH]``: write the document, report what it holds."""
-    from flows.cli import UsageError, check_writable
-
-    if env is not None:
-        raise UsageError("the results document holds every stored study; drop --env")
-    path = Path(to) if to else PROJECT_ROOT / "RESULTS.md"
-    if path.is_dir():
-        raise UsageError(f"--to {path} is a directory; name the document, e.g. --to {path / 'RESULTS.md'}")
-    check_writable(path.parent)
-    written = write_results_document(root, path)
-    folder = written.parent / FIGURES
-    shown = set(re.findall(r"\]\(" + re.escape(FIGURES.as_posix()) + r"/([^)]+)\)", written.read_text()))
-    print(f"{written}: {len(written.read_text().splitlines())} lines, {len(shown)} figures in {folder}")
-    unused = sorted(p.name for p in folder.glob("*.png") if p.name not in shown)
-    if unused:  # left by an earlier document; removing files is the user's call
-        print(f"not shown by the document (delete them if no longer wanted): {', '.join(unused)}")
-    return 0
 
 
 def write_results_document(root: str | Path, path: str | Path) -> Path:

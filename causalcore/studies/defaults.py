@@ -7,6 +7,7 @@ single fields and are validated by the config itself.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 from causalcore.envs.atari import MAX_EPISODE_STEPS
@@ -49,6 +50,8 @@ class EnvDefaults:
     """What every study of one environment starts from."""
 
     bc: BCConfig = field(default_factory=BCConfig)  # plain behavioural cloning (diagnosis, references, DAgger)
+    diagnosis_sizes: tuple[int, ...] = (1000, 5000, 20000)  # the diagnosis sweep's dataset sizes (samples)
+    diagnosis_seeds: int = 5
     demonstrator: str = "greedy"  # how the expert acts while recorded (causalcore.data.collection)
     n_demos: int = 2000  # the intervention study's confounded demonstrations
     budget: StudyBudget = field(default_factory=lambda: StudyBudget(episodes=30, query_counts=(10, 20, 50, 100, 200, 500), mix_episodes=10, dagger_queries=5000, dagger_rounds=20))
@@ -61,7 +64,8 @@ class EnvDefaults:
 
 
 GENERIC = EnvDefaults()
-# Atari over VAE latents: full games (capped at max_steps agent steps) cost far more than a
+# Atari over VAE latents (a CPU-sized diagnosis: the thesis's sizes are 1000, 10000, 200000, 250000,
+# 800000, Fig 3.3): full games (capped at max_steps agent steps) cost far more than a
 # MountainCar episode, so fewer episodes.
 ATARI = EnvDefaults(
     n_demos=10_000,
@@ -73,6 +77,7 @@ ATARI = EnvDefaults(
 DEFAULTS: dict[str, EnvDefaults] = {
     "mountaincar": EnvDefaults(
         bc=BCConfig(steps=500),
+        diagnosis_sizes=(300, 1000, 3000),
         n_demos=1000,
         budget=StudyBudget(episodes=20, query_counts=(5, 10, 20, 50, 100, 200, 500), mix_episodes=10, dagger_queries=5000, dagger_rounds=15),
         graph_bc=dict(steps=5000, hidden=128),
@@ -87,6 +92,10 @@ DEFAULTS: dict[str, EnvDefaults] = {
     ),
     "hopper": EnvDefaults(
         bc=BCConfig(hidden=256, steps=5000, batch_size=256),
+        # Fig 3.3 spans 100..300,000 samples (--sizes 100,500,1000,5000,20000,100000,300000 for all of it).
+        # Ten seeds: a Hopper imitator either falls or hops, so rewards spread widely between seeds.
+        diagnosis_sizes=(1000, 2000, 5000, 20000),
+        diagnosis_seeds=10,
         # A greedy TRPO expert repeats one gait, its actions are an exact function of the state (held-out
         # MSE 1e-4), and neither imitator needs the previous action; sampled demonstrations cover the states
         # around that gait and give the thesis's regime (losses near 0.3) where the copycat shortcut pays.
@@ -128,6 +137,12 @@ def gail_steps(env: str) -> int:
     return env_defaults(env).gail_steps
 
 
+def diagnosis_defaults(env: str) -> dict:
+    """The diagnosis sweep's dataset sizes and number of seeds for ``env`` (``ccil diagnose``)."""
+    d = env_defaults(env)
+    return dict(sizes=list(d.diagnosis_sizes), seeds=d.diagnosis_seeds)
+
+
 def default_demonstrator(env: str) -> str:
     return env_defaults(get_spec(env).name).demonstrator
 
@@ -139,3 +154,18 @@ def study_defaults(env: str, budget: int | None = None) -> dict:
     if d.vae_frames is not None:
         out["vae"] = dict(n_frames=d.vae_frames, config=dict(d.vae))
     return out
+
+
+def per_env_default(value: Callable[[EnvDefaults], object]) -> str:
+    """How a flag's help states a per-environment default, read from these configs so that it cannot go
+    stale: the environments whose value differs from the generic one, then "else" the generic value.
+
+    ``per_env_default(lambda d: d.gail_steps)`` -> "hopper 1000000, else 200000".
+    """
+
+    def shown(v) -> str:
+        return f"{v:g}" if isinstance(v, float) else ",".join(map(str, v)) if isinstance(v, tuple) else str(v)
+
+    generic = value(GENERIC)
+    special = [f"{env} {shown(v)}" for env, d in DEFAULTS.items() if (v := value(d)) != generic]
+    return ", ".join([*special, f"else {shown(generic)}"]) if special else shown(generic)

@@ -76,6 +76,6 @@ def test_gail_usage_errors(argv, match, tmp_path, capsys):
 
 
 def test_all_leaves_gail_out():
-    from flows.intervention_commands import parse_methods
+    from flows.cli.intervene import parse_methods
 
     assert "gail" not in parse_methods("all") and parse_methods("gail,dropout") == ["gail", "dropout"]

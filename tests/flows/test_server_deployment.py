@@ -68,7 +68,7 @@ def test_serving_against_a_server_nobody_runs_says_to_start_one(capsys):
 
 
 def test_the_deployments_file_declares_every_study_flow_and_nightly_sweeps(tmp_path):
-    from flows.serve_commands import PREFECT_YAML, load_deployments
+    from flows.cli.serve import PREFECT_YAML, load_deployments
 
     deployments = {d.name: d for d in load_deployments(PREFECT_YAML, out=str(tmp_path), experts=str(experts_dir()))}
     assert {"demo", "diagnosis", "confusing-mdp", "disc-interventions", "nightly-sweep-mountaincar", "nightly-sweep-hopper"} <= set(deployments)
@@ -95,7 +95,7 @@ def test_bad_serve_options_are_refused_before_anything_starts(capsys, argv, matc
 
 def test_unknown_deployments_and_parameters_are_refused(tmp_path):
     from flows.cli import UsageError
-    from flows.serve_commands import PREFECT_YAML, load_deployments
+    from flows.cli.serve import PREFECT_YAML, load_deployments
 
     with pytest.raises(UsageError, match="no deployment named nosuch"):
         load_deployments(PREFECT_YAML, only=["nosuch"])
@@ -203,7 +203,7 @@ def test_every_deployment_names_a_flow_by_its_real_name_as_the_readme_lists_it()
     """`prefect deployment run 'FLOW/DEPLOYMENT'` takes the flow's own name: the README's list must be the real one."""
     import re
 
-    from flows.serve_commands import PREFECT_YAML, load_deployments, read_deployments_file
+    from flows.cli.serve import PREFECT_YAML, load_deployments, read_deployments_file
 
     entries = read_deployments_file(PREFECT_YAML)
     deployments = load_deployments(PREFECT_YAML)

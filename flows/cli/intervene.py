@@ -5,36 +5,40 @@ from __future__ import annotations
 import argparse
 import time
 
+from causalcore.search.discovery import DiscoveryConfig
+from causalcore.studies.defaults import per_env_default
 from causalcore.studies.methods import methods_help
-from flows.api_server import prefect_api
-from flows.cli import (
+from flows.cli.common import (
     DEMONSTRATOR,
     START,
     STUDY,
+    STUDY_ENV,
     UsageError,
-    check_results_root,
     positive_float,
     positive_int,
+    results_root_of,
 )
-from flows.report import print_interventions
-from flows.runners import check_task_runner
+from flows.report import print_intervention_run
+
+AUTO_VARIANT = f"auto: categorical up to {DiscoveryConfig.auto_categorical_max} variables, else latent"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("intervene", parents=[*STUDY, START, DEMONSTRATOR], help="targeted intervention on the confounded setting (thesis chapters 4-5)")
-    p.add_argument("--env", default="mountaincar", help="mountaincar, hopper, pong, enduro, upndown or gym:ENV_ID")
+    p = sub.add_parser("intervene", parents=[*STUDY, START, DEMONSTRATOR, STUDY_ENV], help="targeted intervention on the confounded setting (thesis chapters 4-5)")
     p.add_argument("--method", default="all", help=methods_help())
     p.add_argument("--budget", type=positive_int, default=None, help="episodes (policy execution) or expert queries (the others); with --method gail alone: GAIL's environment steps")
-    p.add_argument("--gail-steps", type=positive_int, default=None, help="GAIL's budget of environment steps beside other methods (default: mountaincar 200000, hopper 1000000)")
+    p.add_argument("--gail-steps", type=positive_int, default=None,
+                   help=f"GAIL's budget of environment steps beside other methods (default: {per_env_default(lambda d: d.gail_steps)})")
     p.add_argument("--seeds", type=positive_int, default=5)
-    p.add_argument("--n-demos", type=positive_int, default=None, help="confounded demonstration samples")
+    p.add_argument("--n-demos", type=positive_int, default=None,
+                   help=f"confounded demonstration samples (default: {per_env_default(lambda d: d.n_demos)})")
     p.add_argument("--prior", choices=["uniform", "disc"], default="uniform",
                    help="graph prior of the searches: uniform (unif-intervention) or disc (q(G) learned by variational causal discovery, eq. 4.2)")
     p.add_argument("--likelihood-weight", type=positive_float, default=None,
                    help="with --prior disc: w, the weight of the demonstrations' log-likelihood in eq. 4.2 "
-                        "(1 is the equation as written; default: mountaincar 100, else 20)")
+                        f"(1 is the equation as written; default: {per_env_default(lambda d: d.discovery.likelihood_weight)})")
     p.add_argument("--discovery-variant", choices=["categorical", "latent", "independent"], default=None,
-                   help="with --prior disc: the family of q(G) (default: categorical up to 6 variables, else latent; "
+                   help=f"with --prior disc: the family of q(G) (default: {per_env_default(lambda d: d.discovery.variant)}; {AUTO_VARIANT}; "
                         "independent Bernoullis show the collapse the thesis reports)")
     p.add_argument("--latent-dim", type=positive_int, default=None,
                    help="Atari: VAE latents that serve as the state variables (default 30; the thesis used 30 or 50)")
@@ -55,11 +59,12 @@ def parse_methods(text: str, image: bool = False) -> list[str]:
 
 
 def run_intervene(args) -> int:
-    from causalcore.data.collection import check_demonstrator
     from causalcore.data.experts import verify_expert
-    from causalcore.data.paths import experts_dir, results_root
+    from causalcore.data.paths import experts_dir
     from causalcore.envs.environments import get_spec
-    from flows.runners import make_task_runner
+    from flows.api_server import prefect_api
+    from flows.intervention import check_study, intervention_flow
+    from flows.runners import check_task_runner, make_task_runner
 
     spec = get_spec(args.env)
     image = spec.state == "image"
@@ -71,26 +76,17 @@ def run_intervene(args) -> int:
         raise UsageError("with --method gail alone, give the step budget once: --budget or --gail-steps")
     gail_steps = (args.budget or args.gail_steps) if gail_only else args.gail_steps
     budget = None if gail_only else args.budget
-    if image:  # over VAE latents (thesis 4.4)
-        from flows.intervention import check_latent_study
-
-        check_latent_study(spec.name, methods, args.prior)
-        if args.start != "standard":
-            raise UsageError(f"{spec.name}: Atari games start with random no-ops only; use --start standard")
-    elif args.latent_dim is not None:
+    if not image and args.latent_dim is not None:
         raise UsageError(f"--latent-dim applies to Atari games (pong, enduro, upndown), not {spec.name}")
     if args.likelihood_weight is not None and args.prior != "disc":
         raise UsageError("--likelihood-weight weighs eq. 4.2's likelihood: it needs --prior disc")
     if args.discovery_variant is not None and args.prior != "disc":
         raise UsageError("--discovery-variant chooses the family of the learned q(G): it needs --prior disc")
     discovery = {k: v for k, v in (("likelihood_weight", args.likelihood_weight), ("variant", args.discovery_variant)) if v is not None}
-    if args.demonstrator:
-        check_demonstrator(args.demonstrator, spec.name)
+    check_study(spec.name, methods, args.prior, args.start, args.demonstrator)  # what the flow checks, before it starts
     check_task_runner(args.task_runner)
     verify_expert(spec.name, experts_dir(args.experts))
-    root = check_results_root(results_root(args.out))
-    from flows.intervention import intervention_flow
-
+    root = results_root_of(args)
     started = time.perf_counter()
     with prefect_api():
         result = intervention_flow.with_options(task_runner=make_task_runner(args.task_runner))(
@@ -99,8 +95,5 @@ def run_intervene(args) -> int:
             gail_steps=gail_steps, demonstrator=args.demonstrator, **({"latent_dim": args.latent_dim} if image and args.latent_dim else {}),
             **({"discovery": discovery} if discovery else {}),
         )
-    print_interventions(result)
-    print(f"\nfigures: {', '.join(result['figures'])}\nwall time: {time.perf_counter() - started:.1f} s")
+    print_intervention_run(result, time.perf_counter() - started)
     return 0
-
-

@@ -19,9 +19,11 @@ import subprocess
 import sys
 from pathlib import Path
 
-from flows.cli import EXPERTS, OUT, UsageError
+from causalcore.data.paths import PROJECT_ROOT
+from flows.cli.common import EXPERTS, OUT, UsageError, results_root_of
+from flows.report import print_server_banner, print_serving, warn
 
-PREFECT_YAML = Path(__file__).resolve().parents[1] / "deployments" / "prefect.yaml"
+PREFECT_YAML = PROJECT_ROOT / "deployments" / "prefect.yaml"
 DEFAULT_PORT = 4200
 START_SERVER = f"start one with `ccil server` (prefect server start --host 127.0.0.1 --port {DEFAULT_PORT})"
 EXPORT_URL = f"export PREFECT_API_URL=http://127.0.0.1:{DEFAULT_PORT}/api"
@@ -48,8 +50,7 @@ def run_server(args) -> int:
     # The UI's pages call the API at PREFECT_UI_API_URL, which Prefect derives from its own settings
     # (port 4200), not from --port: without it a UI on another port cannot reach its API.
     env.setdefault("PREFECT_UI_API_URL", f"http://{args.host}:{args.port}/api")
-    print(f"Prefect UI and API on http://{args.host}:{args.port}; in another shell:\n"
-          f"  export PREFECT_API_URL=http://{args.host}:{args.port}/api\n  ccil serve", flush=True)
+    print_server_banner(args.host, args.port)
     command = [sys.executable, "-m", "prefect", "server", "start", "--host", args.host, "--port", str(args.port)]
     return run_in_foreground(command, env)
 
@@ -86,7 +87,7 @@ def run_in_foreground(command: list[str], env: dict) -> int:
 def run_serve(args) -> int:
     from prefect import serve
 
-    from causalcore.data.paths import experts_dir, results_root
+    from causalcore.data.paths import experts_dir
 
     if args.limit is not None and args.limit <= 0:
         raise UsageError(f"--limit must be positive, got {args.limit}")
@@ -97,16 +98,13 @@ def run_serve(args) -> int:
             validate_cron_string(args.cron)
         except ValueError:
             raise UsageError(f"--cron {args.cron!r} is not a cron expression (e.g. \"0 2 * * *\": 02:00 every day)") from None
-    from flows.cli import check_results_root
-
-    out = check_results_root(results_root(args.out))
+    out = results_root_of(args)
     url = require_api_server()
     deployments = load_deployments(
         Path(args.file), only=args.only, out=str(out), experts=str(experts_dir(args.experts)),
         cron=args.cron, paused=args.paused,
     )
-    names = ", ".join(d.name for d in deployments)
-    print(f"serving {len(deployments)} deployments against {url}: {names} (Ctrl-C stops; schedules pause on shutdown)", flush=True)
+    print_serving(deployments, url)
     serve(*deployments, limit=args.limit)
     return 0
 
@@ -167,15 +165,14 @@ def load_deployments(
     unknown = sorted(set(only or ()) - set(names))
     if unknown:
         raise UsageError(f"no deployment named {', '.join(unknown)} in {path}; known: {', '.join(names)}")
-    project_root = Path(__file__).resolve().parents[1]
     deployments = []
     for entry in entries:
         if only and entry["name"] not in only:
             continue
         file, _, function = entry["entrypoint"].partition(":")
-        if not (project_root / file).is_file():
+        if not (PROJECT_ROOT / file).is_file():
             # A study flow that this version does not have yet (its deployment is declared ahead).
-            print(f"skipping deployment {entry['name']}: {file} does not exist", file=sys.stderr)
+            warn(f"skipping deployment {entry['name']}: {file} does not exist")
             continue
         # Imported as a module (flows.diagnosis), so runs and Dask workers pickle it by reference.
         flow = getattr(importlib.import_module(file.removesuffix(".py").replace("/", ".")), function, None)

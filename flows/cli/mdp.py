@@ -1,13 +1,12 @@
-"""The ``ccil mdp`` subcommand: the confusing MDP of chapter 2 (Fig 2.5, 2.6), and ``ccil results mdp``."""
+"""``ccil mdp``: the confusing MDP of chapter 2 (Fig 2.5, 2.6), solved exactly."""
 
 from __future__ import annotations
 
 import argparse
 import time
 
-from flows.api_server import prefect_api
-from flows.cli import OUT, UsageError, check_results_root
-from flows.report import print_one_imitator
+from flows.cli.common import OUT, UsageError, results_root_of
+from flows.report import print_mdp_run, print_one_imitator
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -40,23 +39,12 @@ def run_mdp(args) -> int:
     resolution = 101 if args.resolution is None else args.resolution
     half_range = 10.0 if args.half_range is None else args.half_range
     check_grid(resolution, half_range)
-    from causalcore.data.paths import results_root
-
-    root = check_results_root(results_root(args.out))
+    root = results_root_of(args)
+    from flows.api_server import prefect_api
     from flows.mdp import confusing_mdp_flow
 
     started = time.perf_counter()
     with prefect_api():
         result = confusing_mdp_flow(resolution=resolution, half_range=half_range, flip_prob=mdp.flip_prob, seed=args.seed, out=str(root))
-    print(f"\n{'imitator':<22}{'demo accuracy':>15}{'roll-out accuracy':>19}{'reward/step':>13}")
-    for r in result["summary"]:
-        print(f"{r['imitator']:<22}{100 * r['demo_accuracy']:>14.2f}%{100 * r['rollout_accuracy']:>18.2f}%{r['reward']:>13.3f}")
-    print(f"\ntable:   {result['grid']} ({result['rows']} imitators)")
-    for figure in result["figures"]:
-        print(f"figure:  {figure}")
-    print(f"wall time: {time.perf_counter() - started:.1f} s")
+    print_mdp_run(result, time.perf_counter() - started)
     return 0
-
-
-
-

@@ -1,0 +1,29 @@
+"""``ccil compare``: every method of one environment in one table (chapter 5)."""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from flows.cli.common import OUT, STUDY_ENV, positive_int, results_root_of
+from flows.report import print_comparison
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("compare", parents=[OUT, STUDY_ENV], help="compare every method on one environment: reward, episodes, queries, graph")
+    p.add_argument("--n-demos", type=positive_int, default=None, help="demonstrations of the runs to compare (default: the study's)")
+    p.set_defaults(handler=run_compare)
+
+
+def run_compare(args) -> int:
+    from causalcore.envs.environments import get_spec
+    from flows.api_server import prefect_api
+    from flows.compare import compare_flow
+
+    spec = get_spec(args.env)
+    root = results_root_of(args, must_exist=True)
+    started = time.perf_counter()
+    with prefect_api():
+        result = compare_flow(env=spec.name, out=str(root), n_demos=args.n_demos)
+    print_comparison(result, time.perf_counter() - started)
+    return 0

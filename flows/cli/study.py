@@ -1,0 +1,84 @@
+"""``ccil demo`` and ``ccil diagnose``: the diagnosis sweep (Fig 3.3), alone or with the intervention study."""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from causalcore.studies.defaults import per_env_default
+from flows.cli.common import (
+    DEMONSTRATOR,
+    START,
+    STUDY,
+    STUDY_ENV,
+    positive_int,
+    positive_int_list,
+    results_root_of,
+)
+from flows.report import print_demo, print_diagnosis_run
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    demo = sub.add_parser("demo", parents=STUDY, help="MountainCar: the diagnosis and the intervention study, on the embedded default (what `make demo` runs)")
+    demo.set_defaults(handler=run_demo)
+
+    diag = sub.add_parser("diagnose", parents=[*STUDY, START, DEMONSTRATOR, STUDY_ENV], help="the diagnosis sweep (Fig 3.3) for one environment")
+    diag.add_argument("--sizes", type=positive_int_list, default=None,
+                      help=f"comma-separated dataset sizes (samples; default: {per_env_default(lambda d: d.diagnosis_sizes)})")
+    diag.add_argument("--seeds", type=int, default=None, help=f"number of seeds (default: {per_env_default(lambda d: d.diagnosis_seeds)})")
+    diag.add_argument("--eval-episodes", type=positive_int, default=50, help="evaluation episodes per imitator")
+    diag.add_argument("--bc-steps", type=positive_int, default=None, help="gradient steps of behavioural cloning")
+    diag.set_defaults(handler=run_diagnose)
+
+
+def checked_params(args, params: dict) -> dict:
+    """The diagnosis flow's parameters, checked where its config is built (the flow's own builder), before any flow starts."""
+    from causalcore.data.experts import verify_expert
+    from causalcore.data.paths import experts_dir
+    from flows.diagnosis import diagnosis_config
+
+    diagnosis_config(**{k: params[k] for k in ("env", "sizes", "seeds", "start", "n_eval_episodes")},
+                     bc=params.get("bc"), demonstrator=params.get("demonstrator"))
+    verify_expert(params["env"], experts_dir(args.experts))
+    return {**params, "out": str(results_root_of(args)), "experts": str(experts_dir(args.experts))}
+
+
+def run_demo(args) -> int:
+    from flows.api_server import prefect_api
+    from flows.demo import DIAGNOSIS, demo_flow
+    from flows.runners import check_task_runner
+
+    check_task_runner(args.task_runner)
+    params = checked_params(args, DIAGNOSIS)
+    started = time.perf_counter()
+    with prefect_api():
+        result = demo_flow(out=params["out"], experts=params["experts"], task_runner=args.task_runner)
+    print_demo(result, params["out"], time.perf_counter() - started)
+    return 0
+
+
+def run_diagnose(args) -> int:
+    from causalcore.studies.defaults import diagnosis_defaults
+    from flows.api_server import prefect_api
+    from flows.diagnosis import diagnosis_flow
+    from flows.runners import check_task_runner, make_task_runner
+
+    defaults = diagnosis_defaults(args.env)
+    params = dict(
+        env=args.env,
+        sizes=args.sizes or defaults["sizes"],
+        seeds=defaults["seeds"] if args.seeds is None else args.seeds,
+        start=args.start,
+        n_eval_episodes=args.eval_episodes,
+    )
+    if args.bc_steps:
+        params["bc"] = {"steps": args.bc_steps}
+    if args.demonstrator:
+        params["demonstrator"] = args.demonstrator
+    params = checked_params(args, params)
+    check_task_runner(args.task_runner)
+    started = time.perf_counter()
+    with prefect_api():
+        result = diagnosis_flow.with_options(task_runner=make_task_runner(args.task_runner))(**params)
+    print_diagnosis_run(result, params["out"], params["env"], time.perf_counter() - started)
+    return 0
