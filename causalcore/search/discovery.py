@@ -87,6 +87,7 @@ from causalcore.search.discovery_q import (
     _binary_concrete,
     _gumbel,
 )
+from causalcore.search.graph_losses import graph_sample_losses
 from causalcore.search.graphs import Categorical, NaiveBayes
 
 VARIANTS = ("categorical", "latent", "independent")
@@ -243,10 +244,11 @@ def _objective(
         sizes = q.graphs.sum(dim=1)  # [K]
         entropy = -(probs * log_q).sum()
         if config.estimator == "exact":
-            out = model.forward_graphs(x, q.graphs)  # [K, B, out]
-            k = out.shape[0]
-            yy = y.unsqueeze(0).expand(k, *y.shape).reshape(k * b, *y.shape[1:])
-            losses = _nll(out.reshape(k * b, -1), yy, model.discrete, log_std).reshape(k, b).mean(dim=1)  # [K]
+            def nll_of(out: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+                return _nll(out, target, model.discrete, log_std)
+
+            # Every graph in one pass (max_rows: no chunks), as the expectation is taken over all of them.
+            losses = graph_sample_losses(model, x, y, q.graphs, nll_of, max_rows=len(q.graphs) * b).mean(dim=1)  # [K]
             nll = (probs * losses).sum()
             n_causes = (probs * sizes).sum()
         else:  # straight-through Gumbel-softmax over the 2^N categories, one graph per sample

@@ -194,3 +194,79 @@ def test_graph_mass_by_hand():
     assert independent["p_nuisance_free"] == pytest.approx(np.prod(1 - p[11:]))
     with pytest.raises(ValueError, match="nuisance"):
         graph_mass(latent, truth, 0, sparsity=0.0)
+
+
+# --- the exact estimator scores graphs with the searches' one graph-scoring function ------------
+
+
+def _small_case(discrete: bool):
+    """A fixed small problem: 3 variables, 10 states, a seeded network, a non-uniform categorical q(G)."""
+    from causalcore.imitation.graph_conditional import GraphConditionalMLP
+    from causalcore.search.discovery_q import CategoricalQ
+
+    torch.manual_seed(3)
+    model = GraphConditionalMLP(3, 3 if discrete else 2, discrete=discrete, hidden=8, n_layers=3)
+    x = torch.randn(10, 3)
+    y = torch.randint(0, 3, (10,)) if discrete else torch.randn(10, 2)
+    q = CategoricalQ(3)
+    with torch.no_grad():
+        q.logits.copy_(torch.linspace(-1.0, 1.0, 8))
+    log_std = None if discrete else torch.tensor(-0.3, requires_grad=True)
+    return model, x, y, q, log_std
+
+
+def _nll_by_hand(model, x, y, graph, log_std) -> torch.Tensor:
+    """Mean -log pi(a | x, G) of one graph, each graph's own forward pass (not the batched forward_graphs)."""
+    out = model(x, graph)  # [B, out]
+    if model.discrete:
+        return -torch.log_softmax(out, dim=-1)[torch.arange(len(y)), y].mean()
+    k, sigma = out.shape[1], torch.exp(log_std)
+    per_sample = 0.5 * (((out - y) / sigma) ** 2).sum(dim=1) + k * log_std + 0.5 * k * np.log(2 * np.pi)
+    return per_sample.mean()
+
+
+@pytest.mark.parametrize("discrete", [True, False])
+def test_the_exact_estimator_gives_the_objective_computed_graph_by_graph(discrete):
+    from causalcore.search.discovery import _objective
+
+    model, x, y, q, log_std = _small_case(discrete)
+    cfg = config("categorical", estimator="exact", sparsity=0.5, likelihood_weight=7.0)
+    objective, metrics = _objective(q, model, x, y, cfg, 1.0, torch.Generator().manual_seed(0), log_std)
+    probs = torch.softmax(q.logits, dim=0)
+    nll = sum(p * _nll_by_hand(model, x, y, g, log_std) for p, g in zip(probs, q.graphs, strict=True))
+    expected = -7.0 * nll - 0.5 * (probs * q.graphs.sum(dim=1)).sum() - (probs * torch.log(probs)).sum()
+    assert metrics["losses/nll"] == pytest.approx(nll.item(), rel=1e-5)
+    assert objective.item() == pytest.approx(expected.item(), rel=1e-5)
+    # The gradients too: the estimator trains the policy (and sigma) through the shared scorer.
+    grads = torch.autograd.grad(objective, [*model.parameters(), q.logits])
+    expected_grads = torch.autograd.grad(expected, [*model.parameters(), q.logits])
+    for got, want in zip(grads, expected_grads, strict=True):
+        assert torch.allclose(got, want, rtol=1e-4, atol=1e-6)
+
+
+def test_the_searches_scorer_gives_each_graphs_mean_loss_computed_graph_by_graph():
+    from causalcore.search.graph_losses import graph_losses
+
+    model, x, y, _, _ = _small_case(discrete=True)
+    graphs = all_graphs(3)
+    with torch.no_grad():
+        expected = [float(_nll_by_hand(model, x, y, torch.as_tensor(g, dtype=torch.float32), None)) for g in graphs]
+    # Chunks of 2 graphs (max_rows = 2 x 10 states) or all at once: the same losses.
+    for max_rows in (20, 1 << 18):
+        assert graph_losses(model, x.numpy(), y.numpy(), graphs, max_rows=max_rows) == pytest.approx(expected, rel=1e-5)
+
+
+def test_the_exact_estimator_scores_graphs_with_the_shared_function(monkeypatch):
+    import causalcore.search.discovery as discovery
+    from causalcore.search import graph_losses
+
+    calls = []
+
+    def recording(*args, **kwargs):
+        calls.append(args[3].shape)
+        return graph_losses.graph_sample_losses(*args, **kwargs)
+
+    monkeypatch.setattr(discovery, "graph_sample_losses", recording)
+    model, x, y, q, log_std = _small_case(discrete=True)
+    discovery._objective(q, model, x, y, config("categorical", estimator="exact"), 1.0, torch.Generator().manual_seed(0))
+    assert calls == [q.graphs.shape]
