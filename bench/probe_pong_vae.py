@@ -69,7 +69,7 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     root, env = Path(args.out), "pong"
     sha = verify_expert(env, experts_dir())["files"]["model.zip"]
-    config = VAEConfig(latent_dim=args.latent_dim, steps=args.steps).to_dict()
+    config = VAEConfig(latent_dim=args.latent_dim, steps=args.steps)
     started = time.perf_counter()
     frames = str(root / "demos" / f"vae-n{args.frames}.parquet")
     if not Path(frames).exists():
@@ -80,11 +80,11 @@ def main() -> None:
     if model.exists():
         vae = {"vae_path": str(model), "latent_dim": load_vae(model).latent_dim}
     else:
-        vae = fit_vae.fn(env, "confounded", frames, args.frames, config, str(model))
+        vae = fit_vae.fn(env, "confounded", frames, args.frames, config=config, model_path=str(model))
         print(f"recon MSE {vae['recon_mse']:.5f} (mean image {vae['pixel_variance']:.5f})")
-    print(f"VAE ({config}): {time.perf_counter() - started:.0f} s", flush=True)
-    record = probe_vae.fn(env, "confounded", vae, config, frames, args.frames, str(root / "probes" / env / model.with_suffix(".parquet").name),
-                          str(root / "figures"))  # fmt: skip
+    print(f"VAE ({config.to_dict()}): {time.perf_counter() - started:.0f} s", flush=True)
+    record = probe_vae.fn(env, "confounded", vae, config=config, frames_path=frames, n_frames=args.frames,
+                          out_path=str(root / "probes" / env / model.with_suffix(".parquet").name), figures_dir=str(root / "figures"))  # fmt: skip
     print(summary_text(record["summary"][0]))
     print(f"table: {record['path']}\nfigure: {record['figure']}")
     # The reference: a linear read-out of the very pixels the VAE encodes (the digit drawn).

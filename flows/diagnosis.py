@@ -89,8 +89,7 @@ def diagnosis_flow(
     }
 
     # 3. One imitator per setting, size and seed; each writes its own row.
-    bc_dict = asdict(config.bc)
-    config_hash = short_hash(bc_dict, n_eval_episodes, n_test, start, sha, *recorded_tag(demonstrator))
+    config_hash = short_hash(config.bc, n_eval_episodes, n_test, start, sha, *recorded_tag(demonstrator))
     futures = []
     for seed in range(seeds):
         for n in config.sizes:
@@ -98,7 +97,8 @@ def diagnosis_flow(
                 row_path = root / "diagnosis" / safe_name(env) / f"{setting}-n{n}-seed{seed}-{config_hash}.parquet"
                 futures.append(
                     clone_task.submit(
-                        env, setting, n, seed, pools[seed], test_future, bc_dict, n_eval_episodes, start, expert_reward, str(row_path), demonstrator
+                        env, setting, n, seed, pools[seed], test_future, bc=config.bc, n_eval_episodes=n_eval_episodes, start=start,
+                        expert_reward=expert_reward, row_path=str(row_path), demonstrator=demonstrator,
                     )
                 )
     progress = create_progress_artifact(0.0, key=artifact_key("diagnosis", env, "progress"), description=f"diagnosis {env}: imitators trained")

@@ -7,7 +7,6 @@ the rows land in ``interventions/{env}/gail-{setting}-...parquet`` with methods
 
 from __future__ import annotations
 
-from dataclasses import asdict
 from pathlib import Path
 
 from prefect.futures import PrefectFuture
@@ -37,12 +36,12 @@ def submit_gail(
     """Submit GAIL in both settings for every seed, on each seed's demonstration pool (recorded by ``demonstrator``)."""
     (task,) = under(root, gail_rows_task)
     steps = steps or gail_steps(env)
-    config = asdict(gail_config(env, overrides))
+    config = gail_config(env, overrides)
     tag = short_hash(config, steps, N_CHECKPOINTS, n_eval_episodes, start, sha, *recorded_tag(demonstrator))
     return [
         task.submit(
-            env, setting, seed, n_demos, pools[seed], steps, N_CHECKPOINTS, config, n_eval_episodes, start,
-            str(root / "interventions" / env / f"gail-{setting}-n{n_demos}-seed{seed}-{tag}.parquet"), demonstrator,
+            env, setting, seed, n_demos, pools[seed], steps, N_CHECKPOINTS, gail=config, n_eval_episodes=n_eval_episodes, start=start,
+            row_path=str(root / "interventions" / env / f"gail-{setting}-n{n_demos}-seed{seed}-{tag}.parquet"), demonstrator=demonstrator,
         )
         for seed in range(seeds)
         for setting in SETTINGS

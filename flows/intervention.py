@@ -12,7 +12,7 @@ policy execution, expert query and dropout then run over the latents.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +34,7 @@ from causalcore.envs.environments import get_spec, true_graph
 from causalcore.plots.figures import discovery_figure, intervention_figure, save_figure
 from causalcore.representation.probes import summary_text
 from causalcore.representation.vae_training import VAEConfig
+from causalcore.search.discovery import DiscoveryConfig
 from causalcore.search.graphs import to_bits
 from causalcore.studies.curves import budget_to_reach, curves
 from causalcore.studies.defaults import (
@@ -99,7 +100,7 @@ def intervention_flow(
     representation = run.representation(vae, latent_dim) if run.image else None
 
     # 2. Per seed: demonstrations, the two BC references, and the graph-conditional policy (or q(G) with it).
-    seeded = run.per_seed(seeds, n_demos, methods, expert_reward, discovery_config(env, discovery).to_dict() if prior == "disc" else None)
+    seeded = run.per_seed(seeds, n_demos, methods, expert_reward, discovery_config(env, discovery) if prior == "disc" else None)
 
     # 3. Every method on every seed; each task writes its own rows.
     rows = run.method_rows(methods, prior, seeds, n_demos, seeded, gail_steps, gail)
@@ -173,8 +174,8 @@ class StudyRun:
          self.discovery_task) = under(root, generate_demos, evaluate_expert, clone_and_score_task, train_graph_policy, intervention_rows, random_return, fit_discovery)
         self.vae_task, self.vae_figures_task, self.encode_task, self.probe_task = under(root, fit_vae, vae_figures, encode_demos, probe_vae)
         self.sha = expert_sha(verify_expert(env, experts_path))
-        self.bc = asdict(bc_config(env))
-        self.graph_bc = {**self.bc, **defaults["graph_bc"]}  # every graph at once needs more capacity and steps
+        self.bc = bc_config(env)
+        self.graph_bc = replace(self.bc, **defaults["graph_bc"])  # every graph at once needs more capacity and steps
         self.vae_record, self.vae_tag = None, ""
 
     def demos(self, kind: str, n: int, seed: int, *, demonstrator: bool = True):
@@ -186,7 +187,7 @@ class StudyRun:
         """The expert's reward on held-out episodes and the random policy's over the seeds' evaluation episodes."""
         env, start, n_eval = self.env, self.start, self.n_eval_episodes
         expert_reward = self.expert_eval_task(env, self.experts_path, self.sha, n_eval, HELD_OUT_SEED, start)["mean"]
-        capped = dict(max_steps=self.defaults["budget"]["max_steps"]) if self.image else {}  # Atari: games as long as the imitator's
+        capped = dict(max_steps=self.defaults["budget"].max_steps) if self.image else {}  # Atari: games as long as the imitator's
         random_reward = float(np.mean([self.random_task(env, n_eval, s, start, **capped) for s in range(n_seeds)]))
         if not expert_reward > random_reward:  # the normalized score (R - R_random) / (R_expert - R_random) needs a gap
             raise ValueError(f"{env}: the expert ({expert_reward:.1f}) does not beat a random policy ({random_reward:.1f}); scores cannot be normalized")
@@ -195,16 +196,18 @@ class StudyRun:
     def representation(self, vae: dict | None, latent_dim: int):
         """Atari: the VAE over the game's confounded frames, its report, and its probes against the RAM (futures)."""
         n_frames = self.defaults["vae"]["n_frames"]
-        vae_cfg = VAEConfig(**{**self.defaults["vae"]["config"], **(vae or {}), "latent_dim": latent_dim}).to_dict()
+        vae_cfg = VAEConfig(**{**self.defaults["vae"]["config"], **(vae or {}), "latent_dim": latent_dim})
         self.vae_tag = short_hash(vae_cfg, n_frames, self.start, self.sha)
         frames = self.demos("vae", n_frames, VAE_SEED, demonstrator=False)
-        self.vae_record = self.vae_task.submit(self.env, "confounded", frames, n_frames, vae_cfg, str(self.root / "models" / self.env / f"vae-confounded-{self.vae_tag}.pt"))
+        self.vae_record = self.vae_task.submit(self.env, "confounded", frames, n_frames, config=vae_cfg,
+                                               model_path=str(self.root / "models" / self.env / f"vae-confounded-{self.vae_tag}.pt"))
         report = self.vae_figures_task.submit(self.env, "confounded", self.vae_record, frames, n_frames, str(self.root / "figures"))
-        probes = self.probe_task.submit(self.env, "confounded", self.vae_record, vae_cfg, frames, n_frames,
-                                        str(self.root / "probes" / self.env / f"vae-confounded-{self.vae_tag}.parquet"), str(self.root / "figures"))  # fmt: skip
+        probes = self.probe_task.submit(self.env, "confounded", self.vae_record, config=vae_cfg, frames_path=frames, n_frames=n_frames,
+                                        out_path=str(self.root / "probes" / self.env / f"vae-confounded-{self.vae_tag}.parquet"),
+                                        figures_dir=str(self.root / "figures"))  # fmt: skip
         return self.vae_record, report, probes
 
-    def per_seed(self, n_seeds: int, n_demos: int, methods: list[str], expert_reward: float, disc: dict | None) -> Seeded:
+    def per_seed(self, n_seeds: int, n_demos: int, methods: list[str], expert_reward: float, disc: DiscoveryConfig | None) -> Seeded:
         env, root, latent = self.env, self.root, [self.vae_tag] if self.image else []
         test = self.demos("test", 5000, HELD_OUT_SEED)
         model_tag = short_hash(self.graph_bc, self.start, self.sha, *self.recorded, *latent)  # the policy and the references do not depend on the budgets
@@ -216,32 +219,36 @@ class StudyRun:
             for setting in ("original", "confounded"):
                 path = root / "references" / env / f"{setting}-n{n_demos}-seed{seed}-{ref_tag}.parquet"
                 out.references.append(
-                    self.clone_task.submit(env, setting, n_demos, seed, pool, test, self.bc, self.n_eval_episodes, self.start, expert_reward, str(path), self.demonstrator)
+                    self.clone_task.submit(env, setting, n_demos, seed, pool, test, bc=self.bc, n_eval_episodes=self.n_eval_episodes, start=self.start,
+                                           expert_reward=expert_reward, row_path=str(path), demonstrator=self.demonstrator)
                 )
             if set(methods) - {"gail"}:  # GAIL needs no graph-conditional policy
                 out.policies[seed] = self.graph_policy(seed, n_demos, pool, disc, out, model_tag)
         return out
 
-    def graph_policy(self, seed: int, n_demos: int, pool, disc: dict | None, out: Seeded, model_tag: str):
+    def graph_policy(self, seed: int, n_demos: int, pool, disc: DiscoveryConfig | None, out: Seeded, model_tag: str):
         env, models = self.env, self.root / "models" / self.env
         if disc is not None:  # q(G) jointly with the policy, from the demonstrations alone
             stem = models / f"n{n_demos}-seed{seed}-{out.run_tag}"
             out.discovery_rows.append(self.root / "discovery" / env / f"n{n_demos}-seed{seed}-{out.run_tag}.parquet")
             return self.discovery_task.submit(
-                env, n_demos, seed, pool, disc, f"{stem}-disc-policy.pt", f"{stem}-discovery.pt", str(out.discovery_rows[-1]), self.demonstrator
+                env, n_demos, seed, pool, config=disc, model_path=f"{stem}-disc-policy.pt", discovery_path=f"{stem}-discovery.pt",
+                row_path=str(out.discovery_rows[-1]), demonstrator=self.demonstrator,
             )
         if self.image:  # the policy over the latents of the confounded frames
             latent_path = self.root / "latents" / env / f"train-n{n_demos}-seed{seed}-{self.vae_tag}.parquet"
             latent_pool = self.encode_task.submit(env, "confounded", n_demos, seed, pool, self.vae_record, str(latent_path))
-            return self.policy_task.submit(env, n_demos, seed, latent_pool, self.graph_bc, str(models / f"latent-graph-policy-n{n_demos}-seed{seed}-{model_tag}.pt"), latent=True)
-        return self.policy_task.submit(env, n_demos, seed, pool, self.graph_bc, str(models / f"graph-policy-n{n_demos}-seed{seed}-{model_tag}.pt"))
+            return self.policy_task.submit(env, n_demos, seed, latent_pool, bc=self.graph_bc,
+                                           model_path=str(models / f"latent-graph-policy-n{n_demos}-seed{seed}-{model_tag}.pt"), latent=True)
+        return self.policy_task.submit(env, n_demos, seed, pool, bc=self.graph_bc, model_path=str(models / f"graph-policy-n{n_demos}-seed{seed}-{model_tag}.pt"))
 
     def method_rows(self, methods: list[str], prior: str, n_seeds: int, n_demos: int, seeded: Seeded, gail_steps, gail) -> list[dict]:
         env, root = self.env, self.root
         futures = [
             self.rows_task.submit(
-                env, method, prior, seed, n_demos, seeded.policies[seed], seeded.pools[seed], self.experts_path, self.sha, self.defaults["budget"], self.bc,
-                self.n_eval_episodes, self.start, str(root / "interventions" / env / f"{method}-{prior}-n{n_demos}-seed{seed}-{seeded.run_tag}.parquet"),
+                env, method, prior, seed, n_demos, seeded.policies[seed], seeded.pools[seed], self.experts_path, self.sha, budget=self.defaults["budget"], bc=self.bc,
+                n_eval_episodes=self.n_eval_episodes, start=self.start,
+                row_path=str(root / "interventions" / env / f"{method}-{prior}-n{n_demos}-seed{seed}-{seeded.run_tag}.parquet"),
                 **({"vae": self.vae_record} if self.image else {}), demonstrator=self.demonstrator,
             )
             for seed in range(n_seeds)

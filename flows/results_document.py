@@ -335,7 +335,7 @@ def intervention_command(doc: Document, env: str, rows: pd.DataFrame, refs: pd.D
     default = study_defaults(env)["budget"]
     budget = None
     searched = rows[rows.method == "policy-execution"]
-    if len(searched) and int(searched.n_episodes.max()) != default["episodes"]:
+    if len(searched) and int(searched.n_episodes.max()) != default.episodes:
         budget = int(searched.n_episodes.max())
     base, _, label = prior.partition(":")
     discovery = None

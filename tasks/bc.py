@@ -23,7 +23,8 @@ def clone_and_score_task(
     seed: int,
     train_path: str,
     test_path: str,
-    bc: dict,
+    *,
+    bc: BCConfig,
     n_eval_episodes: int,
     start: str,
     expert_reward: float,
@@ -37,7 +38,7 @@ def clone_and_score_task(
     train = load_demos(train_path, max_rows=n_demos)
     test = load_demos(test_path)
     score = clone_and_score(
-        env, setting, train, test, bc=BCConfig(**bc), seed=seed, n_eval_episodes=n_eval_episodes, start=start
+        env, setting, train, test, bc=bc, seed=seed, n_eval_episodes=n_eval_episodes, start=start
     )
     row = dict(
         env=env,

@@ -8,6 +8,7 @@ files also checks that they are still whole on disk (``OutputsOnDisk``).
 
 from __future__ import annotations
 
+import dataclasses
 import dis
 import functools
 import hashlib
@@ -122,7 +123,33 @@ def readable(path: str | Path) -> bool:
     return True
 
 
-CACHE_POLICY = INPUTS + TASK_SOURCE + LibrarySource()
+def canonical(value):
+    """A value as the cache keys see it: a config dataclass as its ``to_dict()``, the very dict the tasks
+    took before they took the dataclass, so that typed configs keep every stored key; lists, tuples and
+    dicts are walked, anything else is left as it is."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type) and hasattr(value, "to_dict"):
+        return canonical(value.to_dict())
+    if isinstance(value, dict):
+        return {k: canonical(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return type(value)(canonical(v) for v in value)
+    return value
+
+
+@dataclass
+class ConfigInputs(CachePolicy):
+    """Prefect's ``INPUTS`` key of the canonical inputs (``canonical``): a typed config keys as its dict did.
+
+    Not a subclass of ``Inputs``: a compound policy would replace it by a plain ``Inputs``.
+    """
+
+    def compute_key(self, task_ctx, inputs, flow_parameters, **kwargs) -> str | None:
+        return INPUTS.compute_key(task_ctx, {k: canonical(v) for k, v in (inputs or {}).items()}, flow_parameters, **kwargs)
+
+
+# The order of the keys that INPUTS + TASK_SOURCE + LibrarySource() hashed (a compound policy moves its
+# Inputs last): the same order, the same keys as before the tasks took typed configs.
+CACHE_POLICY = TASK_SOURCE + LibrarySource() + ConfigInputs()
 CACHED = dict(cache_policy=CACHE_POLICY, persist_result=True, cache_result_in_memory=False)
 
 
@@ -167,5 +194,5 @@ def short_hash(*parts) -> str:
     import hashlib
     import json
 
-    blob = json.dumps(parts, sort_keys=True, default=str).encode()
+    blob = json.dumps(canonical(parts), sort_keys=True, default=str).encode()
     return hashlib.sha256(blob).hexdigest()[:10]

@@ -8,7 +8,7 @@ from prefect import task
 from causalcore.data.demonstrations import load_demos
 from causalcore.data.tables import write_rows
 from causalcore.imitation.gail import gail_rows
-from causalcore.studies.defaults import gail_config
+from causalcore.imitation.gail_config import GAILConfig
 from causalcore.studies.interventions import StudyContext
 from tasks.cache import cached
 
@@ -25,7 +25,8 @@ def gail_rows_task(
     train_path: str,
     budget_steps: int,
     n_checkpoints: int,
-    gail: dict,
+    *,
+    gail: GAILConfig,
     n_eval_episodes: int,
     start: str,
     row_path: str,
@@ -34,7 +35,7 @@ def gail_rows_task(
     """GAIL on ``n_demos`` demonstrations for ``budget_steps`` environment steps; rows to ``row_path``."""
     demos = load_demos(train_path, max_rows=n_demos)
     ctx = StudyContext(env=env, seed=seed, n_demos=n_demos, start=start, n_eval_episodes=n_eval_episodes)
-    rows = gail_rows(ctx, demos, budget_steps, settings=(setting,), config=gail_config(env, gail), n_checkpoints=n_checkpoints)
+    rows = gail_rows(ctx, demos, budget_steps, settings=(setting,), config=gail, n_checkpoints=n_checkpoints)
     rows = [{**row, "demonstrator": demonstrator} for row in rows]
     write_rows("interventions", rows, row_path, extra=EXTRA_COLUMNS)
     return rows

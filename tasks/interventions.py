@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import pyarrow as pa
@@ -20,12 +21,13 @@ from causalcore.search.discovery_serialize import load_discovery, save_discovery
 from causalcore.search.graph_mass import graph_mass
 from causalcore.studies import curves, methods
 from causalcore.studies import interventions as study
+from causalcore.studies.defaults import StudyBudget
 from causalcore.studies.diagnosis import n_action_outputs
 from tasks.cache import CACHED, cached
 
 
 @task(name="train-graph-policy", task_run_name="graph-policy-{env}-n{n_demos}-seed{seed}", **cached("model_path"))
-def train_graph_policy(env: str, n_demos: int, seed: int, train_path: str, bc: dict, model_path: str, latent: bool = False) -> dict:
+def train_graph_policy(env: str, n_demos: int, seed: int, train_path: str, *, bc: BCConfig, model_path: str, latent: bool = False) -> dict:
     """f([X * G, G]) on the confounded demonstrations, one uniform graph per sample (eq. 4.1).
 
     ``latent``: the demonstrations are VAE latents of the confounded frames (``tasks.vae.encode_demos``),
@@ -34,7 +36,7 @@ def train_graph_policy(env: str, n_demos: int, seed: int, train_path: str, bc: d
     demos = load_demos(train_path, max_rows=n_demos)
     result = train_bc(
         latent_states(demos) if latent else demos.states("confounded"), demos.action, discrete=demos.discrete, n_actions=n_action_outputs(demos, env),
-        config=BCConfig(**{**bc, "graphs": "uniform"}), seed=seed,
+        config=replace(bc, graphs="uniform"), seed=seed,
     )
     Path(model_path).parent.mkdir(parents=True, exist_ok=True)
     save_policy(result.model, model_path)
@@ -43,7 +45,7 @@ def train_graph_policy(env: str, n_demos: int, seed: int, train_path: str, bc: d
 
 @task(name="fit-discovery", task_run_name="discovery-{env}-n{n_demos}-seed{seed}", **cached("model_path", "discovery_path", "row_path"))
 def fit_discovery(
-    env: str, n_demos: int, seed: int, train_path: str, config: dict, model_path: str, discovery_path: str, row_path: str,
+    env: str, n_demos: int, seed: int, train_path: str, *, config: DiscoveryConfig, model_path: str, discovery_path: str, row_path: str,
     demonstrator: str = "greedy",
 ) -> dict:
     """q(G) and f([X * G, G]) jointly by variational causal discovery (eq. 4.2) on the confounded demonstrations.
@@ -55,7 +57,7 @@ def fit_discovery(
     demos = load_demos(train_path, max_rows=n_demos)
     result = fit_variational_discovery(
         demos.states("confounded"), demos.action, discrete=demos.discrete, n_actions=n_action_outputs(demos, env),
-        config=DiscoveryConfig(**config), seed=seed,
+        config=config, seed=seed,
     )
     Path(model_path).parent.mkdir(parents=True, exist_ok=True)
     save_policy(result.model, model_path)
@@ -81,8 +83,9 @@ def intervention_rows(
     train_path: str,
     experts_dir: str,
     expert_sha: str,
-    budget: dict,
-    bc: dict,
+    *,
+    budget: StudyBudget,
+    bc: BCConfig,
     n_eval_episodes: int,
     start: str,
     row_path: str,
@@ -92,14 +95,14 @@ def intervention_rows(
     """One method's rows for one seed, written to ``row_path``. ``expert_sha`` keys the cache.
 
     ``policy`` is ``train_graph_policy``'s record, or ``fit_discovery``'s for prior "disc" (its q(G) is the searches' prior).
-    ``vae`` (Atari): ``tasks.vae.fit_vae``'s record; the policy acts on its latents, games capped at ``budget["max_steps"]``.
+    ``vae`` (Atari): ``tasks.vae.fit_vae``'s record; the policy acts on its latents, games capped at ``budget.max_steps``.
     """
     latents = None
     if vae is not None:
         from causalcore.envs.atari import MAX_EPISODE_STEPS
         from causalcore.representation.vae_serialize import load_vae
 
-        latents = LatentAtari(env, load_vae(vae["vae_path"]), max_steps=budget.get("max_steps", MAX_EPISODE_STEPS))
+        latents = LatentAtari(env, load_vae(vae["vae_path"]), max_steps=budget.max_steps or MAX_EPISODE_STEPS)
     ctx = study.StudyContext(
         env=env, seed=seed, n_demos=n_demos, start=start, n_eval_episodes=n_eval_episodes, prior=prior, latents=latents
     )
@@ -109,7 +112,7 @@ def intervention_rows(
     spec = methods.method(method)
     demos = load_demos(train_path, max_rows=n_demos) if spec.needs_demos else None
     inputs = methods.MethodInputs(
-        model=model, budget=budget, bc=BCConfig(**bc), q=q, nll_scale=1.0 if discovery is None else discovery.nll_scale(),
+        model=model, budget=budget, bc=bc, q=q, nll_scale=1.0 if discovery is None else discovery.nll_scale(),
         expert_act=load_expert(env, experts_dir).act if spec.needs_expert else None,
         demos=demos, n_actions=0 if demos is None else n_action_outputs(demos, env),
     )

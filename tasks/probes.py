@@ -16,11 +16,14 @@ from causalcore.plots.probes import probe_figure
 from causalcore.representation.probes import describe_vae, probe_rows, probe_summary
 from causalcore.representation.vae import encode
 from causalcore.representation.vae_serialize import load_vae
+from causalcore.representation.vae_training import VAEConfig
 from tasks.cache import cached
 
 
 @task(name="probe-vae", task_run_name="probe-{env}-{setting}-n{n_frames}", **cached("out_path"))
-def probe_vae(env: str, setting: str, vae: dict, config: dict, frames_path: str, n_frames: int, out_path: str, figures_dir: str) -> dict:
+def probe_vae(
+    env: str, setting: str, vae: dict, *, config: VAEConfig, frames_path: str, n_frames: int, out_path: str, figures_dir: str
+) -> dict:
     """Probe the VAE's latent means of ``n_frames`` states (digit drawn if confounded) against the RAM recorded beside them.
 
     Writes the ``probes`` rows to ``out_path`` and the figure, drawn from that file, to ``figures_dir``.
@@ -31,8 +34,8 @@ def probe_vae(env: str, setting: str, vae: dict, config: dict, frames_path: str,
     draw = dict(prev_action=prev, n_actions=n_actions(env)) if setting == "confounded" else {}
     latents = encode(load_vae(vae["vae_path"]), frames.obs, **draw)  # [n, D]
     rows = probe_rows(
-        latents, object_coordinates(env, ram), prev, frames.episode, env=env, representation=describe_vae(config),
-        resolution="x".join(map(str, frames.obs.shape[-2:])), setting=setting, seed=int(config["seed"]),
+        latents, object_coordinates(env, ram), prev, frames.episode, env=env, representation=describe_vae(config.to_dict()),
+        resolution="x".join(map(str, frames.obs.shape[-2:])), setting=setting, seed=config.seed,
     )  # fmt: skip
     write_rows("probes", rows, out_path)
     stored = read_parquet(out_path).to_pandas()  # figures from the table on disk, not from memory

@@ -31,10 +31,10 @@ def _draw(frames, setting: str, env: str) -> dict:
 
 
 @task(name="fit-vae", task_run_name="vae-{env}-{setting}-n{n_frames}", **cached("model_path"))
-def fit_vae(env: str, setting: str, frames_path: str, n_frames: int, config: dict, model_path: str) -> dict:
+def fit_vae(env: str, setting: str, frames_path: str, n_frames: int, *, config: VAEConfig, model_path: str) -> dict:
     """The VAE of one game and setting, on ``n_frames`` expert states (digit drawn if confounded)."""
     frames = load_demos(frames_path, max_rows=n_frames)
-    cfg = VAEConfig(**config)
+    cfg = config
     result = train_vae(frames.obs, cfg, **_draw(frames, setting, env))
     save_vae(result.model, model_path, meta={"env": env, "setting": setting, "config": cfg.to_dict()})
     check = frames.head(min(CHECK_FRAMES, len(frames)))

@@ -150,7 +150,7 @@ def default_demonstrator(env: str) -> str:
 def study_defaults(env: str, budget: int | None = None) -> dict:
     """The intervention study's defaults as the flow hands them to tasks; ``budget`` caps them (``StudyBudget.capped``)."""
     d = env_defaults(env)
-    out = dict(n_demos=d.n_demos, budget=d.budget.capped(budget).to_dict(), graph_bc=dict(d.graph_bc))
+    out = dict(n_demos=d.n_demos, budget=d.budget.capped(budget), graph_bc=dict(d.graph_bc))
     if d.vae_frames is not None:
         out["vae"] = dict(n_frames=d.vae_frames, config=dict(d.vae))
     return out

@@ -28,6 +28,7 @@ if TYPE_CHECKING:
     from causalcore.imitation.graph_conditional import GraphConditionalMLP
     from causalcore.search.graphs import GraphDistribution
     from causalcore.search.linear_model import GaussianPrior
+    from causalcore.studies.defaults import StudyBudget
     from causalcore.studies.interventions import StudyContext
 
 
@@ -185,13 +186,13 @@ def _fixed_graph_rows(ctx: StudyContext, model: GraphConditionalMLP, method: str
 class MethodInputs:
     """What a method's rows are computed from, beside the seed's :class:`StudyContext`.
 
-    ``budget`` holds the study's budgets (``episodes``, ``query_counts``,
-    ``mix_episodes``, ``dagger_queries``, ``dagger_rounds``); ``expert_act`` and
+    ``budget`` holds the study's budgets (``StudyBudget``: episodes, query counts,
+    exploration episodes, DAgger's labels and rounds); ``expert_act`` and
     ``demos`` are given to the methods that declare they need them.
     """
 
     model: GraphConditionalMLP
-    budget: dict
+    budget: StudyBudget
     bc: BCConfig
     q: GraphDistribution | None = None  # prior "disc": the learned q(G)
     nll_scale: float = 1.0  # one label's negative log-likelihood per unit of loss (expert query under q(G))
@@ -255,7 +256,7 @@ REGISTRY: tuple[InterventionMethod, ...] = (
         name="dagger", help="DAgger, the expert labelling the imitator's own states",
         rows=lambda ctx, i: dagger_rows(
             ctx, i.demos.states("confounded"), i.demos.action, i.expert_act, discrete=i.demos.discrete, n_actions=i.n_actions,
-            bc=i.bc, max_queries=i.budget["dagger_queries"], rounds=i.budget["dagger_rounds"],
+            bc=i.bc, max_queries=i.budget.dagger_queries, rounds=i.budget.dagger_rounds,
         ),
         budget="queries", answers_graph=False, needs_expert=True, needs_demos=True,
         comparison=(ComparisonRow("DAgger", "interventions", "dagger", budget_unit="rounds"),),  # queries per round differ by seed
@@ -269,13 +270,13 @@ REGISTRY: tuple[InterventionMethod, ...] = (
     ),
     InterventionMethod(
         name="policy-execution", help="Algorithm 3: a bandit over graphs, one episode per intervention",
-        rows=lambda ctx, i: policy_execution_rows(ctx, i.model, i.budget["episodes"], q=i.q), budget="episodes",
+        rows=lambda ctx, i: policy_execution_rows(ctx, i.model, i.budget.episodes, q=i.q), budget="episodes",
         answers_graph=True, over_latents=True, comparison=_graph_rows("policy execution", "policy-execution", "episodes"),
     ),
     InterventionMethod(
         name="expert-query", help="Algorithms 1 and 2: the expert labels the most disputed states",
         rows=lambda ctx, i: expert_query_rows(
-            ctx, i.model, i.expert_act, i.budget["query_counts"], n_mix_episodes=i.budget["mix_episodes"], q=i.q, nll_scale=i.nll_scale,
+            ctx, i.model, i.expert_act, i.budget.query_counts, n_mix_episodes=i.budget.mix_episodes, q=i.q, nll_scale=i.nll_scale,
         ),
         budget="queries", answers_graph=True, over_latents=True, needs_expert=True,
         comparison=_graph_rows("expert query", "expert-query", "queries"),

@@ -148,3 +148,59 @@ def test_readable_means_whole(tmp_path):
         path.write_bytes(path.read_bytes()[:-20])  # cut short, as by a kill or a full disk
         assert not cache.readable(path)
     assert not cache.readable(tmp_path / "absent.parquet") and not cache.readable(tmp_path)
+
+
+# --- typed configs key as the dicts they replaced: the stored results stay valid ---------------
+
+# Mountaincar's configs exactly as the flows handed them to the tasks when tasks took dicts (written out
+# by hand: asdict of its BCConfig, and StudyBudget.to_dict() with its query counts as a list).
+LEGACY_BC = {"hidden": 64, "n_layers": 4, "learning_rate": 1e-3, "weight_decay": 0.0, "batch_size": 64, "steps": 500, "graphs": "all-ones"}
+LEGACY_BUDGET = {"episodes": 20, "query_counts": [5, 10, 20, 50, 100, 200, 500], "mix_episodes": 10, "dagger_queries": 5000, "dagger_rounds": 15}
+
+
+def _task_key(task, inputs: dict, policy) -> str:
+    from types import SimpleNamespace
+
+    return policy.compute_key(SimpleNamespace(task=task), inputs, {})
+
+
+def test_a_task_called_with_a_typed_config_keys_as_with_the_legacy_dict():
+    from prefect.cache_policies import INPUTS, TASK_SOURCE
+
+    from causalcore.studies.defaults import bc_config, study_defaults
+    from tasks.bc import clone_and_score_task
+    from tasks.interventions import intervention_rows
+
+    stock = INPUTS + TASK_SOURCE + cache.LibrarySource()  # Prefect's own INPUTS, over the dicts
+    common = dict(env="mountaincar", seed=0, n_demos=100, n_eval_episodes=5, start="standard", demonstrator="greedy")
+    typed = {**common, "setting": "original", "train_path": "a.parquet", "test_path": "b.parquet", "bc": bc_config("mountaincar"),
+             "expert_reward": -100.0, "row_path": "r.parquet"}
+    legacy = {**typed, "bc": LEGACY_BC}
+    assert _task_key(clone_and_score_task, typed, clone_and_score_task.cache_policy.policy) == _task_key(clone_and_score_task, legacy, stock)
+
+    typed = {**common, "method": "dropout", "prior": "uniform", "policy": {"model_path": "m.pt"}, "train_path": "a.parquet",
+             "experts_dir": "experts", "expert_sha": "abc", "budget": study_defaults("mountaincar")["budget"], "bc": bc_config("mountaincar"),
+             "row_path": "r.parquet", "vae": None}
+    legacy = {**typed, "budget": LEGACY_BUDGET, "bc": LEGACY_BC}
+    assert _task_key(intervention_rows, typed, intervention_rows.cache_policy.policy) == _task_key(intervention_rows, legacy, stock)
+    # The VAE's config as the flow passed it before: VAEConfig(...).to_dict(), its channels a list.
+    from causalcore.representation.vae_training import VAEConfig
+    from tasks.vae import fit_vae
+
+    vae = VAEConfig(latent_dim=30, steps=5000)
+    typed_vae = {"env": "pong", "setting": "confounded", "frames_path": "f.parquet", "n_frames": 20000, "config": vae, "model_path": "v.pt"}
+    legacy_vae = {**typed_vae, "config": {**vae.__dict__, "channels": list(vae.channels)}}
+    assert _task_key(fit_vae, typed_vae, fit_vae.cache_policy.policy) == _task_key(fit_vae, legacy_vae, stock)
+    # The key still sees the config: another value, another key.
+    changed = {**typed, "bc": bc_config("mountaincar", {"steps": 501})}
+    assert _task_key(intervention_rows, changed, intervention_rows.cache_policy.policy) != _task_key(intervention_rows, legacy, stock)
+
+
+def test_result_file_names_hash_a_typed_config_as_the_legacy_dict():
+    import hashlib
+    import json
+
+    from causalcore.studies.defaults import bc_config, study_defaults
+
+    expected = hashlib.sha256(json.dumps([LEGACY_BC, LEGACY_BUDGET, 20, "standard", "abc"], sort_keys=True).encode()).hexdigest()[:10]
+    assert cache.short_hash(bc_config("mountaincar"), study_defaults("mountaincar")["budget"], 20, "standard", "abc") == expected

@@ -13,15 +13,15 @@ from tasks.vae import fit_vae
 
 pytestmark = [pytest.mark.usefixtures("one_torch_thread"), pytest.mark.slow]  # a Pong emulator and a VAE: seconds
 
-TINY = VAEConfig(latent_dim=5, channels=(8, 16, 16), hidden=32, steps=10, batch_size=16).to_dict()
+TINY = VAEConfig(latent_dim=5, channels=(8, 16, 16), hidden=32, steps=10, batch_size=16)
 
 
 def test_probe_task_writes_the_table_and_its_figure(tmp_path):
     rng = np.random.default_rng(0)
     path = str(write_atari_demos("pong", lambda f: rng.integers(0, 6, len(f)), 120, seed=0, path=tmp_path / "d.parquet", max_steps=40))
-    vae = fit_vae.fn("pong", "confounded", path, 120, TINY, str(tmp_path / "vae.pt"))
+    vae = fit_vae.fn("pong", "confounded", path, 120, config=TINY, model_path=str(tmp_path / "vae.pt"))
     out = tmp_path / "probes" / "pong" / "vae.parquet"
-    record = probe_vae.fn("pong", "confounded", vae, TINY, path, 120, str(out), str(tmp_path / "figures"))
+    record = probe_vae.fn("pong", "confounded", vae, config=TINY, frames_path=path, n_frames=120, out_path=str(out), figures_dir=str(tmp_path / "figures"))
     df = read_table("probes", tmp_path / "probes")
     assert list(df.columns) == SCHEMAS["probes"].names
     assert list(df[df.metric == "r2"].target) == ["ball_x", "ball_y", "player_y", "enemy_y"]

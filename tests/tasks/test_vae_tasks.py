@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from causalcore.data.demonstrations import Demonstrations, load_demos, save_demos
+from causalcore.imitation.bc import BCConfig
 from causalcore.imitation.serialize import load_policy
 from causalcore.representation.vae_serialize import load_vae
 from causalcore.representation.vae_training import VAEConfig
@@ -14,7 +15,7 @@ from tasks.vae import encode_demos, fit_vae, vae_figures
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
-TINY = VAEConfig(latent_dim=5, channels=(8, 16, 16), hidden=32, steps=10, batch_size=16).to_dict()
+TINY = VAEConfig(latent_dim=5, channels=(8, 16, 16), hidden=32, steps=10, batch_size=16)
 
 
 @pytest.fixture
@@ -31,7 +32,7 @@ def frames_path(tmp_path):
 
 
 def test_vae_tasks_train_report_and_encode(tmp_path, frames_path):
-    record = fit_vae.fn("pong", "confounded", frames_path, 64, TINY, str(tmp_path / "models" / "vae.pt"))
+    record = fit_vae.fn("pong", "confounded", frames_path, 64, config=TINY, model_path=str(tmp_path / "models" / "vae.pt"))
     assert load_vae(record["vae_path"]).latent_dim == 5 and record["latent_dim"] == 5
     assert 0 < record["recon_mse"] and 0 < record["pixel_variance"]
     report = vae_figures.fn("pong", "confounded", record, frames_path, 64, str(tmp_path / "figures"))
@@ -40,5 +41,5 @@ def test_vae_tasks_train_report_and_encode(tmp_path, frames_path):
     latent_path = encode_demos.fn("pong", "confounded", 80, 0, frames_path, record, str(tmp_path / "latents" / "train.parquet"))
     latents = load_demos(latent_path)
     assert latents.obs.dtype == np.float32 and latents.obs.shape == (80, 5)
-    policy = train_graph_policy.fn("pong", 80, 0, latent_path, dict(steps=5, hidden=16), str(tmp_path / "policy.pt"), latent=True)
+    policy = train_graph_policy.fn("pong", 80, 0, latent_path, bc=BCConfig(steps=5, hidden=16), model_path=str(tmp_path / "policy.pt"), latent=True)
     assert load_policy(policy["model_path"]).n_vars == 5, "over latents alone: the previous action is not appended again"
