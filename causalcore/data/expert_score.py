@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from causalcore.envs.environments import get_spec, make_env
+from causalcore.envs.environments import get_spec, import_env_module, make_env
 from causalcore.envs.rollout import random_policy, run_episodes
 
 LOW_SCORE = 0.8
@@ -40,7 +40,7 @@ def reference_return(env: str) -> tuple[float, str] | None:
         return REFERENCE_RETURNS[gym_id]
     if get_spec(env).state == "image":
         return None
-    threshold = gym.spec(gym_id).reward_threshold
+    threshold = gym.spec(import_env_module(gym_id)).reward_threshold  # a user's module:id as registered
     if threshold is None:
         return None
     return float(threshold), "Gymnasium reward_threshold"

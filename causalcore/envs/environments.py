@@ -90,14 +90,49 @@ def get_spec(name: str) -> EnvSpec:
         gym_id = name[4:]
         if gym_id.startswith("ALE/"):
             register_atari()  # so that the answer is about its image frames, not an unknown id
+        registered = import_env_module(gym_id)
         try:
-            gym.spec(gym_id)
+            gym.spec(registered)
         except Exception as exc:  # gymnasium raises several error types here
             raise ValueError(f"unknown Gymnasium environment {gym_id!r}: {exc}") from None
         check_gym_spaces(gym_id)
         # PPO serves discrete and continuous actions; the previous action at reset is 0 (zeros).
         return EnvSpec(name=name, gym_id=gym_id, state="vector", expert_algo="ppo")
     raise ValueError(f"unknown environment {name!r}; known: {', '.join(known_envs())}")
+
+
+def import_env_module(gym_id: str) -> str:
+    """``mypkg.envs:Braking-v0``: import ``mypkg.envs`` (which registers its ids), return ``Braking-v0``.
+
+    The module is looked up among the installed packages, then in the current directory (a
+    console script such as ``ccil`` does not put it on ``sys.path``). An id without a module is
+    returned as it is. Gymnasium's own ``make`` accepts the same ``module:id`` form.
+    """
+    if ":" not in gym_id:
+        return gym_id
+    module, registered = gym_id.split(":", 1)
+    if not module or not registered:
+        raise ValueError(f"gym:{gym_id}: expected gym:MODULE:ENV_ID (a module that registers ENV_ID), e.g. gym:mypkg.envs:Braking-v0")
+    try:
+        _import_with_cwd(module)
+    except ImportError as exc:
+        raise ValueError(f"gym:{gym_id}: cannot import module {module!r} ({exc}); install it or run from the folder that holds it") from None
+    return registered
+
+
+def _import_with_cwd(module: str) -> None:
+    import importlib
+    import os
+    import sys
+
+    try:
+        importlib.import_module(module)
+    except ModuleNotFoundError as exc:
+        cwd = os.getcwd()
+        if cwd in sys.path or not (exc.name and module.startswith(exc.name)):
+            raise  # missing below the module itself (its own imports), or the current directory was searched
+        sys.path.append(cwd)
+        importlib.import_module(module)
 
 
 SUPPORTED_SPACES = "a 1-D Box observation (a vector state) and a Discrete or 1-D Box action space"

@@ -100,19 +100,22 @@ def train_bc(
     n_actions: int,
     config: BCConfig,
     seed: int,
+    groups: tuple[int, ...] | None = None,
 ) -> BCResult:
     """Fit f([X * G, G]) to expert (state, action) pairs; return the model and train loss.
 
-    states: [n, N] float; actions: [n] int (discrete) or [n, k] float.
+    states: [n, D] float; actions: [n] int (discrete) or [n, k] float.
     n_actions: number of discrete actions, or the action dimension k.
+    groups: the variable of each of the D dimensions (graphs are drawn over variables); default one each.
     """
     if len(states) == 0:
         raise ValueError("behavioural cloning needs at least one demonstration")
     x = torch.as_tensor(np.asarray(states, dtype=np.float32))  # [n, N]
     y = _targets(actions, discrete)
-    n, n_vars = x.shape
+    n = x.shape[0]
     generator = torch.Generator().manual_seed(seed)
-    model = imitator_for(x, n_actions, discrete=discrete, hidden=config.hidden, n_layers=config.n_layers, generator=generator)
+    model = imitator_for(x, n_actions, discrete=discrete, hidden=config.hidden, n_layers=config.n_layers, generator=generator, groups=groups)
+    n_vars = model.n_vars
     optimizer = torch.optim.Adam(model.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay)
     ones = torch.ones(n_vars)
     batch = min(config.batch_size, n)

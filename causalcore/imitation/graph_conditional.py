@@ -4,6 +4,9 @@ One network serves every causal graph G (a binary mask over the N state
 variables): masked variables are set to zero after standardization, that is to
 their demonstration mean, and the mask itself is an input so the network knows
 which variables it may use. Plain behavioural cloning is the all-ones graph.
+A variable may span several input dimensions (``groups``: a user's named
+variables, one graph bit masking each of its dimensions); by default each
+dimension is its own variable.
 
 Discrete actions: logits of a softmax policy, trained with cross-entropy.
 Continuous actions: a deterministic action, trained with mean squared error.
@@ -31,54 +34,69 @@ class GraphConditionalMLP(nn.Module):
         n_layers: int = 4,
         obs_mean: np.ndarray | None = None,
         obs_std: np.ndarray | None = None,
+        groups: tuple[int, ...] | list[int] | None = None,
     ):
         super().__init__()
         if n_layers < 2:
             raise ValueError(f"n_layers must be at least 2, got {n_layers}")
         self.n_vars, self.n_outputs, self.discrete = n_vars, n_outputs, discrete
-        sizes = [2 * n_vars] + [hidden] * (n_layers - 1)
+        # groups[d]: the variable (graph bit) that input dimension d belongs to.
+        self.groups = tuple(range(n_vars)) if groups is None else tuple(int(g) for g in groups)
+        if sorted(set(self.groups)) != list(range(n_vars)):
+            raise ValueError(f"groups must name every one of the {n_vars} variables (0..{n_vars - 1}) and no other, got {list(self.groups)}")
+        self.n_inputs = len(self.groups)
+        self._grouped = self.groups != tuple(range(n_vars))
+        self._dim_variable = torch.as_tensor(self.groups, dtype=torch.long)  # not a buffer: state dicts stay as they were
+        sizes = [self.n_inputs + n_vars] + [hidden] * (n_layers - 1)
         layers: list[nn.Module] = []
         for fan_in, fan_out in zip(sizes[:-1], sizes[1:], strict=True):
             layers += [nn.Linear(fan_in, fan_out), nn.ReLU()]
         layers.append(nn.Linear(sizes[-1], n_outputs))
         self.net = nn.Sequential(*layers)
-        mean = torch.zeros(n_vars) if obs_mean is None else torch.as_tensor(obs_mean, dtype=torch.float32)
-        std = torch.ones(n_vars) if obs_std is None else torch.as_tensor(obs_std, dtype=torch.float32)
+        mean = torch.zeros(self.n_inputs) if obs_mean is None else torch.as_tensor(obs_mean, dtype=torch.float32)
+        std = torch.ones(self.n_inputs) if obs_std is None else torch.as_tensor(obs_std, dtype=torch.float32)
         self.register_buffer("obs_mean", mean)
         self.register_buffer("obs_std", std.clamp_min(1e-6))
 
     def forward(self, x: torch.Tensor, graph: torch.Tensor) -> torch.Tensor:
-        """x: [B, N] raw states; graph: [B, N] or [N] in {0, 1} -> [B, n_outputs]."""
-        z = (x - self.obs_mean) / self.obs_std  # [B, N]
-        graph = graph.to(z.dtype).expand_as(z)  # [B, N]
-        return self.net(torch.cat([z * graph, graph], dim=-1))
+        """x: [B, D] raw states; graph: [B, N] or [N] in {0, 1} -> [B, n_outputs] (D = N unless grouped)."""
+        z = (x - self.obs_mean) / self.obs_std  # [B, D]
+        if not self._grouped:
+            graph = graph.to(z.dtype).expand_as(z)  # [B, N]
+            return self.net(torch.cat([z * graph, graph], dim=-1))
+        graph = graph.to(z.dtype).expand(z.shape[0], self.n_vars)  # [B, N]
+        return self.net(torch.cat([z * graph[:, self._dim_variable], graph], dim=-1))  # mask [B, D]
 
     def forward_graphs(self, x: torch.Tensor, graphs: torch.Tensor) -> torch.Tensor:
-        """Every graph on every state in one pass: x [B, N], graphs [K, N] -> [K, B, n_outputs]."""
+        """Every graph on every state in one pass: x [B, D], graphs [K, N] -> [K, B, n_outputs]."""
         k, b = graphs.shape[0], x.shape[0]
-        xs = x.unsqueeze(0).expand(k, b, -1).reshape(k * b, -1)  # [K*B, N]
+        xs = x.unsqueeze(0).expand(k, b, -1).reshape(k * b, -1)  # [K*B, D]
         gs = graphs.unsqueeze(1).expand(k, b, -1).reshape(k * b, -1)  # [K*B, N]
         return self.forward(xs, gs).reshape(k, b, -1)
 
     def config(self) -> dict:
         hidden = self.net[0].out_features
         n_layers = sum(isinstance(m, nn.Linear) for m in self.net)
-        return dict(n_vars=self.n_vars, n_outputs=self.n_outputs, discrete=self.discrete, hidden=hidden, n_layers=n_layers)
+        config = dict(n_vars=self.n_vars, n_outputs=self.n_outputs, discrete=self.discrete, hidden=hidden, n_layers=n_layers)
+        return {**config, "groups": list(self.groups)} if self._grouped else config
 
 
 def imitator_for(
-    x: torch.Tensor, n_outputs: int, *, discrete: bool, hidden: int, n_layers: int, generator: torch.Generator
+    x: torch.Tensor, n_outputs: int, *, discrete: bool, hidden: int, n_layers: int, generator: torch.Generator,
+    groups: tuple[int, ...] | None = None,
 ) -> GraphConditionalMLP:
-    """A fresh f([X * G, G]) for states ``x`` [n, N]: inputs standardized by their statistics,
-    weights drawn from ``generator`` (behavioural cloning and causal discovery share it)."""
+    """A fresh f([X * G, G]) for states ``x`` [n, D]: inputs standardized by their statistics,
+    weights drawn from ``generator`` (behavioural cloning and causal discovery share it);
+    ``groups``: the variable of each dimension (default: one variable per dimension)."""
     model = GraphConditionalMLP(
-        x.shape[1],
+        x.shape[1] if groups is None else len(set(groups)),
         n_outputs,
         discrete=discrete,
         hidden=hidden,
         n_layers=n_layers,
         obs_mean=x.mean(0).numpy(),
         obs_std=x.std(0).numpy() if len(x) > 1 else None,
+        groups=groups,
     )
     seeded_init_(model, generator)
     return model

@@ -140,10 +140,10 @@ def graph_outputs(
     Batched with ``model.forward_graphs``; graphs are taken in chunks of at most
     ``max_rows`` (graph, state) rows per pass, to bound memory for large K.
     """
-    x = torch.as_tensor(np.asarray(states, dtype=np.float32))  # [B, N]
+    x = torch.as_tensor(np.asarray(states, dtype=np.float32))  # [B, D]
     g = torch.as_tensor(as_graphs(graphs, model.n_vars).astype(np.float32))  # [K, N]
-    if x.ndim != 2 or x.shape[1] != model.n_vars:
-        raise ValueError(f"expected states of shape [B, {model.n_vars}], got {tuple(x.shape)}")
+    if x.ndim != 2 or x.shape[1] != model.n_inputs:
+        raise ValueError(f"expected states of shape [B, {model.n_inputs}], got {tuple(x.shape)}")
     per_chunk = max(1, max_rows // max(1, x.shape[0]))
     outs = [model.forward_graphs(x, g[i : i + per_chunk]) for i in range(0, len(g), per_chunk)]
     return torch.cat(outs, dim=0).numpy()  # [K, B, out]

@@ -93,8 +93,8 @@ def _candidates(graphs, n_vars: int) -> np.ndarray:
 def _check_labels(model: GraphConditionalMLP, states, actions) -> tuple[np.ndarray, np.ndarray]:
     states = np.asarray(states, dtype=np.float32)
     actions = np.asarray(actions)
-    if states.ndim != 2 or states.shape[1] != model.n_vars:
-        raise ValueError(f"expected query states of shape [Q, {model.n_vars}], got {states.shape}")
+    if states.ndim != 2 or states.shape[1] != model.n_inputs:
+        raise ValueError(f"expected query states of shape [Q, {model.n_inputs}], got {states.shape}")
     if len(states) == 0:
         raise ValueError("need at least one expert label to score graphs")
     if len(actions) != len(states):

@@ -1,0 +1,1 @@
+"""Worked examples: environments and recorders a user would write for their own system."""
