@@ -111,7 +111,7 @@ def record(n_episodes: int, seed: int):
     """The expert's episodes as one table in the layout of ``causalcore.data.recorded`` (a pyarrow Table)."""
     import pyarrow as pa
 
-    env = gym.make(f"examples.braking:{ENV_ID}")
+    env = gym.make(ENV_ID)  # registered below, by this module
     episodes, steps, observations, actions, returns = [], [], [], [], []
     for episode in range(n_episodes):
         obs, _ = env.reset(seed=seed * 100_003 + episode)

@@ -177,6 +177,24 @@ def print_diagnosis_run(result: dict, out: str, env: str, seconds: float) -> Non
     print_wall_time(seconds)
 
 
+def print_recorded_diagnosis(result: dict, seconds: float) -> None:
+    """``ccil diagnose --demos``: the summary over the recording, its verdict, where the figure and the table are."""
+    print(f"suspects (left out of the original setting): {', '.join(result['suspects'])}")
+    print_diagnosis(result["summary"], result["verdict"])
+    print(f"\nfigure: {result['figure']}\ntable:  {result['table']}")
+    print_wall_time(seconds)
+
+
+def print_recorded_interventions(result: dict, seconds: float) -> None:
+    """``ccil intervene --demos``: each method's final answer, its reward and the variables its graph keeps, by name."""
+    print(f"variables: {', '.join(result['variables'])}")
+    print(f"{'method':<18}{'budget':>7}{'seeds':>6}  {'reward':>16}  variables kept (seeds)")
+    for r in result["answers"].itertuples():
+        print(f"{r.method:<18}{r.budget:>7}{r.n_seeds:>6}  {r.reward_mean:>8.1f} ± {r.reward_se:<6.1f}  {r.kept}")
+    print(f"\ntable: {result['table']}")
+    print_wall_time(seconds)
+
+
 def print_demo(result: dict, out: str, seconds: float) -> None:
     """``ccil demo``: the diagnosis, then the intervention study's curve (thinned: `ccil results interventions` prints all)."""
     diagnosed, intervened = result["diagnosis"], result["intervention"]

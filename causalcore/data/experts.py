@@ -421,3 +421,37 @@ def load_expert(env: str, experts_dir: str | Path, device: str = "cpu") -> Exper
     model = _algo_class(entry["algo"]).load(str(folder / MODEL_FILE), device=device)
     norm = folder / NORM_FILE
     return Expert(env=env, model=model, normalization=_read_norm(norm) if NORM_FILE in entry["files"] else None)
+
+
+def load_model_file(path: str | Path, env: str, device: str = "cpu") -> Expert:
+    """A user's own SB3 model (``--expert PATH``): its algorithm read from the archive, its spaces checked against ``env``.
+
+    Not a shipped expert, so no checksum: the archive holds pickles, load only files you trust.
+    VecNormalize statistics are not read (an expert trained with them acts on normalized states).
+    """
+    import zipfile
+
+    path = Path(path)
+    if not path.is_file():
+        raise ExpertError(f"{path}: no such expert model file")
+    try:
+        with zipfile.ZipFile(path) as archive:
+            data = json.loads(archive.read("data"))
+    except (zipfile.BadZipFile, KeyError, json.JSONDecodeError, OSError):
+        raise ExpertError(f"{path}: not a stable-baselines3 model archive (model.save(PATH) writes one)") from None
+    module = str(data.get("policy_class", {}).get("__module__", ""))
+    algo = next((a for a in ("dqn", "sac", "trpo") if f".{a}." in module), "ppo")  # actor-critic policies load as PPO
+    try:
+        model = _algo_class(algo).load(str(path), device=device)
+    except Exception as exc:  # SB3 raises many kinds for a foreign or damaged archive
+        raise ExpertError(f"{path}: cannot load the model ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})") from None
+    probe = make_env(env, "original")
+    try:
+        obs_space, act_space = probe.observation_space, probe.action_space
+    finally:
+        probe.close()
+    if model.observation_space.shape != obs_space.shape or type(model.action_space) is not type(act_space) or \
+            getattr(model.action_space, "n", None) != getattr(act_space, "n", None) or model.action_space.shape != act_space.shape:
+        raise ExpertError(f"{path}: the model acts on {model.observation_space} -> {model.action_space}, "
+                          f"the {env} environment has {obs_space} -> {act_space}")
+    return Expert(env=env, model=model)

@@ -120,6 +120,25 @@ def import_env_module(gym_id: str) -> str:
     return registered
 
 
+def env_source_digest(name: str) -> str:
+    """The SHA-256 of the module that registers a ``gym:MODULE:ENV_ID`` environment ("" for any other).
+
+    The library's own environments are in the cache keys already (their source); a user's module
+    is not, so the studies on it add this: an edited environment is a new study, not a stale hit.
+    """
+    import hashlib
+    import importlib.util
+
+    gym_id = get_spec(name).gym_id
+    if ":" not in gym_id:
+        return ""
+    found = importlib.util.find_spec(gym_id.split(":", 1)[0])
+    if found is None or not found.origin or not found.has_location:
+        return ""
+    with open(found.origin, "rb") as f:
+        return hashlib.sha256(f.read()).hexdigest()
+
+
 def _import_with_cwd(module: str) -> None:
     import importlib
     import os

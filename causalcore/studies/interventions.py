@@ -66,9 +66,16 @@ class StudyContext:
     n_eval_episodes: int = 20
     prior: str = "uniform"
     latents: LatentAtari | None = None  # Atari: the state variables are this VAE's latents
+    # A user's recorded demonstrations: the environment's own observation is the state (whatever it
+    # holds that the user suspects is already in it), the expert sees all of it, no true graph is known.
+    recorded: bool = False
+
+    @property
+    def setting(self) -> str:
+        return "original" if self.recorded else "confounded"
 
     def make_env(self) -> Callable:
-        return lambda: make_env(self.env, "confounded", start=self.start)
+        return lambda: make_env(self.env, self.setting, start=self.start)
 
     def episode_return(self, model: GraphConditionalMLP) -> Callable[[np.ndarray], float]:
         """Algorithm 3's interventions: the j-th call plays one episode of pi_G (seeds apart from evaluation)."""
@@ -105,7 +112,7 @@ class StudyContext:
             return found.latents, expert_labels(expert_act, found.expert_frames)
         states = collect_pi_mix_states(self.make_env(), model, mix, n_mix_episodes, seed, rng)
         order = most_disputed(model, states, min(m, len(states)), mix, rng)
-        n_original = model.n_vars - state_dims(self.env, "confounded")[1]
+        n_original = model.n_inputs - state_dims(self.env, self.setting)[1]
         return states[order], expert_on_original_states(expert_act, n_original)(states[order])
 
     @property
@@ -114,8 +121,8 @@ class StudyContext:
 
     @property
     def truth(self) -> np.ndarray | None:
-        """The expert's graph; None over latents (unknown)."""
-        return None if self.latents is not None else true_graph(self.env, "confounded")
+        """The expert's graph; None over latents and on recorded demonstrations (unknown)."""
+        return None if self.latents is not None or self.recorded else true_graph(self.env, "confounded")
 
     def row(self, method: str, n_episodes: int, n_queries: int, reward: float, graph: np.ndarray | None) -> dict:
         bits = "" if graph is None else to_bits(graph)
@@ -134,8 +141,8 @@ class StudyContext:
 
 
     def _hamming(self, graph: np.ndarray | None) -> int | None:
-        if self.latents is not None:
-            return None  # no true graph over latents: missing, not a number
+        if self.truth is None:
+            return None  # no true graph over latents or a user's variables: missing, not a number
         return -1 if graph is None else hamming(graph, self.truth)
 
 

@@ -139,7 +139,7 @@ def dagger_rows(
 
     if ctx.latents is not None:
         raise ValueError(f"DAgger over Atari latents is not implemented; on {ctx.env} choose from {', '.join(LATENT_METHODS)}")
-    n_original = demo_states.shape[1] - state_dims(ctx.env, "confounded")[1]
+    n_original = demo_states.shape[1] - state_dims(ctx.env, ctx.setting)[1]
     history = run_dagger(
         ctx.make_env(),
         expert_on_original_states(expert_act, n_original),

@@ -76,6 +76,23 @@ CHECKPOINTS = option("--checkpoints", default=None, help="checkpoint folder (def
 STUDY_ENV = option("--env", default="mountaincar", help=ENV_HELP)  # the studies' environment
 EXPERT_ENV = option("--env", required=True)  # the expert commands name theirs
 STUDY = [OUT, EXPERTS, TASK_RUNNER]  # every command that runs a study flow
+# A user's recorded demonstrations (causalcore.data.recorded) and the variables over their observation.
+DEMOS = option("--demos", default=None, metavar="FILE.parquet",
+               help="recorded demonstrations (episode, step, obs, action; README: Your own demonstrations), replayed in --env gym:ID")
+VARIABLES = option("--variables", default=None, metavar="SPEC",
+                   help='with --demos: names and groups of observation dimensions, e.g. "pos=0,vel=1,light=2" or "joints=0-2,light=3" '
+                        "(one graph bit per variable; default: one per dimension)")
+
+
+def check_recorded_flags(args, demos_only: tuple[str, ...]) -> None:
+    """Flags that mean something with --demos only, or nothing with it, refused in one line."""
+    if args.demos is None:
+        given = [f"--{name.replace('_', '-')}" for name in demos_only if getattr(args, name, None) is not None]
+        if given:
+            raise UsageError(f"{', '.join(given)} apply to recorded demonstrations: add --demos FILE.parquet")
+        return
+    if getattr(args, "demonstrator", None) is not None or getattr(args, "start", "standard") != "standard":
+        raise UsageError("--demonstrator and --start describe the built-in expert's demonstrations, not a recording given by --demos")
 
 
 def check_results_root(root: Path, must_exist: bool = False, writable: bool = True) -> Path:

@@ -10,22 +10,29 @@ from causalcore.studies.defaults import per_env_default
 from causalcore.studies.methods import methods_help
 from flows.cli.common import (
     DEMONSTRATOR,
+    DEMOS,
     START,
     STUDY,
     STUDY_ENV,
+    VARIABLES,
     UsageError,
+    check_recorded_flags,
     positive_float,
     positive_int,
     results_root_of,
 )
-from flows.report import print_intervention_run
+from flows.report import print_intervention_run, print_recorded_interventions
 
 AUTO_VARIANT = f"auto: categorical up to {DiscoveryConfig.auto_categorical_max} variables, else latent"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("intervene", parents=[*STUDY, START, DEMONSTRATOR, STUDY_ENV], help="targeted intervention on the confounded setting (thesis chapters 4-5)")
-    p.add_argument("--method", default="all", help=methods_help())
+    p = sub.add_parser("intervene", parents=[*STUDY, START, DEMONSTRATOR, STUDY_ENV, DEMOS, VARIABLES],
+                       help="targeted intervention on the confounded setting (thesis chapters 4-5), or on recorded demonstrations (--demos)")
+    p.add_argument("--method", default="all", help=methods_help() + "; with --demos: policy-execution,dropout (default), "
+                   "expert-query and dagger with --expert")
+    p.add_argument("--expert", default=None, metavar="PATH",
+                   help="with --demos: the expert as a stable-baselines3 model file (model.save), for expert query and DAgger")
     p.add_argument("--budget", type=positive_int, default=None, help="episodes (policy execution) or expert queries (the others); with --method gail alone: GAIL's environment steps")
     p.add_argument("--gail-steps", type=positive_int, default=None,
                    help=f"GAIL's budget of environment steps beside other methods (default: {per_env_default(lambda d: d.gail_steps)})")
@@ -59,6 +66,9 @@ def parse_methods(text: str, image: bool = False) -> list[str]:
 
 
 def run_intervene(args) -> int:
+    check_recorded_flags(args, ("variables", "expert"))
+    if args.demos is not None:
+        return run_recorded_intervene(args)
     from causalcore.data.experts import verify_expert
     from causalcore.data.paths import experts_dir
     from causalcore.envs.environments import get_spec
@@ -96,4 +106,36 @@ def run_intervene(args) -> int:
             **({"discovery": discovery} if discovery else {}),
         )
     print_intervention_run(result, time.perf_counter() - started)
+    return 0
+
+
+def run_recorded_intervene(args) -> int:
+    """``ccil intervene --env gym:ID --demos FILE``: the file, methods and expert checked before any flow starts."""
+    from flows.api_server import prefect_api
+    from flows.recorded import (
+        RECORDED_METHODS,
+        WITHOUT_EXPERT,
+        check_recorded_study,
+        recorded_intervention_flow,
+    )
+    from flows.runners import check_task_runner, make_task_runner
+
+    others = {"--prior": args.prior != "uniform", "--gail-steps": args.gail_steps is not None, "--latent-dim": args.latent_dim is not None,
+              "--likelihood-weight": args.likelihood_weight is not None, "--discovery-variant": args.discovery_variant is not None}
+    if any(others.values()):
+        raise UsageError(f"{', '.join(k for k, v in others.items() if v)}: not available on recorded demonstrations (--demos)")
+    if args.method == "all":
+        methods = list(RECORDED_METHODS if args.expert else WITHOUT_EXPERT)
+    else:
+        methods = [m.strip() for m in args.method.split(",") if m.strip()]
+    check_recorded_study(args.env, args.demos, args.variables, methods, args.expert, args.n_demos)
+    check_task_runner(args.task_runner)
+    out = str(results_root_of(args))
+    started = time.perf_counter()
+    with prefect_api():
+        result = recorded_intervention_flow.with_options(task_runner=make_task_runner(args.task_runner))(
+            env=args.env, demos=args.demos, variables=args.variables, methods=methods, seeds=args.seeds, budget=args.budget,
+            n_demos=args.n_demos, n_eval_episodes=args.eval_episodes, expert=args.expert, out=out,
+        )
+    print_recorded_interventions(result, time.perf_counter() - started)
     return 0

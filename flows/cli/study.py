@@ -8,21 +8,29 @@ import time
 from causalcore.studies.defaults import per_env_default
 from flows.cli.common import (
     DEMONSTRATOR,
+    DEMOS,
     START,
     STUDY,
     STUDY_ENV,
+    VARIABLES,
+    UsageError,
+    check_recorded_flags,
     positive_int,
     positive_int_list,
     results_root_of,
 )
-from flows.report import print_demo, print_diagnosis_run
+from flows.report import print_demo, print_diagnosis_run, print_recorded_diagnosis
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     demo = sub.add_parser("demo", parents=STUDY, help="MountainCar: the diagnosis and the intervention study, on the embedded default (what `make demo` runs)")
     demo.set_defaults(handler=run_demo)
 
-    diag = sub.add_parser("diagnose", parents=[*STUDY, START, DEMONSTRATOR, STUDY_ENV], help="the diagnosis sweep (Fig 3.3) for one environment")
+    diag = sub.add_parser("diagnose", parents=[*STUDY, START, DEMONSTRATOR, STUDY_ENV, DEMOS, VARIABLES],
+                          help="the diagnosis sweep (Fig 3.3) for one environment, or for recorded demonstrations (--demos)")
+    diag.add_argument("--suspect", default=None, metavar="VARS",
+                      help="with --demos: the variables suspected to be effects of the expert's actions (names or indices, comma-separated); "
+                           "original = every variable but these, confounded = all")
     diag.add_argument("--sizes", type=positive_int_list, default=None,
                       help=f"comma-separated dataset sizes (samples; default: {per_env_default(lambda d: d.diagnosis_sizes)})")
     diag.add_argument("--seeds", type=int, default=None, help=f"number of seeds (default: {per_env_default(lambda d: d.diagnosis_seeds)})")
@@ -58,6 +66,9 @@ def run_demo(args) -> int:
 
 
 def run_diagnose(args) -> int:
+    check_recorded_flags(args, ("suspect", "variables"))
+    if args.demos is not None:
+        return run_recorded_diagnose(args)
     from causalcore.studies.defaults import diagnosis_defaults
     from flows.api_server import prefect_api
     from flows.diagnosis import diagnosis_flow
@@ -81,4 +92,24 @@ def run_diagnose(args) -> int:
     with prefect_api():
         result = diagnosis_flow.with_options(task_runner=make_task_runner(args.task_runner))(**params)
     print_diagnosis_run(result, params["out"], params["env"], time.perf_counter() - started)
+    return 0
+
+
+def run_recorded_diagnose(args) -> int:
+    """``ccil diagnose --env gym:ID --demos FILE --suspect VARS``: the file checked before any flow starts (exit 2, nothing written)."""
+    from flows.api_server import prefect_api
+    from flows.recorded import recorded_diagnosis_config, recorded_diagnosis_flow
+    from flows.runners import check_task_runner, make_task_runner
+
+    recorded_diagnosis_config(args.env, args.demos, args.variables, args.suspect, args.sizes)
+    if args.seeds is not None and args.seeds <= 0:
+        raise UsageError(f"--seeds must be positive, got {args.seeds}")
+    check_task_runner(args.task_runner)
+    out = str(results_root_of(args))
+    params = dict(env=args.env, demos=args.demos, suspects=args.suspect.split(","), variables=args.variables, sizes=args.sizes,
+                  seeds=args.seeds or 3, n_eval_episodes=args.eval_episodes, bc={"steps": args.bc_steps} if args.bc_steps else None, out=out)
+    started = time.perf_counter()
+    with prefect_api():
+        result = recorded_diagnosis_flow.with_options(task_runner=make_task_runner(args.task_runner))(**params)
+    print_recorded_diagnosis(result, time.perf_counter() - started)
     return 0

@@ -1,0 +1,110 @@
+"""Tasks of the studies on a user's recorded demonstrations: one diagnosis row, the graph-conditional
+policy over the user's variables, one method's rows.
+
+Each task takes the file's path and its content hash (``demos_sha``), and the hash of the module that
+registers the environment (``env_source``): both key the cache, so an edited file or environment is a
+new study, never a stale hit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+from prefect import task
+
+from causalcore.data.experts import load_model_file
+from causalcore.data.recorded import RecordedDemos, RecordedError, env_shapes, read_recorded
+from causalcore.data.tables import write_rows
+from causalcore.data.variables import Variables, parse_variables
+from causalcore.imitation.bc import BCConfig, train_bc
+from causalcore.imitation.serialize import load_policy, save_policy
+from causalcore.studies import methods
+from causalcore.studies.defaults import StudyBudget
+from causalcore.studies.interventions import StudyContext
+from causalcore.studies.recorded import SuspectedVariables, clone_and_score_recorded
+from tasks.cache import cached
+
+# Beside the diagnosis and interventions schemas: which file, which variables, which suspects.
+DIAGNOSIS_EXTRA = {"demonstrator": pa.string(), "demos": pa.string(), "variables": pa.string(), "suspects": pa.string()}
+INTERVENTIONS_EXTRA = {"demonstrator": pa.string(), "discovery": pa.string(), "demos": pa.string(), "variables": pa.string(),
+                       "kept": pa.string()}
+
+
+def read_checked(path: str, env: str, demos_sha: str) -> RecordedDemos:
+    demos = read_recorded(path, env)
+    if demos.sha256 != demos_sha:
+        raise RecordedError(f"{path} changed while the study ran (its content hash differs); rerun the command")
+    return demos
+
+
+@task(name="clone-and-score-recorded", task_run_name="bc-recorded-{setting}-n{n_demos}-seed{seed}", **cached("row_path"))
+def clone_and_score_recorded_task(
+    env: str, setting: str, n_demos: int, seed: int, demos_path: str, *, demos_sha: str, env_source: str, variables: str,
+    suspects: list[int], bc: BCConfig, n_eval_episodes: int, row_path: str,
+) -> dict:
+    """Writes the diagnosis row of one imitator (and the imitator beside it); returns the row."""
+    demos = read_checked(demos_path, env, demos_sha)
+    names = parse_variables(variables, demos.obs.shape[1])
+    suspected = SuspectedVariables(variables=names, suspects=tuple(suspects))
+    score = clone_and_score_recorded(env, setting, demos, suspected, n_demos, bc=bc, seed=seed, n_eval_episodes=n_eval_episodes)
+    row = dict(
+        env=env, setting=setting, n_demos=n_demos, seed=seed, train_loss=score.train_loss, test_loss=score.test_loss,
+        reward=score.reward, reward_std=score.reward_std, expert_reward=float("nan"), n_eval_episodes=n_eval_episodes,
+        start="standard", demonstrator="recorded", demos=demos_sha[:12], variables=names.spec(),
+        suspects=",".join(names.names[i] for i in suspects),
+    )
+    path = Path(row_path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    save_policy(score.model, path.with_suffix(".pt"))
+    write_rows("diagnosis", [row], path, extra=DIAGNOSIS_EXTRA)
+    return row
+
+
+@task(name="train-recorded-graph-policy", task_run_name="graph-policy-recorded-n{n_demos}-seed{seed}", **cached("model_path"))
+def train_recorded_graph_policy(
+    env: str, n_demos: int, seed: int, demos_path: str, *, demos_sha: str, env_source: str, variables: str, bc: BCConfig, model_path: str,
+) -> dict:
+    """f([X * G, G]) over the user's variables (one graph bit per variable, eq. 4.1), on the first ``n_demos`` training rows."""
+    demos = read_checked(demos_path, env, demos_sha)
+    train = demos.part(False, n_demos)
+    names = parse_variables(variables, demos.obs.shape[1])
+    result = train_bc(
+        train.obs, train.action, discrete=demos.discrete, n_actions=n_outputs(env, demos), config=replace(bc, graphs="uniform"),
+        seed=seed, groups=None if names.identity() else names.groups(),
+    )
+    Path(model_path).parent.mkdir(parents=True, exist_ok=True)
+    save_policy(result.model, model_path)
+    return {"model_path": model_path, "train_loss": result.train_loss}
+
+
+def n_outputs(env: str, demos: RecordedDemos) -> int:
+    return int(env_shapes(env)[1].n) if demos.discrete else int(demos.action.shape[1])
+
+
+@task(name="intervene-recorded", task_run_name="{method}-recorded-seed{seed}", **cached("row_path"))
+def recorded_intervention_rows(
+    env: str, method: str, seed: int, n_demos: int, policy: dict, demos_path: str, *, demos_sha: str, env_source: str, variables: str,
+    expert_path: str | None, expert_sha: str | None, budget: StudyBudget, bc: BCConfig, n_eval_episodes: int, row_path: str,
+) -> list[dict]:
+    """One method's rows for one seed, written to ``row_path``; each names the variables its graph keeps."""
+    demos = read_checked(demos_path, env, demos_sha)
+    names = parse_variables(variables, demos.obs.shape[1])
+    spec = methods.method(method)
+    ctx = StudyContext(env=env, seed=seed, n_demos=n_demos, n_eval_episodes=n_eval_episodes, prior="uniform", recorded=True)
+    inputs = methods.MethodInputs(
+        model=load_policy(policy["model_path"]), budget=budget, bc=bc,
+        expert_act=load_model_file(expert_path, env).act if spec.needs_expert else None,
+        demos=demos.part(False, n_demos) if spec.needs_demos else None, n_actions=n_outputs(env, demos),
+    )
+    rows = [{**row, "demonstrator": "recorded", "discovery": "", "demos": demos_sha[:12], "variables": names.spec(),
+             "kept": kept_text(names, row["graph"])} for row in methods.method_rows(method, ctx, inputs)]
+    write_rows("interventions", rows, row_path, extra=INTERVENTIONS_EXTRA)
+    return rows
+
+
+def kept_text(names: Variables, bits: str) -> str:
+    """The variables a graph keeps, by name ("" where the answer is a policy, not a graph)."""
+    return ",".join(names.kept_names(np.array([int(b) for b in bits]))) if bits else ""
