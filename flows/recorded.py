@@ -59,7 +59,7 @@ def check_recording(env: str, demos: str, variables: str | None) -> Recording:
         raise ValueError(f"--demos: {env} has image states; recorded demonstrations are vector observations (gym:ENV_ID or gym:MODULE:ENV_ID)")
     recording = read_recorded(demos, env)
     names = parse_variables(variables, recording.obs.shape[1])
-    return Recording(str(Path(demos).resolve()), recording.sha256, names, recording.n_train, env_source_digest(env))
+    return Recording(str(demos), recording.sha256, names, recording.n_train, env_source_digest(env))
 
 
 def recorded_diagnosis_config(env: str, demos: str, variables: str | None, suspects, sizes=None) -> tuple[Recording, tuple[int, ...], list[int]]:

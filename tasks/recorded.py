@@ -28,9 +28,10 @@ from causalcore.studies.recorded import SuspectedVariables, clone_and_score_reco
 from tasks.cache import cached
 
 # Beside the diagnosis and interventions schemas: which file, which variables, which suspects.
-DIAGNOSIS_EXTRA = {"demonstrator": pa.string(), "demos": pa.string(), "variables": pa.string(), "suspects": pa.string()}
-INTERVENTIONS_EXTRA = {"demonstrator": pa.string(), "discovery": pa.string(), "demos": pa.string(), "variables": pa.string(),
-                       "kept": pa.string()}
+DIAGNOSIS_EXTRA = {"demonstrator": pa.string(), "demos": pa.string(), "demos_file": pa.string(), "variables": pa.string(),
+                   "suspects": pa.string()}
+INTERVENTIONS_EXTRA = {"demonstrator": pa.string(), "discovery": pa.string(), "demos": pa.string(), "demos_file": pa.string(),
+                       "variables": pa.string(), "kept": pa.string(), "n_eval_episodes": pa.int64()}
 
 
 def read_checked(path: str, env: str, demos_sha: str) -> RecordedDemos:
@@ -53,7 +54,7 @@ def clone_and_score_recorded_task(
     row = dict(
         env=env, setting=setting, n_demos=n_demos, seed=seed, train_loss=score.train_loss, test_loss=score.test_loss,
         reward=score.reward, reward_std=score.reward_std, expert_reward=float("nan"), n_eval_episodes=n_eval_episodes,
-        start="standard", demonstrator="recorded", demos=demos_sha[:12], variables=names.spec(),
+        start="standard", demonstrator="recorded", demos=demos_sha[:12], demos_file=demos_path, variables=names.spec(),
         suspects=",".join(names.names[i] for i in suspects),
     )
     path = Path(row_path)
@@ -99,12 +100,14 @@ def recorded_intervention_rows(
         expert_act=load_model_file(expert_path, env).act if spec.needs_expert else None,
         demos=demos.part(False, n_demos) if spec.needs_demos else None, n_actions=n_outputs(env, demos),
     )
-    rows = [{**row, "demonstrator": "recorded", "discovery": "", "demos": demos_sha[:12], "variables": names.spec(),
-             "kept": kept_text(names, row["graph"])} for row in methods.method_rows(method, ctx, inputs)]
+    rows = [{**row, "demonstrator": "recorded", "discovery": "", "demos": demos_sha[:12], "demos_file": demos_path, "variables": names.spec(),
+             "kept": kept_text(names, row["graph"]), "n_eval_episodes": n_eval_episodes} for row in methods.method_rows(method, ctx, inputs)]
     write_rows("interventions", rows, row_path, extra=INTERVENTIONS_EXTRA)
     return rows
 
 
 def kept_text(names: Variables, bits: str) -> str:
     """The variables a graph keeps, by name ("" where the answer is a policy, not a graph)."""
-    return ",".join(names.kept_names(np.array([int(b) for b in bits]))) if bits else ""
+    if not bits:
+        return ""
+    return ",".join(names.kept_names(np.array([int(b) for b in bits]))) or "(none)"

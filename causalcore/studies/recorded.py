@@ -48,7 +48,13 @@ class SelectedDims:
         self.policy, self.dims = policy, np.asarray(dims)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        return self.policy(np.asarray(obs)[:, self.dims])
+        return self.policy(columns(obs, self.dims))
+
+
+def columns(x: np.ndarray, dims) -> np.ndarray:
+    """``x[:, dims]`` in C order: numpy may lay a column selection out in Fortran order, and torch's
+    matrix products then sum in another order (the last bits differ from the built-in studies')."""
+    return np.ascontiguousarray(np.asarray(x)[:, list(dims)])
 
 
 def recorded_env(env: str) -> Callable:
@@ -71,8 +77,8 @@ def clone_and_score_recorded(
     dims = list(suspected.dims(setting))
     train, test = demos.part(False, n_demos), demos.part(True)
     n_actions = int(env_shapes(env)[1].n) if demos.discrete else demos.action.shape[1]
-    result = train_bc(train.obs[:, dims], train.action, discrete=demos.discrete, n_actions=n_actions, config=bc, seed=seed)
-    test_loss = dataset_loss(result.model, test.obs[:, dims], test.action)
+    result = train_bc(columns(train.obs, dims), train.action, discrete=demos.discrete, n_actions=n_actions, config=bc, seed=seed)
+    test_loss = dataset_loss(result.model, columns(test.obs, dims), test.action)
     returns = rollout_returns(env, result.model, dims, n_eval_episodes, eval_seed(seed))
     return ImitatorScore(result.train_loss, test_loss, float(np.mean(returns)), float(np.std(returns)), result.model)
 
