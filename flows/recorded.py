@@ -115,7 +115,7 @@ def recorded_diagnosis_flow(
 
 
 def diagnosis_command(env, demos, variables: Variables, suspects, sizes, seeds, n_eval, bc_steps, root) -> str:
-    named = "" if variables.identity() else f' --variables "{variables.spec()}"'
+    named = "" if variables.unnamed() else f' --variables "{variables.spec()}"'
     return (f"ccil diagnose --env {env} --demos {demos}{named} --suspect {','.join(suspects)} --sizes {','.join(map(str, sizes))} "
             f"--seeds {seeds} --eval-episodes {n_eval} --bc-steps {bc_steps} --out {root}")
 
@@ -187,7 +187,7 @@ def final_answers(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def intervention_command(env, demos, variables: Variables, methods, seeds, budget, n_demos, n_eval, expert, root) -> str:
-    named = "" if variables.identity() else f' --variables "{variables.spec()}"'
+    named = "" if variables.unnamed() else f' --variables "{variables.spec()}"'
     extra = (f" --budget {budget}" if budget else "") + (f" --expert {expert}" if expert else "")
     return (f"ccil intervene --env {env} --demos {demos}{named} --method {','.join(methods)} --seeds {seeds} --n-demos {n_demos} "
             f"--eval-episodes {n_eval}{extra} --out {root}")

@@ -9,7 +9,6 @@ is not tracked) and linked relatively. Everything is sorted, so the same rows gi
 from __future__ import annotations
 
 import json
-import math
 import os
 import shutil
 from dataclasses import dataclass, field
@@ -27,6 +26,8 @@ from causalcore.studies.stored import (
     stored_diagnosis,
     stored_interventions,
 )
+from flows.markdown import fixed, mean_se, missing, table
+from flows.results_recorded import recorded_section
 
 STUDY_ENVS = ("mountaincar", "hopper", "pong", "enduro", "upndown")
 FIGURES = Path("docs") / "figures"  # beside the document
@@ -76,7 +77,8 @@ def shown_path(root: Path, base: Path) -> str:
 
 
 def render(doc: Document) -> str:
-    sections = [experts_section(), mdp_section(doc), diagnosis_section(doc), mi_section(doc), interventions_section(doc), probes_section(doc)]
+    sections = [experts_section(), mdp_section(doc), diagnosis_section(doc), mi_section(doc), interventions_section(doc), probes_section(doc),
+                recorded_section(doc)]
     preface = PREFACE.read_text().strip() if PREFACE.is_file() else ""
     head = [
         "# Results",
@@ -107,31 +109,6 @@ def protocols_link(path: Path) -> str:
     if path.resolve().parent == PROJECT_ROOT:
         return "[docs/protocols.md](docs/protocols.md)"
     return "`docs/protocols.md` of the checkout"
-
-
-# --- formatting ------------------------------------------------------------------------------
-
-
-def missing(value) -> bool:
-    return value is None or (isinstance(value, float) and math.isnan(value))
-
-
-def fixed(value: float, digits: int) -> str:
-    """``value`` to ``digits`` decimals, never "-0.000" for a value that rounds to zero."""
-    return f"{round(value, digits) + 0.0:.{digits}f}"
-
-
-def mean_se(mean: float, se: float, fmt: str, se_fmt: str | None = None) -> str:
-    """``mean ± se``; one seed has no standard error: the mean alone."""
-    if missing(mean):
-        return "—"
-    return f"{mean:{fmt}}" if missing(se) else f"{mean:{fmt}} ± {se:{se_fmt or fmt}}"
-
-
-def table(header: list[str], rows: list[list[str]], align: str) -> list[str]:
-    """A Markdown table; ``align`` has one letter per column: l(eft) or r(ight)."""
-    rule = ["---:" if a == "r" else "---" for a in align]
-    return ["| " + " | ".join(header) + " |", "| " + " | ".join(rule) + " |", *("| " + " | ".join(r) + " |" for r in rows), ""]
 
 
 def absent(what: str, command: str) -> list[str]:

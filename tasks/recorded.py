@@ -31,7 +31,7 @@ from tasks.cache import cached
 DIAGNOSIS_EXTRA = {"demonstrator": pa.string(), "demos": pa.string(), "demos_file": pa.string(), "variables": pa.string(),
                    "suspects": pa.string()}
 INTERVENTIONS_EXTRA = {"demonstrator": pa.string(), "discovery": pa.string(), "demos": pa.string(), "demos_file": pa.string(),
-                       "variables": pa.string(), "kept": pa.string(), "n_eval_episodes": pa.int64()}
+                       "variables": pa.string(), "kept": pa.string(), "n_eval_episodes": pa.int64(), "expert_file": pa.string()}
 
 
 def read_checked(path: str, env: str, demos_sha: str) -> RecordedDemos:
@@ -101,7 +101,8 @@ def recorded_intervention_rows(
         demos=demos.part(False, n_demos) if spec.needs_demos else None, n_actions=n_outputs(env, demos),
     )
     rows = [{**row, "demonstrator": "recorded", "discovery": "", "demos": demos_sha[:12], "demos_file": demos_path, "variables": names.spec(),
-             "kept": kept_text(names, row["graph"]), "n_eval_episodes": n_eval_episodes} for row in methods.method_rows(method, ctx, inputs)]
+             "kept": kept_text(names, row["graph"]), "n_eval_episodes": n_eval_episodes, "expert_file": expert_path or ""}
+            for row in methods.method_rows(method, ctx, inputs)]
     write_rows("interventions", rows, row_path, extra=INTERVENTIONS_EXTRA)
     return rows
 

@@ -38,6 +38,10 @@ class Variables:
         """Every dimension its own variable, in order (the graph is a mask over dimensions)."""
         return all(d == (i,) for i, d in enumerate(self.dims))
 
+    def unnamed(self) -> bool:
+        """The variables no spec names: one per dimension, ``x0``, ``x1``, ... (``--variables`` can be left out)."""
+        return self.identity() and self.names == tuple(f"x{d}" for d in range(self.n_dims))
+
     def index(self, token: str) -> int:
         """A variable by name or by index (the user's ``--suspect`` entries)."""
         token = token.strip()
@@ -123,3 +127,9 @@ def _dims(text: str, name: str, n_dims: int) -> tuple[int, ...]:
     if len(set(found)) != len(found):
         raise ValueError(f"--variables: {name}={text!r} names a dimension twice")
     return tuple(found)
+
+
+def variables_from_spec(spec: str) -> Variables:
+    """The variables a stored ``Variables.spec()`` describes (it names every dimension)."""
+    n_dims = sum(len(dims.split("+")) for dims in (part.partition("=")[2] for part in spec.split(",")))
+    return parse_variables(spec, n_dims)

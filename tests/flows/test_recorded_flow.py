@@ -17,6 +17,7 @@ pytestmark = [pytest.mark.slow, pytest.mark.usefixtures("one_torch_thread")]
 
 BRAKING = "gym:examples.braking:Braking-v0"
 VARIABLES = "gap=0,speed=1,lead_speed=2,light=3"
+NAMES = ("gap", "speed", "lead_speed", "light")
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +49,7 @@ def test_the_worked_example_diagnoses_and_fixes_a_recording(prefect_harness, bra
     dropout = fixed[fixed.method == "dropout"].iloc[0]
     assert dropout.graph == "1111" and dropout.kept == "gap,speed,lead_speed,light" and "gap,speed,lead_speed,light ×1" in printed
     for r in fixed.itertuples():  # each answer's kept variables are the names of its graph's 1 bits
-        assert r.kept == (",".join(n for n, b in zip(VARIABLES.replace("=", ",").split(",")[::2], r.graph) if b == "1") or "(none)")
+        assert r.kept == (",".join(n for n, b in zip(NAMES, r.graph, strict=True) if b == "1") or "(none)")
     assert fixed.graph_hamming.isna().all()  # no true graph is known for a user's variables
 
     assert main(["results", "markdown", "--out", str(out), "--to", str(tmp_path / "RESULTS.md")]) == 0

@@ -2,7 +2,7 @@
 
 import pytest
 
-from causalcore.data.variables import parse_variables
+from causalcore.data.variables import parse_variables, variables_from_spec
 
 
 def test_a_spec_names_and_groups_dimensions_and_the_rest_are_their_own_variables():
@@ -11,12 +11,13 @@ def test_a_spec_names_and_groups_dimensions_and_the_rest_are_their_own_variables
     assert v.dims == ((0, 1, 2), (4,), (5, 7), (3,), (6,))
     assert v.groups() == (0, 0, 0, 3, 1, 2, 4, 2)  # dimension d -> its variable
     assert v.n_dims == 8 and not v.identity()
-    assert parse_variables(v.spec(), 8) == v
+    assert parse_variables(v.spec(), 8) == v == variables_from_spec(v.spec())
 
 
 def test_without_a_spec_every_dimension_is_a_variable():
     v = parse_variables(None, 3)
-    assert v.names == ("x0", "x1", "x2") and v.identity() and v.groups() == (0, 1, 2)
+    assert v.names == ("x0", "x1", "x2") and v.identity() and v.unnamed() and v.groups() == (0, 1, 2)
+    assert parse_variables("a=0,b=1,c=2", 3).identity() and not parse_variables("a=0,b=1,c=2", 3).unnamed()
 
 
 def test_suspects_by_name_or_index_and_the_dimensions_the_original_setting_keeps():
