@@ -141,9 +141,10 @@ class StudyContext:
 
 
     def _hamming(self, graph: np.ndarray | None) -> int | None:
-        if self.truth is None:
+        truth = self.truth
+        if truth is None:
             return None  # no true graph over latents or a user's variables: missing, not a number
-        return -1 if graph is None else hamming(graph, self.truth)
+        return -1 if graph is None else hamming(graph, truth)
 
 
 def _prior(

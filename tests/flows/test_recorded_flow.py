@@ -57,6 +57,25 @@ def test_the_worked_example_diagnoses_and_fixes_a_recording(prefect_harness, bra
     assert "## Your own demonstrations" in document and f"--demos {braking_file}" in document and "light" in document
 
 
+def test_with_an_expert_model_expert_query_and_dagger_run_on_a_recording(prefect_harness, braking_file, tmp_path, capsys):
+    import gymnasium as gym
+    from stable_baselines3 import DQN
+
+    import examples.braking  # noqa: F401  (registers Braking-v0)
+
+    model = tmp_path / "driver.zip"  # an untrained network: what is checked is the path through the methods, not its skill
+    DQN("MlpPolicy", gym.make("Braking-v0"), seed=0, device="cpu").save(str(model))
+    out = tmp_path / "results"
+    argv = ["intervene", "--env", BRAKING, "--demos", str(braking_file), "--variables", "front=0+2,speed=1,light=3", "--expert", str(model),
+            "--method", "expert-query,dagger", "--budget", "10", "--seeds", "1", "--eval-episodes", "2", "--out", str(out)]
+    assert main(argv) == 0, capsys.readouterr().err
+    rows = read_table("interventions", out / "recorded" / "interventions", extra={"kept": "", "expert_file": ""})
+    queried = rows[rows.method == "expert-query"]
+    assert len(queried) and queried.n_queries.max() <= 10 and queried.graph.str.len().eq(3).all()  # one bit per named variable
+    assert (rows[rows.method == "dagger"].graph == "").all() and set(rows.expert_file) == {str(model)}
+    assert "variables: front, speed, light" in capsys.readouterr().out
+
+
 def bad_tables() -> dict[str, pa.Table]:
     from examples.braking import record
 
