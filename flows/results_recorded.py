@@ -44,10 +44,18 @@ def recorded_section(doc) -> list[str]:
     for key in keys:
         env, sha, file, variables = key
         lines += [f"### {env}: `{file}` (SHA-256 {sha}…), variables {variables}", ""]
-        lines += recording_diagnosis(doc, diagnosed[(diagnosed[list(RECORDING)] == key).all(axis=1)])
-        lines += recording_interventions(doc, fixed[(fixed[list(RECORDING)] == key).all(axis=1)])
+        lines += recording_diagnosis(doc, of_recording(diagnosed, key))
+        lines += recording_interventions(doc, of_recording(fixed, key))
         lines += doc.figure(f"fig_3_3_{safe_name(env)}_recorded.png", f"Fig 3.3 for {env} on its recording, as its newest diagnosis run drew it")
     return lines
+
+
+def of_recording(rows: pd.DataFrame, key: tuple) -> pd.DataFrame:
+    """The rows of one recording (its ``RECORDING`` columns equal to ``key``)."""
+    match = pd.Series(True, index=rows.index)
+    for column, value in zip(RECORDING, key, strict=True):
+        match &= rows[column] == value
+    return rows[match]
 
 
 def recording_diagnosis(doc, rows: pd.DataFrame) -> list[str]:

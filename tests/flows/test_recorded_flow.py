@@ -13,7 +13,7 @@ from causalcore.data.paths import experts_dir
 from causalcore.data.tables import read_table
 from flows.cli import main
 
-pytestmark = [pytest.mark.slow, pytest.mark.usefixtures("one_torch_thread")]
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 BRAKING = "gym:examples.braking:Braking-v0"
 VARIABLES = "gap=0,speed=1,lead_speed=2,light=3"
@@ -30,6 +30,7 @@ def braking_file(tmp_path_factory):
     return path
 
 
+@pytest.mark.slow
 def test_the_worked_example_diagnoses_and_fixes_a_recording(prefect_harness, braking_file, tmp_path, capsys):
     out = tmp_path / "results"
     common = ["--env", BRAKING, "--demos", str(braking_file), "--variables", VARIABLES, "--seeds", "1", "--eval-episodes", "2", "--out", str(out)]
@@ -44,7 +45,7 @@ def test_the_worked_example_diagnoses_and_fixes_a_recording(prefect_harness, bra
 
     assert main(["intervene", *common, "--budget", "2"]) == 0, capsys.readouterr().err
     printed = capsys.readouterr().out
-    fixed = read_table("interventions", out / "recorded" / "interventions", extra={"kept": "", "graph_hamming": None})
+    fixed = read_table("interventions", out / "recorded" / "interventions", extra={"kept": ""})
     assert set(fixed.method) == {"policy-execution", "dropout"} and sorted(fixed[fixed.method == "policy-execution"].n_episodes) == [0, 1, 2]
     dropout = fixed[fixed.method == "dropout"].iloc[0]
     assert dropout.graph == "1111" and dropout.kept == "gap,speed,lead_speed,light" and "gap,speed,lead_speed,light ×1" in printed
@@ -57,6 +58,7 @@ def test_the_worked_example_diagnoses_and_fixes_a_recording(prefect_harness, bra
     assert "## Your own demonstrations" in document and f"--demos {braking_file}" in document and "light" in document
 
 
+@pytest.mark.slow
 def test_with_an_expert_model_expert_query_and_dagger_run_on_a_recording(prefect_harness, braking_file, tmp_path, capsys):
     import gymnasium as gym
     from stable_baselines3 import DQN
@@ -148,6 +150,7 @@ def test_unknown_files_flags_and_experts_exit_2(tmp_path, braking_file, one_line
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_a_recording_of_the_builtin_mountaincar_pools_gives_the_builtin_table(prefect_harness, tmp_path):
     """The recorded path reproduces the built-in pools, training and rollouts exactly: same rows, to the last bit."""
     from causalcore.data.demonstrations import load_demos
