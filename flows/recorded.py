@@ -149,6 +149,8 @@ def recorded_intervention_flow(
 ) -> dict:
     """The graph-conditional policy over the user's variables, and each method's answer: its reward and the variables it keeps."""
     recording, n_demos, expert_sha = check_recorded_study(env, demos, variables, list(methods), expert, n_demos)
+    if seeds <= 0 or n_eval_episodes <= 0 or not methods:
+        raise ValueError("seeds and n_eval_episodes must be positive, and at least one method given")
     defaults, root = study_defaults(env, budget), Path(out)
     bc = bc_config(env)
     graph_bc = replace(bc, **defaults["graph_bc"])  # every graph at once needs more capacity and steps

@@ -89,7 +89,7 @@ def check_recorded_flags(args, demos_only: tuple[str, ...]) -> None:
     if args.demos is None:
         given = [f"--{name.replace('_', '-')}" for name in demos_only if getattr(args, name, None) is not None]
         if given:
-            raise UsageError(f"{', '.join(given)} apply to recorded demonstrations: add --demos FILE.parquet")
+            raise UsageError(f"{', '.join(given)}: for recorded demonstrations only; add --demos FILE.parquet")
         return
     if getattr(args, "demonstrator", None) is not None or getattr(args, "start", "standard") != "standard":
         raise UsageError("--demonstrator and --start describe the built-in expert's demonstrations, not a recording given by --demos")

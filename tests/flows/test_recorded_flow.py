@@ -139,7 +139,7 @@ def test_unknown_files_flags_and_experts_exit_2(tmp_path, braking_file, one_line
     out = tmp_path / "results"
     one_line_error(["diagnose", "--env", BRAKING, "--demos", str(tmp_path / "none.parquet"), "--suspect", "3", "--out", str(out)],
                    "no such demonstrations file")
-    one_line_error(["diagnose", "--env", BRAKING, "--suspect", "3", "--out", str(out)], "--suspect apply to recorded demonstrations: add --demos")
+    one_line_error(["diagnose", "--env", BRAKING, "--suspect", "3", "--out", str(out)], "--suspect: for recorded demonstrations only; add --demos")
     one_line_error(["intervene", "--env", BRAKING, "--demos", str(braking_file), "--method", "expert-query", "--out", str(out)],
                    "expert-query ask the expert: give --expert PATH")
     one_line_error(["intervene", "--env", BRAKING, "--demos", str(braking_file), "--method", "true-graph", "--out", str(out)],
