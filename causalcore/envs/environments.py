@@ -115,8 +115,9 @@ def import_env_module(gym_id: str) -> str:
         raise ValueError(f"gym:{gym_id}: expected gym:MODULE:ENV_ID (a module that registers ENV_ID), e.g. gym:mypkg.envs:Braking-v0")
     try:
         _import_with_cwd(module)
-    except ImportError as exc:
-        raise ValueError(f"gym:{gym_id}: cannot import module {module!r} ({exc}); install it or run from the folder that holds it") from None
+    except Exception as exc:  # the user's module may fail in any way as it imports
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ValueError(f"gym:{gym_id}: cannot import module {module!r} ({first}); install it or run from the folder that holds it") from None
     return registered
 
 
