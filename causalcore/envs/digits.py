@@ -90,20 +90,22 @@ def draw_actions(frames, actions, n_actions: int):
     return out
 
 
-def draw_actions_(frames, actions, n_actions: int) -> None:
-    """``draw_actions`` in place."""
-    rows, cols = patch_shape(n_actions)
+def draw_actions_(frames, actions, n_actions: int, *, scale: int = 1) -> None:
+    """``draw_actions`` in place; ``scale`` k draws each pixel of the patch as a k x k block (frames k times 32 wide)."""
+    if scale < 1:
+        raise ValueError(f"scale must be a positive integer, got {scale}")
+    rows, cols = (scale * side for side in patch_shape(n_actions))
     if frames.shape[-2] < rows or frames.shape[-1] < cols:
         raise ValueError(f"frames of shape {tuple(frames.shape)} are too small for a {rows}x{cols} digit patch")
     if isinstance(frames, torch.Tensor):
         index = torch.as_tensor(actions, dtype=torch.long)
         table = _torch_patches(n_actions)
         _check_range(int(index.min()), int(index.max()), n_actions)
-        patch = table[index]  # [B, rows, cols] or [rows, cols]
+        patch = table[index].repeat_interleave(scale, dim=-1).repeat_interleave(scale, dim=-2)  # [B, rows, cols] or [rows, cols]
     else:
         index = np.asarray(actions, dtype=np.int64)
         _check_range(int(index.min()), int(index.max()), n_actions)
-        patch = patches(n_actions)[index]  # [B, rows, cols] or [rows, cols]
+        patch = patches(n_actions)[index].repeat(scale, axis=-1).repeat(scale, axis=-2)  # [B, rows, cols] or [rows, cols]
     if index.ndim == 1:
         # [B, rows, cols] -> [B, 1, ..., 1, rows, cols]: one patch per state, on all its frames.
         patch = patch.reshape(patch.shape[0], *([1] * (frames.ndim - 3)), rows, cols)

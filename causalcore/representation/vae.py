@@ -34,57 +34,154 @@ import numpy as np
 import torch
 from torch import nn
 
-from causalcore.envs.atari import STATE_SHAPE, imitator_states
+from causalcore.envs.atari import FRAME_SIZE, N_FRAMES, imitator_states
+from causalcore.envs.digits import draw_actions_
 
 MODEL_KIND = "frame-vae"
 LOGVAR_LIMIT = 10.0  # log sigma^2 clamped to +-10: exp() stays finite early in training
 
 
+DECODERS = ("deconv", "broadcast")
+DIGIT_SIZE = 32  # the digit is drawn at 32x32 scale; a 64x64 view gets it twice as large
+
+
+def state_shape(size: int) -> tuple[int, int, int]:
+    """The VAE's input: two frames of ``size`` pixels square."""
+    return (N_FRAMES, size, size)
+
+
+def _coordinates(batch: int, size: int) -> torch.Tensor:
+    """x and y of every pixel, each in [-1, 1]: [batch, 2, size, size] (CoordConv; the spatial-broadcast decoder)."""
+    ramp = torch.linspace(-1.0, 1.0, size)
+    y, x = torch.meshgrid(ramp, ramp, indexing="ij")  # [S, S] each
+    return torch.stack([x, y]).expand(batch, 2, size, size)
+
+
+class BroadcastDecoder(nn.Module):
+    """The spatial-broadcast decoder (Watters et al. 2019): z tiled over the image with x, y channels, then 3x3 convolutions.
+
+    Every pixel reads the same z plus its own coordinates, so a position is
+    cheapest to decode from latents that hold it as a number (shown there to
+    give disentangled, near-linear position latents).
+    """
+
+    def __init__(self, latent_dim: int, size: int, channels: int, out_channels: int):
+        super().__init__()
+        self.size = size
+        self.net = nn.Sequential(
+            nn.Conv2d(latent_dim + 2, channels, 1), nn.ReLU(),  # [B, c, S, S]: per pixel, from z and its x, y
+            nn.Conv2d(channels, channels, 3, padding=1), nn.ReLU(),  # [B, c, S, S]
+            nn.Conv2d(channels, channels, 3, padding=1), nn.ReLU(),  # [B, c, S, S]
+            nn.Conv2d(channels, out_channels, 1),  # [B, out, S, S] logits
+        )  # fmt: skip
+
+    def forward(self, z: torch.Tensor) -> torch.Tensor:
+        tiled = z[:, :, None, None].expand(-1, -1, self.size, self.size)  # [B, D, S, S]
+        return self.net(torch.cat([tiled, _coordinates(len(z), self.size)], dim=1))
+
+
 class FrameVAE(nn.Module):
-    """q(z | s) = N(mu(s), diag sigma^2(s)) and p(s | z) = Bernoulli(sigmoid(decoder(z))) per pixel."""
+    """q(z | s) = N(mu(s), diag sigma^2(s)) and p(s | z) = Bernoulli(sigmoid(decoder(z))) per pixel.
+
+    ``size``: 32 or 64 pixels per frame (one stride-2 convolution per halving down to 4x4).
+    ``frame_diff``: a third channel |frame[t] - frame[t-1]|, in the input and in what is
+    reconstructed, so that moving sprites weigh in the likelihood twice.
+    ``coord_conv``: x and y channels appended to the encoder's input (CoordConv).
+    ``decoder``: "deconv" (the mirror image of the encoder) or "broadcast" (:class:`BroadcastDecoder`).
+    """
 
     kind = MODEL_KIND
 
-    def __init__(self, latent_dim: int = 30, *, channels: tuple[int, int, int] = (32, 64, 64), hidden: int = 256):
+    def __init__(
+        self,
+        latent_dim: int = 30,
+        *,
+        channels: tuple[int, int, int] = (32, 64, 64),
+        hidden: int = 256,
+        size: int = FRAME_SIZE,
+        decoder: str = "deconv",
+        coord_conv: bool = False,
+        frame_diff: bool = False,
+        broadcast_channels: int = 32,
+    ):
         super().__init__()
         if latent_dim <= 0:
             raise ValueError(f"latent_dim must be positive, got {latent_dim}")
+        if size not in (32, 64):
+            raise ValueError(f"the VAE takes frames of 32 or 64 pixels, got {size}")
+        if decoder not in DECODERS:
+            raise ValueError(f"decoder must be one of {DECODERS}, got {decoder!r}")
         self.latent_dim, self.channels, self.hidden = latent_dim, tuple(channels), hidden
-        c1, c2, c3 = self.channels
-        frames = STATE_SHAPE[0]
+        self.size, self.decoder_kind, self.coord_conv, self.frame_diff = size, decoder, bool(coord_conv), bool(frame_diff)
+        self.broadcast_channels = broadcast_channels
+        self.out_channels = N_FRAMES + int(self.frame_diff)
+        n_down = int(math.log2(size // 4))  # 32 -> 3, 64 -> 4 halvings to 4x4
+        widths = [self.channels[min(i, len(self.channels) - 1)] for i in range(n_down)]
+        layers: list[nn.Module] = []
+        previous = self.out_channels + 2 * int(self.coord_conv)
+        for width in widths:
+            layers += [nn.Conv2d(previous, width, 4, stride=2, padding=1), nn.ReLU()]  # halves the side
+            previous = width
         self.encoder = nn.Sequential(
-            nn.Conv2d(frames, c1, 4, stride=2, padding=1), nn.ReLU(),  # [B, c1, 16, 16]
-            nn.Conv2d(c1, c2, 4, stride=2, padding=1), nn.ReLU(),  # [B, c2, 8, 8]
-            nn.Conv2d(c2, c3, 4, stride=2, padding=1), nn.ReLU(),  # [B, c3, 4, 4]
-            nn.Flatten(),  # [B, 16 * c3]
-            nn.Linear(16 * c3, hidden), nn.ReLU(),  # [B, hidden]
+            *layers,  # [B, c_last, 4, 4]
+            nn.Flatten(),  # [B, 16 * c_last]
+            nn.Linear(16 * widths[-1], hidden), nn.ReLU(),  # [B, hidden]
             nn.Linear(hidden, 2 * latent_dim),  # [B, 2D]: mean and log-variance
         )  # fmt: skip
-        self.decoder = nn.Sequential(
-            nn.Linear(latent_dim, hidden), nn.ReLU(),  # [B, hidden]
-            nn.Linear(hidden, 16 * c3), nn.ReLU(),  # [B, 16 * c3]
-            nn.Unflatten(1, (c3, 4, 4)),  # [B, c3, 4, 4]
-            nn.ConvTranspose2d(c3, c2, 4, stride=2, padding=1), nn.ReLU(),  # [B, c2, 8, 8]
-            nn.ConvTranspose2d(c2, c1, 4, stride=2, padding=1), nn.ReLU(),  # [B, c1, 16, 16]
-            nn.ConvTranspose2d(c1, frames, 4, stride=2, padding=1),  # [B, 2, 32, 32] logits
-        )  # fmt: skip
+        if decoder == "broadcast":
+            self.decoder = BroadcastDecoder(latent_dim, size, broadcast_channels, self.out_channels)
+        else:
+            ups: list[nn.Module] = []
+            for width, below in zip(widths[::-1], widths[::-1][1:] + [self.out_channels], strict=True):
+                ups += [nn.ConvTranspose2d(width, below, 4, stride=2, padding=1), nn.ReLU()]  # doubles the side
+            self.decoder = nn.Sequential(
+                nn.Linear(latent_dim, hidden), nn.ReLU(),  # [B, hidden]
+                nn.Linear(hidden, 16 * widths[-1]), nn.ReLU(),  # [B, 16 * c_last]
+                nn.Unflatten(1, (widths[-1], 4, 4)),  # [B, c_last, 4, 4]
+                *ups[:-1],  # [B, out, S, S] logits (no ReLU after the last)
+            )  # fmt: skip
+
+    @property
+    def state_shape(self) -> tuple[int, int, int]:
+        return state_shape(self.size)
+
+    def targets(self, frames: torch.Tensor) -> torch.Tensor:
+        """uint8 states [B, 2, S, S] -> what the decoder reconstructs, in [0, 1]: [B, out, S, S] (the difference channel last)."""
+        x = frames.to(torch.float32) / 255.0  # [B, 2, S, S]
+        return torch.cat([x, (x[:, 1:] - x[:, :1]).abs()], dim=1) if self.frame_diff else x
 
     def encode(self, frames: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """frames: uint8 [B, 2, 32, 32] (or floats in [0, 255]) -> (mean, log-variance), each [B, D]."""
-        x = frames.to(torch.float32) / 255.0  # [B, 2, 32, 32] in [0, 1]
+        """frames: uint8 [B, 2, S, S] (or floats in [0, 255]) -> (mean, log-variance), each [B, D]."""
+        x = self.targets(frames)  # [B, out, S, S] in [0, 1]
+        if self.coord_conv:
+            x = torch.cat([x, _coordinates(len(x), self.size)], dim=1)
         mean, logvar = self.encoder(x).chunk(2, dim=-1)  # [B, D] each
         return mean, logvar.clamp(-LOGVAR_LIMIT, LOGVAR_LIMIT)
 
     def decode_logits(self, z: torch.Tensor) -> torch.Tensor:
-        """z: [B, D] -> Bernoulli logits [B, 2, 32, 32]."""
+        """z: [B, D] -> Bernoulli logits [B, out, S, S]."""
         return self.decoder(z)
 
     def config(self) -> dict:
-        return dict(kind=self.kind, latent_dim=self.latent_dim, channels=list(self.channels), hidden=self.hidden)
+        return dict(kind=self.kind, latent_dim=self.latent_dim, channels=list(self.channels), hidden=self.hidden, size=self.size,
+                    decoder=self.decoder_kind, coord_conv=self.coord_conv, frame_diff=self.frame_diff,
+                    broadcast_channels=self.broadcast_channels)  # fmt: skip
 
     @classmethod
     def from_config(cls, config: dict) -> FrameVAE:
-        return cls(config["latent_dim"], channels=tuple(config["channels"]), hidden=config["hidden"])
+        """The keys after ``hidden`` are optional: files saved before they existed are the 32x32 deconvolution VAE."""
+        return cls(config["latent_dim"], channels=tuple(config["channels"]), hidden=config["hidden"], size=config.get("size", FRAME_SIZE),
+                   decoder=config.get("decoder", "deconv"), coord_conv=config.get("coord_conv", False),
+                   frame_diff=config.get("frame_diff", False), broadcast_channels=config.get("broadcast_channels", 32))  # fmt: skip
+
+
+def draw_digit(states, prev_action, n_actions: int):
+    """The confounded view of un-drawn states [B, 2, S, S]: the previous action drawn, at 32x32 scale (twice as large at 64x64)."""
+    if states.shape[-1] == DIGIT_SIZE:
+        return imitator_states(states, prev_action, "confounded", n_actions)
+    out = states.clone() if isinstance(states, torch.Tensor) else np.array(states, copy=True)
+    draw_actions_(out, prev_action, n_actions, scale=states.shape[-1] // DIGIT_SIZE)
+    return out
 
 
 @torch.no_grad()
@@ -96,7 +193,7 @@ def encode(
     prev_action: np.ndarray | None = None,
     n_actions: int | None = None,
 ) -> np.ndarray:
-    """The latent means mu(s) of uint8 states [n, 2, 32, 32]: float32 [n, D], ``batch_size`` at a time.
+    """The latent means mu(s) of uint8 states [n, 2, S, S]: float32 [n, D], ``batch_size`` at a time.
 
     Deterministic: the means, not samples, with the model in eval mode (its
     mode is restored afterwards). ``prev_action`` draws the digit first, as in
@@ -104,16 +201,16 @@ def encode(
     """
     if batch_size <= 0:
         raise ValueError(f"batch_size must be positive, got {batch_size}")
-    source = _frames_tensor(frames)
+    source = _frames_tensor(frames, model.state_shape)
     prev = _prev_tensor(prev_action, n_actions, len(source))
     was_training = model.training
     model.eval()
     try:
         out = np.empty((len(source), model.latent_dim), dtype=np.float32)
         for lo in range(0, len(source), batch_size):
-            x = source[lo : lo + batch_size]  # [b, 2, 32, 32]
+            x = source[lo : lo + batch_size]  # [b, 2, S, S]
             if prev is not None:
-                x = imitator_states(x, prev[lo : lo + batch_size], "confounded", n_actions)
+                x = draw_digit(x, prev[lo : lo + batch_size], n_actions)
             out[lo : lo + len(x)] = model.encode(x)[0].numpy()
         return out
     finally:
@@ -122,7 +219,7 @@ def encode(
 
 @torch.no_grad()
 def decode(model: FrameVAE, latents: np.ndarray, batch_size: int = 1024) -> np.ndarray:
-    """The Bernoulli means sigmoid(decoder(z)) of latents [n, D]: float32 [n, 2, 32, 32] in [0, 1]."""
+    """The Bernoulli means sigmoid(decoder(z)) of latents [n, D]: float32 [n, out, S, S] in [0, 1] (out: 2 frames, then the difference channel if any)."""
     if batch_size <= 0:
         raise ValueError(f"batch_size must be positive, got {batch_size}")
     z = torch.as_tensor(np.asarray(latents, dtype=np.float32))
@@ -132,33 +229,33 @@ def decode(model: FrameVAE, latents: np.ndarray, batch_size: int = 1024) -> np.n
     model.eval()
     try:
         parts = [torch.sigmoid(model.decode_logits(z[lo : lo + batch_size])) for lo in range(0, len(z), batch_size)]
-        return torch.cat(parts).numpy() if parts else np.zeros((0, *STATE_SHAPE), np.float32)
+        return torch.cat(parts).numpy() if parts else np.zeros((0, model.out_channels, model.size, model.size), np.float32)
     finally:
         model.train(was_training)
 
 
-def _drawn_batches(frames, batch_size: int, prev_action, n_actions: int | None):
-    """uint8 batches [b, 2, 32, 32] of the states, the digit drawn when ``prev_action`` is given."""
-    source = _frames_tensor(frames)
+def _drawn_batches(frames, batch_size: int, prev_action, n_actions: int | None, shape: tuple[int, int, int] | None = None):
+    """uint8 batches [b, 2, S, S] of the states, the digit drawn when ``prev_action`` is given."""
+    source = _frames_tensor(frames, shape)
     prev = _prev_tensor(prev_action, n_actions, len(source))
     for lo in range(0, len(source), batch_size):
         x = source[lo : lo + batch_size]
-        yield x if prev is None else imitator_states(x, prev[lo : lo + batch_size], "confounded", n_actions)
+        yield x if prev is None else draw_digit(x, prev[lo : lo + batch_size], n_actions)
 
 
 def reconstruction_mse(
     model: FrameVAE, frames: np.ndarray, batch_size: int = 1024, *, prev_action=None, n_actions: int | None = None
 ) -> float:
-    """Mean squared error per pixel, on the [0, 1] scale, of decode(encode(s)) against s.
+    """Mean squared error per pixel, on the [0, 1] scale, of decode(encode(s)) against s (the two frames).
 
     ``prev_action`` draws the digit as in :func:`encode` (on the target too).
     """
     total = 0.0
-    for x in _drawn_batches(frames, batch_size, prev_action, n_actions):
-        target = x.numpy().astype(np.float32) / 255.0  # [b, 2, 32, 32]
-        recon = decode(model, encode(model, x.numpy(), batch_size))
+    for x in _drawn_batches(frames, batch_size, prev_action, n_actions, model.state_shape):
+        target = x.numpy().astype(np.float32) / 255.0  # [b, 2, S, S]
+        recon = decode(model, encode(model, x.numpy(), batch_size))[:, :N_FRAMES]  # the frames, not the difference channel
         total += float(((recon - target) ** 2).sum(dtype=np.float64))
-    return total / (len(frames) * math.prod(STATE_SHAPE))
+    return total / (len(frames) * math.prod(model.state_shape))
 
 
 def pixel_variance(frames: np.ndarray, batch_size: int = 4096, *, prev_action=None, n_actions: int | None = None) -> float:
@@ -168,10 +265,10 @@ def pixel_variance(frames: np.ndarray, batch_size: int = 4096, *, prev_action=No
     ignores its input scores exactly this, so a working one must beat it.
     ``prev_action`` draws the digit first, as for :func:`reconstruction_mse`.
     """
-    total = torch.zeros(STATE_SHAPE, dtype=torch.float64)
-    total_sq = torch.zeros(STATE_SHAPE, dtype=torch.float64)
-    for batch in _drawn_batches(frames, batch_size, prev_action, n_actions):
-        x = batch.to(torch.float64) / 255.0  # [b, 2, 32, 32]
+    total = torch.zeros(np.shape(frames)[1:], dtype=torch.float64)
+    total_sq = torch.zeros(np.shape(frames)[1:], dtype=torch.float64)
+    for batch in _drawn_batches(frames, batch_size, prev_action, n_actions, shape=None):
+        x = batch.to(torch.float64) / 255.0  # [b, 2, S, S]
         total += x.sum(0)
         total_sq += (x * x).sum(0)
     mean = total / len(frames)
@@ -189,7 +286,7 @@ def latent_traversal(
     prev_action: int | None = None,
     n_actions: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Decodings of one state's latent mean with one dimension swept: ([K, steps, 2, 32, 32], offsets [steps]).
+    """Decodings of one state's latent mean with one dimension swept: ([K, steps, out, S, S], offsets [steps]).
 
     Row k sets z_d = mu_d + t for t in linspace(-span, span, steps), d = dims[k]
     (all dimensions by default), every other dimension at its mean. The prior
@@ -198,8 +295,8 @@ def latent_traversal(
     if steps < 2 or not span > 0:
         raise ValueError(f"a traversal needs steps >= 2 and a positive span, got steps={steps}, span={span}")
     state = np.asarray(state)
-    if state.shape != STATE_SHAPE:
-        raise ValueError(f"expected one state of shape {list(STATE_SHAPE)}, got {list(state.shape)}")
+    if state.shape != model.state_shape:
+        raise ValueError(f"expected one state of shape {list(model.state_shape)}, got {list(state.shape)}")
     dims = list(range(model.latent_dim)) if dims is None else [int(d) for d in dims]
     if any(d < 0 or d >= model.latent_dim for d in dims):
         raise ValueError(f"latent dimensions must lie in 0..{model.latent_dim - 1}, got {dims}")
@@ -209,20 +306,22 @@ def latent_traversal(
     z = np.repeat(mean[None, None], len(dims), axis=0).repeat(steps, axis=1)  # [K, steps, D]
     for k, d in enumerate(dims):
         z[k, :, d] += offsets
-    images = decode(model, z.reshape(-1, model.latent_dim))  # [K * steps, 2, 32, 32]
-    return images.reshape(len(dims), steps, *STATE_SHAPE), offsets
+    images = decode(model, z.reshape(-1, model.latent_dim))  # [K * steps, out, S, S]
+    return images.reshape(len(dims), steps, *images.shape[1:]), offsets
 
 
 # --- input checks ------------------------------------------------------------------------
 
 
-def _frames_tensor(frames) -> torch.Tensor:
-    """uint8 states [n, 2, 32, 32] as a tensor on the same memory (no copy)."""
+def _frames_tensor(frames, shape: tuple[int, int, int] | None = (N_FRAMES, FRAME_SIZE, FRAME_SIZE)) -> torch.Tensor:
+    """uint8 states [n, *shape] as a tensor on the same memory (no copy); ``shape`` None: any two square frames."""
     if isinstance(frames, torch.Tensor):
         frames = frames.numpy()
     frames = np.asarray(frames)
-    if frames.dtype != np.uint8 or frames.shape[1:] != STATE_SHAPE:
-        raise ValueError(f"the VAE takes uint8 states [n, 2, 32, 32], got {frames.dtype} {list(frames.shape)}")
+    ok = frames.ndim == 4 and frames.shape[1] == N_FRAMES and frames.shape[2] == frames.shape[3]
+    if frames.dtype != np.uint8 or not ok or (shape is not None and frames.shape[1:] != tuple(shape)):
+        want = "[n, 2, S, S]" if shape is None else f"[n, {', '.join(map(str, shape))}]"
+        raise ValueError(f"the VAE takes uint8 states {want}, got {frames.dtype} {list(frames.shape)}")
     if len(frames) == 0:
         raise ValueError("the VAE needs at least one state")
     with warnings.catch_warnings():  # Arrow-backed arrays are read-only; they are only read here

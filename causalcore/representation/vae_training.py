@@ -10,14 +10,28 @@ import numpy as np
 import torch
 from torch import nn
 
-from causalcore.envs.atari import imitator_states
 from causalcore.imitation.init import seeded_init_
-from causalcore.representation.vae import FrameVAE, _frames_tensor, _prev_tensor
+from causalcore.representation.frame_views import check_view
+from causalcore.representation.vae import (
+    DECODERS,
+    FrameVAE,
+    _frames_tensor,
+    _prev_tensor,
+    draw_digit,
+    state_shape,
+)
 
 
 @dataclass(frozen=True, kw_only=True)
 class VAEConfig:
-    """Hyperparameters of the VAE; ``beta`` weighs the KL term (1 = the plain ELBO)."""
+    """Hyperparameters of the VAE; ``beta`` weighs the KL term (1 = the plain ELBO).
+
+    The frames it sees: ``size`` 32 or 64 pixels, resized from the expert's 84x84 by
+    ``downsample`` "area" (the imitator's own 32x32 frames) or "max" (max-pooling,
+    ``causalcore.representation.frame_views``). The network: ``decoder`` "deconv" or
+    "broadcast" (spatial broadcast, ``broadcast_channels`` wide), ``coord_conv``
+    (x, y input channels), ``frame_diff`` (a |difference| channel, input and target).
+    """
 
     latent_dim: int = 30
     beta: float = 1.0
@@ -27,9 +41,15 @@ class VAEConfig:
     seed: int = 0
     channels: tuple[int, int, int] = (32, 64, 64)
     hidden: int = 256
+    size: int = 32
+    downsample: str = "area"
+    decoder: str = "deconv"
+    coord_conv: bool = False
+    frame_diff: bool = False
+    broadcast_channels: int = 32
 
     def __post_init__(self) -> None:
-        for name in ("latent_dim", "steps", "batch_size", "hidden"):
+        for name in ("latent_dim", "steps", "batch_size", "hidden", "broadcast_channels"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"VAEConfig.{name} must be positive, got {getattr(self, name)}")
         if not (self.lr > 0 and math.isfinite(self.lr)):
@@ -40,6 +60,14 @@ class VAEConfig:
         if len(channels) != 3 or min(channels) <= 0:
             raise ValueError(f"VAEConfig.channels must be 3 positive numbers, got {self.channels}")
         object.__setattr__(self, "channels", channels)  # lists (from JSON) become a tuple
+        check_view(self.size, self.downsample)
+        if self.decoder not in DECODERS:
+            raise ValueError(f"VAEConfig.decoder must be one of {DECODERS}, got {self.decoder!r}")
+
+    def model(self) -> FrameVAE:
+        """The untrained network this config describes (PyTorch's default initialization)."""
+        return FrameVAE(self.latent_dim, channels=self.channels, hidden=self.hidden, size=self.size, decoder=self.decoder,
+                        coord_conv=self.coord_conv, frame_diff=self.frame_diff, broadcast_channels=self.broadcast_channels)  # fmt: skip
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -57,7 +85,7 @@ def elbo_terms(model: FrameVAE, frames: torch.Tensor, generator: torch.Generator
         z = mean
     else:
         z = mean + torch.exp(0.5 * logvar) * torch.randn(mean.shape, generator=generator)  # [B, D]
-    target = frames.to(torch.float32) / 255.0  # [B, 2, 32, 32]
+    target = model.targets(frames)  # [B, out, S, S] in [0, 1]
     bce = nn.functional.binary_cross_entropy_with_logits(model.decode_logits(z), target, reduction="none")
     recon = bce.flatten(1).sum(dim=1)  # [B]
     kl = 0.5 * (mean.pow(2) + logvar.exp() - 1.0 - logvar).sum(dim=1)  # [B]
@@ -85,7 +113,7 @@ def train_vae(
     prev_action: np.ndarray | None = None,
     n_actions: int | None = None,
 ) -> VAEResult:
-    """Fit the VAE to uint8 states [n, 2, 32, 32] by minibatch Adam on the beta-ELBO.
+    """Fit the VAE to uint8 states [n, 2, S, S] (S = ``config.size``) by minibatch Adam on the beta-ELBO.
 
     With ``prev_action`` [n] (and the game's ``n_actions``) each minibatch
     shows the confounded state, the previous action drawn as a digit
@@ -93,11 +121,11 @@ def train_vae(
     or copied whole. Minibatches, the initialization and the noise come from
     ``torch.Generator(config.seed)``; the global RNG is left as it was.
     """
-    source = _frames_tensor(frames)  # [n, 2, 32, 32] uint8, no copy
+    source = _frames_tensor(frames, state_shape(config.size))  # [n, 2, S, S] uint8, no copy
     prev = _prev_tensor(prev_action, n_actions, len(source))
     generator = torch.Generator().manual_seed(config.seed)
     with torch.random.fork_rng(devices=[]):  # the layers' default init would advance the global RNG
-        model = FrameVAE(config.latent_dim, channels=config.channels, hidden=config.hidden)
+        model = config.model()
     seeded_init_(model, generator)
     optimizer = torch.optim.Adam(model.parameters(), lr=config.lr)
     n = len(source)
@@ -107,9 +135,9 @@ def train_vae(
     start = time.perf_counter()
     for step in range(config.steps):
         idx = torch.randint(0, n, (batch,), generator=generator)  # [B]
-        x = source[idx]  # [B, 2, 32, 32] uint8 (a gathered copy of B states only)
+        x = source[idx]  # [B, 2, S, S] uint8 (a gathered copy of B states only)
         if prev is not None:
-            x = imitator_states(x, prev[idx], "confounded", n_actions)
+            x = draw_digit(x, prev[idx], n_actions)
         recon, kl = elbo_terms(model, x, generator)  # [B], [B]
         loss = (recon + config.beta * kl).mean()
         optimizer.zero_grad(set_to_none=True)

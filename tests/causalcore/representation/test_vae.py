@@ -166,3 +166,59 @@ def test_figures_show_reconstructions_and_traversals(tmp_path, squares, trained)
         reconstruction_figure(squares[:4], decoded[:3])
     with pytest.raises(ValueError, match="one offset per step"):
         traversal_figure(grid, offsets[:2])
+
+
+# --- the options: resolution, decoder, CoordConv, the frame-difference channel -----------------------
+
+
+def test_the_default_network_is_the_32x32_deconvolution_vae_and_old_files_load():
+    """Files saved before the options existed hold no key for them: they are the default network."""
+    from causalcore.representation.vae import FrameVAE
+
+    model = VAEConfig().model()
+    shapes = [tuple(p.shape) for p in model.parameters()]
+    assert shapes[0] == (32, 2, 4, 4) and shapes[-2] == (32, 2, 4, 4)  # 2 frames in, 2 frames out (transposed: [in, out, k, k])
+    assert sum(p.numel() for p in model.parameters()) == 747_838
+    old = dict(kind="frame-vae", latent_dim=30, channels=[32, 64, 64], hidden=256)
+    assert FrameVAE.from_config(old).config() == model.config()
+
+
+@pytest.mark.parametrize(
+    "options",
+    [
+        dict(size=64),
+        dict(decoder="broadcast", broadcast_channels=8),
+        dict(coord_conv=True, frame_diff=True),
+        dict(size=64, decoder="broadcast", broadcast_channels=8, coord_conv=True, frame_diff=True),
+    ],
+)
+def test_every_option_trains_encodes_decodes_and_round_trips(tmp_path, options):
+    config = VAEConfig(steps=2, **TINY, **options)
+    size, out = config.size, 3 if config.frame_diff else 2
+    states = np.random.default_rng(0).integers(0, 256, (8, 2, size, size)).astype(np.uint8)
+    result = train_vae(states, config, prev_action=np.arange(8) % 6, n_actions=6)
+    z = encode(result.model, states)
+    assert z.shape == (8, 8) and decode(result.model, z).shape == (8, out, size, size)
+    loaded = load_vae(save_vae(result.model, tmp_path / "vae.pt"))
+    np.testing.assert_array_equal(encode(loaded, states), z)
+    with pytest.raises(ValueError, match=rf"uint8 states \[n, 2, {size}, {size}\]"):
+        encode(result.model, np.zeros((1, 2, 96 - size, 96 - size), np.uint8))
+
+
+def test_the_difference_channel_is_the_absolute_change_between_the_frames():
+    model = VAEConfig(frame_diff=True, **TINY).model()
+    states = torch.tensor([[[[10, 200]], [[60, 0]]]], dtype=torch.uint8).expand(1, 2, 1, 2)  # [1, 2, 1, 2]
+    targets = model.targets(states)
+    np.testing.assert_allclose(targets[0, 2].numpy(), [[50 / 255, 200 / 255]], rtol=1e-6)
+    np.testing.assert_allclose(targets[0, :2].numpy(), states[0].numpy() / 255, rtol=1e-6)
+
+
+def test_the_digit_on_a_64x64_state_is_the_32x32_digit_twice_as_large():
+    from causalcore.envs.digits import patch_shape
+    from causalcore.representation.vae import draw_digit
+
+    blank32, blank64 = np.full((1, 2, 32, 32), 87, np.uint8), np.full((1, 2, 64, 64), 87, np.uint8)
+    small, big = draw_digit(blank32, np.array([4]), 6), draw_digit(blank64, np.array([4]), 6)
+    np.testing.assert_array_equal(big, np.kron(small, np.ones((1, 1, 2, 2), np.uint8)))
+    rows, cols = patch_shape(6)
+    assert (big[..., 2 * rows :, :] == 87).all() and (big[..., :, 2 * cols :] == 87).all()

@@ -1,0 +1,163 @@
+"""Which levers make Pong's VAE latents hold the game's objects: a side-by-side screen (issue 18, item 2).
+
+Two steps. ``collect`` plays the shipped Pong expert and keeps, per state, the
+imitator's 32x32 frame (INTER_AREA from the expert's 84x84, as the library
+stores it), the expert's own 84x84 frame, the emulator's RAM, the previous
+action and the episode (one .npz). ``screen`` builds one view of those frames
+(resolution, area or max-pool downsampling, an optional frame-difference
+channel; the previous action drawn as in the confounded setting), fits one
+VAE variant on it (deconvolution or spatial-broadcast decoder, CoordConv
+encoder, beta, latents, steps) and probes its latent means against the RAM on
+held-out episodes (``causalcore.representation.probes``), one line per run.
+
+Run (one at a time, the machine is shared):
+  OMP_NUM_THREADS=2 nice -n 5 .venv/bin/python bench/repr_levers.py collect --out /tmp/repr/pong-n20000.npz --n 20000
+  OMP_NUM_THREADS=2 nice -n 5 .venv/bin/python bench/repr_levers.py screen --data /tmp/repr/pong-n20000.npz \
+      --view max32 --decoder broadcast --beta 0.1 --steps 1500 --results /tmp/repr/screen.parquet
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import torch
+
+
+def collect(out: str, n: int, seed: int) -> None:
+    from causalcore.data import seeds
+    from causalcore.data.experts import load_expert
+    from causalcore.data.paths import experts_dir
+    from causalcore.envs.atari_rollout import _drive
+
+    expert = load_expert("pong", experts_dir())
+    big: dict[int, list[np.ndarray]] = {}
+    traces = []
+    written = 0
+    launched = 0
+
+    def act(obs):
+        for b, e in enumerate(obs.episode):
+            big.setdefault(int(e), []).append(
+                obs.expert_frames[b, :, :, -1].copy()
+            )  # the newest 84x84 frame
+        return expert.act(obs.expert_frames)
+
+    def next_episode(running):
+        nonlocal launched
+        if written + sum(max(s.length, 800) for s in running) >= n:
+            return None
+        launched += 1
+        return launched - 1
+
+    def finish(slot, trace):
+        nonlocal written
+        traces.append(trace)
+        written += len(trace.action)
+        return written >= n
+
+    started = time.perf_counter()
+    _drive(
+        "pong", act, 8, seeds.demo_seed(seed), next_episode, finish, max_steps=27_000, record=True
+    )
+    traces.sort(key=lambda t: t.episode)
+    keep = dict(
+        small=np.concatenate([t.frames for t in traces]),  # [n, 32, 32]
+        big=np.concatenate(
+            [np.stack(big[t.episode][: len(t.action)]) for t in traces]
+        ),  # [n, 84, 84]
+        ram=np.concatenate([t.ram for t in traces]),
+        prev_action=np.concatenate([t.prev_action for t in traces]),
+        action=np.concatenate([t.action for t in traces]),
+        episode=np.concatenate([np.full(len(t.action), t.episode) for t in traces]),
+        step=np.concatenate([np.arange(len(t.action)) for t in traces]),
+    )
+    keep = {k: v[:n] for k, v in keep.items()}
+    Path(out).parent.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(out, **keep)
+    print(
+        f"{len(keep['action'])} states, {len(traces)} games, {time.perf_counter() - started:.0f} s -> {out}"
+    )
+
+
+def screen(args) -> None:
+    from causalcore.envs.atari_ram import object_coordinates
+    from causalcore.representation.frame_views import frame_view, pair_states
+    from causalcore.representation.probes import probe_rows, probe_summary, summary_text
+    from causalcore.representation.vae import encode
+    from causalcore.representation.vae_training import VAEConfig, train_vae
+
+    torch.set_num_threads(args.threads)
+    data = np.load(args.data)
+    n = min(args.n, len(data["action"]))
+    cfg = VAEConfig(latent_dim=args.latents, beta=args.beta, steps=args.steps, batch_size=args.batch, seed=args.seed,
+                    size=args.size, downsample=args.downsample, decoder=args.decoder, coord_conv=args.coord,
+                    frame_diff=args.diff, broadcast_channels=args.bc)  # fmt: skip
+    states = pair_states(
+        frame_view(data["big"][:n], cfg.size, cfg.downsample), data["step"][:n]
+    )  # [n, 2, S, S], un-drawn
+    prev = data["prev_action"][:n].astype(np.int64)
+    resolution = f"{cfg.size}x{cfg.size} {cfg.downsample}"
+    started = time.perf_counter()
+    result = train_vae(states, cfg, prev_action=prev, n_actions=6)
+    fit_s = time.perf_counter() - started
+    latents = encode(result.model, states, prev_action=prev, n_actions=6)
+    rows = probe_rows(latents, object_coordinates("pong", data["ram"][:n]), prev, data["episode"][:n], env="pong",
+                      representation=args.name or cfg_name(cfg), resolution=resolution, setting="confounded", seed=args.seed)  # fmt: skip
+    for r in rows:
+        r.update(n_frames=n, fit_s=fit_s, final_loss=result.final_loss)
+    table = pd.DataFrame(rows)
+    if args.results:
+        old = pd.read_parquet(args.results) if Path(args.results).exists() else None
+        pd.concat([old, table] if old is not None else [table]).to_parquet(args.results)
+    line = probe_summary(table).to_dict(orient="records")[0]
+    print(f"[{fit_s:.0f} s, loss {result.final_loss:.1f}, n {n}] " + summary_text(line), flush=True)
+    if args.save:
+        from causalcore.representation.vae_serialize import save_vae
+
+        save_vae(result.model, args.save, meta={"config": cfg.to_dict()})
+
+
+def cfg_name(cfg) -> str:
+    from causalcore.representation.probes import describe_vae
+
+    return describe_vae(cfg.to_dict())
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="cmd", required=True)
+    c = sub.add_parser("collect")
+    c.add_argument("--out", required=True)
+    c.add_argument("--n", type=int, default=20_000)
+    c.add_argument("--seed", type=int, default=10_001)
+    s = sub.add_parser("screen")
+    s.add_argument("--data", required=True)
+    s.add_argument("--n", type=int, default=20_000)
+    s.add_argument("--size", type=int, default=32)
+    s.add_argument("--downsample", default="area", choices=["area", "max"])
+    s.add_argument("--diff", action="store_true")
+    s.add_argument("--decoder", default="deconv", choices=["deconv", "broadcast"])
+    s.add_argument("--coord", action="store_true")
+    s.add_argument("--beta", type=float, default=1.0)
+    s.add_argument("--latents", type=int, default=30)
+    s.add_argument("--steps", type=int, default=1500)
+    s.add_argument("--batch", type=int, default=64)
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--bc", type=int, default=32, help="the broadcast decoder's channels")
+    s.add_argument("--threads", type=int, default=2)
+    s.add_argument("--name", default="")
+    s.add_argument("--results", default="")
+    s.add_argument("--save", default="")
+    args = parser.parse_args()
+    if args.cmd == "collect":
+        collect(args.out, args.n, args.seed)
+    else:
+        screen(args)
+
+
+if __name__ == "__main__":
+    main()
