@@ -86,7 +86,12 @@ def collect(out: str, n: int, seed: int) -> None:
 def screen(args) -> None:
     from causalcore.envs.atari_ram import object_coordinates
     from causalcore.representation.frame_views import frame_view, pair_states
-    from causalcore.representation.probes import probe_rows, probe_summary, summary_text
+    from causalcore.representation.probes import (
+        held_out_split,
+        probe_rows,
+        probe_summary,
+        summary_text,
+    )
     from causalcore.representation.vae import encode
     from causalcore.representation.vae_training import VAEConfig, train_vae
 
@@ -105,8 +110,12 @@ def screen(args) -> None:
     result = train_vae(states, cfg, prev_action=prev, n_actions=6)
     fit_s = time.perf_counter() - started
     latents = encode(result.model, states, prev_action=prev, n_actions=6)
+    # the digit swapped on held-out states (every 4th, the state fixed): which latents move
+    sample = np.flatnonzero(held_out_split(data["episode"][:n])[1])[::4]
+    by_digit = np.stack([encode(result.model, states[sample], prev_action=np.full(len(sample), a), n_actions=6) for a in range(6)])
     rows = probe_rows(latents, object_coordinates("pong", data["ram"][:n]), prev, data["episode"][:n], env="pong",
-                      representation=args.name or cfg_name(cfg), resolution=resolution, setting="confounded", seed=args.seed)  # fmt: skip
+                      representation=args.name or cfg_name(cfg), resolution=resolution, setting="confounded", seed=args.seed,
+                      latents_by_digit=by_digit)  # fmt: skip
     for r in rows:
         r.update(n_frames=n, fit_s=fit_s, final_loss=result.final_loss)
     table = pd.DataFrame(rows)

@@ -11,7 +11,11 @@ The probes measure that against the emulator's RAM (``causalcore.envs.atari_ram`
   held-out accuracy of a 1-D classifier (quantile bins, majority action per
   bin) against chance (the majority action's share of the held-out states),
   the share of the latents' total above-chance accuracy that the three best
-  carry, and a multinomial logistic regression over all latents (L2, L-BFGS).
+  carry, and a multinomial logistic regression over all latents (L2, L-BFGS);
+- the digit alone (``digit_swap``): the same states encoded under every digit,
+  and per latent the part of its variance the digit explains. The accuracy
+  probe also credits a latent that holds an object the expert's action
+  depends on; a swap moves only the latents that hold the digit.
 
 Held-out states are whole episodes (consecutive frames are near copies, so
 alternate rows would leak); with a single episode, its last rows.
@@ -180,6 +184,36 @@ def softmax_fit(x: np.ndarray, labels: np.ndarray, *, n_classes: int, l2: float 
     return RidgeFit(x_mean, scale, w[:-1], w[-1])
 
 
+@dataclass(frozen=True)
+class DigitSwap:
+    """Which latents move when only the drawn digit changes (an intervention on the digit, the state held fixed)."""
+
+    share: np.ndarray  # [D] the part of each latent's variance that the digit explains: mean_s Var_a z(s, a) / Var_{s,a} z
+    top_share: float  # the TOP_K largest shares' part of their sum (1: the digit moves TOP_K latents or fewer)
+    rest_max: float  # the largest share outside the TOP_K (0: the other latents ignore the digit)
+
+
+def digit_swap(latents_by_digit: np.ndarray) -> DigitSwap:
+    """From latents [A, n, D] of the same n states each drawn with digit a = 0..A-1.
+
+    The accuracy probe cannot tell the digit from the game: the expert's previous
+    action is predictable from the objects themselves (Pong's RAM coordinates
+    predict it well above chance), so a latent that holds only the paddle still
+    "knows" the action. Swapping the digit on a fixed state changes nothing but
+    the digit, so the latents that move are the ones holding it.
+    """
+    z = np.asarray(latents_by_digit, np.float64)
+    if z.ndim != 3 or z.shape[0] < 2:
+        raise ValueError(f"expected latents [A >= 2, n, D] of n states under A digits, got {list(z.shape)}")
+    within = z.var(axis=0).mean(axis=0)  # [D] the digit's variance, the state fixed
+    total = z.reshape(-1, z.shape[2]).var(axis=0)  # [D]
+    share = np.where(total > 0, within / np.where(total > 0, total, 1.0), 0.0)
+    ranked = np.sort(share)[::-1]
+    top = float(ranked[:TOP_K].sum() / ranked.sum()) if ranked.sum() > 0 else float("nan")
+    return DigitSwap(share, top, float(ranked[TOP_K:].max()) if len(ranked) > TOP_K else 0.0)
+
+
+DIGIT_SWAP = "digit_swap"
 MIN_STATES = 10  # fewer train or held-out states with the object on screen: no R² (NaN)
 
 
@@ -197,6 +231,7 @@ def probe_rows(
     test_fraction: float = 0.25,
     alpha: float = 1e-3,
     bins: int = 16,
+    latents_by_digit: np.ndarray | None = None,
 ) -> list[dict]:
     """The rows of the ``probes`` table for one representation's latents [n, D].
 
@@ -204,6 +239,9 @@ def probe_rows(
     ``causalcore.envs.atari_ram.object_coordinates``; ``prev_action`` [n] (None: no action rows).
     One row per coordinate (metric "r2", latent -1), one for the previous action over all
     latents (metric "accuracy", latent -1, with ``top3_share``) and one per latent (latent d).
+    ``latents_by_digit`` [A, m, D] (states re-encoded under every digit, :func:`digit_swap`): rows
+    target "digit_swap", metric "variance_share", one per latent and one (latent -1) with
+    ``top3_share`` and, in ``r2``, the largest share outside the top three.
     """
     z = np.asarray(latents, np.float64)
     if z.ndim != 2 or len(z) != len(episode):
@@ -227,6 +265,13 @@ def probe_rows(
                  top3_share=float("nan"), **counts)
             for d, acc in enumerate(spread.accuracy)
         ]  # fmt: skip
+    if latents_by_digit is not None:
+        swap = digit_swap(latents_by_digit)
+        counts = dict(n_train=0, n_test=int(np.shape(latents_by_digit)[1]))
+        rows.append(dict(base, target=DIGIT_SWAP, metric="variance_share", latent=ALL_LATENTS, r2=swap.rest_max, chance=0.0,
+                         top3_share=swap.top_share, **counts))  # fmt: skip
+        rows += [dict(base, target=DIGIT_SWAP, metric="variance_share", latent=d, r2=float(v), chance=0.0, top3_share=float("nan"),
+                      **counts) for d, v in enumerate(swap.share)]  # fmt: skip
     return rows
 
 
@@ -252,6 +297,9 @@ def probe_summary(rows):
         line = dict(zip(keys, key, strict=True))
         for r in part[part.metric == "r2"].itertuples():
             line[r.target] = r.r2
+        swap = part[(part.target == DIGIT_SWAP) & (part.latent == ALL_LATENTS)]
+        if len(swap):
+            line.update(digit_swap_top3=float(swap.top3_share.iloc[0]), digit_swap_rest_max=float(swap.r2.iloc[0]))
         action = part[part.target == PREV_ACTION]
         joint, single = action[action.latent == ALL_LATENTS], action[action.latent != ALL_LATENTS]
         if len(joint):
@@ -265,7 +313,7 @@ def probe_summary(rows):
 def summary_text(line: dict) -> str:
     """One ``probe_summary`` line in words: the coordinates' R² and where the previous action sits."""
     fixed = {"env", "representation", "resolution", "setting", "seed", "action_accuracy", "chance", "top3_share",
-             "best_latent_accuracy", "median_latent_accuracy", "n_latents"}  # fmt: skip
+             "best_latent_accuracy", "median_latent_accuracy", "n_latents", "digit_swap_top3", "digit_swap_rest_max"}  # fmt: skip
     coords = ", ".join(f"{k} {v:.2f}" for k, v in line.items() if k not in fixed)
     text = f"{line['representation']} on {line['resolution']} ({line['setting']}): held-out R² {coords or 'none'}"
     if "action_accuracy" in line and line["action_accuracy"] == line["action_accuracy"]:
@@ -274,4 +322,7 @@ def summary_text(line: dict) -> str:
             f"median {line['median_latent_accuracy']:.2f} (chance {line['chance']:.2f}), "
             f"top-3 share of the above-chance accuracy {line['top3_share']:.2f} over {line['n_latents']} latents"
         )
+    if "digit_swap_top3" in line and line["digit_swap_top3"] == line["digit_swap_top3"]:
+        text += (f"; swapping the digit alone: top-3 latents carry {line['digit_swap_top3']:.2f} of the moved variance, "
+                 f"the largest other share {line['digit_swap_rest_max']:.2f}")  # fmt: skip
     return text

@@ -41,7 +41,7 @@ MODEL_KIND = "frame-vae"
 LOGVAR_LIMIT = 10.0  # log sigma^2 clamped to +-10: exp() stays finite early in training
 
 
-DECODERS = ("deconv", "broadcast")
+DECODERS = ("deconv", "broadcast", "hybrid")
 DIGIT_SIZE = 32  # the digit is drawn at 32x32 scale; a 64x64 view gets it twice as large
 
 
@@ -87,7 +87,9 @@ class FrameVAE(nn.Module):
     ``frame_diff``: a third channel |frame[t] - frame[t-1]|, in the input and in what is
     reconstructed, so that moving sprites weigh in the likelihood twice.
     ``coord_conv``: x and y channels appended to the encoder's input (CoordConv).
-    ``decoder``: "deconv" (the mirror image of the encoder) or "broadcast" (:class:`BroadcastDecoder`).
+    ``decoder``: "deconv" (the mirror image of the encoder), "broadcast" (:class:`BroadcastDecoder`),
+    or "hybrid": the sum of both decoders' logits (the deconvolutions draw what sits still, the
+    digit and the score; the broadcast draws what moves).
     """
 
     kind = MODEL_KIND
@@ -128,9 +130,7 @@ class FrameVAE(nn.Module):
             nn.Linear(16 * widths[-1], hidden), nn.ReLU(),  # [B, hidden]
             nn.Linear(hidden, 2 * latent_dim),  # [B, 2D]: mean and log-variance
         )  # fmt: skip
-        if decoder == "broadcast":
-            self.decoder = BroadcastDecoder(latent_dim, size, broadcast_channels, self.out_channels)
-        else:
+        if decoder in ("deconv", "hybrid"):
             ups: list[nn.Module] = []
             for width, below in zip(widths[::-1], widths[::-1][1:] + [self.out_channels], strict=True):
                 ups += [nn.ConvTranspose2d(width, below, 4, stride=2, padding=1), nn.ReLU()]  # doubles the side
@@ -140,6 +140,8 @@ class FrameVAE(nn.Module):
                 nn.Unflatten(1, (widths[-1], 4, 4)),  # [B, c_last, 4, 4]
                 *ups[:-1],  # [B, out, S, S] logits (no ReLU after the last)
             )  # fmt: skip
+        if decoder in ("broadcast", "hybrid"):
+            self.broadcast = BroadcastDecoder(latent_dim, size, broadcast_channels, self.out_channels)
 
     @property
     def state_shape(self) -> tuple[int, int, int]:
@@ -159,8 +161,12 @@ class FrameVAE(nn.Module):
         return mean, logvar.clamp(-LOGVAR_LIMIT, LOGVAR_LIMIT)
 
     def decode_logits(self, z: torch.Tensor) -> torch.Tensor:
-        """z: [B, D] -> Bernoulli logits [B, out, S, S]."""
-        return self.decoder(z)
+        """z: [B, D] -> Bernoulli logits [B, out, S, S]; "hybrid" adds the two decoders' logits."""
+        if self.decoder_kind == "deconv":
+            return self.decoder(z)
+        if self.decoder_kind == "broadcast":
+            return self.broadcast(z)
+        return self.decoder(z) + self.broadcast(z)
 
     def config(self) -> dict:
         return dict(kind=self.kind, latent_dim=self.latent_dim, channels=list(self.channels), hidden=self.hidden, size=self.size,

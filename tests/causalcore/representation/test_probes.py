@@ -189,6 +189,33 @@ def test_a_digit_spread_over_every_latent_is_not_concentrated(world):
     assert spread.top_share < 0.6, spread  # 3 of 12 alike latents would carry 0.25
 
 
+def test_a_digit_swap_moves_only_the_latents_that_hold_the_digit(world):
+    """Latents [A, n, D] computed from the same states under every digit: a planted encoder whose
+    latents 2..4 read the digit's pixels and the rest read the square (or noise fixed per state)."""
+    from causalcore.envs.digits import draw_actions
+    from causalcore.representation.probes import DIGIT_SWAP, digit_swap
+
+    frames, _, _, episode = world
+    rng = np.random.default_rng(0)
+    directions, noise = rng.normal(size=(digit_pixels(frames).shape[1], 3)), rng.normal(size=(len(frames), 6))
+    def planted(f):  # the state's own noise, not a fresh draw per digit
+        return np.concatenate([square_position(f), digit_pixels(f) @ directions, noise], axis=1)
+    by_digit = np.stack([planted(draw_actions(frames, np.full(len(frames), a), N_ACTIONS)) for a in range(N_ACTIONS)])
+    swap = digit_swap(by_digit)
+    np.testing.assert_allclose(swap.share[[0, 1, 5, 6, 7, 8, 9, 10]], 0.0, atol=1e-12)  # the square does not move
+    assert swap.share[[2, 3, 4]].min() > 0.99 and swap.top_share == pytest.approx(1.0) and swap.rest_max < 1e-12
+    # by hand on two latents: z0 = digit (0, 1) on both states, z1 = the state (0, 2) whatever the digit
+    hand = digit_swap(np.array([[[0.0, 0.0], [0.0, 2.0]], [[1.0, 0.0], [1.0, 2.0]]]))  # [A=2, n=2, D=2]
+    np.testing.assert_allclose(hand.share, [0.25 / 0.25, 0.0])
+    spread = digit_swap(by_digit[:, :, 5:] + by_digit[:, :, 2:3] / by_digit[:, :, 2].std())  # the digit in 6 latents alike
+    assert spread.top_share < 0.6 and spread.rest_max > 0.3
+    rows = probe_rows(planted(frames), world[1], world[2], episode, env="sprites", representation="planted", resolution="32x32",
+                      setting="confounded", seed=0, latents_by_digit=by_digit[:, :50])  # fmt: skip
+    summary = [r for r in rows if r["target"] == DIGIT_SWAP and r["latent"] == ALL_LATENTS][0]
+    assert summary["top3_share"] == pytest.approx(1.0) and summary["n_test"] == 50
+    assert len([r for r in rows if r["target"] == DIGIT_SWAP]) == 1 + 11
+
+
 def test_the_joint_classifier_reads_a_middle_class_a_linear_regression_cannot():
     """Three classes as intervals of one latent: least squares on one-hot targets never predicts the middle one."""
     from causalcore.representation.probes import softmax_fit

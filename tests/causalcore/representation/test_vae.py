@@ -188,6 +188,7 @@ def test_the_default_network_is_the_32x32_deconvolution_vae_and_old_files_load()
     [
         dict(size=64),
         dict(decoder="broadcast", broadcast_channels=8),
+        dict(decoder="hybrid", broadcast_channels=8),
         dict(coord_conv=True, frame_diff=True),
         dict(size=64, decoder="broadcast", broadcast_channels=8, coord_conv=True, frame_diff=True),
     ],
