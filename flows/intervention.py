@@ -190,7 +190,9 @@ class StudyRun:
     def representation(self, vae: dict | None, latent_dim: int):
         """Atari: the VAE over the game's confounded frames, its report, and its probes against the RAM (futures)."""
         n_frames = self.defaults["vae"]["n_frames"]
-        vae_cfg = VAEConfig(**{**self.defaults["vae"]["config"], **(vae or {}), "latent_dim": latent_dim}).to_dict()
+        config = VAEConfig(**{**self.defaults["vae"]["config"], **(vae or {}), "latent_dim": latent_dim})
+        config.check_imitator_frames()
+        vae_cfg = config.to_dict()
         self.vae_tag = short_hash(vae_cfg, n_frames, self.start, self.sha)
         frames = self.demos("vae", n_frames, VAE_SEED, demonstrator=False)
         self.vae_record = self.vae_task.submit(self.env, "confounded", frames, n_frames, vae_cfg, str(self.root / "models" / self.env / f"vae-confounded-{self.vae_tag}.pt"))

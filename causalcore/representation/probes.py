@@ -281,7 +281,7 @@ def describe_vae(config: dict) -> str:
 
     cfg, default = VAEConfig(**config).to_dict(), VAEConfig().to_dict()
     shown = [f"latents={cfg['latent_dim']}", f"beta={cfg['beta']:g}", f"steps={cfg['steps']}"]
-    shown += [f"{k}={v}".replace(" ", "") for k, v in cfg.items() if k not in ("latent_dim", "beta", "steps") and v != default[k]]
+    shown += [f"{k}={v}".replace(" ", "") for k, v in cfg.items() if k not in ("latent_dim", "beta", "steps") and v != default.get(k)]
     return f"vae({','.join(shown)})"
 
 

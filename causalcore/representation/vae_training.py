@@ -70,9 +70,20 @@ class VAEConfig:
                         coord_conv=self.coord_conv, frame_diff=self.frame_diff, broadcast_channels=self.broadcast_channels)  # fmt: skip
 
     def to_dict(self) -> dict:
+        """Plain values; the options after ``hidden`` only where they differ from their default, so a
+        config written before they existed names (and hashes to) the same VAE it always did."""
         d = asdict(self)
         d["channels"] = list(self.channels)
-        return d
+        return {k: v for k, v in d.items() if not (k in OPTIONS and v == OPTIONS[k])}
+
+    def check_imitator_frames(self) -> None:
+        """The study's VAE encodes the demonstrations' and the rollouts' frames: the imitator's 32x32 area frames."""
+        if (self.size, self.downsample) != (32, "area"):
+            raise ValueError(f"the intervention study's VAE sees the imitator's 32x32 area frames, not {self.size}x{self.size} {self.downsample}: "
+                             "the demonstrations store no other view (bench/repr_levers.py screens the others)")  # fmt: skip
+
+
+OPTIONS = dict(size=32, downsample="area", decoder="deconv", coord_conv=False, frame_diff=False, broadcast_channels=32)
 
 
 def elbo_terms(model: FrameVAE, frames: torch.Tensor, generator: torch.Generator | None) -> tuple[torch.Tensor, torch.Tensor]:

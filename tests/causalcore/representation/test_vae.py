@@ -132,6 +132,10 @@ def test_traversal_sweeps_one_dimension_per_row(squares, trained):
         (dict(lr=0.0), "lr must be positive"),
         (dict(beta=-1.0), "beta must be non-negative"),
         (dict(channels=(8, 8)), "channels must be 3 positive numbers"),
+        (dict(size=48), "32 or 64 pixels"),
+        (dict(downsample="nearest"), "downsample must be one of"),
+        (dict(decoder="mlp"), "decoder must be one of"),
+        (dict(broadcast_channels=0), "broadcast_channels must be positive"),
     ],
 )
 def test_bad_configs_and_inputs_get_one_line_errors(kwargs, match):
@@ -223,3 +227,18 @@ def test_the_digit_on_a_64x64_state_is_the_32x32_digit_twice_as_large():
     np.testing.assert_array_equal(big, np.kron(small, np.ones((1, 1, 2, 2), np.uint8)))
     rows, cols = patch_shape(6)
     assert (big[..., 2 * rows :, :] == 87).all() and (big[..., :, 2 * cols :] == 87).all()
+
+
+def test_a_default_config_names_the_same_vae_as_before_the_options_existed():
+    """The study hashes the config into its VAE's file name: a default config must not move it."""
+    before = dict(latent_dim=30, beta=1.0, steps=5000, batch_size=128, lr=1e-3, seed=0, channels=[32, 64, 64], hidden=256)
+    assert VAEConfig().to_dict() == before and VAEConfig(**before) == VAEConfig()
+    chosen = VAEConfig(downsample="max", decoder="broadcast").to_dict()
+    assert chosen == {**before, "downsample": "max", "decoder": "broadcast"} and VAEConfig(**chosen).decoder == "broadcast"
+
+
+def test_the_study_refuses_a_view_its_demonstrations_do_not_store():
+    VAEConfig(decoder="broadcast", frame_diff=True).check_imitator_frames()  # network options work on the stored frames
+    for view in (dict(downsample="max"), dict(size=64)):
+        with pytest.raises(ValueError, match="sees the imitator's 32x32 area frames"):
+            VAEConfig(**view).check_imitator_frames()
