@@ -100,7 +100,7 @@ def screen(args) -> None:
     n = min(args.n, len(data["action"]))
     cfg = VAEConfig(latent_dim=args.latents, beta=args.beta, steps=args.steps, batch_size=args.batch, seed=args.seed,
                     size=args.size, downsample=args.downsample, decoder=args.decoder, coord_conv=args.coord,
-                    frame_diff=args.diff, broadcast_channels=args.bc)  # fmt: skip
+                    frame_diff=args.diff, broadcast_channels=args.bc, beta_warmup=args.warmup)  # fmt: skip
     states = pair_states(
         frame_view(data["big"][:n], cfg.size, cfg.downsample), data["step"][:n]
     )  # [n, 2, S, S], un-drawn
@@ -149,7 +149,8 @@ def main() -> None:
     s.add_argument("--size", type=int, default=32)
     s.add_argument("--downsample", default="area", choices=["area", "max"])
     s.add_argument("--diff", action="store_true")
-    s.add_argument("--decoder", default="deconv", choices=["deconv", "broadcast"])
+    s.add_argument("--decoder", default="deconv", choices=["deconv", "broadcast", "hybrid"])
+    s.add_argument("--warmup", type=int, default=0, help="steps over which beta rises from 0")
     s.add_argument("--coord", action="store_true")
     s.add_argument("--beta", type=float, default=1.0)
     s.add_argument("--latents", type=int, default=30)

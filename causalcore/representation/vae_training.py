@@ -31,6 +31,8 @@ class VAEConfig:
     ``causalcore.representation.frame_views``). The network: ``decoder`` "deconv" or
     "broadcast" (spatial broadcast, ``broadcast_channels`` wide), ``coord_conv``
     (x, y input channels), ``frame_diff`` (a |difference| channel, input and target).
+    ``beta_warmup``: the KL weight rises linearly from 0 to ``beta`` over these first steps (an
+    auto-encoder first, so that small objects are found before the KL term can prune them).
     """
 
     latent_dim: int = 30
@@ -47,6 +49,7 @@ class VAEConfig:
     coord_conv: bool = False
     frame_diff: bool = False
     broadcast_channels: int = 32
+    beta_warmup: int = 0
 
     def __post_init__(self) -> None:
         for name in ("latent_dim", "steps", "batch_size", "hidden", "broadcast_channels"):
@@ -54,6 +57,8 @@ class VAEConfig:
                 raise ValueError(f"VAEConfig.{name} must be positive, got {getattr(self, name)}")
         if not (self.lr > 0 and math.isfinite(self.lr)):
             raise ValueError(f"VAEConfig.lr must be positive and finite, got {self.lr}")
+        if self.beta_warmup < 0:
+            raise ValueError(f"VAEConfig.beta_warmup must be non-negative, got {self.beta_warmup}")
         if not (self.beta >= 0 and math.isfinite(self.beta)):
             raise ValueError(f"VAEConfig.beta must be non-negative and finite, got {self.beta}")
         channels = tuple(int(c) for c in self.channels)
@@ -83,7 +88,7 @@ class VAEConfig:
                              "the demonstrations store no other view (bench/repr_levers.py screens the others)")  # fmt: skip
 
 
-OPTIONS = dict(size=32, downsample="area", decoder="deconv", coord_conv=False, frame_diff=False, broadcast_channels=32)
+OPTIONS = dict(size=32, downsample="area", decoder="deconv", coord_conv=False, frame_diff=False, broadcast_channels=32, beta_warmup=0)
 
 
 def elbo_terms(model: FrameVAE, frames: torch.Tensor, generator: torch.Generator | None) -> tuple[torch.Tensor, torch.Tensor]:
@@ -150,7 +155,8 @@ def train_vae(
         if prev is not None:
             x = draw_digit(x, prev[idx], n_actions)
         recon, kl = elbo_terms(model, x, generator)  # [B], [B]
-        loss = (recon + config.beta * kl).mean()
+        beta = config.beta * min(1.0, (step + 1) / config.beta_warmup) if config.beta_warmup else config.beta
+        loss = (recon + beta * kl).mean()
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()

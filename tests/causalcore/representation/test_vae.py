@@ -242,3 +242,28 @@ def test_the_study_refuses_a_view_its_demonstrations_do_not_store():
     for view in (dict(downsample="max"), dict(size=64)):
         with pytest.raises(ValueError, match="sees the imitator's 32x32 area frames"):
             VAEConfig(**view).check_imitator_frames()
+
+
+def test_beta_warms_up_linearly_from_zero():
+    """With beta_warmup w the loss at step t weighs the KL by beta * (t + 1) / w: recomputed here from the same draws."""
+    from causalcore.representation.vae_training import elbo_terms
+
+    states = moving_squares(32, seed=1)
+    config = VAEConfig(steps=3, beta=0.5, beta_warmup=4, **{**TINY, "batch_size": 32})
+    warm = train_vae(states, config)
+    # replay: the same generator draws (batch indices, init, noise) in the same order, the loss recomputed by hand
+    generator = torch.Generator().manual_seed(config.seed)
+    with torch.random.fork_rng(devices=[]):
+        model = config.model()
+    from causalcore.imitation.init import seeded_init_
+
+    seeded_init_(model, generator)
+    optimizer = torch.optim.Adam(model.parameters(), lr=config.lr)
+    for step in range(3):
+        idx = torch.randint(0, 32, (32,), generator=generator)
+        recon, kl = elbo_terms(model, torch.from_numpy(states)[idx], generator)
+        loss = (recon + 0.5 * (step + 1) / 4 * kl).mean()
+        assert loss.item() == pytest.approx(warm.losses[step], rel=1e-5)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
