@@ -13,7 +13,8 @@ held-out episodes (``causalcore.representation.probes``), one line per run.
 Run (one at a time, the machine is shared):
   OMP_NUM_THREADS=2 nice -n 5 .venv/bin/python bench/repr_levers.py collect --out /tmp/repr/pong-n20000.npz --n 20000
   OMP_NUM_THREADS=2 nice -n 5 .venv/bin/python bench/repr_levers.py screen --data /tmp/repr/pong-n20000.npz \
-      --view max32 --decoder broadcast --beta 0.1 --steps 1500 --results /tmp/repr/screen.parquet
+      --downsample max --decoder broadcast --bc 16 --beta 0.1 --steps 1200 --results /tmp/repr/screen.parquet
+  OMP_NUM_THREADS=1 nice -n 5 .venv/bin/python bench/repr_levers.py ram-ceiling --data /tmp/repr/pong-n20000.npz
 """
 
 from __future__ import annotations
@@ -100,7 +101,8 @@ def screen(args) -> None:
     n = min(args.n, len(data["action"]))
     cfg = VAEConfig(latent_dim=args.latents, beta=args.beta, steps=args.steps, batch_size=args.batch, seed=args.seed,
                     size=args.size, downsample=args.downsample, decoder=args.decoder, coord_conv=args.coord,
-                    frame_diff=args.diff, broadcast_channels=args.bc, beta_warmup=args.warmup)  # fmt: skip
+                    frame_diff=args.diff, broadcast_channels=args.bc, beta_warmup=args.warmup,
+                    background=args.background)  # fmt: skip
     states = pair_states(
         frame_view(data["big"][:n], cfg.size, cfg.downsample), data["step"][:n]
     )  # [n, 2, S, S], un-drawn
@@ -130,6 +132,24 @@ def screen(args) -> None:
         save_vae(result.model, args.save, meta={"config": cfg.to_dict()})
 
 
+def ram_ceiling(data_path: str) -> None:
+    """The accuracy probe on the RAM's own coordinates (each at both frames of the state): what a perfect object representation scores."""
+    from causalcore.envs.atari_ram import object_coordinates
+    from causalcore.representation.probes import action_spread, held_out_split
+
+    data = np.load(data_path)
+    step, episode, prev = data["step"], data["episode"], data["prev_action"]
+    before = np.where(step == 0, np.arange(len(step)), np.arange(len(step)) - 1)  # the state's older frame
+    names, columns = [], []
+    for name, (value, _) in object_coordinates("pong", data["ram"]).items():
+        names += [name, f"{name}[t-1]"]
+        columns += [value, value[before]]
+    train, test = held_out_split(episode)
+    spread = action_spread(np.stack(columns, axis=1), prev, train, test)
+    print(f"RAM coordinates as latents: chance {spread.chance:.3f}, all {spread.joint_accuracy:.3f}, top-3 share {spread.top_share:.3f}")
+    print(", ".join(f"{n} {a:.3f}" for n, a in zip(names, spread.accuracy, strict=True)))
+
+
 def cfg_name(cfg) -> str:
     from causalcore.representation.probes import describe_vae
 
@@ -151,6 +171,7 @@ def main() -> None:
     s.add_argument("--diff", action="store_true")
     s.add_argument("--decoder", default="deconv", choices=["deconv", "broadcast", "hybrid"])
     s.add_argument("--warmup", type=int, default=0, help="steps over which beta rises from 0")
+    s.add_argument("--background", action="store_true", help="pixels as their distance from the background grey")
     s.add_argument("--coord", action="store_true")
     s.add_argument("--beta", type=float, default=1.0)
     s.add_argument("--latents", type=int, default=30)
@@ -162,8 +183,12 @@ def main() -> None:
     s.add_argument("--name", default="")
     s.add_argument("--results", default="")
     s.add_argument("--save", default="")
+    r = sub.add_parser("ram-ceiling")
+    r.add_argument("--data", required=True)
     args = parser.parse_args()
-    if args.cmd == "collect":
+    if args.cmd == "ram-ceiling":
+        ram_ceiling(args.data)
+    elif args.cmd == "collect":
         collect(args.out, args.n, args.seed)
     else:
         screen(args)

@@ -105,6 +105,7 @@ class FrameVAE(nn.Module):
         coord_conv: bool = False,
         frame_diff: bool = False,
         broadcast_channels: int = 32,
+        background: bool = False,
     ):
         super().__init__()
         if latent_dim <= 0:
@@ -115,7 +116,9 @@ class FrameVAE(nn.Module):
             raise ValueError(f"decoder must be one of {DECODERS}, got {decoder!r}")
         self.latent_dim, self.channels, self.hidden = latent_dim, tuple(channels), hidden
         self.size, self.decoder_kind, self.coord_conv, self.frame_diff = size, decoder, bool(coord_conv), bool(frame_diff)
-        self.broadcast_channels = broadcast_channels
+        self.broadcast_channels, self.background = broadcast_channels, bool(background)
+        if self.background:  # the game's background grey, set from the training frames (``set_background``)
+            self.register_buffer("background_level", torch.zeros(()))
         self.out_channels = N_FRAMES + int(self.frame_diff)
         n_down = int(math.log2(size // 4))  # 32 -> 3, 64 -> 4 halvings to 4x4
         widths = [self.channels[min(i, len(self.channels) - 1)] for i in range(n_down)]
@@ -147,9 +150,19 @@ class FrameVAE(nn.Module):
     def state_shape(self) -> tuple[int, int, int]:
         return state_shape(self.size)
 
+    def set_background(self, frames: np.ndarray) -> None:
+        """The background grey: the most common pixel value of uint8 ``frames`` (Pong's 87)."""
+        self.background_level.fill_(float(np.bincount(np.asarray(frames).reshape(-1), minlength=256).argmax()))
+
     def targets(self, frames: torch.Tensor) -> torch.Tensor:
-        """uint8 states [B, 2, S, S] -> what the decoder reconstructs, in [0, 1]: [B, out, S, S] (the difference channel last)."""
+        """uint8 states [B, 2, S, S] -> what the decoder reconstructs, in [0, 1]: [B, out, S, S] (the difference channel last).
+
+        With ``background`` each pixel is its distance from the background grey, so that the
+        background is 0 and a missed sprite pixel costs the Bernoulli many nats, not a fraction of one.
+        """
         x = frames.to(torch.float32) / 255.0  # [B, 2, S, S]
+        if self.background:
+            x = (x - self.background_level / 255.0).abs()
         return torch.cat([x, (x[:, 1:] - x[:, :1]).abs()], dim=1) if self.frame_diff else x
 
     def encode(self, frames: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -171,14 +184,15 @@ class FrameVAE(nn.Module):
     def config(self) -> dict:
         return dict(kind=self.kind, latent_dim=self.latent_dim, channels=list(self.channels), hidden=self.hidden, size=self.size,
                     decoder=self.decoder_kind, coord_conv=self.coord_conv, frame_diff=self.frame_diff,
-                    broadcast_channels=self.broadcast_channels)  # fmt: skip
+                    broadcast_channels=self.broadcast_channels, background=self.background)  # fmt: skip
 
     @classmethod
     def from_config(cls, config: dict) -> FrameVAE:
         """The keys after ``hidden`` are optional: files saved before they existed are the 32x32 deconvolution VAE."""
         return cls(config["latent_dim"], channels=tuple(config["channels"]), hidden=config["hidden"], size=config.get("size", FRAME_SIZE),
                    decoder=config.get("decoder", "deconv"), coord_conv=config.get("coord_conv", False),
-                   frame_diff=config.get("frame_diff", False), broadcast_channels=config.get("broadcast_channels", 32))  # fmt: skip
+                   frame_diff=config.get("frame_diff", False), broadcast_channels=config.get("broadcast_channels", 32),
+                   background=config.get("background", False))  # fmt: skip
 
 
 def draw_digit(states, prev_action, n_actions: int):
@@ -258,7 +272,7 @@ def reconstruction_mse(
     """
     total = 0.0
     for x in _drawn_batches(frames, batch_size, prev_action, n_actions, model.state_shape):
-        target = x.numpy().astype(np.float32) / 255.0  # [b, 2, S, S]
+        target = model.targets(x)[:, :N_FRAMES].numpy()  # [b, 2, S, S], as the decoder draws them
         recon = decode(model, encode(model, x.numpy(), batch_size))[:, :N_FRAMES]  # the frames, not the difference channel
         total += float(((recon - target) ** 2).sum(dtype=np.float64))
     return total / (len(frames) * math.prod(model.state_shape))

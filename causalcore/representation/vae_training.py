@@ -33,6 +33,7 @@ class VAEConfig:
     (x, y input channels), ``frame_diff`` (a |difference| channel, input and target).
     ``beta_warmup``: the KL weight rises linearly from 0 to ``beta`` over these first steps (an
     auto-encoder first, so that small objects are found before the KL term can prune them).
+    ``background``: pixels as their distance from the frames' most common grey (the background at 0).
     """
 
     latent_dim: int = 30
@@ -50,6 +51,7 @@ class VAEConfig:
     frame_diff: bool = False
     broadcast_channels: int = 32
     beta_warmup: int = 0
+    background: bool = False
 
     def __post_init__(self) -> None:
         for name in ("latent_dim", "steps", "batch_size", "hidden", "broadcast_channels"):
@@ -72,7 +74,8 @@ class VAEConfig:
     def model(self) -> FrameVAE:
         """The untrained network this config describes (PyTorch's default initialization)."""
         return FrameVAE(self.latent_dim, channels=self.channels, hidden=self.hidden, size=self.size, decoder=self.decoder,
-                        coord_conv=self.coord_conv, frame_diff=self.frame_diff, broadcast_channels=self.broadcast_channels)  # fmt: skip
+                        coord_conv=self.coord_conv, frame_diff=self.frame_diff, broadcast_channels=self.broadcast_channels,
+                        background=self.background)  # fmt: skip
 
     def to_dict(self) -> dict:
         """Plain values; the options after ``hidden`` only where they differ from their default, so a
@@ -88,7 +91,7 @@ class VAEConfig:
                              "the demonstrations store no other view (bench/repr_levers.py screens the others)")  # fmt: skip
 
 
-OPTIONS = dict(size=32, downsample="area", decoder="deconv", coord_conv=False, frame_diff=False, broadcast_channels=32, beta_warmup=0)
+OPTIONS = dict(size=32, downsample="area", decoder="deconv", coord_conv=False, frame_diff=False, broadcast_channels=32, beta_warmup=0, background=False)
 
 
 def elbo_terms(model: FrameVAE, frames: torch.Tensor, generator: torch.Generator | None) -> tuple[torch.Tensor, torch.Tensor]:
@@ -143,6 +146,8 @@ def train_vae(
     with torch.random.fork_rng(devices=[]):  # the layers' default init would advance the global RNG
         model = config.model()
     seeded_init_(model, generator)
+    if config.background:
+        model.set_background(frames[: min(len(frames), 1000)])
     optimizer = torch.optim.Adam(model.parameters(), lr=config.lr)
     n = len(source)
     batch = min(config.batch_size, n)

@@ -194,6 +194,7 @@ def test_the_default_network_is_the_32x32_deconvolution_vae_and_old_files_load()
         dict(decoder="broadcast", broadcast_channels=8),
         dict(decoder="hybrid", broadcast_channels=8),
         dict(coord_conv=True, frame_diff=True),
+        dict(background=True, beta_warmup=2),
         dict(size=64, decoder="broadcast", broadcast_channels=8, coord_conv=True, frame_diff=True),
     ],
 )
@@ -267,3 +268,14 @@ def test_beta_warms_up_linearly_from_zero():
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()
+
+
+def test_background_subtraction_puts_the_commonest_grey_at_zero_and_is_saved():
+    states = np.full((4, 2, 32, 32), 87, np.uint8)
+    states[:, 1, 3, 3], states[:, 0, 0, 0] = 236, 20
+    model = train_vae(states, VAEConfig(steps=1, background=True, **TINY)).model
+    assert float(model.background_level) == 87.0
+    target = model.targets(torch.from_numpy(states[:1]))[0]
+    assert target[1, 3, 3].item() == pytest.approx(149 / 255) and target[0, 0, 0].item() == pytest.approx(67 / 255)
+    assert target[1, 10, 10].item() == 0.0
+    assert "background_level" in model.state_dict() and "background_level" not in VAEConfig(**TINY).model().state_dict()
