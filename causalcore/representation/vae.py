@@ -17,6 +17,11 @@ Bernoulli a missed white pixel on black costs many nats. The frames are
 close to two-valued (dark background, bright sprites), where the Bernoulli
 is also the better model.
 
+Options (``VAEConfig``; the default is the network described here): 64x64
+frames, a spatial-broadcast or hybrid decoder, CoordConv, a frame-difference
+channel, background subtraction. They are screened side by side on Pong in
+``bench/repr_levers.py`` (docs/representation.md).
+
 The network is DCGAN-shaped: three 4x4 stride-2 convolutions (32 -> 16 -> 8
 -> 4), a hidden layer, and the mirror image with transposed convolutions.
 Training draws minibatches from the uint8 array itself (each batch is

@@ -85,10 +85,14 @@ class VAEConfig:
         return {k: v for k, v in d.items() if not (k in OPTIONS and v == OPTIONS[k])}
 
     def check_imitator_frames(self) -> None:
-        """The study's VAE encodes the demonstrations' and the rollouts' frames: the imitator's 32x32 area frames."""
+        """The study's VAE encodes the demonstrations' and the rollouts' frames (the imitator's 32x32 area
+        frames) and its figures draw what it reconstructs as two frames: the options that change either stay in the bench."""
         if (self.size, self.downsample) != (32, "area"):
             raise ValueError(f"the intervention study's VAE sees the imitator's 32x32 area frames, not {self.size}x{self.size} {self.downsample}: "
                              "the demonstrations store no other view (bench/repr_levers.py screens the others)")  # fmt: skip
+        if self.frame_diff or self.background:
+            raise ValueError("the intervention study's VAE reconstructs the two frames as they are: frame_diff and background "
+                             "are screened with bench/repr_levers.py only (its figures show two plain frames)")  # fmt: skip
 
 
 OPTIONS = dict(size=32, downsample="area", decoder="deconv", coord_conv=False, frame_diff=False, broadcast_channels=32, beta_warmup=0, background=False)

@@ -239,10 +239,13 @@ def test_a_default_config_names_the_same_vae_as_before_the_options_existed():
 
 
 def test_the_study_refuses_a_view_its_demonstrations_do_not_store():
-    VAEConfig(decoder="broadcast", frame_diff=True).check_imitator_frames()  # network options work on the stored frames
+    VAEConfig(decoder="hybrid", coord_conv=True, beta_warmup=10).check_imitator_frames()  # network options work on the stored frames
     for view in (dict(downsample="max"), dict(size=64)):
         with pytest.raises(ValueError, match="sees the imitator's 32x32 area frames"):
             VAEConfig(**view).check_imitator_frames()
+    for target in (dict(frame_diff=True), dict(background=True)):
+        with pytest.raises(ValueError, match="reconstructs the two frames as they are"):
+            VAEConfig(**target).check_imitator_frames()
 
 
 def test_beta_warms_up_linearly_from_zero():
