@@ -28,8 +28,8 @@ class VAEConfig:
 
     The frames it sees: ``size`` 32 or 64 pixels, resized from the expert's 84x84 by
     ``downsample`` "area" (the imitator's own 32x32 frames) or "max" (max-pooling,
-    ``causalcore.representation.frame_views``). The network: ``decoder`` "deconv" or
-    "broadcast" (spatial broadcast, ``broadcast_channels`` wide), ``coord_conv``
+    ``causalcore.representation.frame_views``). The network: ``decoder`` "deconv", "broadcast"
+    (spatial broadcast, ``broadcast_channels`` wide) or "hybrid" (both, logits added), ``coord_conv``
     (x, y input channels), ``frame_diff`` (a |difference| channel, input and target).
     ``beta_warmup``: the KL weight rises linearly from 0 to ``beta`` over these first steps (an
     auto-encoder first, so that small objects are found before the KL term can prune them).
