@@ -197,6 +197,7 @@ class StudyRun:
         """Atari: the VAE over the game's confounded frames, its report, and its probes against the RAM (futures)."""
         n_frames = self.defaults["vae"]["n_frames"]
         vae_cfg = VAEConfig(**{**self.defaults["vae"]["config"], **(vae or {}), "latent_dim": latent_dim})
+        vae_cfg.check_imitator_frames()
         self.vae_tag = short_hash(vae_cfg, n_frames, self.start, self.sha)
         frames = self.demos("vae", n_frames, VAE_SEED, demonstrator=False)
         self.vae_record = self.vae_task.submit(self.env, "confounded", frames, n_frames, config=vae_cfg,

@@ -132,6 +132,10 @@ def test_traversal_sweeps_one_dimension_per_row(squares, trained):
         (dict(lr=0.0), "lr must be positive"),
         (dict(beta=-1.0), "beta must be non-negative"),
         (dict(channels=(8, 8)), "channels must be 3 positive numbers"),
+        (dict(size=48), "32 or 64 pixels"),
+        (dict(downsample="nearest"), "downsample must be one of"),
+        (dict(decoder="mlp"), "decoder must be one of"),
+        (dict(broadcast_channels=0), "broadcast_channels must be positive"),
     ],
 )
 def test_bad_configs_and_inputs_get_one_line_errors(kwargs, match):
@@ -166,3 +170,115 @@ def test_figures_show_reconstructions_and_traversals(tmp_path, squares, trained)
         reconstruction_figure(squares[:4], decoded[:3])
     with pytest.raises(ValueError, match="one offset per step"):
         traversal_figure(grid, offsets[:2])
+
+
+# --- the options: resolution, decoder, CoordConv, the frame-difference channel -----------------------
+
+
+def test_the_default_network_is_the_32x32_deconvolution_vae_and_old_files_load():
+    """Files saved before the options existed hold no key for them: they are the default network."""
+    from causalcore.representation.vae import FrameVAE
+
+    model = VAEConfig().model()
+    shapes = [tuple(p.shape) for p in model.parameters()]
+    assert shapes[0] == (32, 2, 4, 4) and shapes[-2] == (32, 2, 4, 4)  # 2 frames in, 2 frames out (transposed: [in, out, k, k])
+    assert sum(p.numel() for p in model.parameters()) == 747_838
+    old = dict(kind="frame-vae", latent_dim=30, channels=[32, 64, 64], hidden=256)
+    assert FrameVAE.from_config(old).config() == model.config()
+
+
+@pytest.mark.parametrize(
+    "options",
+    [
+        dict(size=64),
+        dict(decoder="broadcast", broadcast_channels=8),
+        dict(decoder="hybrid", broadcast_channels=8),
+        dict(coord_conv=True, frame_diff=True),
+        dict(background=True, beta_warmup=2),
+        dict(size=64, decoder="broadcast", broadcast_channels=8, coord_conv=True, frame_diff=True),
+    ],
+)
+def test_every_option_trains_encodes_decodes_and_round_trips(tmp_path, options):
+    config = VAEConfig(steps=2, **TINY, **options)
+    size, out = config.size, 3 if config.frame_diff else 2
+    states = np.random.default_rng(0).integers(0, 256, (8, 2, size, size)).astype(np.uint8)
+    result = train_vae(states, config, prev_action=np.arange(8) % 6, n_actions=6)
+    z = encode(result.model, states)
+    assert z.shape == (8, 8) and decode(result.model, z).shape == (8, out, size, size)
+    loaded = load_vae(save_vae(result.model, tmp_path / "vae.pt"))
+    np.testing.assert_array_equal(encode(loaded, states), z)
+    with pytest.raises(ValueError, match=rf"uint8 states \[n, 2, {size}, {size}\]"):
+        encode(result.model, np.zeros((1, 2, 96 - size, 96 - size), np.uint8))
+
+
+def test_the_difference_channel_is_the_absolute_change_between_the_frames():
+    model = VAEConfig(frame_diff=True, **TINY).model()
+    states = torch.tensor([[[[10, 200]], [[60, 0]]]], dtype=torch.uint8).expand(1, 2, 1, 2)  # [1, 2, 1, 2]
+    targets = model.targets(states)
+    np.testing.assert_allclose(targets[0, 2].numpy(), [[50 / 255, 200 / 255]], rtol=1e-6)
+    np.testing.assert_allclose(targets[0, :2].numpy(), states[0].numpy() / 255, rtol=1e-6)
+
+
+def test_the_digit_on_a_64x64_state_is_the_32x32_digit_twice_as_large():
+    from causalcore.envs.digits import patch_shape
+    from causalcore.representation.vae import draw_digit
+
+    blank32, blank64 = np.full((1, 2, 32, 32), 87, np.uint8), np.full((1, 2, 64, 64), 87, np.uint8)
+    small, big = draw_digit(blank32, np.array([4]), 6), draw_digit(blank64, np.array([4]), 6)
+    np.testing.assert_array_equal(big, np.kron(small, np.ones((1, 1, 2, 2), np.uint8)))
+    rows, cols = patch_shape(6)
+    assert (big[..., 2 * rows :, :] == 87).all() and (big[..., :, 2 * cols :] == 87).all()
+
+
+def test_a_default_config_names_the_same_vae_as_before_the_options_existed():
+    """The study hashes the config into its VAE's file name: a default config must not move it."""
+    before = dict(latent_dim=30, beta=1.0, steps=5000, batch_size=128, lr=1e-3, seed=0, channels=[32, 64, 64], hidden=256)
+    assert VAEConfig().to_dict() == before and VAEConfig(**before) == VAEConfig()
+    chosen = VAEConfig(downsample="max", decoder="broadcast").to_dict()
+    assert chosen == {**before, "downsample": "max", "decoder": "broadcast"} and VAEConfig(**chosen).decoder == "broadcast"
+
+
+def test_the_study_refuses_a_view_its_demonstrations_do_not_store():
+    VAEConfig(decoder="hybrid", coord_conv=True, beta_warmup=10).check_imitator_frames()  # network options work on the stored frames
+    for view in (dict(downsample="max"), dict(size=64)):
+        with pytest.raises(ValueError, match="sees the imitator's 32x32 area frames"):
+            VAEConfig(**view).check_imitator_frames()
+    for target in (dict(frame_diff=True), dict(background=True)):
+        with pytest.raises(ValueError, match="reconstructs the two frames as they are"):
+            VAEConfig(**target).check_imitator_frames()
+
+
+def test_beta_warms_up_linearly_from_zero():
+    """With beta_warmup w the loss at step t weighs the KL by beta * (t + 1) / w: recomputed here from the same draws."""
+    from causalcore.representation.vae_training import elbo_terms
+
+    states = moving_squares(32, seed=1)
+    config = VAEConfig(steps=3, beta=0.5, beta_warmup=4, **{**TINY, "batch_size": 32})
+    warm = train_vae(states, config)
+    # replay: the same generator draws (batch indices, init, noise) in the same order, the loss recomputed by hand
+    generator = torch.Generator().manual_seed(config.seed)
+    with torch.random.fork_rng(devices=[]):
+        model = config.model()
+    from causalcore.imitation.init import seeded_init_
+
+    seeded_init_(model, generator)
+    optimizer = torch.optim.Adam(model.parameters(), lr=config.lr)
+    for step in range(3):
+        idx = torch.randint(0, 32, (32,), generator=generator)
+        recon, kl = elbo_terms(model, torch.from_numpy(states)[idx], generator)
+        loss = (recon + 0.5 * (step + 1) / 4 * kl).mean()
+        assert loss.item() == pytest.approx(warm.losses[step], rel=1e-5)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+
+
+def test_background_subtraction_puts_the_commonest_grey_at_zero_and_is_saved():
+    states = np.full((4, 2, 32, 32), 87, np.uint8)
+    states[:, 1, 3, 3], states[:, 0, 0, 0] = 236, 20
+    model = train_vae(states, VAEConfig(steps=1, background=True, **TINY)).model
+    assert float(model.background_level) == 87.0
+    target = model.targets(torch.from_numpy(states[:1]))[0]
+    assert target[1, 3, 3].item() == pytest.approx(149 / 255) and target[0, 0, 0].item() == pytest.approx(67 / 255)
+    assert target[1, 10, 10].item() == 0.0
+    assert "background_level" in model.state_dict() and "background_level" not in VAEConfig(**TINY).model().state_dict()
