@@ -2,7 +2,8 @@
 
 expert -> confounded demonstrations per seed -> graph-conditional policy
 (uniform graphs, eq. 4.1) -> each method's rows (policy execution, expert
-query, DAgger, dropout) -> interventions table, figures and artifacts, with
+query, DAgger, dropout) -> a fresh BC refitted on each seed's final graph
+(``refits``, vector states) -> interventions table, figures and artifacts, with
 the expert, original-BC and confounded-BC levels from the same demonstrations.
 
 Atari (thesis 4.4): a VAE per game and setting, trained once on its own expert
@@ -29,7 +30,7 @@ from prefect.futures import as_completed
 from causalcore.data import seeds
 from causalcore.data.collection import check_demonstrator
 from causalcore.data.paths import experts_dir as default_experts_dir
-from causalcore.data.tables import read_parquet
+from causalcore.data.tables import SCHEMAS, read_parquet
 from causalcore.envs.environments import get_spec, true_graph
 from causalcore.plots.figures import discovery_figure, intervention_figure, save_figure
 from causalcore.representation.probes import summary_text
@@ -44,13 +45,20 @@ from causalcore.studies.defaults import (
 )
 from causalcore.studies.interventions import PRIORS
 from causalcore.studies.methods import BY_NAME, DEFAULT_METHODS, LATENT_METHODS, METHODS, NO_BUDGET
+from causalcore.studies.refit import final_answers, refit_summary
 from flows.gail import submit_gail
 from flows.shared import artifact_key, demos_path, expert_sha, figure_markdown, recorded_tag
 from tasks.bc import clone_and_score_task
 from tasks.cache import short_hash, under
 from tasks.demos import generate_demos
 from tasks.experts import evaluate_expert, verify_expert
-from tasks.interventions import fit_discovery, intervention_rows, random_return, train_graph_policy
+from tasks.interventions import (
+    fit_discovery,
+    intervention_rows,
+    random_return,
+    refit_graph_policy,
+    train_graph_policy,
+)
 from tasks.probes import probe_vae
 from tasks.vae import encode_demos, fit_vae, vae_figures
 
@@ -105,8 +113,11 @@ def intervention_flow(
     # 3. Every method on every seed; each task writes its own rows.
     rows = run.method_rows(methods, prior, seeds, n_demos, seeded, gail_steps, gail)
 
-    # 4. Summary, goal check, figures and artifacts.
+    # 3b. Vector states: a fresh BC on each seed's final graph (one per distinct graph of a seed).
     df = pd.DataFrame(rows)
+    refits = run.refits(df, seeded, n_demos) if not run.image else pd.DataFrame(columns=SCHEMAS["refits"].names)
+
+    # 4. Summary, goal check, figures and artifacts.
     refs = pd.DataFrame([f.result() for f in seeded.references])
     levels = {
         "expert": expert_reward,
@@ -129,9 +140,10 @@ def intervention_flow(
         out=str(run.root), gail_steps=gail_steps, gail=gail, discovery=discovery, latent_dim=latent_dim if run.image else None, vae=vae,
         demonstrator=demonstrator,
     )
-    publish(env, curve, levels, reach, target, figures, command, representation, learned, prior)
+    refit = refit_summary(df, refits)
+    publish(env, curve, levels, reach, target, figures, command, representation, learned, prior, refit)
     return {"rows": len(df), "curve": curve, "levels": levels, "reach": reach, "target": target, "figures": [str(f) for f in figures],
-            "vae": representation, "discovery": learned}
+            "vae": representation, "discovery": learned, "refit": refit}
 
 
 def check_study(env: str, methods: list[str], prior: str) -> None:
@@ -165,7 +177,10 @@ class StudyRun:
         self.recorded = recorded_tag(demonstrator)
         self.image = get_spec(env).state == "image"
         (self.demos_task, self.expert_eval_task, self.clone_task, self.policy_task, self.rows_task, self.random_task,
-         self.discovery_task) = under(root, generate_demos, evaluate_expert, clone_and_score_task, train_graph_policy, intervention_rows, random_return, fit_discovery)
+         self.discovery_task, self.refit_task) = under(
+            root, generate_demos, evaluate_expert, clone_and_score_task, train_graph_policy, intervention_rows, random_return, fit_discovery,
+            refit_graph_policy,
+        )
         self.vae_task, self.vae_figures_task, self.encode_task, self.probe_task = under(root, fit_vae, vae_figures, encode_demos, probe_vae)
         self.sha = expert_sha(verify_expert(env, experts_path))
         self.bc = asdict(bc_config(env))
@@ -254,6 +269,19 @@ class StudyRun:
             update_progress_artifact(progress, 100.0 * done / len(futures))
         return rows
 
+    def refits(self, rows: pd.DataFrame, seeded: Seeded, n_demos: int) -> pd.DataFrame:
+        """The refits rows: plain BC (the study's BC config) on each distinct final graph of each seed."""
+        tag = short_hash(self.bc, self.n_eval_episodes, self.start, self.sha, *self.recorded)  # as the references: no budget, no graph net
+        answers = final_answers(rows)[["seed", "graph"]].drop_duplicates()
+        futures = [
+            self.refit_task.submit(
+                self.env, n_demos, int(a.seed), a.graph, seeded.pools[int(a.seed)], self.bc, self.n_eval_episodes, self.start,
+                str(self.root / "refits" / self.env / f"n{n_demos}-seed{int(a.seed)}-{a.graph}-{tag}.parquet"),
+            )
+            for a in answers.itertuples()
+        ]
+        return pd.DataFrame([f.result() for f in futures], columns=SCHEMAS["refits"].names)
+
     def figures(self, curve: pd.DataFrame, levels: dict, methods: list[str], prior: str) -> list[Path]:
         figures = []
         for axis, spent in (("n_episodes", "episodes"), ("n_queries", "queries")):
@@ -326,7 +354,20 @@ def reproduce_command(*, env, methods, seeds, budget, n_demos, prior, start, n_e
             f"--start {start} --eval-episodes {n_eval_episodes} --demonstrator {demonstrator}{extra} --out {out}")
 
 
-def publish(env, curve, levels, reach, target, figures, command, representation=None, learned=(), prior="uniform") -> None:
+def refit_text(curve_row, refit: pd.DataFrame | None, final_budget: dict) -> str:
+    """The refit's reward beside a method's final budget ("—" elsewhere, and for methods that answer with a policy)."""
+    if refit is None or final_budget.get((curve_row.method, curve_row.prior)) != curve_row.budget:
+        return "—"
+    match = refit[(refit.method == curve_row.method) & (refit.prior == curve_row.prior)]
+    if not len(match) or np.isnan(match.refit_mean.iloc[0]):
+        return "—"
+    return f"{match.refit_mean.iloc[0]:.1f} ± {match.refit_se.iloc[0]:.1f}"
+
+
+def publish(env, curve, levels, reach, target, figures, command, representation=None, learned=(), prior="uniform", refit=None) -> None:
+    final_budget = curve.groupby(["method", "prior"]).budget.max().to_dict()
+    # "reward" is the shared graph-conditional network acting with the answer (the curves, the goal check);
+    # "refit reward" is a fresh BC on each seed's final graph (causalcore.studies.refit).
     table = [
         {
             "method": r.method,
@@ -336,6 +377,7 @@ def publish(env, curve, levels, reach, target, figures, command, representation=
             "reward": f"{r.reward_mean:.1f} ± {r.reward_se:.1f}",
             "normalized": f"{r.normalized_mean:.2f} ± {r.normalized_se:.2f}",
             "true graph": true_graph_text(r.true_graph),
+            "refit reward": refit_text(r, refit, final_budget),
         }
         for r in curve.itertuples()
     ]
@@ -354,6 +396,11 @@ def publish(env, curve, levels, reach, target, figures, command, representation=
             "Figures: reconstructions and latent traversals below.\n\n"
             f"Probes against the emulator's RAM (held-out episodes): {summary_text(r['probes']['summary'][0])}.\n\n"
         )
+    if refit is not None and len(refit):
+        latents += ("Final answers, the shared network acting with each seed's graph against a fresh BC refitted on it "
+                    "(mean ± standard error over seeds):\n" + "\n".join(
+                        f"- {r.method}: shared {r.reward_mean:.1f} ± {r.reward_se:.1f}, refit {r.refit_mean:.1f} ± {r.refit_se:.1f}"
+                        for r in refit.itertuples()) + "\n\n")
     if learned:
         latents += "Variational causal discovery (eq. 4.2), mean ± standard error over seeds:\n" + "\n".join(f"- {x}" for x in learned) + "\n\n"
     create_markdown_artifact(

@@ -1,4 +1,5 @@
-"""Tasks of the intervention study: the graph-conditional policy (or q(G) with it), each method's rows, R_random."""
+"""Tasks of the intervention study: the graph-conditional policy (or q(G) with it), each method's rows,
+the refit on a chosen graph, R_random."""
 
 from __future__ import annotations
 
@@ -18,27 +19,53 @@ from causalcore.search.discovery import DiscoveryConfig, discovery_label
 from causalcore.search.discovery import fit_discovery as fit_variational_discovery
 from causalcore.search.discovery_serialize import load_discovery, save_discovery
 from causalcore.search.graph_mass import graph_mass
+from causalcore.search.graphs import from_bits, hamming
 from causalcore.studies import curves, methods
 from causalcore.studies import interventions as study
 from causalcore.studies.diagnosis import n_action_outputs
+from causalcore.studies.refit import refit_demos
 from tasks.cache import CACHED, cached
 
 
 @task(name="train-graph-policy", task_run_name="graph-policy-{env}-n{n_demos}-seed{seed}", **cached("model_path"))
 def train_graph_policy(env: str, n_demos: int, seed: int, train_path: str, bc: dict, model_path: str, latent: bool = False) -> dict:
-    """f([X * G, G]) on the confounded demonstrations, one uniform graph per sample (eq. 4.1).
+    """f([X * G, G]) on the confounded demonstrations, one graph drawn per sample (eq. 4.1).
 
+    ``bc["graphs"]`` says how ("uniform" unless given; "bernoulli": each variable kept with ``keep_prob``).
     ``latent``: the demonstrations are VAE latents of the confounded frames (``tasks.vae.encode_demos``),
     the digit already inside them: the policy sees the latents alone.
     """
     demos = load_demos(train_path, max_rows=n_demos)
     result = train_bc(
         latent_states(demos) if latent else demos.states("confounded"), demos.action, discrete=demos.discrete, n_actions=n_action_outputs(demos, env),
-        config=BCConfig(**{**bc, "graphs": "uniform"}), seed=seed,
+        config=BCConfig(**{"graphs": "uniform", **bc}), seed=seed,
     )
     Path(model_path).parent.mkdir(parents=True, exist_ok=True)
     save_policy(result.model, model_path)
     return {"model_path": model_path, "train_loss": result.train_loss}
+
+
+@task(name="refit-graph-policy", task_run_name="refit-{env}-n{n_demos}-seed{seed}-{graph}", **cached("row_path"))
+def refit_graph_policy(
+    env: str, n_demos: int, seed: int, graph: str, train_path: str, bc: dict, n_eval_episodes: int, start: str, row_path: str,
+) -> dict:
+    """A fresh BC on the confounded demonstrations with ``graph`` (bit string) fixed, scored on the study's
+    evaluation episodes; writes the ``refits`` row at ``row_path`` and the refit beside it (``.pt``).
+
+    Keyed by the graph: the methods of a seed that answer with the same graph share one refit.
+    """
+    demos = load_demos(train_path, max_rows=n_demos)
+    mask = from_bits(graph)
+    result = refit_demos(demos, mask, n_actions=n_action_outputs(demos, env), bc=BCConfig(**bc), seed=seed)
+    ctx = study.StudyContext(env=env, seed=seed, n_demos=n_demos, start=start, n_eval_episodes=n_eval_episodes)
+    reward = ctx.evaluate_graphs(result.model, [mask])[graph]
+    row = dict(env=env, seed=seed, n_demos=n_demos, graph=graph, graph_hamming=hamming(mask, true_graph(env, "confounded")),
+               reward=reward, train_loss=result.train_loss)
+    path = Path(row_path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    save_policy(result.model, path.with_suffix(".pt"))
+    write_rows("refits", [row], path)
+    return row
 
 
 @task(name="fit-discovery", task_run_name="discovery-{env}-n{n_demos}-seed{seed}", **cached("model_path", "discovery_path", "row_path"))

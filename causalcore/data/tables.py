@@ -55,6 +55,19 @@ SCHEMAS: dict[str, pa.Schema] = {
             ("graph_hamming", pa.int64()),
         ]
     ),
+    # A fresh BC fitted on one seed's chosen graph after a search (causalcore.studies.refit): reward
+    # of the refit, evaluated on the same episodes as the shared network's answer; keyed by the graph.
+    "refits": pa.schema(
+        [
+            ("env", pa.string()),
+            ("seed", pa.int64()),
+            ("n_demos", pa.int64()),
+            ("graph", pa.string()),
+            ("graph_hamming", pa.int64()),
+            ("reward", pa.float64()),
+            ("train_loss", pa.float64()),
+        ]
+    ),
     # One row per method of chapter 5 on one environment (causalcore.studies.comparison); nulls are missing runs.
     "comparison": pa.schema(
         [
@@ -74,6 +87,8 @@ SCHEMAS: dict[str, pa.Schema] = {
             ("graph", pa.string()),
             ("graph_hamming", pa.int64()),
             ("true_graph", pa.float64()),
+            ("refit_reward_mean", pa.float64()),  # graph answers: a fresh BC on each seed's final graph
+            ("refit_reward_se", pa.float64()),
         ]
     ),
     # One row per fit of variational causal discovery (causalcore.search.graph_mass.graph_mass): how q(G)

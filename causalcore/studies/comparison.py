@@ -11,7 +11,9 @@ common final graph over seeds. A method with no rows is a row with status
 Sources, all read from Parquet by the caller: ``interventions/`` for the
 intervention methods and the baselines; ``references/`` (BC on the very
 demonstrations of the intervention study) and, failing that, ``diagnosis/``
-for BC and the expert's reward.
+for BC and the expert's reward; ``refits/`` for the refit's reward beside a
+graph answer (a fresh BC on each seed's final graph, ``causalcore.studies.refit``).
+The ``reward`` columns are the shared graph-conditional network's.
 """
 
 from __future__ import annotations
@@ -90,13 +92,15 @@ def comparison_table(
     *,
     n_demos: int | None = None,
     start: str | None = None,
+    refits: pd.DataFrame | None = None,
 ) -> pd.DataFrame:
     """The comparison of every method of ``METHODS`` on ``env``, one row each, in that order.
 
     ``interventions`` has the interventions schema (an ``n_steps`` column is
     used where present); ``references`` and ``diagnosis`` the diagnosis schema.
     ``n_demos`` defaults to the study's (``study_n_demos``); BC rows and the
-    intervention rows are taken at it. ``start`` filters the BC tables.
+    intervention rows are taken at it. ``start`` filters the BC tables. ``refits`` (the refits
+    schema) gives a graph answer its ``refit_reward_*``: missing unless every final seed has its refit.
     """
     interventions = interventions[interventions.env == env]
     references, diagnosis = (t[t.env == env] for t in (references, diagnosis))
@@ -116,7 +120,7 @@ def comparison_table(
         elif m.source == "bc":
             rows.append(_bc_row(env, m, bc, bc_source, n_demos))
         else:
-            rows.append(_intervention_row(env, m, interventions, n_demos))
+            rows.append(_intervention_row(env, m, interventions, n_demos, refits))
     return pd.DataFrame(rows, columns=list(COLUMNS))
 
 
@@ -144,7 +148,7 @@ def _bc_row(env: str, m: ComparisonRow, bc: pd.DataFrame, source: str, n_demos: 
     return row
 
 
-def _intervention_row(env: str, m: ComparisonRow, interventions: pd.DataFrame, n_demos: int | None) -> dict:
+def _intervention_row(env: str, m: ComparisonRow, interventions: pd.DataFrame, n_demos: int | None, refits: pd.DataFrame | None) -> dict:
     rows = _select_prior(interventions[interventions.method == m.method], m.prior)
     if not len(rows):
         return _missing(env, m, n_demos)
@@ -171,7 +175,19 @@ def _intervention_row(env: str, m: ComparisonRow, interventions: pd.DataFrame, n
                 graph_hamming=int(hamming) if known else None,
                 true_graph=float((final.groupby("seed").graph_hamming.min() == 0).mean()) if known else None,
             )
+        if refits is not None and len(refits):
+            row.update(_refit_reward(final, refits))
     return row
+
+
+def _refit_reward(final: pd.DataFrame, refits: pd.DataFrame) -> dict:
+    """The refit's reward over the final rows' seeds, each seed's own graph; missing if a refit is."""
+    keyed = refits[["seed", "n_demos", "graph", "reward"]].drop_duplicates(["seed", "n_demos", "graph"], keep="last")
+    joined = final[["seed", "n_demos", "graph"]].merge(keyed, on=["seed", "n_demos", "graph"], how="left")
+    if joined.reward.isna().any():
+        return {}
+    mean, se = _over_seeds(joined, "reward")
+    return dict(refit_reward_mean=mean, refit_reward_se=_nan_to_none(se))
 
 
 def stored_comparison(env: str, root, n_demos: int | None = None) -> pd.DataFrame:
@@ -186,7 +202,8 @@ def stored_comparison(env: str, root, n_demos: int | None = None) -> pd.DataFram
                                latest=("env", "method", "prior", "n_demos", "seed"))
     references = read_table("diagnosis", root / "references", env=env, latest=("env", "setting", "start", "n_demos", "seed"))
     diagnosis = read_table("diagnosis", root / "diagnosis", env=env, latest=("env", "setting", "start", "n_demos", "seed"))
-    return comparison_table(env, interventions, references, diagnosis, n_demos=n_demos)
+    refits = read_table("refits", root / "refits", env=env, latest=("env", "n_demos", "seed", "graph"))
+    return comparison_table(env, interventions, references, diagnosis, n_demos=n_demos, refits=refits)
 
 
 # --- presentation -------------------------------------------------------------------------
@@ -211,19 +228,24 @@ def format_reward(mean, se) -> str:
 
 
 def markdown_table(table: pd.DataFrame) -> str:
-    """The comparison as a markdown table; missing runs read ``missing``, not-applicable cells ``—``."""
-    header = "| method | seeds | reward (mean ± s.e.) | final budget | env episodes | env steps | expert queries | graph | true graph |"
-    lines = [header, "|---|---:|---:|---:|---:|---:|---:|---|---:|"]
+    """The comparison as a markdown table; missing runs read ``missing``, not-applicable cells ``—``.
+
+    "reward" is the shared graph-conditional network's; "refit reward" a fresh BC on each seed's final graph.
+    """
+    header = ("| method | seeds | reward (mean ± s.e.) | refit reward | final budget | env episodes | env steps | expert queries "
+              "| graph | true graph |")
+    lines = [header, "|---|---:|---:|---:|---:|---:|---:|---:|---|---:|"]
     for r in table.itertuples():
         if r.status == MISSING:
-            lines.append(f"| {r.method} | 0 | missing | — | — | — | — | — | — |")
+            lines.append(f"| {r.method} | 0 | missing | — | — | — | — | — | — | — |")
             continue
+        refit = "—" if pd.isna(r.refit_reward_mean) else format_reward(r.refit_reward_mean, r.refit_reward_se)
         budget = "—" if pd.isna(r.budget) else f"{_count(r.budget)} {r.budget_unit}"
         graph = "—" if pd.isna(r.graph) or r.graph is None else f"`{r.graph}` ({_hamming_text(r.graph_hamming)})"
         true = "—" if pd.isna(r.true_graph) else f"{r.true_graph:.0%}"
         seeds = "—" if pd.isna(r.n_seeds) else f"{int(r.n_seeds)}"
         lines.append(
-            f"| {r.method} | {seeds} | {format_reward(r.reward_mean, r.reward_se)} | {budget} | {_count(r.n_episodes)} | "
+            f"| {r.method} | {seeds} | {format_reward(r.reward_mean, r.reward_se)} | {refit} | {budget} | {_count(r.n_episodes)} | "
             f"{_count(r.n_steps)} | {_count(r.n_queries)} | {graph} | {true} |"
         )
     return "\n".join(lines)

@@ -74,3 +74,64 @@ def test_graph_losses_match_one_graph_at_a_time():
     np.testing.assert_allclose(batched, single, rtol=1e-5)
     # The graph with the cause predicts; the one without it cannot beat chance by much.
     assert batched[1] < 0.3 < batched[2]
+
+
+def test_a_fixed_all_ones_graph_is_plain_bc_draw_for_draw():
+    rng = np.random.default_rng(4)
+    x = rng.normal(size=(200, 3)).astype(np.float32)
+    y = np.stack([x[:, 0], x[:, 1] - x[:, 2]], axis=1).astype(np.float32)
+    config = BCConfig(steps=100, hidden=16)
+    plain = train_bc(x, y, discrete=False, n_actions=2, config=config, seed=5)
+    fixed = train_bc(x, y, discrete=False, n_actions=2, config=config, seed=5, graph=np.ones(3, dtype=np.int8))
+    for p, q in zip(plain.model.parameters(), fixed.model.parameters(), strict=True):
+        assert torch.equal(p, q)
+    assert plain.train_loss == fixed.train_loss
+
+
+def test_a_fixed_graph_fits_its_inputs_alone_and_reports_that_graphs_loss():
+    # y = x0 + x2 exactly: with x2 masked, the best constant-in-x2 predictor leaves var(x2) = 1 of error;
+    # with x1 masked (a variable y does not use) the fit is as good as with everything.
+    rng = np.random.default_rng(6)
+    x = rng.normal(size=(1000, 3)).astype(np.float32)
+    y = (x[:, 0] + x[:, 2])[:, None].astype(np.float32)
+    config = BCConfig(steps=1500, hidden=32, n_layers=3, learning_rate=3e-3)
+    without_x2 = train_bc(x, y, discrete=False, n_actions=1, config=config, seed=0, graph=np.array([1, 1, 0]))
+    without_x1 = train_bc(x, y, discrete=False, n_actions=1, config=config, seed=0, graph=np.array([1, 0, 1]))
+    assert without_x2.train_loss == dataset_loss(without_x2.model, x, y, graph=np.array([1, 1, 0]))
+    assert 0.8 < without_x2.train_loss < 1.2
+    assert without_x1.train_loss < 0.05
+
+
+def test_bernoulli_graphs_and_a_fixed_graph_are_checked():
+    import pytest
+
+    x = np.zeros((10, 2), dtype=np.float32)
+    y = np.zeros(10, dtype=np.int64)
+    with pytest.raises(ValueError, match="keep_prob"):
+        BCConfig(graphs="bernoulli", keep_prob=0.0)
+    with pytest.raises(ValueError, match="fixed graph"):
+        train_bc(x, y, discrete=True, n_actions=2, config=BCConfig(graphs="uniform", steps=1), seed=0, graph=np.ones(2))
+    with pytest.raises(ValueError, match="2 bits"):
+        train_bc(x, y, discrete=True, n_actions=2, config=BCConfig(steps=1), seed=0, graph=np.ones(3))
+
+
+def test_bernoulli_graphs_keep_each_variable_with_keep_prob(monkeypatch):
+    # The graphs the loop trains on, recorded at the model's input: the kept share is keep_prob.
+    from causalcore.imitation import graph_conditional
+
+    seen = []
+    forward = graph_conditional.GraphConditionalMLP.forward
+
+    def recording(self, x, graph):
+        if self.training:
+            seen.append(graph.detach().clone())
+        return forward(self, x, graph)
+
+    monkeypatch.setattr(graph_conditional.GraphConditionalMLP, "forward", recording)
+    rng = np.random.default_rng(7)
+    x = rng.normal(size=(100, 4)).astype(np.float32)
+    y = (x[:, 0] > 0).astype(np.int64)
+    train_bc(x, y, discrete=True, n_actions=2, config=BCConfig(steps=200, batch_size=50, graphs="bernoulli", keep_prob=0.8), seed=0)
+    kept = torch.cat(seen).float()  # [200 * 50, 4]
+    assert kept.shape == (200 * 50, 4)
+    assert abs(float(kept.mean()) - 0.8) < 0.01  # 40,000 draws: the standard error is 0.002

@@ -95,13 +95,34 @@ def test_markdown_and_rows_round_trip_nulls():
     empty = pd.DataFrame(columns=SCHEMAS["diagnosis"].names)
     table = comparison_table("mountaincar", _interventions(), _bc(), empty)
     text = markdown_table(table)
-    assert "| policy execution (unif) | 3 | -130.0 ± 11.5 | 5 episodes | 5 | — | 0 | `110` (hamming 0) | 67% |" in text
+    assert "| policy execution (unif) | 3 | -130.0 ± 11.5 | — | 5 episodes | 5 | — | 0 | `110` (hamming 0) | 67% |" in text
     assert "| expert query (unif) | 0 | missing |" in text
     rows = comparison_rows(table)
     assert rows[-1]["reward_mean"] is None and rows[-1]["status"] == "missing"
     import pyarrow as pa
 
     pa.Table.from_pylist(rows, schema=SCHEMAS["comparison"])  # the schema accepts them as they are
+
+
+def _refits(graphs_rewards):
+    return pd.DataFrame([dict(env="mountaincar", seed=s, n_demos=100, graph=g, graph_hamming=0, reward=r, train_loss=0.1)
+                         for s, g, r in graphs_rewards])
+
+
+def test_a_graph_answer_shows_the_refit_of_each_seeds_own_final_graph():
+    # Policy execution ends on 110, 111, 110 (seeds 0-2); the refits of those graphs, and a decoy
+    # refit of seed 1's other graph, which must not be used.
+    refits = _refits([(0, "110", -105.0), (1, "111", -160.0), (1, "110", -999.0), (2, "110", -115.0)])
+    empty = pd.DataFrame(columns=SCHEMAS["diagnosis"].names)
+    t = comparison_table("mountaincar", _interventions(), _bc(), empty, refits=refits).set_index("method")
+    pe = t.loc["policy execution (unif)"]
+    assert math.isclose(pe.refit_reward_mean, (-105 - 160 - 115) / 3)
+    assert math.isclose(pe.refit_reward_se, np.std([-105, -160, -115], ddof=1) / np.sqrt(3))
+    assert math.isclose(pe.reward_mean, -130.0)  # the shared network's reward stays the reward
+    assert t.loc["true graph (target)", "refit_reward_mean"] == -105.0  # seed 0's 110
+    assert pd.isna(t.loc["dropout", "refit_reward_mean"])  # seed 0's 111 was not refitted: missing, not a number
+    assert pd.isna(t.loc["DAgger", "refit_reward_mean"])  # a policy answer has no graph to refit
+    assert "| policy execution (unif) | 3 | -130.0 ± 11.5 | -126.7 ± 16.9 | 5 episodes |" in markdown_table(t.reset_index())
 
 
 def test_latent_graphs_have_no_hamming_distance():

@@ -1,0 +1,77 @@
+"""A fresh behavioural cloning on the graph a search chose (after the search; issue 16, item 1).
+
+The graph-conditional network of eq. 4.1 serves every graph at once so that a
+search can try graphs cheaply, but one network for 2^N graphs is a weaker
+imitator of any one of them than BC on that graph's inputs (on Hopper, acting
+with the true graph it scored below BC on the original state). Once a search
+has answered, the answer's own policy is refitted: the one BC loop
+(``causalcore.imitation.bc.train_bc``) on the confounded demonstrations with
+that graph fixed for every sample. With the true graph the refit *is* BC on
+the causes alone; with the all-ones graph it is BC confounded, draw for draw.
+
+The study keeps both numbers: ``interventions`` rows hold the shared
+network's reward (the curves over the budget), ``refits`` rows the refit's
+reward for each seed's final graph, evaluated on the same episodes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pandas as pd
+
+from causalcore.data.demonstrations import Demonstrations
+from causalcore.imitation.bc import BCConfig, BCResult, train_bc
+from causalcore.studies.methods import BY_NAME
+from causalcore.studies.statistics import standard_error
+
+
+def refit_on_graph(
+    states: np.ndarray, actions: np.ndarray, graph: np.ndarray, *, discrete: bool, n_actions: int, bc: BCConfig, seed: int
+) -> BCResult:
+    """Plain BC (``bc``, graphs all-ones) on the inputs ``graph`` [N] keeps; states [n, N] are the confounded ones."""
+    return train_bc(states, actions, discrete=discrete, n_actions=n_actions, config=replace(bc, graphs="all-ones"), seed=seed, graph=graph)
+
+
+def refit_demos(demos: Demonstrations, graph: np.ndarray, *, n_actions: int, bc: BCConfig, seed: int) -> BCResult:
+    """:func:`refit_on_graph` on a seed's confounded demonstrations."""
+    return refit_on_graph(demos.states("confounded"), demos.action, graph, discrete=demos.discrete, n_actions=n_actions, bc=bc, seed=seed)
+
+
+def final_answers(rows: pd.DataFrame) -> pd.DataFrame:
+    """Each (method, prior, seed)'s graph at its largest budget, for the methods that answer with a graph.
+
+    Columns method, prior, seed, n_demos, graph; the graph as a bit string.
+    """
+    graph_methods = [name for name, m in BY_NAME.items() if m.answers_graph]
+    part = rows[rows.method.isin(graph_methods) & (rows.graph != "")].copy()
+    if not len(part):
+        return pd.DataFrame(columns=["method", "prior", "seed", "n_demos", "graph"])
+    part["budget"] = part[["n_episodes", "n_queries"]].max(axis=1)
+    last = part.sort_values("budget").groupby(["method", "prior", "seed", "n_demos"], as_index=False).tail(1)
+    return last[["method", "prior", "seed", "n_demos", "graph"]].reset_index(drop=True)
+
+
+def refit_summary(rows: pd.DataFrame, refits: pd.DataFrame) -> pd.DataFrame:
+    """Per (method, prior): the refit's reward over seeds at the final answer, beside the shared network's.
+
+    ``rows``: the interventions table; ``refits``: the refits table (a row per seed and graph).
+    Columns method, prior, n_seeds, reward_mean, reward_se (shared network), refit_mean, refit_se.
+    A final answer without its refit row counts as missing (NaN), never as zero.
+    """
+    answers = final_answers(rows)
+    final = rows.merge(answers, on=["method", "prior", "seed", "n_demos", "graph"])
+    final = final.assign(budget=final[["n_episodes", "n_queries"]].max(axis=1))
+    final = final.sort_values("budget").groupby(["method", "prior", "seed"], as_index=False).tail(1)
+    keyed = refits[["seed", "n_demos", "graph", "reward"]].drop_duplicates(["seed", "n_demos", "graph"], keep="last")
+    joined = final.merge(keyed.rename(columns={"reward": "refit"}), on=["seed", "n_demos", "graph"], how="left")
+    out = []
+    for (method, prior), part in joined.groupby(["method", "prior"]):
+        out.append(dict(
+            method=method, prior=prior, n_seeds=int(part.seed.nunique()),
+            reward_mean=float(part.reward.mean()), reward_se=standard_error(part.reward),
+            refit_mean=float(part.refit.mean()) if part.refit.notna().all() else float("nan"),
+            refit_se=standard_error(part.refit) if part.refit.notna().all() else float("nan"),
+        ))
+    return pd.DataFrame(out, columns=["method", "prior", "n_seeds", "reward_mean", "reward_se", "refit_mean", "refit_se"])

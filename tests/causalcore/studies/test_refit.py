@@ -1,0 +1,84 @@
+"""The refit on a chosen graph: a planted lagged-action task, and the final answers it is fitted for."""
+
+import math
+
+import numpy as np
+import pandas as pd
+
+from causalcore.imitation.bc import BCConfig, train_bc
+from causalcore.imitation.losses import dataset_loss
+from causalcore.studies.refit import final_answers, refit_on_graph, refit_summary
+
+W = np.array([[1.0, -0.5, 0.8, 0.0], [0.3, 1.0, -0.7, 0.6]])
+
+
+def lagged_action_episodes(rng: np.random.Generator, n_episodes: int, length: int):
+    """Four slowly varying causes x (AR(1), rho 0.95), the action a = tanh(W x + 0.5 sin(2 x[3], 2 x[2])),
+    and the nuisance: the previous action, as good a predictor of a as the causes (consecutive actions
+    are close). Returns causes [n, 4], confounded states [n, 6] (causes, previous action), actions [n, 2]."""
+    xs, prevs, actions = [], [], []
+    for _ in range(n_episodes):
+        x, prev = rng.normal(size=4), np.zeros(2)
+        for _ in range(length):
+            x = 0.95 * x + math.sqrt(1 - 0.95**2) * rng.normal(size=4)
+            a = np.tanh(W @ x + 0.5 * np.sin(2 * x[::-1][:2]))
+            xs.append(x.copy())
+            prevs.append(prev)
+            actions.append(a)
+            prev = a
+    x, prev, a = (np.asarray(v, dtype=np.float32) for v in (xs, prevs, actions))
+    return x, np.hstack([x, prev]), a
+
+
+TRUTH = np.array([1, 1, 1, 1, 0, 0])
+BC = BCConfig(hidden=64, n_layers=3, steps=1000, batch_size=64)
+TOLERANCE = 1.25  # the imitator acting with the true graph: held-out MSE at most 1.25 x BC's on the causes alone
+
+
+def test_planted_lagged_action_the_refit_matches_bc_on_the_true_inputs_and_the_shared_network_does_not():
+    """Held-out action MSE (fresh episodes), mean over 2 seeds, acting with the true graph.
+
+    BC fitted on the causes alone sets the bar. The shared graph-conditional network of eq. 4.1 (uniform
+    graphs, given 4x BC's steps, as the study gives it more) misses it: measured 3.7x and 4.6x BC's MSE
+    on seeds 0 and 1. The refit on the true graph is BC on those causes and meets it (0.55x and 0.77x).
+    """
+    bc, shared, refit = [], [], []
+    for seed in range(2):
+        x, states, actions = lagged_action_episodes(np.random.default_rng(seed), 20, 50)  # 1,000 samples
+        x_test, states_test, actions_test = lagged_action_episodes(np.random.default_rng(1000 + seed), 40, 50)
+        bc.append(dataset_loss(train_bc(x, actions, discrete=False, n_actions=2, config=BC, seed=seed).model, x_test, actions_test))
+        network = train_bc(states, actions, discrete=False, n_actions=2, config=BCConfig(**{**BC.to_dict(), "graphs": "uniform", "steps": 4000}), seed=seed)
+        shared.append(dataset_loss(network.model, states_test, actions_test, TRUTH))
+        model = refit_on_graph(states, actions, TRUTH, discrete=False, n_actions=2, bc=BC, seed=seed).model
+        refit.append(dataset_loss(model, states_test, actions_test, TRUTH))
+    assert np.mean(bc) < 0.05 * actions.var()  # the causes determine the action: BC learns it
+    assert np.mean(shared) > 2 * TOLERANCE * np.mean(bc), (shared, bc)  # the planted problem is there
+    assert np.mean(refit) <= TOLERANCE * np.mean(bc), (refit, bc)
+
+
+def _row(method, seed, n_episodes, n_queries, reward, graph, prior="uniform"):
+    return dict(env="hopper", method=method, prior=prior, seed=seed, n_demos=100, n_episodes=n_episodes, n_queries=n_queries,
+                reward=float(reward), graph=graph, graph_hamming=0)
+
+
+def test_final_answers_and_the_summary_beside_the_shared_network():
+    rows = pd.DataFrame([
+        _row("policy-execution", 0, 0, 0, 10, "00"), _row("policy-execution", 0, 2, 0, 30, "10"),
+        _row("policy-execution", 1, 0, 0, 12, "00"), _row("policy-execution", 1, 2, 0, 50, "11"),
+        _row("expert-query", 0, 10, 5, 20, "11"), _row("expert-query", 0, 10, 20, 40, "10"),
+        _row("dagger", 0, 3, 900, 99, ""),  # a policy answer: nothing to refit
+    ])
+    answers = final_answers(rows).sort_values(["method", "seed"])
+    assert answers[["method", "seed", "graph"]].values.tolist() == [
+        ["expert-query", 0, "10"], ["policy-execution", 0, "10"], ["policy-execution", 1, "11"],
+    ]
+    refits = pd.DataFrame([dict(env="hopper", seed=s, n_demos=100, graph=g, graph_hamming=0, reward=r, train_loss=0.0)
+                           for s, g, r in [(0, "10", 70.0), (1, "11", 90.0), (1, "00", -5.0)]])
+    summary = refit_summary(rows, refits).set_index("method")
+    pe = summary.loc["policy-execution"]
+    assert pe.n_seeds == 2 and pe.reward_mean == 40.0 and pe.refit_mean == 80.0
+    assert math.isclose(pe.refit_se, np.std([70, 90], ddof=1) / math.sqrt(2))
+    assert summary.loc["expert-query", "reward_mean"] == 40.0 and summary.loc["expert-query", "refit_mean"] == 70.0
+    # A final answer without its refit is missing, not zero.
+    missing = refit_summary(rows, refits[refits.seed == 0]).set_index("method")
+    assert np.isnan(missing.loc["policy-execution", "refit_mean"]) and missing.loc["expert-query", "refit_mean"] == 70.0
