@@ -77,6 +77,11 @@ def print_interventions(result: dict) -> None:
     for method, b in result["reach"].items():
         unit = " environment steps" if method.startswith("gail") else ""
         print(f"  {method:<18} {'not within the budget' if b != b else f'{int(b)}{unit}'}")
+    refit = result.get("refit")
+    if refit is not None and len(refit):
+        print("\nfinal answers: the shared network's reward (above) and a fresh BC refitted on each seed's graph:")
+        for r in refit.itertuples():
+            print(f"  {r.method:<18} shared {r.reward_mean:>8.1f} ± {r.reward_se:<6.1f} refit {r.refit_mean:>8.1f} ± {r.refit_se:.1f}")
     if result.get("discovery"):
         print("\nvariational causal discovery (mean ± standard error over seeds):")
         for line in result["discovery"]:

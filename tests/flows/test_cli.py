@@ -213,3 +213,17 @@ def test_the_interventions_report_command_parses_back_to_the_run():
     assert reproduce_command(**{**dict(env="hopper", methods=["gail"], seeds=1, budget=None, n_demos=10, prior="uniform", start="standard",
                                        n_eval_episodes=1, out="/r", gail_steps=100, discovery=None, latent_dim=None, vae=None,
                                        demonstrator="sampled"), "gail": {"lr": 1e-3}}).startswith("python -c")
+
+
+def test_ccil_intervene_prints_the_refit_beside_the_shared_network(capsys):
+    import pandas as pd
+
+    from flows.report import print_interventions
+
+    curve = pd.DataFrame([dict(method="true-graph", prior="uniform", budget=0, n_seeds=2, reward_mean=1000.0, reward_se=50.0,
+                               normalized_mean=0.3, normalized_se=0.02, true_graph=1.0)])
+    refit = pd.DataFrame([dict(method="true-graph", prior="uniform", n_seeds=2, reward_mean=1000.0, reward_se=50.0,
+                               refit_mean=1700.0, refit_se=80.0)])
+    print_interventions(dict(levels={"expert": 3000.0}, curve=curve, target=0.5, reach={}, refit=refit))
+    out = capsys.readouterr().out
+    assert "true-graph         shared   1000.0 ± 50.0   refit   1700.0 ± 80.0" in out
