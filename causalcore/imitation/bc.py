@@ -1,10 +1,7 @@
 """Behavioural cloning: one minibatch loop for the vector MLP (a graph drawn per sample, eq. 4.1) and the Atari CNN.
 
 ``graphs="all-ones"`` is plain behavioural cloning; ``graphs="uniform"``
-trains the graph-conditional policy of chapter 4 on every graph at once;
-``graphs="bernoulli"`` keeps each variable with probability ``keep_prob``
-(near-full graphs seen more often). ``train_bc(..., graph=G)`` fits one fixed
-graph: behavioural cloning on the inputs G names (a refit after a search).
+trains the graph-conditional policy of chapter 4 on every graph at once.
 Training runs in minibatches (:func:`fit_minibatches`, which variational
 causal discovery's warm-up shares), seeded by a ``torch.Generator`` (never
 the global seed), so the same seed and config give the same network on the
@@ -29,7 +26,7 @@ from causalcore.imitation.graph_conditional import GraphConditionalMLP, imitator
 from causalcore.imitation.init import seeded_init_
 from causalcore.imitation.losses import _targets, action_loss, dataset_loss
 
-GRAPH_SAMPLING = ("all-ones", "uniform", "bernoulli")
+GRAPH_SAMPLING = ("all-ones", "uniform")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -43,7 +40,6 @@ class BCConfig:
     batch_size: int = 64
     steps: int = 2000
     graphs: str = "all-ones"
-    keep_prob: float = 0.5  # graphs "bernoulli": each variable a cause with this probability
 
     def __post_init__(self) -> None:
         for name in ("hidden", "n_layers", "batch_size", "steps"):
@@ -51,8 +47,6 @@ class BCConfig:
                 raise ValueError(f"BCConfig.{name} must be positive, got {getattr(self, name)}")
         if self.graphs not in GRAPH_SAMPLING:
             raise ValueError(f"BCConfig.graphs must be one of {GRAPH_SAMPLING}, got {self.graphs!r}")
-        if not 0.0 < self.keep_prob <= 1.0:
-            raise ValueError(f"BCConfig.keep_prob must be in (0, 1], got {self.keep_prob}")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -106,52 +100,34 @@ def train_bc(
     n_actions: int,
     config: BCConfig,
     seed: int,
-    graph: np.ndarray | None = None,
 ) -> BCResult:
     """Fit f([X * G, G]) to expert (state, action) pairs; return the model and train loss.
 
     states: [n, N] float; actions: [n] int (discrete) or [n, k] float.
     n_actions: number of discrete actions, or the action dimension k.
-    graph: [N] in {0, 1}, one fixed graph for every sample (``config.graphs`` must be
-    "all-ones"); all ones is plain BC, draw for draw. The train loss is then that graph's.
     """
     if len(states) == 0:
         raise ValueError("behavioural cloning needs at least one demonstration")
-    if graph is not None and config.graphs != "all-ones":
-        raise ValueError(f"a fixed graph is fitted alone (BCConfig.graphs 'all-ones'), got graphs {config.graphs!r}")
     x = torch.as_tensor(np.asarray(states, dtype=np.float32))  # [n, N]
     y = _targets(actions, discrete)
     n, n_vars = x.shape
     generator = torch.Generator().manual_seed(seed)
     model = imitator_for(x, n_actions, discrete=discrete, hidden=config.hidden, n_layers=config.n_layers, generator=generator)
     optimizer = torch.optim.Adam(model.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay)
-    fixed = torch.ones(n_vars) if graph is None else _fixed_graph(graph, n_vars)  # [N]
+    ones = torch.ones(n_vars)
     batch = min(config.batch_size, n)
 
-    def sample_graphs(b: int) -> torch.Tensor:  # [B, N] or [N]
-        if config.graphs == "uniform":
-            return torch.randint(0, 2, (b, n_vars), generator=generator).float()
-        if config.graphs == "bernoulli":
-            return (torch.rand(b, n_vars, generator=generator) < config.keep_prob).float()
-        return fixed
-
     def loss(idx: torch.Tensor) -> torch.Tensor:
-        return action_loss(model(x[idx], sample_graphs(len(idx))), y[idx], discrete)
+        graph = torch.randint(0, 2, (len(idx), n_vars), generator=generator).float() if config.graphs == "uniform" else ones  # [B, N]
+        return action_loss(model(x[idx], graph), y[idx], discrete)
 
     start = time.perf_counter()
     model.train()
     fit_minibatches(optimizer, n, steps=config.steps, batch_size=batch, generator=generator, loss=loss)
     elapsed = time.perf_counter() - start
     model.eval()
-    train_loss = dataset_loss(model, states, actions, None if graph is None else fixed.numpy())
+    train_loss = dataset_loss(model, states, actions)
     return BCResult(model=model, train_loss=train_loss, samples_per_second=config.steps * batch / max(elapsed, 1e-9))
-
-
-def _fixed_graph(graph: np.ndarray, n_vars: int) -> torch.Tensor:
-    g = np.asarray(graph)
-    if g.shape != (n_vars,) or not np.isin(g, (0, 1)).all():
-        raise ValueError(f"a fixed graph is {n_vars} bits in {{0, 1}}, got shape {g.shape}")
-    return torch.as_tensor(g, dtype=torch.float32)
 
 
 def _check_frames(demos: Demonstrations) -> None:

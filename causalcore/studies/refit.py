@@ -5,9 +5,10 @@ search can try graphs cheaply, but one network for 2^N graphs is a weaker
 imitator of any one of them than BC on that graph's inputs (on Hopper, acting
 with the true graph it scored below BC on the original state). Once a search
 has answered, the answer's own policy is refitted: the one BC loop
-(``causalcore.imitation.bc.train_bc``) on the confounded demonstrations with
-that graph fixed for every sample. With the true graph the refit *is* BC on
-the causes alone; with the all-ones graph it is BC confounded, draw for draw.
+(``causalcore.imitation.bc.train_bc``) on the columns of the confounded
+demonstrations that graph keeps. With the true graph the refit *is* BC on the
+causes alone (BC original, draw for draw); with the all-ones graph it is BC
+confounded.
 
 The study keeps both numbers: ``interventions`` rows hold the shared
 network's reward (the curves over the budget), ``refits`` rows the refit's
@@ -23,6 +24,7 @@ import pandas as pd
 
 from causalcore.data.demonstrations import Demonstrations
 from causalcore.imitation.bc import BCConfig, BCResult, train_bc
+from causalcore.imitation.graph_conditional import embed_on_graph
 from causalcore.studies.methods import BY_NAME
 from causalcore.studies.statistics import standard_error
 
@@ -30,8 +32,20 @@ from causalcore.studies.statistics import standard_error
 def refit_on_graph(
     states: np.ndarray, actions: np.ndarray, graph: np.ndarray, *, discrete: bool, n_actions: int, bc: BCConfig, seed: int
 ) -> BCResult:
-    """Plain BC (``bc``, graphs all-ones) on the inputs ``graph`` [N] keeps; states [n, N] are the confounded ones."""
-    return train_bc(states, actions, discrete=discrete, n_actions=n_actions, config=replace(bc, graphs="all-ones"), seed=seed, graph=graph)
+    """Plain BC (``bc``, graphs all-ones, ``seed``) on the columns of ``states`` [n, N] that ``graph`` [N] keeps,
+    returned as the f([X * G, G]) over all N variables that acts with ``graph`` (``embed_on_graph``).
+
+    The columns alone, not the masked N: with the true graph of a confounded state (the original
+    variables first) the refit is BC original, draw for draw; with all ones it is BC confounded.
+    """
+    g = np.asarray(graph)
+    if g.shape != (states.shape[1],) or not np.isin(g, (0, 1)).all():
+        raise ValueError(f"a graph over {states.shape[1]} variables is {states.shape[1]} bits in {{0, 1}}, got {g!r}")
+    keep = np.flatnonzero(g)
+    # C order, as the original states are: the same kernels, so the same floats as BC on those columns
+    x = np.ascontiguousarray(states[:, keep]) if len(keep) else np.zeros((len(states), 1), dtype=np.float32)  # empty graph: a constant
+    result = train_bc(x, actions, discrete=discrete, n_actions=n_actions, config=replace(bc, graphs="all-ones"), seed=seed)
+    return BCResult(model=embed_on_graph(result.model, g), train_loss=result.train_loss, samples_per_second=result.samples_per_second)
 
 
 def refit_demos(demos: Demonstrations, graph: np.ndarray, *, n_actions: int, bc: BCConfig, seed: int) -> BCResult:

@@ -24,13 +24,15 @@ def test_tiny_intervention_study(tmp_path):
     assert (df.graph_hamming[df.method != "dagger"] >= 0).all()
     assert df.reward.between(-200, 0).all()
     assert set(result["levels"]) == {"expert", "BC original", "BC confounded", "random"}
-    # A refit per distinct final graph of the seed; the all-ones refit is BC confounded, draw for draw.
+    # A refit per distinct final graph of the seed; on the true graph it is BC original, on all ones
+    # BC confounded, draw for draw (the references, on the same evaluation episodes).
     refits = read_table("refits", tmp_path / "refits", env="mountaincar")
     finals = {g for m in ("policy-execution", "expert-query", "dropout", "true-graph")
               for g in [df[df.method == m].sort_values(["n_episodes", "n_queries"]).graph.iloc[-1]]}
     assert sorted(refits.graph) == sorted(finals)
-    confounded = read_table("diagnosis", tmp_path / "references", env="mountaincar").query("setting == 'confounded'").reward.iloc[0]
-    assert refits.set_index("graph").reward["111"] == confounded
+    references = read_table("diagnosis", tmp_path / "references", env="mountaincar").set_index("setting").reward
+    assert refits.set_index("graph").reward["111"] == references["confounded"]
+    assert refits.set_index("graph").reward["110"] == references["original"]
     refit = result["refit"].set_index("method")
     assert refit.loc["true-graph", "refit_mean"] == refits.set_index("graph").reward["110"]
     assert all(p.endswith(".png") for p in result["figures"])

@@ -4,8 +4,11 @@ import math
 
 import numpy as np
 import pandas as pd
+import pytest
+import torch
 
 from causalcore.imitation.bc import BCConfig, train_bc
+from causalcore.imitation.graph_conditional import GraphConditionalMLP, embed_on_graph
 from causalcore.imitation.losses import dataset_loss
 from causalcore.studies.refit import final_answers, refit_on_graph, refit_summary
 
@@ -40,7 +43,7 @@ def test_planted_lagged_action_the_refit_matches_bc_on_the_true_inputs_and_the_s
 
     BC fitted on the causes alone sets the bar. The shared graph-conditional network of eq. 4.1 (uniform
     graphs, given 4x BC's steps, as the study gives it more) misses it: measured 3.7x and 4.6x BC's MSE
-    on seeds 0 and 1. The refit on the true graph is BC on those causes and meets it (0.55x and 0.77x).
+    on seeds 0 and 1 (mean 0.0262 against 0.0065). The refit on the true graph is BC on those causes.
     """
     bc, shared, refit = [], [], []
     for seed in range(2):
@@ -54,6 +57,44 @@ def test_planted_lagged_action_the_refit_matches_bc_on_the_true_inputs_and_the_s
     assert np.mean(bc) < 0.05 * actions.var()  # the causes determine the action: BC learns it
     assert np.mean(shared) > 2 * TOLERANCE * np.mean(bc), (shared, bc)  # the planted problem is there
     assert np.mean(refit) <= TOLERANCE * np.mean(bc), (refit, bc)
+
+
+def _states(seed, n=300, n_vars=5):
+    rng = np.random.default_rng(seed)
+    x = (rng.normal(size=(n, n_vars)) * np.arange(1, n_vars + 1) + np.arange(n_vars)).astype(np.float32)
+    return x, np.stack([np.sin(x[:, 0]), x[:, 1] * x[:, 2] / 10], axis=1).astype(np.float32)
+
+
+@pytest.mark.parametrize("graph", [[1, 0, 1, 1, 0], [0, 0, 0, 0, 0], [1, 1, 1, 1, 1]], ids=["some", "empty", "all"])
+def test_the_embedded_network_acting_with_its_graph_is_the_network_on_those_columns(graph):
+    graph = np.array(graph)
+    keep = np.flatnonzero(graph)
+    x, _ = _states(0)
+    columns = x[:, keep] if len(keep) else np.zeros((len(x), 1), np.float32)
+    small = GraphConditionalMLP(max(len(keep), 1), 2, discrete=False, hidden=8, n_layers=3,
+                                obs_mean=columns.mean(0), obs_std=columns.std(0) + 0.5)
+    with torch.no_grad():
+        for p in small.parameters():
+            p.normal_(generator=torch.Generator().manual_seed(1))  # every weight non-zero, the graph inputs' too
+        expected = small(torch.as_tensor(columns), torch.ones(small.n_vars))
+        got = embed_on_graph(small, graph)(torch.as_tensor(x), torch.as_tensor(graph))
+    torch.testing.assert_close(got, expected, rtol=1e-5, atol=1e-5)
+
+
+def test_the_refit_on_the_true_graph_is_bc_on_the_causes_and_on_all_ones_bc_confounded():
+    x, a = _states(2)
+    confounded = np.hstack([x, np.roll(a, 1, axis=0)])  # the causes first, then a lagged action (2 columns)
+    truth = np.array([1] * 5 + [0] * 2)
+    config = BCConfig(steps=200, hidden=16, n_layers=3)
+    for graph, inputs in [(truth, x), (np.ones(7, dtype=int), confounded)]:
+        refit = refit_on_graph(confounded, a, graph, discrete=False, n_actions=2, bc=config, seed=3)
+        plain = train_bc(inputs, a, discrete=False, n_actions=2, config=config, seed=3)
+        assert refit.train_loss == plain.train_loss
+        with torch.no_grad():
+            torch.testing.assert_close(refit.model(torch.as_tensor(confounded), torch.as_tensor(graph)),
+                                       plain.model(torch.as_tensor(inputs), torch.ones(inputs.shape[1])), rtol=1e-5, atol=1e-5)
+    with pytest.raises(ValueError, match="7 bits"):
+        refit_on_graph(confounded, a, np.ones(5), discrete=False, n_actions=2, bc=config, seed=0)
 
 
 def _row(method, seed, n_episodes, n_queries, reward, graph, prior="uniform"):
