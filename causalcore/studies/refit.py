@@ -54,38 +54,34 @@ def refit_demos(demos: Demonstrations, graph: np.ndarray, *, n_actions: int, bc:
 
 
 def final_answers(rows: pd.DataFrame) -> pd.DataFrame:
-    """Each (method, prior, seed)'s graph at its largest budget, for the methods that answer with a graph.
+    """Each (method, prior, seed)'s final row (its largest budget), for the methods that answer with a graph.
 
-    Columns method, prior, seed, n_demos, graph; the graph as a bit string.
+    A method spends episodes or queries, never both in one series (policy execution's queries are 0,
+    expert query's exploration episodes fixed), so the last row in (n_episodes, n_queries) order is the final one.
     """
     graph_methods = [name for name, m in BY_NAME.items() if m.answers_graph]
-    part = rows[rows.method.isin(graph_methods) & (rows.graph != "")].copy()
-    if not len(part):
-        return pd.DataFrame(columns=["method", "prior", "seed", "n_demos", "graph"])
-    part["budget"] = part[["n_episodes", "n_queries"]].max(axis=1)
-    last = part.sort_values("budget").groupby(["method", "prior", "seed", "n_demos"], as_index=False).tail(1)
-    return last[["method", "prior", "seed", "n_demos", "graph"]].reset_index(drop=True)
+    part = rows[rows.method.isin(graph_methods) & (rows.graph != "")]
+    last = part.sort_values(["n_episodes", "n_queries"], kind="stable").groupby(["method", "prior", "seed", "n_demos"]).tail(1)
+    return last.reset_index(drop=True)
 
 
 def refit_summary(rows: pd.DataFrame, refits: pd.DataFrame) -> pd.DataFrame:
-    """Per (method, prior): the refit's reward over seeds at the final answer, beside the shared network's.
+    """Per (method, prior): the shared network's and the refit's reward over seeds at the final answers.
 
     ``rows``: the interventions table; ``refits``: the refits table (a row per seed and graph).
     Columns method, prior, n_seeds, reward_mean, reward_se (shared network), refit_mean, refit_se.
-    A final answer without its refit row counts as missing (NaN), never as zero.
+    A final answer without its refit row makes the refit missing (NaN), never zero.
     """
-    answers = final_answers(rows)
-    final = rows.merge(answers, on=["method", "prior", "seed", "n_demos", "graph"])
-    final = final.assign(budget=final[["n_episodes", "n_queries"]].max(axis=1))
-    final = final.sort_values("budget").groupby(["method", "prior", "seed"], as_index=False).tail(1)
+    columns = ["method", "prior", "n_seeds", "reward_mean", "reward_se", "refit_mean", "refit_se"]
     keyed = refits[["seed", "n_demos", "graph", "reward"]].drop_duplicates(["seed", "n_demos", "graph"], keep="last")
-    joined = final.merge(keyed.rename(columns={"reward": "refit"}), on=["seed", "n_demos", "graph"], how="left")
+    joined = final_answers(rows).merge(keyed.rename(columns={"reward": "refit"}), on=["seed", "n_demos", "graph"], how="left")
     out = []
     for (method, prior), part in joined.groupby(["method", "prior"]):
+        whole = bool(part.refit.notna().all())
         out.append(dict(
             method=method, prior=prior, n_seeds=int(part.seed.nunique()),
             reward_mean=float(part.reward.mean()), reward_se=standard_error(part.reward),
-            refit_mean=float(part.refit.mean()) if part.refit.notna().all() else float("nan"),
-            refit_se=standard_error(part.refit) if part.refit.notna().all() else float("nan"),
+            refit_mean=float(part.refit.mean()) if whole else float("nan"),
+            refit_se=standard_error(part.refit) if whole else float("nan"),
         ))
-    return pd.DataFrame(out, columns=["method", "prior", "n_seeds", "reward_mean", "reward_se", "refit_mean", "refit_se"])
+    return pd.DataFrame(out, columns=columns)

@@ -106,7 +106,7 @@ def test_final_answers_and_the_summary_beside_the_shared_network():
     rows = pd.DataFrame([
         _row("policy-execution", 0, 0, 0, 10, "00"), _row("policy-execution", 0, 2, 0, 30, "10"),
         _row("policy-execution", 1, 0, 0, 12, "00"), _row("policy-execution", 1, 2, 0, 50, "11"),
-        _row("expert-query", 0, 10, 5, 20, "11"), _row("expert-query", 0, 10, 20, 40, "10"),
+        _row("expert-query", 0, 10, 20, 40, "10"), _row("expert-query", 0, 10, 5, 20, "11"),  # out of order: 20 queries is final
         _row("dagger", 0, 3, 900, 99, ""),  # a policy answer: nothing to refit
     ])
     answers = final_answers(rows).sort_values(["method", "seed"])
