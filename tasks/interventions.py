@@ -12,6 +12,7 @@ from causalcore.data.demonstrations import load_demos
 from causalcore.data.experts import load_expert
 from causalcore.data.tables import write_rows
 from causalcore.envs.environments import state_dims, true_graph
+from causalcore.envs.rollout import run_episodes
 from causalcore.imitation.bc import BCConfig, train_bc
 from causalcore.imitation.serialize import load_policy, save_policy
 from causalcore.representation.latents import LatentAtari, latent_states
@@ -49,21 +50,21 @@ def train_graph_policy(env: str, n_demos: int, seed: int, train_path: str, bc: d
 def refit_graph_policy(
     env: str, n_demos: int, seed: int, graph: str, train_path: str, bc: dict, n_eval_episodes: int, start: str, row_path: str,
 ) -> dict:
-    """A fresh BC on the confounded demonstrations with ``graph`` (bit string) fixed, scored on the study's
-    evaluation episodes; writes the ``refits`` row at ``row_path`` and the refit beside it (``.pt``).
+    """A fresh BC on the columns ``graph`` (bit string) keeps of the confounded demonstrations, scored on the
+    study's evaluation episodes; writes the ``refits`` row at ``row_path`` and the refit beside it (``.pt``,
+    a policy over those columns alone).
 
     Keyed by the graph: the methods of a seed that answer with the same graph share one refit.
     """
     demos = load_demos(train_path, max_rows=n_demos)
-    mask = from_bits(graph)
-    result = refit_demos(demos, mask, n_actions=n_action_outputs(demos, env), bc=BCConfig(**bc), seed=seed)
+    refit = refit_demos(demos, from_bits(graph), n_actions=n_action_outputs(demos, env), bc=BCConfig(**bc), seed=seed)
     ctx = study.StudyContext(env=env, seed=seed, n_demos=n_demos, start=start, n_eval_episodes=n_eval_episodes)
-    reward = ctx.evaluate_graphs(result.model, [mask])[graph]
-    row = dict(env=env, seed=seed, n_demos=n_demos, graph=graph, graph_hamming=hamming(mask, true_graph(env, "confounded")),
-               reward=reward, train_loss=result.train_loss)
+    reward = run_episodes(ctx.make_env(), refit.act, n_eval_episodes, ctx.eval_seed).mean_return
+    row = dict(env=env, seed=seed, n_demos=n_demos, graph=graph, graph_hamming=hamming(refit.graph, true_graph(env, "confounded")),
+               reward=reward, train_loss=refit.train_loss)
     path = Path(row_path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    save_policy(result.model, path.with_suffix(".pt"))
+    save_policy(refit.model, path.with_suffix(".pt"))
     write_rows("refits", [row], path)
     return row
 

@@ -84,36 +84,6 @@ def imitator_for(
     return model
 
 
-@torch.no_grad()
-def embed_on_graph(model: GraphConditionalMLP, graph: np.ndarray) -> GraphConditionalMLP:
-    """The f([X * G, G]) over all N variables that, acting with ``graph`` [N], computes ``model``
-    on the columns ``graph`` keeps (exactly; with another graph it means nothing).
-
-    ``model`` was fitted on those columns alone (all-ones graph), or, for the empty graph, on one
-    constant column (its standardized value is 0). Its graph inputs are constant ones, so their
-    weights fold into the first bias; the kept columns' weights move to their places, the rest are 0.
-    """
-    g = np.asarray(graph)
-    keep = np.flatnonzero(g)  # [k]
-    if g.ndim != 1 or not np.isin(g, (0, 1)).all():
-        raise ValueError(f"a graph is a vector of 0/1 bits, got {g!r}")
-    if model.n_vars != max(len(keep), 1):
-        raise ValueError(f"the model reads {model.n_vars} columns, the graph keeps {len(keep)}")
-    n, k = len(g), model.n_vars
-    cfg = model.config()
-    full = GraphConditionalMLP(n, cfg["n_outputs"], discrete=cfg["discrete"], hidden=cfg["hidden"], n_layers=cfg["n_layers"])
-    full.load_state_dict({name: value for name, value in model.state_dict().items() if not name.startswith(("net.0.", "obs_"))}, strict=False)
-    first, small = full.net[0], model.net[0]
-    first.weight.zero_()
-    first.bias.copy_(small.bias + small.weight[:, k:].sum(dim=1))  # the constant graph inputs
-    if len(keep):
-        first.weight[:, torch.as_tensor(keep)] = small.weight[:, :k]
-        full.obs_mean[torch.as_tensor(keep)] = model.obs_mean
-        full.obs_std[torch.as_tensor(keep)] = model.obs_std
-    full.eval()
-    return full
-
-
 class GraphPolicy:
     """The batched act function of one graph's policy: pi_G(obs) -> actions."""
 

@@ -6,9 +6,11 @@ imitator of any one of them than BC on that graph's inputs (on Hopper, acting
 with the true graph it scored below BC on the original state). Once a search
 has answered, the answer's own policy is refitted: the one BC loop
 (``causalcore.imitation.bc.train_bc``) on the columns of the confounded
-demonstrations that graph keeps. With the true graph the refit *is* BC on the
-causes alone (BC original, draw for draw); with the all-ones graph it is BC
-confounded.
+demonstrations that graph keeps, and it acts on those columns alone. With the
+true graph the refit *is* BC on the causes alone (BC original, draw for draw,
+and the same floats when it acts: Hopper's returns change by hundreds under
+float-rounding differences in the actions, so "the same" has to be exact);
+with the all-ones graph it is BC confounded.
 
 The study keeps both numbers: ``interventions`` rows hold the shared
 network's reward (the curves over the budget), ``refits`` rows the refit's
@@ -17,38 +19,57 @@ reward for each seed's final graph, evaluated on the same episodes.
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pandas as pd
 
 from causalcore.data.demonstrations import Demonstrations
-from causalcore.imitation.bc import BCConfig, BCResult, train_bc
-from causalcore.imitation.graph_conditional import embed_on_graph
+from causalcore.imitation.bc import BCConfig, train_bc
+from causalcore.imitation.graph_conditional import GraphConditionalMLP, GraphPolicy
 from causalcore.studies.methods import BY_NAME
 from causalcore.studies.statistics import standard_error
 
 
+def graph_columns(states: np.ndarray, graph: np.ndarray) -> np.ndarray:
+    """[n, N] states -> [n, k] the columns ``graph`` keeps, float32 in C order (as BC on those columns alone
+    reads them: the same kernels, the same floats); the empty graph keeps one constant column of zeros."""
+    keep = np.flatnonzero(graph)
+    if not len(keep):
+        return np.zeros((len(states), 1), dtype=np.float32)
+    return np.ascontiguousarray(np.asarray(states, dtype=np.float32)[:, keep])
+
+
+@dataclass(frozen=True)
+class Refit:
+    """Plain BC on the columns ``graph`` keeps; ``model`` reads those columns alone (``graph_columns``)."""
+
+    model: GraphConditionalMLP
+    graph: np.ndarray  # [N] int8
+    train_loss: float
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """The batched act function on full (confounded) observations [B, N]."""
+        return GraphPolicy(self.model)(graph_columns(obs, self.graph))
+
+
 def refit_on_graph(
     states: np.ndarray, actions: np.ndarray, graph: np.ndarray, *, discrete: bool, n_actions: int, bc: BCConfig, seed: int
-) -> BCResult:
-    """Plain BC (``bc``, graphs all-ones, ``seed``) on the columns of ``states`` [n, N] that ``graph`` [N] keeps,
-    returned as the f([X * G, G]) over all N variables that acts with ``graph`` (``embed_on_graph``).
+) -> Refit:
+    """Plain BC (``bc``, graphs all-ones, ``seed``) on the columns of ``states`` [n, N] that ``graph`` [N] keeps.
 
-    The columns alone, not the masked N: with the true graph of a confounded state (the original
-    variables first) the refit is BC original, draw for draw; with all ones it is BC confounded.
+    The columns alone, not all N masked: with the true graph of a confounded state (the original
+    variables first) the refit is BC original, draw for draw, and acts as it does; with all ones
+    it is BC confounded.
     """
     g = np.asarray(graph)
     if g.shape != (states.shape[1],) or not np.isin(g, (0, 1)).all():
         raise ValueError(f"a graph over {states.shape[1]} variables is {states.shape[1]} bits in {{0, 1}}, got {g!r}")
-    keep = np.flatnonzero(g)
-    # C order, as the original states are: the same kernels, so the same floats as BC on those columns
-    x = np.ascontiguousarray(states[:, keep]) if len(keep) else np.zeros((len(states), 1), dtype=np.float32)  # empty graph: a constant
-    result = train_bc(x, actions, discrete=discrete, n_actions=n_actions, config=replace(bc, graphs="all-ones"), seed=seed)
-    return BCResult(model=embed_on_graph(result.model, g), train_loss=result.train_loss, samples_per_second=result.samples_per_second)
+    result = train_bc(graph_columns(states, g), actions, discrete=discrete, n_actions=n_actions, config=replace(bc, graphs="all-ones"), seed=seed)
+    return Refit(model=result.model, graph=g.astype(np.int8), train_loss=result.train_loss)
 
 
-def refit_demos(demos: Demonstrations, graph: np.ndarray, *, n_actions: int, bc: BCConfig, seed: int) -> BCResult:
+def refit_demos(demos: Demonstrations, graph: np.ndarray, *, n_actions: int, bc: BCConfig, seed: int) -> Refit:
     """:func:`refit_on_graph` on a seed's confounded demonstrations."""
     return refit_on_graph(demos.states("confounded"), demos.action, graph, discrete=demos.discrete, n_actions=n_actions, bc=bc, seed=seed)
 

@@ -8,9 +8,8 @@ import pytest
 import torch
 
 from causalcore.imitation.bc import BCConfig, train_bc
-from causalcore.imitation.graph_conditional import GraphConditionalMLP, embed_on_graph
 from causalcore.imitation.losses import dataset_loss
-from causalcore.studies.refit import final_answers, refit_on_graph, refit_summary
+from causalcore.studies.refit import final_answers, graph_columns, refit_on_graph, refit_summary
 
 W = np.array([[1.0, -0.5, 0.8, 0.0], [0.3, 1.0, -0.7, 0.6]])
 
@@ -53,7 +52,7 @@ def test_planted_lagged_action_the_refit_matches_bc_on_the_true_inputs_and_the_s
         network = train_bc(states, actions, discrete=False, n_actions=2, config=BCConfig(**{**BC.to_dict(), "graphs": "uniform", "steps": 4000}), seed=seed)
         shared.append(dataset_loss(network.model, states_test, actions_test, TRUTH))
         model = refit_on_graph(states, actions, TRUTH, discrete=False, n_actions=2, bc=BC, seed=seed).model
-        refit.append(dataset_loss(model, states_test, actions_test, TRUTH))
+        refit.append(dataset_loss(model, graph_columns(states_test, TRUTH), actions_test))
     assert np.mean(bc) < 0.05 * actions.var()  # the causes determine the action: BC learns it
     assert np.mean(shared) > 2 * TOLERANCE * np.mean(bc), (shared, bc)  # the planted problem is there
     assert np.mean(refit) <= TOLERANCE * np.mean(bc), (refit, bc)
@@ -65,22 +64,6 @@ def _states(seed, n=300, n_vars=5):
     return x, np.stack([np.sin(x[:, 0]), x[:, 1] * x[:, 2] / 10], axis=1).astype(np.float32)
 
 
-@pytest.mark.parametrize("graph", [[1, 0, 1, 1, 0], [0, 0, 0, 0, 0], [1, 1, 1, 1, 1]], ids=["some", "empty", "all"])
-def test_the_embedded_network_acting_with_its_graph_is_the_network_on_those_columns(graph):
-    graph = np.array(graph)
-    keep = np.flatnonzero(graph)
-    x, _ = _states(0)
-    columns = x[:, keep] if len(keep) else np.zeros((len(x), 1), np.float32)
-    small = GraphConditionalMLP(max(len(keep), 1), 2, discrete=False, hidden=8, n_layers=3,
-                                obs_mean=columns.mean(0), obs_std=columns.std(0) + 0.5)
-    with torch.no_grad():
-        for p in small.parameters():
-            p.normal_(generator=torch.Generator().manual_seed(1))  # every weight non-zero, the graph inputs' too
-        expected = small(torch.as_tensor(columns), torch.ones(small.n_vars))
-        got = embed_on_graph(small, graph)(torch.as_tensor(x), torch.as_tensor(graph))
-    torch.testing.assert_close(got, expected, rtol=1e-5, atol=1e-5)
-
-
 def test_the_refit_on_the_true_graph_is_bc_on_the_causes_and_on_all_ones_bc_confounded():
     x, a = _states(2)
     confounded = np.hstack([x, np.roll(a, 1, axis=0)])  # the causes first, then a lagged action (2 columns)
@@ -90,9 +73,16 @@ def test_the_refit_on_the_true_graph_is_bc_on_the_causes_and_on_all_ones_bc_conf
         refit = refit_on_graph(confounded, a, graph, discrete=False, n_actions=2, bc=config, seed=3)
         plain = train_bc(inputs, a, discrete=False, n_actions=2, config=config, seed=3)
         assert refit.train_loss == plain.train_loss
+        for p, q in zip(refit.model.parameters(), plain.model.parameters(), strict=True):
+            assert torch.equal(p, q)
+        # Acting on full confounded observations: the very floats BC acts with (Hopper's returns are
+        # chaotic in the actions: a rounding difference alone moved a return from 913 to 1158).
         with torch.no_grad():
-            torch.testing.assert_close(refit.model(torch.as_tensor(confounded), torch.as_tensor(graph)),
-                                       plain.model(torch.as_tensor(inputs), torch.ones(inputs.shape[1])), rtol=1e-5, atol=1e-5)
+            expected = plain.model(torch.as_tensor(inputs), torch.ones(inputs.shape[1])).numpy()
+        assert np.array_equal(refit.act(confounded.astype(np.float64)), expected)
+    empty = refit_on_graph(confounded, a, np.zeros(7, dtype=int), discrete=False, n_actions=2, bc=config, seed=3)
+    out = empty.act(confounded)  # no inputs: one action for every state, the demonstrations' mean after training
+    assert out.shape == (300, 2) and np.allclose(out, out[0]) and np.allclose(out[0], a.mean(0), atol=0.1)
     with pytest.raises(ValueError, match="7 bits"):
         refit_on_graph(confounded, a, np.ones(5), discrete=False, n_actions=2, bc=config, seed=0)
 
