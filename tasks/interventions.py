@@ -30,16 +30,15 @@ from tasks.cache import CACHED, cached
 
 @task(name="train-graph-policy", task_run_name="graph-policy-{env}-n{n_demos}-seed{seed}", **cached("model_path"))
 def train_graph_policy(env: str, n_demos: int, seed: int, train_path: str, bc: dict, model_path: str, latent: bool = False) -> dict:
-    """f([X * G, G]) on the confounded demonstrations, one graph drawn per sample (eq. 4.1).
+    """f([X * G, G]) on the confounded demonstrations, one uniform graph per sample (eq. 4.1).
 
-    ``bc["graphs"]`` says how ("uniform" unless given; "bernoulli": each variable kept with ``keep_prob``).
     ``latent``: the demonstrations are VAE latents of the confounded frames (``tasks.vae.encode_demos``),
     the digit already inside them: the policy sees the latents alone.
     """
     demos = load_demos(train_path, max_rows=n_demos)
     result = train_bc(
         latent_states(demos) if latent else demos.states("confounded"), demos.action, discrete=demos.discrete, n_actions=n_action_outputs(demos, env),
-        config=BCConfig(**{"graphs": "uniform", **bc}), seed=seed,
+        config=BCConfig(**{**bc, "graphs": "uniform"}), seed=seed,
     )
     Path(model_path).parent.mkdir(parents=True, exist_ok=True)
     save_policy(result.model, model_path)
