@@ -1,4 +1,5 @@
-"""Tasks of the intervention study: the graph-conditional policy (or q(G) with it), each method's rows, R_random."""
+"""Tasks of the intervention study: the graph-conditional policy (or q(G) with it), each method's rows,
+the refit on a chosen graph, R_random."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ from causalcore.data.demonstrations import load_demos
 from causalcore.data.experts import load_expert
 from causalcore.data.tables import write_rows
 from causalcore.envs.environments import state_dims, true_graph
+from causalcore.envs.rollout import run_episodes
 from causalcore.imitation.bc import BCConfig, train_bc
 from causalcore.imitation.serialize import load_policy, save_policy
 from causalcore.representation.latents import LatentAtari, latent_states
@@ -19,10 +21,12 @@ from causalcore.search.discovery import DiscoveryConfig, discovery_label
 from causalcore.search.discovery import fit_discovery as fit_variational_discovery
 from causalcore.search.discovery_serialize import load_discovery, save_discovery
 from causalcore.search.graph_mass import graph_mass
+from causalcore.search.graphs import from_bits, hamming
 from causalcore.studies import curves, methods
 from causalcore.studies import interventions as study
 from causalcore.studies.defaults import StudyBudget
 from causalcore.studies.diagnosis import n_action_outputs
+from causalcore.studies.refit import refit_demos
 from tasks.cache import CACHED, cached
 
 
@@ -41,6 +45,29 @@ def train_graph_policy(env: str, n_demos: int, seed: int, train_path: str, *, bc
     Path(model_path).parent.mkdir(parents=True, exist_ok=True)
     save_policy(result.model, model_path)
     return {"model_path": model_path, "train_loss": result.train_loss}
+
+
+@task(name="refit-graph-policy", task_run_name="refit-{env}-n{n_demos}-seed{seed}-{graph}", **cached("row_path"))
+def refit_graph_policy(
+    env: str, n_demos: int, seed: int, graph: str, train_path: str, *, bc: BCConfig, n_eval_episodes: int, start: str, row_path: str,
+) -> dict:
+    """A fresh BC on the columns ``graph`` (bit string) keeps of the confounded demonstrations, scored on the
+    study's evaluation episodes; writes the ``refits`` row at ``row_path`` and the refit beside it (``.pt``,
+    a policy over those columns alone).
+
+    Keyed by the graph: the methods of a seed that answer with the same graph share one refit.
+    """
+    demos = load_demos(train_path, max_rows=n_demos)
+    refit = refit_demos(demos, from_bits(graph), n_actions=n_action_outputs(demos, env), bc=bc, seed=seed)
+    ctx = study.StudyContext(env=env, seed=seed, n_demos=n_demos, start=start, n_eval_episodes=n_eval_episodes)
+    reward = run_episodes(ctx.make_env(), refit.act, n_eval_episodes, ctx.eval_seed).mean_return
+    row = dict(env=env, seed=seed, n_demos=n_demos, graph=graph, graph_hamming=hamming(refit.graph, true_graph(env, "confounded")),
+               reward=reward, train_loss=refit.train_loss)
+    path = Path(row_path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    save_policy(refit.model, path.with_suffix(".pt"))
+    write_rows("refits", [row], path)
+    return row
 
 
 @task(name="fit-discovery", task_run_name="discovery-{env}-n{n_demos}-seed{seed}", **cached("model_path", "discovery_path", "row_path"))

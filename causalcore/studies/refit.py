@@ -1,0 +1,108 @@
+"""A fresh behavioural cloning on the graph a search chose (after the search; issue 16, item 1).
+
+The graph-conditional network of eq. 4.1 serves every graph at once so that a
+search can try graphs cheaply, but one network for 2^N graphs is a weaker
+imitator of any one of them than BC on that graph's inputs (on Hopper, acting
+with the true graph it scored below BC on the original state). Once a search
+has answered, the answer's own policy is refitted: the one BC loop
+(``causalcore.imitation.bc.train_bc``) on the columns of the confounded
+demonstrations that graph keeps, and it acts on those columns alone. With the
+true graph the refit *is* BC on the causes alone (BC original, draw for draw,
+and the same floats when it acts: Hopper's returns change by hundreds under
+float-rounding differences in the actions, so "the same" has to be exact);
+with the all-ones graph it is BC confounded.
+
+The study keeps both numbers: ``interventions`` rows hold the shared
+network's reward (the curves over the budget), ``refits`` rows the refit's
+reward for each seed's final graph, evaluated on the same episodes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+import pandas as pd
+
+from causalcore.data.demonstrations import Demonstrations
+from causalcore.imitation.bc import BCConfig, train_bc
+from causalcore.imitation.graph_conditional import GraphConditionalMLP, GraphPolicy
+from causalcore.studies.methods import BY_NAME
+from causalcore.studies.statistics import standard_error
+
+
+def graph_columns(states: np.ndarray, graph: np.ndarray) -> np.ndarray:
+    """[n, N] states -> [n, k] the columns ``graph`` keeps, float32 in C order (as BC on those columns alone
+    reads them: the same kernels, the same floats); the empty graph keeps one constant column of zeros."""
+    keep = np.flatnonzero(graph)
+    if not len(keep):
+        return np.zeros((len(states), 1), dtype=np.float32)
+    return np.ascontiguousarray(np.asarray(states, dtype=np.float32)[:, keep])
+
+
+@dataclass(frozen=True)
+class Refit:
+    """Plain BC on the columns ``graph`` keeps; ``model`` reads those columns alone (``graph_columns``)."""
+
+    model: GraphConditionalMLP
+    graph: np.ndarray  # [N] int8
+    train_loss: float
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """The batched act function on full (confounded) observations [B, N]."""
+        return GraphPolicy(self.model)(graph_columns(obs, self.graph))
+
+
+def refit_on_graph(
+    states: np.ndarray, actions: np.ndarray, graph: np.ndarray, *, discrete: bool, n_actions: int, bc: BCConfig, seed: int
+) -> Refit:
+    """Plain BC (``bc``, graphs all-ones, ``seed``) on the columns of ``states`` [n, N] that ``graph`` [N] keeps.
+
+    The columns alone, not all N masked: with the true graph of a confounded state (the original
+    variables first) the refit is BC original, draw for draw, and acts as it does; with all ones
+    it is BC confounded.
+    """
+    g = np.asarray(graph)
+    if g.shape != (states.shape[1],) or not np.isin(g, (0, 1)).all():
+        raise ValueError(f"a graph over {states.shape[1]} variables is {states.shape[1]} bits in {{0, 1}}, got {g!r}")
+    result = train_bc(graph_columns(states, g), actions, discrete=discrete, n_actions=n_actions, config=replace(bc, graphs="all-ones"), seed=seed)
+    return Refit(model=result.model, graph=g.astype(np.int8), train_loss=result.train_loss)
+
+
+def refit_demos(demos: Demonstrations, graph: np.ndarray, *, n_actions: int, bc: BCConfig, seed: int) -> Refit:
+    """:func:`refit_on_graph` on a seed's confounded demonstrations."""
+    return refit_on_graph(demos.states("confounded"), demos.action, graph, discrete=demos.discrete, n_actions=n_actions, bc=bc, seed=seed)
+
+
+def final_answers(rows: pd.DataFrame) -> pd.DataFrame:
+    """Each (method, prior, seed)'s final row (its largest budget), for the methods that answer with a graph.
+
+    A method spends episodes or queries, never both in one series (policy execution's queries are 0,
+    expert query's exploration episodes fixed), so the last row in (n_episodes, n_queries) order is the final one.
+    """
+    graph_methods = [name for name, m in BY_NAME.items() if m.answers_graph]
+    part = rows[rows.method.isin(graph_methods) & (rows.graph != "")]
+    last = part.sort_values(["n_episodes", "n_queries"], kind="stable").groupby(["method", "prior", "seed", "n_demos"]).tail(1)
+    return last.reset_index(drop=True)
+
+
+def refit_summary(rows: pd.DataFrame, refits: pd.DataFrame) -> pd.DataFrame:
+    """Per (method, prior): the shared network's and the refit's reward over seeds at the final answers.
+
+    ``rows``: the interventions table; ``refits``: the refits table (a row per seed and graph).
+    Columns method, prior, n_seeds, reward_mean, reward_se (shared network), refit_mean, refit_se.
+    A final answer without its refit row makes the refit missing (NaN), never zero.
+    """
+    columns = ["method", "prior", "n_seeds", "reward_mean", "reward_se", "refit_mean", "refit_se"]
+    keyed = refits[["seed", "n_demos", "graph", "reward"]].drop_duplicates(["seed", "n_demos", "graph"], keep="last")
+    joined = final_answers(rows).merge(keyed.rename(columns={"reward": "refit"}), on=["seed", "n_demos", "graph"], how="left")
+    out = []
+    for (method, prior), part in joined.groupby(["method", "prior"]):
+        whole = bool(part.refit.notna().all())
+        out.append(dict(
+            method=method, prior=prior, n_seeds=int(part.seed.nunique()),
+            reward_mean=float(part.reward.mean()), reward_se=standard_error(part.reward),
+            refit_mean=float(part.refit.mean()) if whole else float("nan"),
+            refit_se=standard_error(part.refit) if whole else float("nan"),
+        ))
+    return pd.DataFrame(out, columns=columns)
