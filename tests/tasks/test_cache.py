@@ -183,13 +183,14 @@ def test_a_task_called_with_a_typed_config_keys_as_with_the_legacy_dict():
              "row_path": "r.parquet", "vae": None}
     legacy = {**typed, "budget": LEGACY_BUDGET, "bc": LEGACY_BC}
     assert _task_key(intervention_rows, typed, intervention_rows.cache_policy.policy) == _task_key(intervention_rows, legacy, stock)
-    # The VAE's config as the flow passed it before: VAEConfig(...).to_dict(), its channels a list.
+    # The VAE's config as the flow passed it before its view and decoder options existed: the eight
+    # fields of that VAEConfig, written out, its channels a list.
     from causalcore.representation.vae_training import VAEConfig
     from tasks.vae import fit_vae
 
     vae = VAEConfig(latent_dim=30, steps=5000)
     typed_vae = {"env": "pong", "setting": "confounded", "frames_path": "f.parquet", "n_frames": 20000, "config": vae, "model_path": "v.pt"}
-    legacy_vae = {**typed_vae, "config": {**vae.__dict__, "channels": list(vae.channels)}}
+    legacy_vae = {**typed_vae, "config": dict(latent_dim=30, beta=1.0, steps=5000, batch_size=128, lr=1e-3, seed=0, channels=[32, 64, 64], hidden=256)}
     assert _task_key(fit_vae, typed_vae, fit_vae.cache_policy.policy) == _task_key(fit_vae, legacy_vae, stock)
     # The key still sees the config: another value, another key.
     changed = {**typed, "bc": bc_config("mountaincar", {"steps": 501})}
