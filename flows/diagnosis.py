@@ -149,6 +149,7 @@ def publish(
             "train_loss": f"{r.train_loss_mean:.3f} ± {r.train_loss_se:.3f}",
             "test_loss": f"{r.test_loss_mean:.3f} ± {r.test_loss_se:.3f}",
             "reward": f"{r.reward_mean:.1f} ± {r.reward_se:.1f}",
+            **({"bc_budget": f"{r.bc_steps_mean:.0f} steps, {r.bc_epochs_mean:.1f} epochs"} if "bc_epochs_mean" in summary.columns else {}),
         }
         for r in summary.itertuples()
     ]
@@ -169,10 +170,11 @@ def reproduce_command(env: str, config: DiagnosisConfig, root: Path, demonstrato
     from causalcore.studies.defaults import bc_config
 
     sizes = ",".join(str(n) for n in config.sizes)
-    default_bc = bc_config(env, {"steps": config.bc.steps})
-    if config.n_test == DiagnosisConfig.n_test and config.bc == default_bc:
+    default_bc = bc_config(env, {"steps": config.bc.steps, "epochs": config.bc.epochs})
+    if config.n_test == DiagnosisConfig.n_test and config.bc == default_bc and (config.bc.epochs or not bc_config(env).epochs):
+        epochs = f" --bc-epochs {config.bc.epochs:g}" if config.bc.epochs else ""
         return (f"ccil diagnose --env {env} --sizes {sizes} --seeds {config.seeds} --start {config.start} "
-                f"--eval-episodes {config.n_eval_episodes} --bc-steps {config.bc.steps} --demonstrator {demonstrator} --out {root}")
+                f"--eval-episodes {config.n_eval_episodes} --bc-steps {config.bc.steps}{epochs} --demonstrator {demonstrator} --out {root}")
     return (f"python -c \"from flows.diagnosis import diagnosis_flow; diagnosis_flow(env={env!r}, sizes={list(config.sizes)}, "
             f"seeds={config.seeds}, start={config.start!r}, n_eval_episodes={config.n_eval_episodes}, n_test={config.n_test}, "
             f"bc={asdict(config.bc)!r}, out={str(root)!r}, demonstrator={demonstrator!r})\"")

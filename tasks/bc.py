@@ -14,6 +14,8 @@ from causalcore.imitation.serialize import save_policy
 from causalcore.studies.diagnosis import clone_and_score
 from tasks.cache import cached
 
+DIAGNOSIS_EXTRA = {"demonstrator": pa.string(), "bc_steps": pa.int64(), "bc_epochs": pa.float64()}
+
 
 @task(name="clone-and-score", task_run_name="bc-{env}-{setting}-n{n_demos}-seed{seed}", **cached("row_path"))
 def clone_and_score_task(
@@ -33,7 +35,8 @@ def clone_and_score_task(
 ) -> dict:
     """Writes the diagnosis row (and the imitator beside it); returns the row.
 
-    The row carries ``demonstrator`` (how the expert acted while recorded) beside the schema's columns.
+    The row carries ``demonstrator`` (how the expert acted while recorded) and the budget BC took
+    (``bc_steps``, ``bc_epochs``: passes over the training samples) beside the schema's columns.
     """
     train = load_demos(train_path, max_rows=n_demos)
     test = load_demos(test_path)
@@ -53,9 +56,11 @@ def clone_and_score_task(
         n_eval_episodes=n_eval_episodes,
         start=start,
         demonstrator=demonstrator,
+        bc_steps=score.bc_steps,
+        bc_epochs=score.bc_epochs,
     )
     row_path = Path(row_path)
     row_path.parent.mkdir(parents=True, exist_ok=True)
     save_policy(score.model, row_path.with_suffix(".pt"))
-    write_rows("diagnosis", [row], row_path, extra={"demonstrator": pa.string()})
+    write_rows("diagnosis", [row], row_path, extra=DIAGNOSIS_EXTRA)
     return row

@@ -65,7 +65,7 @@ class ImitatorPolicy:
     def __init__(self, model: AtariCNN, setting: str):
         self.model, self.setting = model, check_setting(setting)
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def __call__(self, obs: AtariObs) -> np.ndarray:
         x = imitator_states(torch.from_numpy(obs.frames), torch.from_numpy(obs.prev_action), self.setting, self.model.n_actions)
         return self.model(x).argmax(dim=-1).numpy()  # [B]

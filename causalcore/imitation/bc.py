@@ -10,6 +10,7 @@ CPU, from any thread.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
@@ -27,6 +28,7 @@ from causalcore.imitation.init import seeded_init_
 from causalcore.imitation.losses import _targets, action_loss, dataset_loss
 
 GRAPH_SAMPLING = ("all-ones", "uniform")
+PRECISIONS = ("float32", "bfloat16")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -39,17 +41,36 @@ class BCConfig:
     weight_decay: float = 0.0
     batch_size: int = 64
     steps: int = 2000
+    epochs: float | None = None
     graphs: str = "all-ones"
+    precision: str = "float32"  # the Atari CNN's forward pass: "bfloat16" autocasts it (weights and Adam stay float32)
 
     def __post_init__(self) -> None:
         for name in ("hidden", "n_layers", "batch_size", "steps"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"BCConfig.{name} must be positive, got {getattr(self, name)}")
+        if self.epochs is not None and not self.epochs > 0:
+            raise ValueError(f"BCConfig.epochs must be positive (or None for a fixed number of steps), got {self.epochs}")
         if self.graphs not in GRAPH_SAMPLING:
             raise ValueError(f"BCConfig.graphs must be one of {GRAPH_SAMPLING}, got {self.graphs!r}")
+        if self.precision not in PRECISIONS:
+            raise ValueError(f"BCConfig.precision must be one of {PRECISIONS}, got {self.precision!r}")
+
+    def steps_for(self, n: int) -> int:
+        """Optimizer steps on ``n`` samples: ``steps``, or with ``epochs`` set, that many passes over the data
+        (``ceil(epochs * n / batch)``) but never fewer than ``steps``, so that small data sets still get a floor."""
+        if self.epochs is None:
+            return self.steps
+        return max(self.steps, math.ceil(self.epochs * n / min(self.batch_size, n)))
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        """As cache keys and result hashes see it: ``epochs`` and ``precision`` only where set, so the configs
+        that leave them key as before."""
+        out = asdict(self)
+        for name, unset in (("epochs", None), ("precision", "float32")):
+            if out[name] == unset:
+                del out[name]
+        return out
 
 
 Imitator = GraphConditionalMLP | AtariCNN  # vector states: the MLP f([X * G, G]); Atari frames: the CNN
@@ -62,6 +83,8 @@ class BCResult:
     model: Imitator
     train_loss: float
     samples_per_second: float
+    steps: int = 0  # optimizer steps taken (``BCConfig.steps_for``)
+    epochs: float = 0.0  # passes over the training samples: steps * batch / n
 
 
 def fit_minibatches(
@@ -124,13 +147,14 @@ def train_bc(
         graph = torch.randint(0, 2, (len(idx), n_vars), generator=generator).float() if config.graphs == "uniform" else ones  # [B, N]
         return action_loss(model(x[idx], graph), y[idx], discrete)
 
+    steps = config.steps_for(n)
     start = time.perf_counter()
     model.train()
-    fit_minibatches(optimizer, n, steps=config.steps, batch_size=batch, generator=generator, loss=loss)
+    fit_minibatches(optimizer, n, steps=steps, batch_size=batch, generator=generator, loss=loss)
     elapsed = time.perf_counter() - start
     model.eval()
     train_loss = dataset_loss(model, states, actions)
-    return BCResult(model=model, train_loss=train_loss, samples_per_second=config.steps * batch / max(elapsed, 1e-9))
+    return BCResult(model=model, train_loss=train_loss, samples_per_second=steps * batch / max(elapsed, 1e-9), steps=steps, epochs=steps * batch / n)
 
 
 def _check_frames(demos: Demonstrations) -> None:
@@ -160,9 +184,12 @@ def train_atari_bc(
     The frames stay one uint8 array (shared with torch, no float copy of the
     data set: 800,000 samples are 1.6 GB); each minibatch is gathered, drawn
     with the previous action if confounded, and scaled to [0, 1] on its own.
-    ``config``'s steps, batch_size, learning_rate and weight_decay apply
-    (``hidden`` and ``n_layers`` describe the vector MLP); minibatches and the
-    initialization come from ``torch.Generator(seed)``.
+    ``config``'s steps (with ``epochs``: ``BCConfig.steps_for``), batch_size,
+    learning_rate, weight_decay and precision apply (``hidden`` and ``n_layers``
+    describe the vector MLP); minibatches and the initialization come from
+    ``torch.Generator(seed)``. The network and its inputs are channels-last and,
+    with precision "bfloat16", the forward pass is autocast: oneDNN's fastest
+    convolutions on a CPU (bench/bench_atari.py measures both).
     """
     check_setting(setting)
     _check_frames(demos)
@@ -177,24 +204,31 @@ def train_atari_bc(
     with torch.random.fork_rng(devices=[]):  # the layers' default init would advance the global RNG
         model = AtariCNN(n_actions)
     seeded_init_(model, generator)
+    model = model.to(memory_format=torch.channels_last)
     optimizer = torch.optim.Adam(model.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay)
     n = len(frames)
     batch = min(config.batch_size, n)
+    autocast = config.precision == "bfloat16"
 
     def loss(idx: torch.Tensor) -> torch.Tensor:
         x = imitator_states(frames[idx], prev[idx], setting, n_actions)  # [B, 2, 32, 32] uint8
-        return nn.functional.cross_entropy(model(x), target[idx])
+        x = x.contiguous(memory_format=torch.channels_last)
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=autocast):
+            logits = model(x)  # [B, A]
+        return nn.functional.cross_entropy(logits.float(), target[idx])
 
+    steps = config.steps_for(n)
     model.train()
     start = time.perf_counter()
-    fit_minibatches(optimizer, n, steps=config.steps, batch_size=batch, generator=generator, loss=loss)
+    fit_minibatches(optimizer, n, steps=steps, batch_size=batch, generator=generator, loss=loss)
     elapsed = time.perf_counter() - start
     model.eval()
+    model = model.to(memory_format=torch.contiguous_format)  # saved and evaluated as any other imitator
     train_loss = atari_dataset_loss(model, demos, setting)
-    return BCResult(model=model, train_loss=train_loss, samples_per_second=config.steps * batch / max(elapsed, 1e-9))
+    return BCResult(model=model, train_loss=train_loss, samples_per_second=steps * batch / max(elapsed, 1e-9), steps=steps, epochs=steps * batch / n)
 
 
-@torch.no_grad()
+@torch.inference_mode()
 def atari_dataset_loss(model: AtariCNN, demos: Demonstrations, setting: str, *, batch_rows: int = 1024) -> float:
     """Mean cross-entropy over a data set, in chunks of ``batch_rows`` (never a float copy of it)."""
     _check_frames(demos)

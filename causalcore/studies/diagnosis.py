@@ -64,6 +64,8 @@ class ImitatorScore:
     reward: float
     reward_std: float
     model: Imitator
+    bc_steps: int = 0  # the budget BC took (BCConfig.steps_for): optimizer steps
+    bc_epochs: float = 0.0  # and passes over the training samples
 
 
 def clone_and_score(
@@ -80,8 +82,6 @@ def clone_and_score(
     """Train one imitator in one setting and measure its losses and reward."""
     check_setting(setting)
     if get_spec(env).state == "image":  # 32x32 two-frame states, a CNN (causalcore.envs.atari)
-        pass
-
         return clone_and_score_atari(env, setting, train, test, bc=bc, seed=seed, n_eval_episodes=n_eval_episodes, start=start)
     result = train_bc(
         train.states(setting),
@@ -93,7 +93,7 @@ def clone_and_score(
     )
     test_loss = dataset_loss(result.model, test.states(setting), test.action)
     returns = evaluate_imitator(result.model, env, setting, n_eval_episodes, seed=eval_seed(seed), start=start)
-    return ImitatorScore(result.train_loss, test_loss, float(np.mean(returns)), float(np.std(returns)), result.model)
+    return ImitatorScore(result.train_loss, test_loss, float(np.mean(returns)), float(np.std(returns)), result.model, result.steps, result.epochs)
 
 
 def eval_seed(seed: int) -> int:
@@ -101,8 +101,12 @@ def eval_seed(seed: int) -> int:
     return seeds.evaluation_seed(seed)
 
 
+BUDGET_COLUMNS = ("bc_steps", "bc_epochs")  # the budget BC took, where the rows record it
+
+
 def diagnosis_summary(df: pd.DataFrame) -> pd.DataFrame:
-    return summarize(df, ["env", "setting", "n_demos"], ["train_loss", "test_loss", "reward"])
+    budget = [c for c in BUDGET_COLUMNS if c in df.columns and df[c].notna().all()]
+    return summarize(df, ["env", "setting", "n_demos"], ["train_loss", "test_loss", "reward", *budget])
 
 
 def confusion_verdict(summary: pd.DataFrame) -> pd.DataFrame:
@@ -151,4 +155,4 @@ def clone_and_score_atari(
     result = train_atari_bc(train, setting, n_actions=actions, config=bc, seed=seed)
     test_loss = atari_dataset_loss(result.model, test, setting)
     returns = evaluate_atari_imitator(result.model, env, setting, n_eval_episodes, eval_seed(seed), start, max_steps=max_steps)
-    return ImitatorScore(result.train_loss, test_loss, float(np.mean(returns)), float(np.std(returns)), result.model)
+    return ImitatorScore(result.train_loss, test_loss, float(np.mean(returns)), float(np.std(returns)), result.model, result.steps, result.epochs)

@@ -22,7 +22,7 @@ INTERVENTIONS_KEY = ("env", "method", "prior", "discovery", "n_demos", "seed", "
 
 def stored_diagnosis(root: str | Path, env: str | None = None, folder: str = "diagnosis") -> pd.DataFrame:
     """The ``diagnosis`` rows under ``root/folder`` (``references`` holds the intervention studies' BC levels)."""
-    return read_table("diagnosis", Path(root) / folder, extra=RECORDED, env=env, latest=DIAGNOSIS_KEY)
+    return read_table("diagnosis", Path(root) / folder, extra={**RECORDED, "bc_steps": float("nan"), "bc_epochs": float("nan")}, env=env, latest=DIAGNOSIS_KEY)
 
 
 def stored_interventions(root: str | Path, env: str | None = None) -> pd.DataFrame:

@@ -15,6 +15,7 @@ from flows.cli.common import (
     VARIABLES,
     UsageError,
     check_recorded_flags,
+    positive_float,
     positive_int,
     positive_int_list,
     results_root_of,
@@ -35,8 +36,18 @@ def register(sub: argparse._SubParsersAction) -> None:
                       help=f"comma-separated dataset sizes (samples; default: {per_env_default(lambda d: d.diagnosis_sizes)})")
     diag.add_argument("--seeds", type=int, default=None, help=f"number of seeds (default: {per_env_default(lambda d: d.diagnosis_seeds)})")
     diag.add_argument("--eval-episodes", type=positive_int, default=50, help="evaluation episodes per imitator")
-    diag.add_argument("--bc-steps", type=positive_int, default=None, help="gradient steps of behavioural cloning")
+    diag.add_argument("--bc-steps", type=positive_int, default=None,
+                      help="gradient steps of behavioural cloning (with epochs set: the fewest steps; "
+                           f"default: {per_env_default(lambda d: d.bc.steps)})")
+    diag.add_argument("--bc-epochs", type=positive_float, default=None,
+                      help="passes of behavioural cloning over the training samples, so that its budget grows with the data "
+                           f"(default: {per_env_default(lambda d: d.bc.epochs or 'none, a fixed number of steps')})")
     diag.set_defaults(handler=run_diagnose)
+
+
+def bc_overrides(args) -> dict:
+    """The BC fields the flags set: ``--bc-steps``, ``--bc-epochs``."""
+    return {k: v for k, v in (("steps", args.bc_steps), ("epochs", args.bc_epochs)) if v}
 
 
 def checked_params(args, params: dict) -> dict:
@@ -82,8 +93,8 @@ def run_diagnose(args) -> int:
         start=args.start,
         n_eval_episodes=args.eval_episodes,
     )
-    if args.bc_steps:
-        params["bc"] = {"steps": args.bc_steps}
+    if bc := bc_overrides(args):
+        params["bc"] = bc
     if args.demonstrator:
         params["demonstrator"] = args.demonstrator
     params = checked_params(args, params)
@@ -107,7 +118,7 @@ def run_recorded_diagnose(args) -> int:
     check_task_runner(args.task_runner)
     out = str(results_root_of(args))
     params = dict(env=args.env, demos=args.demos, suspects=args.suspect.split(","), variables=args.variables, sizes=args.sizes,
-                  seeds=args.seeds or 3, n_eval_episodes=args.eval_episodes, bc={"steps": args.bc_steps} if args.bc_steps else None, out=out)
+                  seeds=args.seeds or 3, n_eval_episodes=args.eval_episodes, bc=bc_overrides(args) or None, out=out)
     started = time.perf_counter()
     with prefect_api():
         result = recorded_diagnosis_flow.with_options(task_runner=make_task_runner(args.task_runner))(**params)

@@ -46,3 +46,35 @@ def test_second_run_comes_from_the_cache(tiny_run):
     again = state.result()
     assert again["rows"] == first["rows"] == len(before) == 8
     pd.testing.assert_frame_equal(again["summary"], first["summary"])
+
+
+@pytest.mark.slow
+def test_an_atari_sweep_stopped_midway_resumes_with_its_finished_fits_cached(prefect_harness, tmp_path, monkeypatch):
+    """A Pong sweep whose n=80 imitators die: the rerun trains only those, and each row states its budget."""
+    from causalcore.studies import diagnosis
+    from flows.diagnosis import diagnosis_flow
+
+    # Full games are long; a budget in passes (3 over the data, at least 1 step of 16) shows in the rows.
+    pong = dict(env="pong", sizes=[40, 80], seeds=1, start="standard", n_eval_episodes=1, n_test=40,
+                bc={"steps": 1, "epochs": 3.0, "batch_size": 16}, out=str(tmp_path), experts=str(experts_dir()))
+    real = diagnosis.clone_and_score_atari
+
+    def dies_at_80(env, setting, train, *args, **kwargs):
+        if len(train) == 80:
+            raise RuntimeError("the session ended")
+        return real(env, setting, train, *args, **kwargs)
+
+    monkeypatch.setattr(diagnosis, "clone_and_score_atari", dies_at_80)
+    with pytest.raises(RuntimeError, match="the session ended"):
+        diagnosis_flow(**pong)
+    folder = tmp_path / "diagnosis" / "pong"
+    finished = {p: p.stat().st_mtime_ns for p in folder.glob("*.parquet")}
+    assert sorted(p.name.split("-")[1] for p in finished) == ["n40", "n40"]
+
+    monkeypatch.setattr(diagnosis, "clone_and_score_atari", real)
+    diagnosis_flow(**pong)
+    after = {p: p.stat().st_mtime_ns for p in folder.glob("*.parquet")}
+    assert len(after) == 4 and all(after[p] == mtime for p, mtime in finished.items()), "a finished fit was retrained"
+    df = read_table("diagnosis", folder, extra=("bc_steps", "bc_epochs")).set_index("n_demos")
+    assert (df.loc[40, "bc_steps"] == 8).all() and (df.loc[80, "bc_steps"] == 15).all()  # ceil(3 * n / 16)
+    assert (df.loc[40, "bc_epochs"] == 8 * 16 / 40).all() and (df.loc[80, "bc_epochs"] == 15 * 16 / 80).all()

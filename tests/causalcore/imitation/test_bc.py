@@ -74,3 +74,23 @@ def test_graph_losses_match_one_graph_at_a_time():
     np.testing.assert_allclose(batched, single, rtol=1e-5)
     # The graph with the cause predicts; the one without it cannot beat chance by much.
     assert batched[1] < 0.3 < batched[2]
+
+
+def test_a_budget_in_epochs_grows_with_the_data_above_its_floor():
+    # ceil(epochs * n / batch), never under ``steps``; a data set smaller than the batch is one batch a pass.
+    config = BCConfig(batch_size=256, steps=10, epochs=3)
+    assert config.steps_for(1000) == 12  # ceil(3000 / 256)
+    assert config.steps_for(10_000) == 118  # ceil(30000 / 256)
+    assert config.steps_for(500) == 10  # ceil(1500 / 256) = 6, under the floor
+    assert BCConfig(batch_size=256, steps=1, epochs=3).steps_for(100) == 3  # batch 100: a pass is one step
+    assert BCConfig(steps=7).steps_for(10**6) == 7  # no epochs: a fixed number of steps
+    # Unset, the new fields leave a config's dict (its cache key) as it was.
+    assert set(BCConfig().to_dict()) == {"hidden", "n_layers", "learning_rate", "weight_decay", "batch_size", "steps", "graphs"}
+    assert BCConfig(epochs=2, precision="bfloat16").to_dict()["epochs"] == 2
+
+
+def test_bc_takes_the_steps_its_epochs_ask_for():
+    rng = np.random.default_rng(0)
+    x, y = rng.normal(size=(300, 3)).astype(np.float32), rng.integers(0, 2, 300)
+    result = train_bc(x, y, discrete=True, n_actions=2, config=BCConfig(batch_size=64, steps=1, epochs=2.5), seed=0)
+    assert result.steps == 12 and abs(result.epochs - 12 * 64 / 300) < 1e-12  # ceil(750 / 64)
