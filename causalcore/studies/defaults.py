@@ -68,6 +68,11 @@ GENERIC = EnvDefaults()
 # 800000, Fig 3.3): full games (capped at max_steps agent steps) cost far more than a
 # MountainCar episode, so fewer episodes.
 ATARI = EnvDefaults(
+    # The CNN imitator's budget grows with the data: 30 passes (a 30,000-sample pool at 32 passes learned Pong, issue
+    # 17; 6 did not), at least 500 steps of 256 (today's 128,000 samples) for the smallest sizes. Batch 256 with its
+    # forward pass in bfloat16 trains several times faster on a CPU than batch 64 in float32 at the same held-out loss
+    # per pass (bench/bench_atari.py measures it).
+    bc=BCConfig(batch_size=256, steps=500, epochs=30, precision="bfloat16"),
     n_demos=10_000,
     budget=StudyBudget(episodes=20, query_counts=(10, 20, 50, 100, 200, 500), mix_episodes=4, max_steps=MAX_EPISODE_STEPS),
     graph_bc=dict(steps=10_000, hidden=256),
