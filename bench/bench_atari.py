@@ -15,7 +15,8 @@ Prints, for Pong on this machine:
 
 The expert is the newest checkpoint in checkpoints/pong/ if one exists, else an untrained
 PPO CnnPolicy (throughput does not depend on how well it plays, only on game lengths).
-Run: .venv/bin/python bench/bench_atari.py [--threads 2] [--size 200000]
+Run: .venv/bin/python bench/bench_atari.py [--threads 1] [--size 200000]
+(2 threads ran 3-4x slower than 1 on the 2 shared cores this was measured on.)
 """
 
 from __future__ import annotations

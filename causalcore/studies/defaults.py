@@ -69,9 +69,10 @@ GENERIC = EnvDefaults()
 # MountainCar episode, so fewer episodes.
 ATARI = EnvDefaults(
     # The CNN imitator's budget grows with the data: 30 passes (a 30,000-sample pool at 32 passes learned Pong, issue
-    # 17; 6 did not), at least 500 steps of 256 (today's 128,000 samples) for the smallest sizes. Batch 256 with its
-    # forward pass in bfloat16 trains several times faster on a CPU than batch 64 in float32 at the same held-out loss
-    # per pass (bench/bench_atari.py measures it).
+    # 17; 6 did not), at least 500 steps of 256 (the former 2,000 steps of 64 in samples) for the smallest sizes.
+    # Batch 256 with a bfloat16 forward pass trained about 4x faster than batch 64 in float32 on one thread
+    # (bench/bench_atari.py); on 10,000 Pong samples its held-out loss was lower after 20 passes (1.24 against
+    # 2.06, where batch 64 over-fits) and higher after 4 (1.65 against 1.47, still on the action prior's plateau).
     bc=BCConfig(batch_size=256, steps=500, epochs=30, precision="bfloat16"),
     n_demos=10_000,
     budget=StudyBudget(episodes=20, query_counts=(10, 20, 50, 100, 200, 500), mix_episodes=4, max_steps=MAX_EPISODE_STEPS),
