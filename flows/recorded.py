@@ -23,6 +23,7 @@ from causalcore.data.paths import safe_name
 from causalcore.data.recorded import read_recorded
 from causalcore.data.variables import Variables, parse_variables
 from causalcore.envs.environments import SETTINGS, env_source_digest, get_spec
+from causalcore.imitation.bc import BCConfig
 from causalcore.plots.figures import diagnosis_figure, save_figure
 from causalcore.studies.defaults import bc_config, study_defaults
 from causalcore.studies.diagnosis import confusion_verdict, diagnosis_summary
@@ -105,7 +106,7 @@ def recorded_diagnosis_flow(
     summary, names = diagnosis_summary(df), [recording.variables.names[i] for i in chosen]
     verdict = confusion_verdict(summary)
     figure = save_figure(diagnosis_figure(df, title=f"{env}: suspects {', '.join(names)}"), root / "figures" / f"fig_3_3_{safe_name(env)}_recorded.png")
-    command = diagnosis_command(env, demos, recording.variables, names, sizes, seeds, n_eval_episodes, config.steps, root)
+    command = diagnosis_command(env, demos, recording.variables, names, sizes, seeds, n_eval_episodes, config, root)
     create_table_artifact(summary.round(4).to_dict("records"), key=artifact_key("recorded-diagnosis", env),
                           description=f"Diagnosis of {env} on {Path(demos).name}: mean and standard error over seeds")
     create_markdown_artifact(f"# Diagnosis: {env}, recorded demonstrations\n\nSuspects: {', '.join(names)}\n\n"
@@ -114,10 +115,11 @@ def recorded_diagnosis_flow(
             "command": command}
 
 
-def diagnosis_command(env, demos, variables: Variables, suspects, sizes, seeds, n_eval, bc_steps, root) -> str:
+def diagnosis_command(env, demos, variables: Variables, suspects, sizes, seeds, n_eval, bc: BCConfig, root) -> str:
     named = "" if variables.unnamed() else f' --variables "{variables.spec()}"'
+    epochs = f" --bc-epochs {bc.epochs:g}" if bc.epochs is not None else ""
     return (f"ccil diagnose --env {env} --demos {demos}{named} --suspect {','.join(suspects)} --sizes {','.join(map(str, sizes))} "
-            f"--seeds {seeds} --eval-episodes {n_eval} --bc-steps {bc_steps} --out {root}")
+            f"--seeds {seeds} --eval-episodes {n_eval} --bc-steps {bc.steps}{epochs} --out {root}")
 
 
 def check_recorded_study(env: str, demos: str, variables: str | None, methods: list[str], expert: str | None,

@@ -65,7 +65,7 @@ def recording_diagnosis(doc, rows: pd.DataFrame) -> list[str]:
         lines += [f"#### Diagnosis, suspects: {suspects}", ""]
         names = variables_from_spec(first.variables)
         lines += doc.code(diagnosis_command(env, first.demos_file, names, suspects.split(","), sorted(int(n) for n in part.n_demos.unique()),
-                                            int(part.seed.max()) + 1, int(part.n_eval_episodes.max()), bc_config(env).steps, doc.shown_root))
+                                            int(part.seed.max()) + 1, int(part.n_eval_episodes.max()), bc_config(env), doc.shown_root))
         summary = diagnosis_summary(part)
         body = [[r.setting, f"{int(r.n_demos):,}", str(int(r.n_seeds)), mean_se(r.train_loss_mean, r.train_loss_se, ".3g", ".2g"),
                  mean_se(r.test_loss_mean, r.test_loss_se, ".3g", ".2g"), mean_se(r.reward_mean, r.reward_se, ".1f")]

@@ -184,3 +184,15 @@ def test_a_recording_of_the_builtin_mountaincar_pools_gives_the_builtin_table(pr
     got = read_table("diagnosis", mine / "recorded" / "diagnosis")[columns].sort_values(columns[:3]).reset_index(drop=True)
     assert len(expected) == 4
     pd.testing.assert_frame_equal(got, expected, check_exact=True)
+
+
+def test_the_reproducing_command_names_the_bc_budget_it_ran_with():
+    from causalcore.data.variables import parse_variables
+    from causalcore.imitation.bc import BCConfig
+    from flows.recorded import diagnosis_command
+
+    names = parse_variables(VARIABLES, 4)
+    fixed = diagnosis_command(BRAKING, "f.parquet", names, ["light"], [100], 2, 5, BCConfig(steps=300), "results")
+    passes = diagnosis_command(BRAKING, "f.parquet", names, ["light"], [100], 2, 5, BCConfig(steps=300, epochs=2.5), "results")
+    assert "--bc-steps 300 --out" in fixed and "--bc-epochs" not in fixed
+    assert "--bc-steps 300 --bc-epochs 2.5 --out" in passes
