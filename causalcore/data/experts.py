@@ -9,7 +9,6 @@ steps and seed, and the evaluation return.
 from __future__ import annotations
 
 import copy
-import hashlib
 import json
 import os
 import sys
@@ -22,6 +21,7 @@ import numpy as np
 from causalcore.data import seeds
 from causalcore.data.atomic import write_text_atomic
 from causalcore.data.expert_configs import ExpertConfig, _linear, expert_config
+from causalcore.data.paths import file_sha256 as sha256  # re-exported: the manifest's checksum
 from causalcore.data.paths import safe_name
 from causalcore.data.resume_snapshot import (
     SNAPSHOT_FILE,
@@ -356,14 +356,6 @@ def evaluate_expert(
 
 
 # --- the manifest -----------------------------------------------------------------
-
-
-def sha256(path: str | Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def read_manifest(experts_dir: str | Path) -> dict:

@@ -19,7 +19,6 @@ in one line (:class:`RecordedError`).
 
 from __future__ import annotations
 
-import hashlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,6 +29,7 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from causalcore.data.demonstrations import Demonstrations
+from causalcore.data.paths import file_sha256
 from causalcore.data.tables import ResultsError
 from causalcore.envs.environments import make_env
 
@@ -74,15 +74,6 @@ class RecordedDemos:
             prev_action=np.zeros((m, 0), dtype=np.float32),  # the observation already holds whatever the user suspects
             action=self.action[rows], reward=np.zeros(m, dtype=np.float32),
         )
-
-
-def file_sha256(path: str | Path) -> str:
-    """The content hash that keys every cached task reading the file (a changed file is a new study)."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def env_shapes(env: str) -> tuple[int, gym.Space]:

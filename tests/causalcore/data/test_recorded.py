@@ -5,7 +5,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from causalcore.data.recorded import RecordedError, file_sha256, read_recorded
+from causalcore.data.paths import file_sha256
+from causalcore.data.recorded import RecordedError, read_recorded
 
 ENV = "gym:CartPole-v1"  # 4 observation numbers, Discrete(2) actions
 BOX_ENV = "gym:Pendulum-v1"  # 3 observation numbers, Box(-2, 2, (1,)) actions
