@@ -28,6 +28,7 @@ from causalcore.plots.figures import diagnosis_figure, save_figure
 from causalcore.studies.defaults import bc_config, study_defaults
 from causalcore.studies.diagnosis import confusion_verdict, diagnosis_summary
 from causalcore.studies.methods import BY_NAME
+from causalcore.studies.refit import final_rows
 from causalcore.studies.statistics import summarize
 from flows.shared import artifact_key, figure_markdown
 from tasks.cache import short_hash, under
@@ -171,7 +172,7 @@ def recorded_intervention_flow(
             for method in methods
         ]
     df = pd.DataFrame([row for f in as_completed(futures) for row in f.result()])
-    answers = final_answers(df)
+    answers = answer_summary(df)
     command = intervention_command(env, demos, recording.variables, list(methods), seeds, budget, n_demos, n_eval_episodes, expert, root)
     create_table_artifact(answers.to_dict("records"), key=artifact_key("recorded-interventions", env),
                           description=f"Interventions on {env} from {Path(demos).name}: each method's final answer over seeds")
@@ -180,9 +181,9 @@ def recorded_intervention_flow(
             "variables": list(recording.variables.names)}
 
 
-def final_answers(df: pd.DataFrame) -> pd.DataFrame:
+def answer_summary(df: pd.DataFrame) -> pd.DataFrame:
     """Per method: the reward of its answer at its final budget (mean, standard error over seeds) and the variables kept, by seed count."""
-    last = df.sort_values(["n_episodes", "n_queries"]).groupby(["method", "seed"]).tail(1)
+    last = final_rows(df)
     summary = summarize(last, ["method"], ["reward"])
     kept = last.groupby("method").kept.agg(lambda k: "; ".join(f"{v or '(a policy)'} ×{c}" for v, c in k.value_counts().items()))
     budget = last.groupby("method").apply(lambda p: int(max(p.n_episodes.max(), p.n_queries.max())), include_groups=False)

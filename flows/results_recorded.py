@@ -16,7 +16,7 @@ from causalcore.data.variables import variables_from_spec
 from causalcore.studies.defaults import bc_config, study_defaults
 from causalcore.studies.diagnosis import confusion_verdict, diagnosis_summary
 from flows.markdown import mean_se, table
-from flows.recorded import diagnosis_command, final_answers, intervention_command
+from flows.recorded import answer_summary, diagnosis_command, intervention_command
 
 RECORDING = ("env", "demos", "demos_file", "variables")
 DIAGNOSIS_EXTRA = {"demos": "", "demos_file": "", "variables": "", "suspects": ""}
@@ -90,7 +90,7 @@ def recording_interventions(doc, rows: pd.DataFrame) -> list[str]:
     command = intervention_command(env, first.demos_file, names, methods, int(rows.seed.max()) + 1,
                                    None if budget == study_defaults(env)["budget"].episodes else budget, int(rows.n_demos.max()),
                                    int(rows.n_eval_episodes.max()), first.expert_file or None, doc.shown_root)
-    answers = final_answers(rows)
+    answers = answer_summary(rows)
     body = [[r.method, str(r.budget), str(int(r.n_seeds)), mean_se(r.reward_mean, r.reward_se, ".1f"), r.kept] for r in answers.itertuples()]
     return ["#### The fix: the graph-conditional policy over these variables", "", *doc.code(command),
             "Each method's answer at its final budget (episodes for policy execution, none for dropout); "

@@ -74,16 +74,20 @@ def refit_demos(demos: Demonstrations, graph: np.ndarray, *, n_actions: int, bc:
     return refit_on_graph(demos.states("confounded"), demos.action, graph, discrete=demos.discrete, n_actions=n_actions, bc=bc, seed=seed)
 
 
-def final_answers(rows: pd.DataFrame) -> pd.DataFrame:
-    """Each (method, prior, seed)'s final row (its largest budget), for the methods that answer with a graph.
+def final_rows(rows: pd.DataFrame) -> pd.DataFrame:
+    """Each (method, prior, seed, n_demos) series' final row (its largest budget).
 
     A method spends episodes or queries, never both in one series (policy execution's queries are 0,
     expert query's exploration episodes fixed), so the last row in (n_episodes, n_queries) order is the final one.
     """
-    graph_methods = [name for name, m in BY_NAME.items() if m.answers_graph]
-    part = rows[rows.method.isin(graph_methods) & (rows.graph != "")]
-    last = part.sort_values(["n_episodes", "n_queries"], kind="stable").groupby(["method", "prior", "seed", "n_demos"]).tail(1)
+    last = rows.sort_values(["n_episodes", "n_queries"], kind="stable").groupby(["method", "prior", "seed", "n_demos"]).tail(1)
     return last.reset_index(drop=True)
+
+
+def final_answers(rows: pd.DataFrame) -> pd.DataFrame:
+    """:func:`final_rows` of the methods that answer with a graph."""
+    graph_methods = [name for name, m in BY_NAME.items() if m.answers_graph]
+    return final_rows(rows[rows.method.isin(graph_methods) & (rows.graph != "")])
 
 
 def refit_summary(rows: pd.DataFrame, refits: pd.DataFrame) -> pd.DataFrame:
