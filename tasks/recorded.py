@@ -16,13 +16,14 @@ import pyarrow as pa
 from prefect import task
 
 from causalcore.data.experts import load_model_file
-from causalcore.data.recorded import RecordedDemos, RecordedError, env_shapes, read_recorded
+from causalcore.data.recorded import RecordedDemos, RecordedError, read_recorded
 from causalcore.data.tables import write_rows
 from causalcore.data.variables import Variables, parse_variables
 from causalcore.imitation.bc import BCConfig, train_bc
 from causalcore.imitation.serialize import load_policy, save_policy
 from causalcore.studies import methods
 from causalcore.studies.defaults import StudyBudget
+from causalcore.studies.diagnosis import n_action_outputs
 from causalcore.studies.interventions import StudyContext
 from causalcore.studies.recorded import SuspectedVariables, clone_and_score_recorded
 from tasks.cache import cached
@@ -73,16 +74,12 @@ def train_recorded_graph_policy(
     train = demos.part(False, n_demos)
     names = parse_variables(variables, demos.obs.shape[1])
     result = train_bc(
-        train.obs, train.action, discrete=demos.discrete, n_actions=n_outputs(env, demos), config=replace(bc, graphs="uniform"),
+        train.obs, train.action, discrete=demos.discrete, n_actions=n_action_outputs(demos, env), config=replace(bc, graphs="uniform"),
         seed=seed, groups=None if names.identity() else names.groups(),
     )
     Path(model_path).parent.mkdir(parents=True, exist_ok=True)
     save_policy(result.model, model_path)
     return {"model_path": model_path, "train_loss": result.train_loss}
-
-
-def n_outputs(env: str, demos: RecordedDemos) -> int:
-    return int(env_shapes(env)[1].n) if demos.discrete else int(demos.action.shape[1])
 
 
 @task(name="intervene-recorded", task_run_name="{method}-recorded-seed{seed}", **cached("row_path"))
@@ -98,7 +95,7 @@ def recorded_intervention_rows(
     inputs = methods.MethodInputs(
         model=load_policy(policy["model_path"]), budget=budget, bc=bc,
         expert_act=load_model_file(expert_path, env).act if spec.needs_expert else None,
-        demos=demos.part(False, n_demos) if spec.needs_demos else None, n_actions=n_outputs(env, demos),
+        demos=demos.part(False, n_demos) if spec.needs_demos else None, n_actions=n_action_outputs(demos, env),
     )
     rows = [{**row, "demonstrator": "recorded", "discovery": "", "demos": demos_sha[:12], "demos_file": demos_path, "variables": names.spec(),
              "kept": kept_text(names, row["graph"]), "n_eval_episodes": n_eval_episodes, "expert_file": expert_path or ""}

@@ -34,13 +34,12 @@ def _draw(frames, setting: str, env: str) -> dict:
 def fit_vae(env: str, setting: str, frames_path: str, n_frames: int, *, config: VAEConfig, model_path: str) -> dict:
     """The VAE of one game and setting, on ``n_frames`` expert states (digit drawn if confounded)."""
     frames = load_demos(frames_path, max_rows=n_frames)
-    cfg = config
-    result = train_vae(frames.obs, cfg, **_draw(frames, setting, env))
-    save_vae(result.model, model_path, meta={"env": env, "setting": setting, "config": cfg.to_dict()})
+    result = train_vae(frames.obs, config, **_draw(frames, setting, env))
+    save_vae(result.model, model_path, meta={"env": env, "setting": setting, "config": config.to_dict()})
     check = frames.head(min(CHECK_FRAMES, len(frames)))
     return {
         "vae_path": model_path,
-        "latent_dim": cfg.latent_dim,
+        "latent_dim": config.latent_dim,
         "final_loss": result.final_loss,
         "recon_mse": reconstruction_mse(result.model, check.obs, **_draw(check, setting, env)),
         "pixel_variance": pixel_variance(check.obs, **_draw(check, setting, env)),  # the mean image's MSE: beat it

@@ -12,6 +12,8 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
+import numpy as np
+
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*$")
 
 
@@ -133,3 +135,9 @@ def variables_from_spec(spec: str) -> Variables:
     """The variables a stored ``Variables.spec()`` describes (it names every dimension)."""
     n_dims = sum(len(dims.split("+")) for dims in (part.partition("=")[2] for part in spec.split(",")))
     return parse_variables(spec, n_dims)
+
+
+def columns(x: np.ndarray, dims) -> np.ndarray:
+    """``x[:, dims]`` in C order: numpy may lay a column selection out in Fortran order, and torch's
+    matrix products then sum in another order (the last bits differ from BC on those columns alone)."""
+    return np.ascontiguousarray(np.asarray(x)[:, list(dims)])

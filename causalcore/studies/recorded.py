@@ -17,14 +17,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from causalcore.data.recorded import RecordedDemos, env_shapes
-from causalcore.data.variables import Variables
+from causalcore.data.recorded import RecordedDemos
+from causalcore.data.variables import Variables, columns
 from causalcore.envs.environments import check_setting, make_env
 from causalcore.envs.rollout import run_episodes
 from causalcore.imitation.bc import BCConfig, train_bc
 from causalcore.imitation.graph_conditional import GraphConditionalMLP, GraphPolicy
 from causalcore.imitation.losses import dataset_loss
-from causalcore.studies.diagnosis import ImitatorScore, eval_seed
+from causalcore.studies.diagnosis import ImitatorScore, eval_seed, n_action_outputs
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -51,12 +51,6 @@ class SelectedDims:
         return self.policy(columns(obs, self.dims))
 
 
-def columns(x: np.ndarray, dims) -> np.ndarray:
-    """``x[:, dims]`` in C order: numpy may lay a column selection out in Fortran order, and torch's
-    matrix products then sum in another order (the last bits differ from the built-in studies')."""
-    return np.ascontiguousarray(np.asarray(x)[:, list(dims)])
-
-
 def recorded_env(env: str) -> Callable:
     """The environment the recording is replayed in: its own observation, nothing appended."""
     return lambda: make_env(env, "original")
@@ -76,7 +70,7 @@ def clone_and_score_recorded(
     """One imitator in one setting: trained on the first ``n_demos`` training rows, its held-out loss and reward."""
     dims = list(suspected.dims(setting))
     train, test = demos.part(False, n_demos), demos.part(True)
-    n_actions = int(env_shapes(env)[1].n) if demos.discrete else demos.action.shape[1]
+    n_actions = n_action_outputs(demos, env)
     result = train_bc(columns(train.obs, dims), train.action, discrete=demos.discrete, n_actions=n_actions, config=bc, seed=seed)
     test_loss = dataset_loss(result.model, columns(test.obs, dims), test.action)
     returns = rollout_returns(env, result.model, dims, n_eval_episodes, eval_seed(seed))

@@ -25,6 +25,7 @@ import numpy as np
 import pandas as pd
 
 from causalcore.data.demonstrations import Demonstrations
+from causalcore.data.variables import columns
 from causalcore.imitation.bc import BCConfig, train_bc
 from causalcore.imitation.graph_conditional import GraphConditionalMLP, GraphPolicy
 from causalcore.studies.methods import BY_NAME
@@ -37,7 +38,7 @@ def graph_columns(states: np.ndarray, graph: np.ndarray) -> np.ndarray:
     keep = np.flatnonzero(graph)
     if not len(keep):
         return np.zeros((len(states), 1), dtype=np.float32)
-    return np.ascontiguousarray(np.asarray(states, dtype=np.float32)[:, keep])
+    return columns(np.asarray(states, dtype=np.float32), keep)
 
 
 @dataclass(frozen=True)
