@@ -179,6 +179,67 @@ def fit_linear(graphs, targets, prior: GaussianPrior, *, standardize: bool = Tru
     return LinearFit(w=w, b=b, offset=offset, scale=scale)
 
 
+# Thompson sampling's prior on the noise variance s2 of the standardized targets: InvGamma(2, 1), mean 1
+# (before any data, all of the targets' spread is taken for noise) and weak (worth two observations).
+NOISE_SHAPE = 2.0
+NOISE_RATE = 1.0
+
+
+@dataclass(frozen=True)
+class LinearPosterior:
+    """Bayesian linear regression's posterior on the score weights (normal-inverse-gamma, standardized units).
+
+    s2 ~ InvGamma(shape, rate) is the noise variance, estimated from the residuals; given it,
+    w | s2 ~ N(fit.w, s2 * precision^-1). The mean ``fit.w`` is :func:`fit_linear`'s MAP w, the
+    intercept is integrated out under its flat prior (one degree of freedom). The prior on w
+    (``GaussianPrior``: mean mu, precision Lambda) is read as Lambda / s2, i.e. in units of the noise.
+    """
+
+    fit: LinearFit
+    precision: np.ndarray  # [N, N]: Gc^T Gc + Lambda
+    shape: float
+    rate: float
+
+    @property
+    def noise_variance(self) -> float:
+        """The posterior mean of s2 (rate / (shape - 1); shape >= NOISE_SHAPE > 1)."""
+        return self.rate / (self.shape - 1.0)
+
+    def covariance(self) -> np.ndarray:
+        """The marginal covariance of w [N, N]: E[s2] * precision^-1 (the multivariate t's covariance)."""
+        return self.noise_variance * np.linalg.inv(self.precision)
+
+    def sample(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        """``n`` draws of w [n, N]: s2 from its inverse gamma, then w from N(mean, s2 * precision^-1)."""
+        chol = np.linalg.cholesky(self.precision)  # precision = L L^T
+        s2 = self.rate / rng.gamma(self.shape, size=n)  # [n]
+        z = rng.standard_normal((n, len(self.fit.w)))  # [n, N]
+        return self.fit.w + np.sqrt(s2)[:, None] * np.linalg.solve(chol.T, z.T).T  # L^-T z ~ N(0, precision^-1)
+
+
+def posterior(
+    graphs, targets, prior: GaussianPrior, *, standardize: bool = True, noise_shape: float = NOISE_SHAPE, noise_rate: float = NOISE_RATE
+) -> LinearPosterior:
+    """The posterior of targets ≈ <w, G> + b + noise (:class:`LinearPosterior`), on top of :func:`fit_linear`.
+
+    shape = a0 + (n - 1) / 2; rate = b0 + (yc^T yc + mu^T Lambda mu - w^T P w) / 2 with P = Gc^T Gc + Lambda,
+    i.e. b0 + (residual sum of squares + (w - mu)^T Lambda (w - mu)) / 2. Needs a proper prior (P
+    positive definite): with ridge 0 and fewer graphs than variables, w is not identified.
+    """
+    fit = fit_linear(graphs, targets, prior, standardize=standardize)
+    y = np.asarray(targets, dtype=np.float64).reshape(-1)  # [n]
+    lam = prior.matrix()  # [N, N]
+    if len(y) == 0:
+        return LinearPosterior(fit=fit, precision=lam, shape=noise_shape, rate=noise_rate)
+    g = as_graphs(graphs, prior.n_vars).astype(np.float64)  # [n, N]
+    gc = g - g.mean(axis=0)  # [n, N]
+    ys = (y - fit.offset) / fit.scale  # [n]
+    resid = ys - (g @ fit.w + fit.b)  # [n]
+    dev = fit.w - prior.mean  # [N]
+    rate = noise_rate + 0.5 * (float(resid @ resid) + float(dev @ lam @ dev))
+    return LinearPosterior(fit=fit, precision=gc.T @ gc + lam, shape=noise_shape + 0.5 * (len(y) - 1), rate=rate)
+
+
 @dataclass(frozen=True)
 class SearchStep:
     """One evaluated graph, and the model refitted right after it.
@@ -257,6 +318,18 @@ class SearchHistory:
         return [s.to_record() for s in self.steps]
 
 
+SAMPLERS = ("boltzmann", "thompson")
+ANSWERS = ("mean", "draw")
+
+
+def temperature_at(step: int, budget: int, start: float, end: float | None) -> float:
+    """The sampling temperature before evaluation ``step`` (0-based) of ``budget``: geometric from ``start``
+    at step 0 to ``end`` at the last step; constant ``start`` when ``end`` is None."""
+    if end is None or budget <= 1:
+        return start
+    return float(start * (end / start) ** (step / (budget - 1)))
+
+
 def linear_graph_search(
     evaluate: Callable[[np.ndarray], np.ndarray],
     n_vars: int,
@@ -270,27 +343,54 @@ def linear_graph_search(
     standardize: bool = True,
     samples_per_fit: int = 1,
     transform: Callable[[np.ndarray], np.ndarray] | None = None,
+    sampler: str = "boltzmann",
+    temperature_end: float | None = None,
+    repeats: int = 1,
+    answer: str = "mean",
     progress: Callable[[SearchStep], None] | None = None,
 ) -> SearchHistory:
-    """The loop shared by Algorithms 2 and 3: sample from exp(<w, G> / T), evaluate, refit w.
+    """The loop shared by Algorithms 2 and 3: sample graphs from the model, evaluate, refit w.
 
     ``evaluate(graphs [n, N]) -> values [n]`` measures a batch of graphs; the
     score regressed is ``t(value)`` if ``maximize`` else ``-t(value)``, with
     ``t = transform`` (monotone increasing; identity by default). Each round
-    draws ``samples_per_fit`` graphs from the current p(G) (1 = the thesis's
-    algorithms), evaluates them in one call, then refits after each of them so
-    the history has one step per evaluation. ``prior`` (default: ridge to 0 of
-    strength ``ridge``) is the MAP prior on w; w starts at its mean.
+    draws ``samples_per_fit`` graphs, evaluates each ``repeats`` times in one
+    call (every evaluation counts in ``budget``), then refits after each
+    evaluation so the history has one step per evaluation. ``prior`` (default:
+    ridge to 0 of strength ``ridge``) is the MAP prior on w; w starts at its mean.
+
+    How graphs are drawn (``sampler``):
+
+    - ``"boltzmann"`` (the thesis): G ~ p(G) ∝ exp(<w, G> / T) with w the MAP
+      fit; T is ``temperature``, annealed geometrically to ``temperature_end``
+      over the budget when that is given (:func:`temperature_at`).
+    - ``"thompson"``: draw w from the Bayesian posterior (:func:`posterior`,
+      the noise variance estimated from the residuals) and take the graph it
+      ranks best, G_i = 1 iff w_i > 0. It explores a variable as long as the
+      data leave the sign of its effect in doubt, however noisy the values.
+
+    The answer after each evaluation (``SearchStep.best_graph``): ``"mean"``,
+    the mode under the posterior mean (G_i = 1 iff w_i > 0, the thesis's
+    arg max p(G)); ``"draw"``, the graph last drawn.
     """
     if budget <= 0:
         raise ValueError(f"the budget must be a positive number of evaluations, got {budget}")
     if samples_per_fit <= 0:
         raise ValueError(f"samples_per_fit must be positive, got {samples_per_fit}")
-    if not (temperature > 0 and np.isfinite(temperature)):
-        raise ValueError(f"the temperature must be positive and finite, got {temperature}")
+    if repeats <= 0:
+        raise ValueError(f"repeats (evaluations per sampled graph) must be positive, got {repeats}")
+    for name, t in (("temperature", temperature), ("temperature_end", temperature if temperature_end is None else temperature_end)):
+        if not (t > 0 and np.isfinite(t)):
+            raise ValueError(f"the {name} must be positive and finite, got {t}")
+    if sampler not in SAMPLERS:
+        raise ValueError(f"the sampler must be one of {', '.join(SAMPLERS)}, got {sampler!r}")
+    if answer not in ANSWERS:
+        raise ValueError(f"the answer must be one of {', '.join(ANSWERS)}, got {answer!r}")
     prior = GaussianPrior.ridge(n_vars, ridge) if prior is None else prior
     if prior.n_vars != n_vars:
         raise ValueError(f"the prior is over {prior.n_vars} variables, the search over {n_vars}")
+    if sampler == "thompson" and np.linalg.eigvalsh(prior.matrix()).min() <= 0:
+        raise ValueError("Thompson sampling needs a proper prior on w (a positive ridge or prior precision)")
     sign = 1.0 if maximize else -1.0
     w = prior.mean.copy()
     initial = NaiveBayes(w, temperature).mode()
@@ -298,12 +398,17 @@ def linear_graph_search(
     seen_scores: list[float] = []
     steps: list[SearchStep] = []
     while len(steps) < budget:
-        n = min(samples_per_fit, budget - len(steps))
-        graphs = NaiveBayes(w, temperature).sample(n, rng)  # [n, N]
-        values = np.asarray(evaluate(graphs), dtype=np.float64).reshape(-1)  # [n]
-        if len(values) != n:
-            raise ValueError(f"evaluate returned {len(values)} values for {n} graphs")
-        targets = values if transform is None else np.asarray(transform(values), dtype=np.float64)  # [n]
+        n = -(-min(samples_per_fit * repeats, budget - len(steps)) // repeats)  # graphs this round
+        if sampler == "thompson":
+            draws = posterior(np.array(seen_graphs).reshape(-1, n_vars), seen_scores, prior, standardize=standardize).sample(n, rng)
+            drawn = (draws > 0).astype(np.int8)  # [n, N]
+        else:
+            drawn = NaiveBayes(w, temperature_at(len(steps), budget, temperature, temperature_end)).sample(n, rng)  # [n, N]
+        graphs = np.repeat(drawn, repeats, axis=0)[: budget - len(steps)]  # [n * repeats, N]
+        values = np.asarray(evaluate(graphs), dtype=np.float64).reshape(-1)  # [n * repeats]
+        if len(values) != len(graphs):
+            raise ValueError(f"evaluate returned {len(values)} values for {len(graphs)} graphs")
+        targets = values if transform is None else np.asarray(transform(values), dtype=np.float64)
         for graph, value, target in zip(graphs, values, targets, strict=True):
             seen_graphs.append(graph)
             seen_scores.append(sign * float(target))
@@ -315,7 +420,7 @@ def linear_graph_search(
                 value=float(value),
                 w=w.copy(),
                 b=fit.b,
-                best_graph=NaiveBayes(w, temperature).mode(),
+                best_graph=graph.copy() if answer == "draw" else NaiveBayes(w, temperature).mode(),
             )
             steps.append(step)
             if progress is not None:

@@ -9,6 +9,7 @@ G_i = 1 iff w_i > 0.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -19,13 +20,52 @@ from causalcore.search.graphs import (
     to_bits,
 )
 from causalcore.search.linear_model import (
+    ANSWERS,
     DEFAULT_RIDGE,
     DEFAULT_TEMPERATURE,
+    SAMPLERS,
     GaussianPrior,
     SearchHistory,
     SearchStep,
     linear_graph_search,
 )
+
+
+@dataclass(frozen=True, kw_only=True)
+class PolicyExecutionConfig:
+    """How Algorithm 3 spends its episodes (``linear_graph_search`` has the details of each lever).
+
+    The defaults are the thesis's algorithm: one episode per graph drawn from exp(<w, G> / T) at a
+    constant T, the answer the mode of the fitted w. ``sampler="thompson"`` draws w from the
+    Bayesian posterior instead (noise variance from the residuals); ``temperature_end`` anneals T
+    geometrically over the budget; ``episodes_per_graph`` plays each drawn graph that many times
+    (each episode counts); ``answer="draw"`` answers with the last graph drawn instead of the
+    posterior mean's mode.
+    """
+
+    sampler: str = "boltzmann"
+    temperature: float = DEFAULT_TEMPERATURE
+    temperature_end: float | None = None
+    episodes_per_graph: int = 1
+    answer: str = "mean"
+    ridge: float = DEFAULT_RIDGE
+
+    def __post_init__(self) -> None:
+        if self.sampler not in SAMPLERS:
+            raise ValueError(f"PolicyExecutionConfig.sampler must be one of {', '.join(SAMPLERS)}, got {self.sampler!r}")
+        if self.answer not in ANSWERS:
+            raise ValueError(f"PolicyExecutionConfig.answer must be one of {', '.join(ANSWERS)}, got {self.answer!r}")
+        for name in ("temperature", "temperature_end"):
+            t = getattr(self, name)
+            if t is not None and not (isinstance(t, int | float) and t > 0 and np.isfinite(t)):
+                raise ValueError(f"PolicyExecutionConfig.{name} must be a positive number, got {t!r}")
+        if not (isinstance(self.episodes_per_graph, int) and self.episodes_per_graph > 0):
+            raise ValueError(f"PolicyExecutionConfig.episodes_per_graph must be a positive integer, got {self.episodes_per_graph!r}")
+        if not (isinstance(self.ridge, int | float) and self.ridge > 0):
+            raise ValueError(f"PolicyExecutionConfig.ridge must be positive, got {self.ridge!r}")
+
+    def to_dict(self) -> dict:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
 def policy_execution_search(
@@ -34,13 +74,12 @@ def policy_execution_search(
     budget: int,
     rng: np.random.Generator,
     *,
-    temperature: float = DEFAULT_TEMPERATURE,
-    ridge: float = DEFAULT_RIDGE,
+    config: PolicyExecutionConfig | None = None,
     prior: GaussianPrior | None = None,
     standardize: bool = True,
     progress: Callable[[SearchStep], None] | None = None,
 ) -> SearchHistory:
-    """Algorithm 3: ``budget`` episodes, each of the policy of a graph G ~ exp(<w, G> / T).
+    """Algorithm 3: ``budget`` episodes, each of the policy of a drawn graph G (``config``: how drawn).
 
     ``episode_return(graph [N] int8) -> float`` runs one episode of pi_G (an
     intervention) and returns its return; e.g. for an environment::
@@ -51,19 +90,25 @@ def policy_execution_search(
 
     After every episode, w is refitted by MAP / ridge regression on all
     (G, R) pairs (module docstring: scaling, temperature, prior) and the
-    history records the current most probable graph (G_i = 1 iff w_i > 0);
-    evaluate those graphs on separate episodes, which are not interventions.
+    history records the current answer (by default the most probable graph,
+    G_i = 1 iff w_i > 0); evaluate those graphs on separate episodes, which
+    are not interventions.
     """
+    config = config or PolicyExecutionConfig()
     return linear_graph_search(
         lambda graphs: np.array([float(episode_return(g)) for g in graphs]),
         n_vars,
         budget,
         rng,
         maximize=True,
-        temperature=temperature,
-        ridge=ridge,
+        temperature=config.temperature,
+        ridge=config.ridge,
         prior=prior,
         standardize=standardize,
+        sampler=config.sampler,
+        temperature_end=config.temperature_end,
+        repeats=config.episodes_per_graph,
+        answer=config.answer,
         progress=progress,
     )
 
