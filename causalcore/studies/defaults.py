@@ -15,6 +15,7 @@ from causalcore.envs.environments import get_spec
 from causalcore.imitation.bc import BCConfig
 from causalcore.imitation.gail_config import GAILConfig
 from causalcore.search.discovery import DiscoveryConfig
+from causalcore.search.policy_execution import PolicyExecutionConfig
 
 ATARI_GAMES = ("pong", "enduro", "upndown")
 
@@ -22,7 +23,8 @@ ATARI_GAMES = ("pong", "enduro", "upndown")
 @dataclass(frozen=True, kw_only=True)
 class StudyBudget:
     """The intervention study's budgets: policy execution's episodes, expert query's label counts and
-    exploration episodes, DAgger's labels and rounds; ``max_steps`` caps Atari games."""
+    exploration episodes, DAgger's labels and rounds; ``max_steps`` caps Atari games.
+    ``policy_execution`` says how policy execution spends its episodes (None: the thesis's Algorithm 3)."""
 
     episodes: int
     query_counts: tuple[int, ...]
@@ -30,6 +32,7 @@ class StudyBudget:
     dagger_queries: int | None = None
     dagger_rounds: int | None = None
     max_steps: int | None = None
+    policy_execution: PolicyExecutionConfig | None = None
 
     def capped(self, budget: int | None) -> StudyBudget:
         """``budget`` caps episodes (policy execution) and queries (the others)."""
@@ -42,6 +45,7 @@ class StudyBudget:
         """As the tasks take it, and as result file names hash it: the budgets this environment has."""
         out = {name: getattr(self, name) for name in ("episodes", "query_counts", "mix_episodes", "dagger_queries", "dagger_rounds", "max_steps")}
         out["query_counts"] = list(self.query_counts)
+        out["policy_execution"] = None if self.policy_execution is None else self.policy_execution.to_dict()
         return {k: v for k, v in out.items() if v is not None}
 
 
@@ -109,7 +113,12 @@ DEFAULTS: dict[str, EnvDefaults] = {
         # Where the diagnosis on the seed-independent pools finds its widest gap (10 seeds, RESULTS.md), though
         # not above two standard errors; at 5,000 samples there is none (issue 16 measures the protocol).
         n_demos=2000,
-        budget=StudyBudget(episodes=50, query_counts=(10, 20, 50, 100, 200, 500, 1000), mix_episodes=10, dagger_queries=8000, dagger_rounds=8),
+        # Policy execution by Thompson sampling from the linear model's posterior: on the planted bandit with
+        # Hopper's measured returns (causalcore.search.bandits, bench/bench_policy_execution.py, 100 runs) its
+        # answer after 50 episodes is acceptable in 19 runs against Algorithm 3's 12 (78 against 67 after 200),
+        # worth 0.75 of the best graph's return against 0.64; neither reaches the issue's 18 of 20.
+        budget=StudyBudget(episodes=50, query_counts=(10, 20, 50, 100, 200, 500, 1000), mix_episodes=10, dagger_queries=8000, dagger_rounds=8,
+                           policy_execution=PolicyExecutionConfig(sampler="thompson")),
         graph_bc=dict(steps=20000),
         discovery=DiscoveryConfig(variant="latent", hidden=256, batch_size=256, warmup_steps=5000, steps=15000),
         gail=GAILConfig(n_envs=4, n_steps=512, batch_size=64),  # PPO's MuJoCo settings: 2048-step rollouts, minibatches of 64

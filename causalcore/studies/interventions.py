@@ -33,7 +33,7 @@ from causalcore.search.graphs import (
     hamming,
     to_bits,
 )
-from causalcore.search.linear_model import DEFAULT_TEMPERATURE, GaussianPrior
+from causalcore.search.linear_model import DEFAULT_RIDGE, DEFAULT_TEMPERATURE, GaussianPrior
 from causalcore.search.policy_execution import (
     evaluate_graphs,
     make_episode_return,
@@ -148,13 +148,17 @@ class StudyContext:
 
 
 def _prior(
-    ctx: StudyContext, prior: GaussianPrior | None, q: GraphDistribution | None = None, temperature: float = DEFAULT_TEMPERATURE
+    ctx: StudyContext,
+    prior: GaussianPrior | None,
+    q: GraphDistribution | None = None,
+    temperature: float = DEFAULT_TEMPERATURE,
+    strength: float = DEFAULT_RIDGE,
 ) -> GaussianPrior | None:
     """The MAP prior of a search: none (ridge) when uniform; for "disc", ``prior`` or the one derived from q(G)."""
     if ctx.prior == "uniform":
         return None
     if prior is None and q is not None:
-        return GaussianPrior.from_distribution(q, temperature)
+        return GaussianPrior.from_distribution(q, temperature, strength)
     if prior is None:
         raise ValueError(f"prior {ctx.prior!r} needs the learned q(G) (causalcore.search.discovery) or a GaussianPrior")
     return prior

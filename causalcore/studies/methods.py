@@ -28,6 +28,7 @@ if TYPE_CHECKING:
     from causalcore.imitation.graph_conditional import GraphConditionalMLP
     from causalcore.search.graphs import GraphDistribution
     from causalcore.search.linear_model import GaussianPrior
+    from causalcore.search.policy_execution import PolicyExecutionConfig
     from causalcore.studies.defaults import StudyBudget
     from causalcore.studies.interventions import StudyContext
 
@@ -37,28 +38,31 @@ def policy_execution_rows(
     model: GraphConditionalMLP,
     budget: int,
     *,
+    config: PolicyExecutionConfig | None = None,
     prior: GaussianPrior | None = None,
     q: GraphDistribution | None = None,
     progress=None,
 ) -> list[dict]:
-    """Algorithm 3 for ``budget`` episodes; one row per episode count, 0 to ``budget``.
+    """Algorithm 3 for ``budget`` episodes (``config``: how it spends them, default the thesis's); one row
+    per episode count, 0 to ``budget``.
 
     ``ctx.prior == "disc"``: MAP under ``GaussianPrior.from_distribution(q, T)``
     instead of ridge regression (or under ``prior`` when given)."""
     import numpy as np
 
     from causalcore.search.graphs import to_bits
-    from causalcore.search.linear_model import DEFAULT_TEMPERATURE
-    from causalcore.search.policy_execution import policy_execution_search
+    from causalcore.search.policy_execution import PolicyExecutionConfig, policy_execution_search
     from causalcore.studies.interventions import _prior
 
+    config = config or PolicyExecutionConfig()
     rng = np.random.default_rng(ctx.seed)
     history = policy_execution_search(
         ctx.episode_return(model),
         model.n_vars,
         budget,
         rng,
-        prior=_prior(ctx, prior, q, DEFAULT_TEMPERATURE),
+        config=config,
+        prior=_prior(ctx, prior, q, config.temperature, config.ridge),
         progress=progress,
     )
     answers = [history.initial_graph] + [s.best_graph for s in history.steps]
@@ -270,7 +274,7 @@ REGISTRY: tuple[InterventionMethod, ...] = (
     ),
     InterventionMethod(
         name="policy-execution", help="Algorithm 3: a bandit over graphs, one episode per intervention",
-        rows=lambda ctx, i: policy_execution_rows(ctx, i.model, i.budget.episodes, q=i.q), budget="episodes",
+        rows=lambda ctx, i: policy_execution_rows(ctx, i.model, i.budget.episodes, config=i.budget.policy_execution, q=i.q), budget="episodes",
         answers_graph=True, over_latents=True, comparison=_graph_rows("policy execution", "policy-execution", "episodes"),
     ),
     InterventionMethod(
