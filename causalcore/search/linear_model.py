@@ -26,6 +26,14 @@ of runs, a linear Hopper-scale one (N = 14, 50 episodes) in 98%, a
 non-linear Hopper-like one (reward only with every cause) in ~88%; T = 0.1
 gets stuck early (68-90%), T = 2 explores too long on the non-linear one (58%).
 
+Thompson sampling (``sampler="thompson"``, Hopper's default for Algorithm 3) draws w from the
+Bayesian posterior of the same regression (:func:`posterior`: normal-inverse-gamma, the noise
+variance estimated from the residuals) and plays the graph that draw ranks best. On the planted
+bandit with Hopper's measured returns (``causalcore.search.bandits``, 100 runs of 50 episodes) its
+answer was acceptable in 19 runs against 12 for T = 0.5 sampling; on a linear one with sigma = 600
+per episode and 200 per variable, 15 against 11, where even a balanced design fitted by least
+squares gets 22: at that noise 50 episodes cannot tell 14 bits apart (``bench/bench_policy_execution.py``).
+
 Algorithm 2 regresses the log-loss by default, at ``LOSS_TEMPERATURE`` =
 0.25 (see ``expert_query.expert_query_linear``): its evaluations cost no episodes and
 no queries, so it can afford to exploit more.

@@ -3,7 +3,8 @@
 A bandit over graphs: sample G ~ p(G) ∝ exp(<w, G> / T), run one episode of
 pi_G, refit the linear model R(G) ≈ <w, G> + b on every (G, R) pair so far
 (``causalcore.search.linear_model``); the answer is the mode of p(G),
-G_i = 1 iff w_i > 0.
+G_i = 1 iff w_i > 0. :class:`PolicyExecutionConfig` holds the levers for
+noisy returns (Thompson sampling, a temperature schedule, episodes per graph).
 """
 
 from __future__ import annotations

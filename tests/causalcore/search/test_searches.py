@@ -404,3 +404,33 @@ def test_label_noise_lets_right_answers_outweigh_confident_mistakes(planted_3):
     robust = expert_query_exact(model, x[queries], labels, label_noise=0.1)
     assert plain.best_bits != "110", dict(zip(map(to_bits, plain.graphs), np.round(plain.losses, 3), strict=True))
     assert robust.best_bits == "110", dict(zip(map(to_bits, robust.graphs), np.round(robust.losses, 3), strict=True))
+
+
+def test_policy_execution_rows_follow_the_budget_config():
+    # The study's rows for one seed under Thompson sampling are the search's own answers, evaluated.
+    from causalcore.search.policy_execution import PolicyExecutionConfig
+    from causalcore.studies.methods import policy_execution_rows
+
+    rng = np.random.default_rng(0)
+    demo_x = np.stack([rng.uniform(-1, 1, 300), rng.integers(0, 2, 300)], axis=1).astype(np.float32)
+    demo_a = (demo_x[:, 0] < 0).astype(np.int64)
+    model = train_bc(demo_x, demo_a, discrete=True, n_actions=2, config=BCConfig(graphs="uniform", steps=300), seed=0).model
+
+    class WalkContext:  # the StudyContext parts policy execution uses
+        seed, prior = 3, "uniform"
+
+        def episode_return(self, model):
+            return make_episode_return(make_confounded_walk, model, seed=11)
+
+        def evaluate_graphs(self, model, graphs):
+            return evaluate_graphs(make_confounded_walk, model, graphs, 2, seed=99)
+
+        def row(self, method, n_episodes, n_queries, reward, graph):
+            return dict(method=method, n_episodes=n_episodes, graph=to_bits(graph))
+
+    config = PolicyExecutionConfig(sampler="thompson", episodes_per_graph=2)
+    rows = policy_execution_rows(WalkContext(), model, 6, config=config)
+    history = policy_execution_search(make_episode_return(make_confounded_walk, model, seed=11), 2, 6, np.random.default_rng(3), config=config)
+    assert [r["n_episodes"] for r in rows] == list(range(7))
+    assert [r["graph"] for r in rows] == ["00", *history.best_graphs]
+    assert [to_bits(g) for g in history.graphs[::2]] == [to_bits(g) for g in history.graphs[1::2]]  # each graph twice

@@ -32,3 +32,17 @@ def test_the_defaults_are_frozen():
     assert defaults.default_demonstrator("hopper") == "sampled" and defaults.default_demonstrator("mountaincar") == "greedy"
     with pytest.raises(ValueError, match="unknown environment"):
         defaults.default_demonstrator("nope")
+
+
+def test_policy_execution_config_travels_in_the_budget():
+    from causalcore.search.policy_execution import PolicyExecutionConfig
+
+    hopper, mountaincar = defaults.env_defaults("hopper").budget, defaults.env_defaults("mountaincar").budget
+    assert hopper.policy_execution == PolicyExecutionConfig(sampler="thompson")
+    assert hopper.capped(20).policy_execution == hopper.policy_execution  # a --budget keeps the search
+    assert hopper.to_dict()["policy_execution"] == dict(
+        sampler="thompson", temperature=0.5, temperature_end=None, episodes_per_graph=1, answer="mean", ridge=1.0
+    )
+    # Algorithm 3 as the thesis has it: no key, so the cache keys of these environments stay as they were.
+    assert mountaincar.policy_execution is None and "policy_execution" not in mountaincar.to_dict()
+    assert defaults.env_defaults("gym:CartPole-v1").budget.policy_execution is None
