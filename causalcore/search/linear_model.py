@@ -31,8 +31,9 @@ Bayesian posterior of the same regression (:func:`posterior`: normal-inverse-gam
 variance estimated from the residuals) and plays the graph that draw ranks best. On the planted
 bandit with Hopper's measured returns (``causalcore.search.bandits``, 100 runs of 50 episodes) its
 answer was acceptable in 19 runs against 12 for T = 0.5 sampling; on a linear one with sigma = 600
-per episode and 200 per variable, 15 against 11, where even a balanced design fitted by least
-squares gets 22: at that noise 50 episodes cannot tell 14 bits apart (``bench/bench_policy_execution.py``).
+per episode and 200 per variable, 15 against 11, where least squares on 50 uniformly drawn graphs
+gets 14 and a perfectly balanced design 22 (each bit's sign right with probability 0.88): at that
+noise 50 episodes cannot tell 14 bits apart (``bench/bench_policy_execution.py``).
 
 Algorithm 2 regresses the log-loss by default, at ``LOSS_TEMPERATURE`` =
 0.25 (see ``expert_query.expert_query_linear``): its evaluations cost no episodes and

@@ -41,7 +41,9 @@ class PolicyExecutionConfig:
     Bayesian posterior instead (noise variance from the residuals); ``temperature_end`` anneals T
     geometrically over the budget; ``episodes_per_graph`` plays each drawn graph that many times
     (each episode counts); ``answer="draw"`` answers with the last graph drawn instead of the
-    posterior mean's mode.
+    posterior mean's mode. Thompson sampling has no temperature: ``temperature`` then only sets the
+    disc prior's mean (``GaussianPrior.from_distribution``), whose draws keep variable i with about
+    q_i (0.71 for q_i = 0.7, 0.90 for 0.9 at T = 0.5 and ridge 1).
     """
 
     sampler: str = "boltzmann"
