@@ -116,7 +116,9 @@ DEFAULTS: dict[str, EnvDefaults] = {
         # Policy execution by Thompson sampling from the linear model's posterior: on the planted bandit with
         # Hopper's measured returns (causalcore.search.bandits, bench/bench_policy_execution.py, 100 runs) its
         # answer after 50 episodes is acceptable in 19 runs against Algorithm 3's 12 (78 against 67 after 200),
-        # worth 0.75 of the best graph's return against 0.64; neither reaches the issue's 18 of 20.
+        # worth 0.75 of the best graph's return against 0.64; neither reaches the issue's 18 of 20. On real
+        # episodes (bench/hopper_policy_execution.py, the networks of seeds 0 and 1, 5 searches each) the two were
+        # alike: all three previous-action bits dropped in 3 of 10 answers against 1, reward 1651 against 1764.
         budget=StudyBudget(episodes=50, query_counts=(10, 20, 50, 100, 200, 500, 1000), mix_episodes=10, dagger_queries=8000, dagger_rounds=8,
                            policy_execution=PolicyExecutionConfig(sampler="thompson")),
         graph_bc=dict(steps=20000),
