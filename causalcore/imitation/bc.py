@@ -23,12 +23,14 @@ from causalcore.data.demonstrations import Demonstrations
 from causalcore.envs.atari import STATE_SHAPE, imitator_states
 from causalcore.envs.environments import check_setting
 from causalcore.imitation.atari_cnn import AtariCNN
+from causalcore.imitation.early_stopping import EarlyStopping, split_rng, validation_split
 from causalcore.imitation.graph_conditional import GraphConditionalMLP, imitator_for
 from causalcore.imitation.init import seeded_init_
 from causalcore.imitation.losses import _targets, action_loss, dataset_loss
 
 GRAPH_SAMPLING = ("all-ones", "uniform")
 PRECISIONS = ("float32", "bfloat16")
+EVAL_EVERY, PATIENCE = 100, 5  # early stopping's defaults, where validation is set
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -44,11 +46,21 @@ class BCConfig:
     epochs: float | None = None
     graphs: str = "all-ones"
     precision: str = "float32"  # the Atari CNN's forward pass: "bfloat16" autocasts it (weights and Adam stay float32)
+    # Early stopping (causalcore.imitation.early_stopping): the share of the training samples held out, by whole
+    # episodes, to stop on; the validation loss every ``eval_every`` steps; stop after ``patience`` of them without
+    # a new best and keep the best weights. None: train the whole budget (``steps_for``), which stays the maximum.
+    validation: float | None = None
+    eval_every: int = EVAL_EVERY
+    patience: int = PATIENCE
 
     def __post_init__(self) -> None:
-        for name in ("hidden", "n_layers", "batch_size", "steps"):
+        for name in ("hidden", "n_layers", "batch_size", "steps", "eval_every", "patience"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"BCConfig.{name} must be positive, got {getattr(self, name)}")
+        if self.validation is not None and not 0 < self.validation <= 0.5:
+            raise ValueError(f"BCConfig.validation must be a share in (0, 0.5] of the training samples (or None: no early stopping), got {self.validation}")
+        if self.validation is None and (self.eval_every, self.patience) != (EVAL_EVERY, PATIENCE):
+            raise ValueError("BCConfig.eval_every and patience are early stopping's: set validation too (the share of samples to stop on)")
         if self.epochs is not None and not self.epochs > 0:
             raise ValueError(f"BCConfig.epochs must be positive (or None for a fixed number of steps), got {self.epochs}")
         if self.graphs not in GRAPH_SAMPLING:
@@ -63,12 +75,22 @@ class BCConfig:
             return self.steps
         return max(self.steps, math.ceil(self.epochs * n / min(self.batch_size, n)))
 
+    @property
+    def stopping(self) -> str:
+        """The stopping rule in words, as the diagnosis table states it."""
+        if self.validation is None:
+            return "fixed budget"
+        return f"early stopping: validation {self.validation:g} of the episodes, every {self.eval_every} steps, patience {self.patience}, best weights"
+
     def to_dict(self) -> dict:
-        """As cache keys and result hashes see it: ``epochs`` and ``precision`` only where set, so the configs
-        that leave them key as before."""
+        """As cache keys and result hashes see it: ``epochs``, ``precision`` and early stopping only where set, so
+        the configs that leave them key as before."""
         out = asdict(self)
         for name, unset in (("epochs", None), ("precision", "float32")):
             if out[name] == unset:
+                del out[name]
+        if self.validation is None:
+            for name in ("validation", "eval_every", "patience"):
                 del out[name]
         return out
 
@@ -78,13 +100,45 @@ Imitator = GraphConditionalMLP | AtariCNN  # vector states: the MLP f([X * G, G]
 
 @dataclass(frozen=True)
 class BCResult:
-    """A cloned imitator, its loss on its own training samples, and the training throughput."""
+    """A cloned imitator, its loss on its own training samples, and the training throughput.
+
+    With early stopping, the training samples are those left after the validation split, and the
+    model holds the weights of ``best_step``, where the validation loss was ``validation_loss``.
+    """
 
     model: Imitator
     train_loss: float
     samples_per_second: float
-    steps: int = 0  # optimizer steps taken (``BCConfig.steps_for``)
-    epochs: float = 0.0  # passes over the training samples: steps * batch / n
+    steps: int = 0  # the budget, optimizer steps (``BCConfig.steps_for`` of the training samples): the most it may take
+    epochs: float = 0.0  # the budget in passes over the training samples: steps * batch / n
+    steps_trained: int = 0  # optimizer steps taken: ``steps``, or fewer where early stopping ended training
+    best_step: int = 0  # the step whose weights the model holds: ``steps_trained`` without early stopping
+    validation_loss: float = float("nan")  # early stopping: the best validation loss (the model's); NaN without
+    validation_samples: int = 0
+    validation_history: tuple[tuple[int, float], ...] = ()  # early stopping: every (step, validation loss)
+
+
+def _stopper(config: BCConfig, model: nn.Module, validation_loss: Callable[[], float], max_steps: int) -> EarlyStopping | None:
+    if config.validation is None:
+        return None
+    return EarlyStopping(model=model, validation_loss=validation_loss, eval_every=config.eval_every, patience=config.patience, max_steps=max_steps)
+
+
+def _fit(
+    optimizer: torch.optim.Optimizer, n: int, *, steps: int, batch: int, generator: torch.Generator,
+    loss: Callable[[torch.Tensor], torch.Tensor], stopper: EarlyStopping | None,
+) -> tuple[float, dict]:
+    """Run the loop (to its end, or until ``stopper`` stops it, then restore its best weights); the seconds it took
+    and the result fields that say how training ended."""
+    start = time.perf_counter()
+    fit_minibatches(optimizer, n, steps=steps, batch_size=batch, generator=generator, loss=loss,
+                    should_stop=None if stopper is None else stopper.after_step)
+    elapsed = time.perf_counter() - start
+    if stopper is None:
+        return elapsed, dict(steps_trained=steps, best_step=steps)
+    stopper.restore_best()
+    return elapsed, dict(steps_trained=stopper.steps_taken, best_step=stopper.best_step, validation_loss=stopper.best_loss,
+                         validation_history=tuple(stopper.history))
 
 
 def fit_minibatches(
@@ -96,12 +150,15 @@ def fit_minibatches(
     generator: torch.Generator,
     loss: Callable[[torch.Tensor], torch.Tensor],
     on_step: Callable[[int, torch.Tensor], None] | None = None,
+    should_stop: Callable[[int], bool] | None = None,
 ) -> torch.Tensor | None:
     """The BC loop: ``steps`` optimizer steps, each on ``batch_size`` sample indices drawn from ``generator``.
 
     ``loss(idx [B]) -> scalar`` is the minibatch's loss; whatever else it draws (a
     graph per sample) it draws from the same generator, after the indices.
-    ``on_step(step, loss)`` sees every step (logs). Returns the last step's loss.
+    ``on_step(step, loss)`` sees every step (logs); ``should_stop(steps_done)``, after
+    each step, ends the loop early when it returns True (early stopping). Returns the
+    last step's loss.
     """
     last = None
     for step in range(steps):
@@ -112,6 +169,8 @@ def fit_minibatches(
         optimizer.step()
         if on_step is not None:
             on_step(step, last)
+        if should_stop is not None and should_stop(step + 1):
+            break
     return last
 
 
@@ -124,17 +183,31 @@ def train_bc(
     config: BCConfig,
     seed: int,
     groups: tuple[int, ...] | None = None,
+    episodes: np.ndarray | None = None,
 ) -> BCResult:
     """Fit f([X * G, G]) to expert (state, action) pairs; return the model and train loss.
 
     states: [n, D] float; actions: [n] int (discrete) or [n, k] float.
     n_actions: number of discrete actions, or the action dimension k.
     groups: the variable of each of the D dimensions (graphs are drawn over variables); default one each.
+    episodes: the episode of each sample [n], for early stopping's validation split (whole episodes;
+    None: the samples are one episode in time order, and the split is its tail).
+
+    With ``config.validation``, the network is fitted (and standardized) on the samples the split leaves,
+    and stops on the rest. With ``graphs="uniform"`` the validation loss is eq. 4.1's objective, the mean
+    over uniform graphs, estimated with one graph per validation sample drawn once from the split's
+    generator: every evaluation scores the same (sample, graph) pairs, so losses differ by the weights alone.
     """
     if len(states) == 0:
         raise ValueError("behavioural cloning needs at least one demonstration")
     x = torch.as_tensor(np.asarray(states, dtype=np.float32))  # [n, N]
     y = _targets(actions, discrete)
+    split, val_graphs = None, None
+    if config.validation is not None:
+        rng = split_rng(seed)
+        split = validation_split(episodes, len(x), config.validation, rng)
+        x_val, y_val = x[split.validation], y[split.validation]
+        x, y = x[split.train], y[split.train]
     n = x.shape[0]
     generator = torch.Generator().manual_seed(seed)
     model = imitator_for(x, n_actions, discrete=discrete, hidden=config.hidden, n_layers=config.n_layers, generator=generator, groups=groups)
@@ -142,19 +215,27 @@ def train_bc(
     optimizer = torch.optim.Adam(model.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay)
     ones = torch.ones(n_vars)
     batch = min(config.batch_size, n)
+    if split is not None:
+        val_graphs = torch.as_tensor(rng.integers(0, 2, (len(x_val), n_vars)), dtype=torch.float32) if config.graphs == "uniform" else ones  # [V, N]
 
     def loss(idx: torch.Tensor) -> torch.Tensor:
         graph = torch.randint(0, 2, (len(idx), n_vars), generator=generator).float() if config.graphs == "uniform" else ones  # [B, N]
         return action_loss(model(x[idx], graph), y[idx], discrete)
 
+    @torch.no_grad()
+    def validation_loss() -> float:
+        return float(action_loss(model(x_val, val_graphs), y_val, discrete))
+
     steps = config.steps_for(n)
-    start = time.perf_counter()
     model.train()
-    fit_minibatches(optimizer, n, steps=steps, batch_size=batch, generator=generator, loss=loss)
-    elapsed = time.perf_counter() - start
+    elapsed, stopped = _fit(optimizer, n, steps=steps, batch=batch, generator=generator, loss=loss,
+                            stopper=_stopper(config, model, validation_loss, steps))
     model.eval()
+    if split is not None:  # the loss on the samples it was fitted to
+        states, actions = np.asarray(states)[split.train], np.asarray(actions)[split.train]
     train_loss = dataset_loss(model, states, actions)
-    return BCResult(model=model, train_loss=train_loss, samples_per_second=steps * batch / max(elapsed, 1e-9), steps=steps, epochs=steps * batch / n)
+    return BCResult(model=model, train_loss=train_loss, samples_per_second=stopped["steps_trained"] * batch / max(elapsed, 1e-9), steps=steps,
+                    epochs=steps * batch / n, validation_samples=0 if split is None else len(split.validation), **stopped)
 
 
 def _check_frames(demos: Demonstrations) -> None:
@@ -189,7 +270,10 @@ def train_atari_bc(
     describe the vector MLP); minibatches and the initialization come from
     ``torch.Generator(seed)``. The network and its inputs are channels-last and,
     with precision "bfloat16", the forward pass is autocast: oneDNN's fastest
-    convolutions on a CPU (bench/bench_atari.py measures both).
+    convolutions on a CPU (bench/bench_atari.py measures both). With
+    ``config.validation``, whole episodes (``demos.episode``) are held out to stop
+    on (``causalcore.imitation.early_stopping``), their loss in float32 as the
+    held-out loss is; the frames are indexed, never copied.
     """
     check_setting(setting)
     _check_frames(demos)
@@ -206,11 +290,14 @@ def train_atari_bc(
     seeded_init_(model, generator)
     model = model.to(memory_format=torch.channels_last)
     optimizer = torch.optim.Adam(model.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay)
-    n = len(frames)
+    split = None if config.validation is None else validation_split(demos.episode, len(frames), config.validation, split_rng(seed))
+    rows = None if split is None else torch.as_tensor(split.train)  # [n_train]: the samples the minibatches index
+    n = len(frames) if split is None else len(split.train)
     batch = min(config.batch_size, n)
     autocast = config.precision == "bfloat16"
 
     def loss(idx: torch.Tensor) -> torch.Tensor:
+        idx = idx if rows is None else rows[idx]
         x = imitator_states(frames[idx], prev[idx], setting, n_actions)  # [B, 2, 32, 32] uint8
         x = x.contiguous(memory_format=torch.channels_last)
         with torch.autocast("cpu", dtype=torch.bfloat16, enabled=autocast):
@@ -219,25 +306,27 @@ def train_atari_bc(
 
     steps = config.steps_for(n)
     model.train()
-    start = time.perf_counter()
-    fit_minibatches(optimizer, n, steps=steps, batch_size=batch, generator=generator, loss=loss)
-    elapsed = time.perf_counter() - start
+    stopper = _stopper(config, model, lambda: atari_dataset_loss(model, demos, setting, rows=split.validation), steps)
+    elapsed, stopped = _fit(optimizer, n, steps=steps, batch=batch, generator=generator, loss=loss, stopper=stopper)
     model.eval()
     model = model.to(memory_format=torch.contiguous_format)  # saved and evaluated as any other imitator
-    train_loss = atari_dataset_loss(model, demos, setting)
-    return BCResult(model=model, train_loss=train_loss, samples_per_second=steps * batch / max(elapsed, 1e-9), steps=steps, epochs=steps * batch / n)
+    train_loss = atari_dataset_loss(model, demos, setting, rows=None if split is None else split.train)
+    return BCResult(model=model, train_loss=train_loss, samples_per_second=stopped["steps_trained"] * batch / max(elapsed, 1e-9), steps=steps,
+                    epochs=steps * batch / n, validation_samples=0 if split is None else len(split.validation), **stopped)
 
 
 @torch.inference_mode()
-def atari_dataset_loss(model: AtariCNN, demos: Demonstrations, setting: str, *, batch_rows: int = 1024) -> float:
-    """Mean cross-entropy over a data set, in chunks of ``batch_rows`` (never a float copy of it)."""
+def atari_dataset_loss(
+    model: AtariCNN, demos: Demonstrations, setting: str, *, rows: np.ndarray | None = None, batch_rows: int = 1024
+) -> float:
+    """Mean cross-entropy over a data set (or its samples ``rows``), in chunks of ``batch_rows`` (never a float copy of it)."""
     _check_frames(demos)
-    total = 0.0
-    for lo in range(0, len(demos), batch_rows):
-        hi = min(lo + batch_rows, len(demos))
-        frames = _shared_tensor(demos.obs[lo:hi])  # [b, 2, 32, 32]
-        prev = torch.as_tensor(demos.prev_action[lo:hi, 0], dtype=torch.long)  # [b]
+    total, n = 0.0, len(demos) if rows is None else len(rows)
+    for lo in range(0, n, batch_rows):
+        take = slice(lo, min(lo + batch_rows, n)) if rows is None else rows[lo : lo + batch_rows]
+        frames = _shared_tensor(demos.obs[take])  # [b, 2, 32, 32]
+        prev = torch.as_tensor(demos.prev_action[take, 0], dtype=torch.long)  # [b]
         x = imitator_states(frames, prev, setting, model.n_actions)
-        target = torch.as_tensor(demos.action[lo:hi], dtype=torch.long)
+        target = torch.as_tensor(demos.action[take], dtype=torch.long)
         total += float(nn.functional.cross_entropy(model(x), target, reduction="sum"))
-    return total / len(demos)
+    return total / n

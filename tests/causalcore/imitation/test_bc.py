@@ -1,7 +1,9 @@
 import numpy as np
+import pytest
 import torch
 
 from causalcore.imitation.bc import BCConfig, train_bc
+from causalcore.imitation.early_stopping import split_rng, validation_split
 from causalcore.imitation.graph_conditional import GraphConditionalMLP
 from causalcore.imitation.losses import dataset_loss
 from causalcore.search.graph_losses import graph_losses
@@ -94,3 +96,99 @@ def test_bc_takes_the_steps_its_epochs_ask_for():
     x, y = rng.normal(size=(300, 3)).astype(np.float32), rng.integers(0, 2, 300)
     result = train_bc(x, y, discrete=True, n_actions=2, config=BCConfig(batch_size=64, steps=1, epochs=2.5), seed=0)
     assert result.steps == 12 and abs(result.epochs - 12 * 64 / 300) < 1e-12  # ceil(750 / 64)
+
+
+# --- early stopping on a validation split of the training episodes ----------------------------
+
+
+def _noisy_labels(n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """A planted over-fitting problem: the action is the sign of x0, but 30% of the labels are flipped."""
+    x = rng.normal(size=(n, 2)).astype(np.float32)
+    y = (x[:, 0] > 0).astype(np.int64)
+    return x, np.where(rng.random(n) < 0.3, 1 - y, y)
+
+
+def _cross_entropy(logits: np.ndarray, y: np.ndarray) -> float:
+    log_p = logits - np.log(np.exp(logits).sum(axis=1, keepdims=True))
+    return float(-log_p[np.arange(len(y)), y].mean())
+
+
+def test_early_stopping_stops_an_over_fitting_imitator_at_its_best_weights():
+    rng = np.random.default_rng(0)
+    x, y = _noisy_labels(240, rng)
+    x_test, y_test = _noisy_labels(4000, rng)
+    episodes = np.repeat(np.arange(24), 10)
+    fixed = BCConfig(steps=1500, batch_size=32)
+    stopping = BCConfig(steps=1500, batch_size=32, validation=0.25, eval_every=25, patience=4)
+    to_the_end = train_bc(x, y, discrete=True, n_actions=2, config=fixed, seed=0)
+    stopped = train_bc(x, y, discrete=True, n_actions=2, config=stopping, seed=0, episodes=episodes)
+    assert to_the_end.steps_trained == to_the_end.best_step == to_the_end.steps == 1500
+    assert stopped.steps == 1500 and stopped.best_step < stopped.steps_trained < 1500, "it did not stop early"
+    history = dict(stopped.validation_history)
+    assert sorted(history) == list(range(25, stopped.steps_trained + 1, 25))
+    assert stopped.steps_trained == stopped.best_step + 4 * 25  # patience 4: four evaluations without a new best
+    assert min(history.values()) == history[stopped.best_step] == stopped.validation_loss
+    # The returned weights are the best ones: their loss on the held-out episodes (the same seeded split, a
+    # forward pass by hand) is the best validation loss seen.
+    split = validation_split(episodes, len(x), 0.25, split_rng(0))
+    assert stopped.validation_samples == len(split.validation) == 60
+    by_hand = _cross_entropy(numpy_forward(stopped.model, x[split.validation].astype(np.float64), np.ones(2)), y[split.validation])
+    assert np.isclose(by_hand, stopped.validation_loss, rtol=1e-5)
+    # Fitted (and standardized) on the other episodes only; better on fresh samples than training to the end.
+    np.testing.assert_allclose(stopped.model.obs_mean.numpy(), x[split.train].mean(0), rtol=1e-5)
+    assert dataset_loss(stopped.model, x_test, y_test) < dataset_loss(to_the_end.model, x_test, y_test) - 0.03
+
+
+def test_uniform_graphs_stop_on_the_mean_over_one_fixed_graph_per_validation_sample():
+    rng = np.random.default_rng(1)
+    x, y = _noisy_labels(240, rng)
+    x = np.concatenate([x, rng.normal(size=(240, 1)).astype(np.float32)], axis=1)  # a third, irrelevant variable
+    episodes = np.repeat(np.arange(24), 10)
+    config = BCConfig(steps=1500, batch_size=32, graphs="uniform", validation=0.25, eval_every=25, patience=4)
+    result = train_bc(x, y, discrete=True, n_actions=2, config=config, seed=5, episodes=episodes)
+    assert result.steps_trained < 1500
+    # The split's generator draws the episodes first, then one uniform graph per validation sample.
+    rng = split_rng(5)
+    split = validation_split(episodes, len(x), 0.25, rng)
+    graphs = rng.integers(0, 2, (len(split.validation), 3)).astype(np.float64)  # [V, 3]
+    by_hand = _cross_entropy(numpy_forward(result.model, x[split.validation].astype(np.float64), graphs), y[split.validation])
+    assert np.isclose(by_hand, result.validation_loss, rtol=1e-5)
+    again = train_bc(x, y, discrete=True, n_actions=2, config=config, seed=5, episodes=episodes)
+    assert again.validation_history == result.validation_history and again.train_loss == result.train_loss
+
+
+def test_atari_bc_stops_early_on_whole_episodes_of_frames():
+    from causalcore.data.demonstrations import Demonstrations
+    from causalcore.imitation.bc import atari_dataset_loss, train_atari_bc
+
+    rng = np.random.default_rng(0)
+    n = 320
+    demos = Demonstrations(
+        episode=np.repeat(np.arange(16), 20).astype(np.int32), step=np.tile(np.arange(20), 16).astype(np.int32),
+        obs=rng.integers(0, 256, (n, 2, 32, 32), dtype=np.uint8), prev_action=rng.integers(0, 6, (n, 1)).astype(np.float32),
+        action=rng.integers(0, 6, n).astype(np.int64), reward=np.zeros(n, np.float32),
+    )  # labels unrelated to the frames: all a network can do is memorize them
+    config = BCConfig(steps=400, batch_size=32, validation=0.25, eval_every=10, patience=3)
+    result = train_atari_bc(demos, "confounded", n_actions=6, config=config, seed=0)
+    assert result.best_step < result.steps_trained < 400
+    split = validation_split(demos.episode, n, 0.25, split_rng(0))
+    assert split.whole_episodes and len(split.validation) == 80 == result.validation_samples
+    held_out = Demonstrations(**{k: getattr(demos, k)[split.validation] for k in ("episode", "step", "obs", "prev_action", "action", "reward")})
+    assert np.isclose(atari_dataset_loss(result.model, held_out, "confounded"), result.validation_loss, rtol=1e-5)
+    assert result.validation_loss == min(loss for _, loss in result.validation_history)
+
+
+def test_early_stopping_config_is_checked_and_keys_only_where_set():
+    for bad, message in (
+        (dict(validation=0.0), "validation must be a share in"), (dict(validation=0.7), "validation must be a share in"),
+        (dict(validation=0.1, eval_every=0), "eval_every must be positive"), (dict(validation=0.1, patience=-1), "patience must be positive"),
+        (dict(patience=3), "set validation too"), (dict(eval_every=50), "set validation too"),
+    ):
+        with pytest.raises(ValueError, match=message) as error:
+            BCConfig(**bad)
+        assert "\n" not in str(error.value)
+    assert "validation" not in BCConfig(epochs=2).to_dict() and "patience" not in BCConfig().to_dict()
+    keyed = BCConfig(validation=0.1, eval_every=50).to_dict()
+    assert (keyed["validation"], keyed["eval_every"], keyed["patience"]) == (0.1, 50, 5)
+    assert BCConfig(**keyed) == BCConfig(validation=0.1, eval_every=50)
+    assert BCConfig().stopping == "fixed budget" and "patience 5" in BCConfig(validation=0.1).stopping
