@@ -6,7 +6,6 @@ cloning per setting x size x seed -> diagnosis table -> figure and artifacts.
 
 from __future__ import annotations
 
-from dataclasses import asdict
 from pathlib import Path
 
 from prefect import flow
@@ -150,6 +149,8 @@ def publish(
             "test_loss": f"{r.test_loss_mean:.3f} ± {r.test_loss_se:.3f}",
             "reward": f"{r.reward_mean:.1f} ± {r.reward_se:.1f}",
             **({"bc_budget": f"{r.bc_steps_mean:.0f} steps, {r.bc_epochs_mean:.1f} epochs"} if "bc_epochs_mean" in summary.columns else {}),
+            **({"bc_trained": f"{r.bc_steps_trained_mean:.0f} steps, best {r.bc_best_step_mean:.0f}"} if "bc_steps_trained_mean" in summary.columns else {}),
+            **({"bc_stopping": r.bc_stopping} if "bc_stopping" in summary.columns else {}),
         }
         for r in summary.itertuples()
     ]
@@ -170,11 +171,16 @@ def reproduce_command(env: str, config: DiagnosisConfig, root: Path, demonstrato
     from causalcore.studies.defaults import bc_config
 
     sizes = ",".join(str(n) for n in config.sizes)
-    default_bc = bc_config(env, {"steps": config.bc.steps, "epochs": config.bc.epochs})
-    if config.n_test == DiagnosisConfig.n_test and config.bc == default_bc and (config.bc.epochs or not bc_config(env).epochs):
-        epochs = f" --bc-epochs {config.bc.epochs:g}" if config.bc.epochs else ""
+    bc = config.bc
+    flagged = ("steps", "epochs", "validation", "eval_every", "patience")  # what `ccil diagnose`'s --bc-* flags set
+    default_bc = bc_config(env, {name: getattr(bc, name) for name in flagged})
+    if config.n_test == DiagnosisConfig.n_test and bc == default_bc and (bc.epochs or not bc_config(env).epochs):
+        epochs = f" --bc-epochs {bc.epochs:g}" if bc.epochs else ""
+        # The stopping rule is always named where it is early stopping, and turned off by name where the default has it.
+        stopping = (f" --bc-validation {bc.validation:g} --bc-eval-every {bc.eval_every} --bc-patience {bc.patience}" if bc.validation
+                    else " --bc-validation 0" if bc_config(env).validation else "")
         return (f"ccil diagnose --env {env} --sizes {sizes} --seeds {config.seeds} --start {config.start} "
-                f"--eval-episodes {config.n_eval_episodes} --bc-steps {config.bc.steps}{epochs} --demonstrator {demonstrator} --out {root}")
+                f"--eval-episodes {config.n_eval_episodes} --bc-steps {bc.steps}{epochs}{stopping} --demonstrator {demonstrator} --out {root}")
     return (f"python -c \"from flows.diagnosis import diagnosis_flow; diagnosis_flow(env={env!r}, sizes={list(config.sizes)}, "
             f"seeds={config.seeds}, start={config.start!r}, n_eval_episodes={config.n_eval_episodes}, n_test={config.n_test}, "
-            f"bc={asdict(config.bc)!r}, out={str(root)!r}, demonstrator={demonstrator!r})\"")
+            f"bc={bc.to_dict()!r}, out={str(root)!r}, demonstrator={demonstrator!r})\"")

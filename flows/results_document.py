@@ -206,14 +206,18 @@ def diagnosis_section(doc: Document) -> list[str]:
 
 
 def diagnosis_command(doc: Document, env: str, rows: pd.DataFrame, demonstrator: str, start: str) -> str:
-    """The ``ccil diagnose`` command the rows came from (BC settings are not stored: the environment's defaults)."""
+    """The ``ccil diagnose`` command the rows came from: BC's settings are the environment's defaults, but for the
+    stopping rule that the rows store (``bc_stopping``), where they share one."""
+    from causalcore.imitation.bc import stopping_overrides
     from causalcore.studies.defaults import bc_config
     from causalcore.studies.diagnosis import DiagnosisConfig
     from flows.demo import DIAGNOSIS
     from flows.diagnosis import reproduce_command
 
     sizes, n_seeds, n_eval = sorted(int(n) for n in rows.n_demos.unique()), int(rows.seed.max()) + 1, int(rows.n_eval_episodes.max())
-    config = DiagnosisConfig(env=env, sizes=tuple(sizes), seeds=n_seeds, start=start, n_eval_episodes=n_eval, bc=bc_config(env))
+    rules = set(rows.bc_stopping)
+    bc = bc_config(env, stopping_overrides(rules.pop()) if len(rules) == 1 else None)
+    config = DiagnosisConfig(env=env, sizes=tuple(sizes), seeds=n_seeds, start=start, n_eval_episodes=n_eval, bc=bc)
     command = reproduce_command(env, config, Path(doc.shown_root), demonstrator)
     demo = dict(env=env, sizes=sizes, seeds=n_seeds, start=start, n_eval_episodes=n_eval) == DIAGNOSIS and demonstrator == "greedy"
     return command + ("\n# or: ccil demo --out " + doc.shown_root + "  (its diagnosis)" if demo else "")

@@ -14,7 +14,10 @@ from causalcore.imitation.serialize import save_policy
 from causalcore.studies.diagnosis import clone_and_score
 from tasks.cache import cached
 
-DIAGNOSIS_EXTRA = {"demonstrator": pa.string(), "bc_steps": pa.int64(), "bc_epochs": pa.float64()}
+DIAGNOSIS_EXTRA = {
+    "demonstrator": pa.string(), "bc_steps": pa.int64(), "bc_epochs": pa.float64(),
+    "bc_steps_trained": pa.int64(), "bc_best_step": pa.int64(), "bc_stopping": pa.string(), "bc_validation_loss": pa.float64(),
+}
 
 
 @task(name="clone-and-score", task_run_name="bc-{env}-{setting}-n{n_demos}-seed{seed}", **cached("row_path"))
@@ -35,8 +38,10 @@ def clone_and_score_task(
 ) -> dict:
     """Writes the diagnosis row (and the imitator beside it); returns the row.
 
-    The row carries ``demonstrator`` (how the expert acted while recorded) and the budget BC took
-    (``bc_steps``, ``bc_epochs``: passes over the training samples) beside the schema's columns.
+    The row carries ``demonstrator`` (how the expert acted while recorded), BC's budget (``bc_steps``,
+    ``bc_epochs``: passes over the training samples), the steps it took and whose weights it kept
+    (``bc_steps_trained``, ``bc_best_step``), its stopping rule (``bc_stopping``, ``BCConfig.stopping``) and,
+    with early stopping, its best validation loss (``bc_validation_loss``) beside the schema's columns.
     """
     train = load_demos(train_path, max_rows=n_demos)
     test = load_demos(test_path)
@@ -58,6 +63,10 @@ def clone_and_score_task(
         demonstrator=demonstrator,
         bc_steps=score.bc_steps,
         bc_epochs=score.bc_epochs,
+        bc_steps_trained=score.bc_steps_trained,
+        bc_best_step=score.bc_best_step,
+        bc_stopping=score.bc_stopping,
+        bc_validation_loss=score.bc_validation_loss,
     )
     row_path = Path(row_path)
     row_path.parent.mkdir(parents=True, exist_ok=True)

@@ -40,7 +40,7 @@ def train_graph_policy(env: str, n_demos: int, seed: int, train_path: str, *, bc
     demos = load_demos(train_path, max_rows=n_demos)
     result = train_bc(
         latent_states(demos) if latent else demos.states("confounded"), demos.action, discrete=demos.discrete, n_actions=n_action_outputs(demos, env),
-        config=replace(bc, graphs="uniform"), seed=seed,
+        config=replace(bc, graphs="uniform"), seed=seed, episodes=demos.episode,
     )
     Path(model_path).parent.mkdir(parents=True, exist_ok=True)
     save_policy(result.model, model_path)

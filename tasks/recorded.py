@@ -75,7 +75,7 @@ def train_recorded_graph_policy(
     names = parse_variables(variables, demos.obs.shape[1])
     result = train_bc(
         train.obs, train.action, discrete=demos.discrete, n_actions=n_action_outputs(demos, env), config=replace(bc, graphs="uniform"),
-        seed=seed, groups=None if names.identity() else names.groups(),
+        seed=seed, groups=None if names.identity() else names.groups(), episodes=train.episode,
     )
     Path(model_path).parent.mkdir(parents=True, exist_ok=True)
     save_policy(result.model, model_path)

@@ -11,6 +11,7 @@ CPU, from any thread.
 from __future__ import annotations
 
 import math
+import re
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
@@ -31,6 +32,7 @@ from causalcore.imitation.losses import _targets, action_loss, dataset_loss
 GRAPH_SAMPLING = ("all-ones", "uniform")
 PRECISIONS = ("float32", "bfloat16")
 EVAL_EVERY, PATIENCE = 100, 5  # early stopping's defaults, where validation is set
+FIXED_BUDGET = "fixed budget"  # the stopping rule without early stopping: every step of ``steps_for``
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -77,9 +79,9 @@ class BCConfig:
 
     @property
     def stopping(self) -> str:
-        """The stopping rule in words, as the diagnosis table states it."""
+        """The stopping rule in words, as the diagnosis table stores it (``stopping_overrides`` reads it back)."""
         if self.validation is None:
-            return "fixed budget"
+            return FIXED_BUDGET
         return f"early stopping: validation {self.validation:g} of the episodes, every {self.eval_every} steps, patience {self.patience}, best weights"
 
     def to_dict(self) -> dict:
@@ -93,6 +95,16 @@ class BCConfig:
             for name in ("validation", "eval_every", "patience"):
                 del out[name]
         return out
+
+
+def stopping_overrides(stopping: str) -> dict:
+    """The BCConfig fields a stored ``BCConfig.stopping`` stands for (a stored table's reproduce command)."""
+    if stopping == FIXED_BUDGET:
+        return dict(validation=None, eval_every=EVAL_EVERY, patience=PATIENCE)
+    found = re.fullmatch(r"early stopping: validation ([0-9.e-]+) of the episodes, every (\d+) steps, patience (\d+), best weights", stopping)
+    if found is None:
+        raise ValueError(f"not a BC stopping rule: {stopping!r}")
+    return dict(validation=float(found[1]), eval_every=int(found[2]), patience=int(found[3]))
 
 
 Imitator = GraphConditionalMLP | AtariCNN  # vector states: the MLP f([X * G, G]); Atari frames: the CNN

@@ -18,7 +18,15 @@ from causalcore.data import seeds
 from causalcore.data.demonstrations import Demonstrations
 from causalcore.envs.atari import MAX_EPISODE_STEPS, check_image_env, check_start, n_actions
 from causalcore.envs.environments import START_DISTRIBUTIONS, check_setting, get_spec, make_env
-from causalcore.imitation.bc import BCConfig, Imitator, atari_dataset_loss, train_atari_bc, train_bc
+from causalcore.imitation.bc import (
+    FIXED_BUDGET,
+    BCConfig,
+    BCResult,
+    Imitator,
+    atari_dataset_loss,
+    train_atari_bc,
+    train_bc,
+)
 from causalcore.imitation.evaluation import evaluate_atari_imitator, evaluate_imitator
 from causalcore.imitation.losses import dataset_loss
 from causalcore.studies.statistics import summarize
@@ -64,8 +72,19 @@ class ImitatorScore:
     reward: float
     reward_std: float
     model: Imitator
-    bc_steps: int = 0  # the budget BC took (BCConfig.steps_for): optimizer steps
+    bc_steps: int = 0  # BC's budget (BCConfig.steps_for): optimizer steps
     bc_epochs: float = 0.0  # and passes over the training samples
+    bc_steps_trained: int = 0  # the steps it took: the budget, or fewer where early stopping ended it
+    bc_best_step: int = 0  # the step whose weights the imitator holds
+    bc_stopping: str = FIXED_BUDGET  # the rule (BCConfig.stopping)
+    bc_validation_loss: float = float("nan")  # early stopping's best loss on the training episodes it held out
+
+
+def _score(result: BCResult, test_loss: float, returns: np.ndarray, bc: BCConfig) -> ImitatorScore:
+    return ImitatorScore(
+        result.train_loss, test_loss, float(np.mean(returns)), float(np.std(returns)), result.model, result.steps, result.epochs,
+        result.steps_trained, result.best_step, bc.stopping, result.validation_loss,
+    )
 
 
 def clone_and_score(
@@ -90,10 +109,11 @@ def clone_and_score(
         n_actions=n_action_outputs(train, env),
         config=bc,
         seed=seed,
+        episodes=train.episode,
     )
     test_loss = dataset_loss(result.model, test.states(setting), test.action)
     returns = evaluate_imitator(result.model, env, setting, n_eval_episodes, seed=eval_seed(seed), start=start)
-    return ImitatorScore(result.train_loss, test_loss, float(np.mean(returns)), float(np.std(returns)), result.model, result.steps, result.epochs)
+    return _score(result, test_loss, returns, bc)
 
 
 def eval_seed(seed: int) -> int:
@@ -101,12 +121,19 @@ def eval_seed(seed: int) -> int:
     return seeds.evaluation_seed(seed)
 
 
-BUDGET_COLUMNS = ("bc_steps", "bc_epochs")  # the budget BC took, where the rows record it
+# BC's budget and the steps it trained, where the rows record them (the validation loss: where every row stopped early)
+BUDGET_COLUMNS = ("bc_steps", "bc_epochs", "bc_steps_trained", "bc_best_step", "bc_validation_loss")
 
 
 def diagnosis_summary(df: pd.DataFrame) -> pd.DataFrame:
+    """Mean and standard error over seeds per setting and size; ``bc_stopping``: the rules the rows stopped by, joined."""
+    by = ["env", "setting", "n_demos"]
     budget = [c for c in BUDGET_COLUMNS if c in df.columns and df[c].notna().all()]
-    return summarize(df, ["env", "setting", "n_demos"], ["train_loss", "test_loss", "reward", *budget])
+    summary = summarize(df, by, ["train_loss", "test_loss", "reward", *budget])
+    if "bc_stopping" in df.columns:
+        rules = df.groupby(by, sort=True).bc_stopping.agg(lambda s: "; ".join(sorted(set(s)))).rename("bc_stopping").reset_index()
+        summary = summary.merge(rules, on=by)
+    return summary
 
 
 def confusion_verdict(summary: pd.DataFrame) -> pd.DataFrame:
@@ -155,4 +182,4 @@ def clone_and_score_atari(
     result = train_atari_bc(train, setting, n_actions=actions, config=bc, seed=seed)
     test_loss = atari_dataset_loss(result.model, test, setting)
     returns = evaluate_atari_imitator(result.model, env, setting, n_eval_episodes, eval_seed(seed), start, max_steps=max_steps)
-    return ImitatorScore(result.train_loss, test_loss, float(np.mean(returns)), float(np.std(returns)), result.model, result.steps, result.epochs)
+    return _score(result, test_loss, returns, bc)

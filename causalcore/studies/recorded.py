@@ -71,7 +71,8 @@ def clone_and_score_recorded(
     dims = list(suspected.dims(setting))
     train, test = demos.part(False, n_demos), demos.part(True)
     n_actions = n_action_outputs(demos, env)
-    result = train_bc(columns(train.obs, dims), train.action, discrete=demos.discrete, n_actions=n_actions, config=bc, seed=seed)
+    result = train_bc(columns(train.obs, dims), train.action, discrete=demos.discrete, n_actions=n_actions, config=bc, seed=seed,
+                      episodes=train.episode)
     test_loss = dataset_loss(result.model, columns(test.obs, dims), test.action)
     returns = rollout_returns(env, result.model, dims, n_eval_episodes, eval_seed(seed))
     return ImitatorScore(result.train_loss, test_loss, float(np.mean(returns)), float(np.std(returns)), result.model)

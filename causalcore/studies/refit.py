@@ -55,7 +55,8 @@ class Refit:
 
 
 def refit_on_graph(
-    states: np.ndarray, actions: np.ndarray, graph: np.ndarray, *, discrete: bool, n_actions: int, bc: BCConfig, seed: int
+    states: np.ndarray, actions: np.ndarray, graph: np.ndarray, *, discrete: bool, n_actions: int, bc: BCConfig, seed: int,
+    episodes: np.ndarray | None = None,
 ) -> Refit:
     """Plain BC (``bc``, graphs all-ones, ``seed``) on the columns of ``states`` [n, N] that ``graph`` [N] keeps.
 
@@ -66,13 +67,15 @@ def refit_on_graph(
     g = np.asarray(graph)
     if g.shape != (states.shape[1],) or not np.isin(g, (0, 1)).all():
         raise ValueError(f"a graph over {states.shape[1]} variables is {states.shape[1]} bits in {{0, 1}}, got {g!r}")
-    result = train_bc(graph_columns(states, g), actions, discrete=discrete, n_actions=n_actions, config=replace(bc, graphs="all-ones"), seed=seed)
+    result = train_bc(graph_columns(states, g), actions, discrete=discrete, n_actions=n_actions, config=replace(bc, graphs="all-ones"), seed=seed,
+                      episodes=episodes)
     return Refit(model=result.model, graph=g.astype(np.int8), train_loss=result.train_loss)
 
 
 def refit_demos(demos: Demonstrations, graph: np.ndarray, *, n_actions: int, bc: BCConfig, seed: int) -> Refit:
     """:func:`refit_on_graph` on a seed's confounded demonstrations."""
-    return refit_on_graph(demos.states("confounded"), demos.action, graph, discrete=demos.discrete, n_actions=n_actions, bc=bc, seed=seed)
+    return refit_on_graph(demos.states("confounded"), demos.action, graph, discrete=demos.discrete, n_actions=n_actions, bc=bc, seed=seed,
+                          episodes=demos.episode)
 
 
 def final_rows(rows: pd.DataFrame) -> pd.DataFrame:

@@ -12,6 +12,7 @@ from pathlib import Path
 import pandas as pd
 
 from causalcore.data.tables import read_table
+from causalcore.imitation.bc import FIXED_BUDGET
 
 # Stored rows carry their demonstrator; rows written before demonstrators could sample were greedy.
 # Read with it, so that the two protocols are never pooled.
@@ -22,7 +23,13 @@ INTERVENTIONS_KEY = ("env", "method", "prior", "discovery", "n_demos", "seed", "
 
 def stored_diagnosis(root: str | Path, env: str | None = None, folder: str = "diagnosis") -> pd.DataFrame:
     """The ``diagnosis`` rows under ``root/folder`` (``references`` holds the intervention studies' BC levels)."""
-    return read_table("diagnosis", Path(root) / folder, extra={**RECORDED, "bc_steps": float("nan"), "bc_epochs": float("nan")}, env=env, latest=DIAGNOSIS_KEY)
+    nan = float("nan")
+    extra = {**RECORDED, "bc_steps": nan, "bc_epochs": nan, "bc_steps_trained": nan, "bc_best_step": nan, "bc_validation_loss": nan,
+             "bc_stopping": FIXED_BUDGET}  # rows from before early stopping trained their whole budget
+    df = read_table("diagnosis", Path(root) / folder, extra=extra, env=env, latest=DIAGNOSIS_KEY)
+    for column in ("bc_steps_trained", "bc_best_step"):
+        df[column] = df[column].fillna(df.bc_steps)
+    return df
 
 
 def stored_interventions(root: str | Path, env: str | None = None) -> pd.DataFrame:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import time
 
+from causalcore.imitation.bc import EVAL_EVERY, PATIENCE
 from causalcore.studies.defaults import per_env_default
 from flows.cli.common import (
     DEMONSTRATOR,
@@ -42,12 +43,38 @@ def register(sub: argparse._SubParsersAction) -> None:
     diag.add_argument("--bc-epochs", type=positive_float, default=None,
                       help="passes of behavioural cloning over the training samples, so that its budget grows with the data "
                            f"(default: {per_env_default(lambda d: d.bc.epochs or 'none, a fixed number of steps')})")
+    diag.add_argument("--bc-validation", type=validation_share, default=None, metavar="SHARE",
+                      help="early stopping: hold out this share of the training samples (whole episodes) and stop when their loss "
+                           "stops improving, keeping the best weights; the budget above is then the most; 0 turns it off "
+                           f"(default: {per_env_default(lambda d: d.bc.validation or 'off')})")
+    diag.add_argument("--bc-eval-every", type=positive_int, default=None, metavar="STEPS",
+                      help=f"with --bc-validation: steps between validation losses (default: {per_env_default(lambda d: d.bc.eval_every)})")
+    diag.add_argument("--bc-patience", type=positive_int, default=None, metavar="N",
+                      help=f"with --bc-validation: validation losses without a new best before stopping (default: {per_env_default(lambda d: d.bc.patience)})")
     diag.set_defaults(handler=run_diagnose)
 
 
+def validation_share(text: str) -> float:
+    """``--bc-validation``: a share in [0, 0.5], 0 for no early stopping."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a share in [0, 0.5], got {text!r}") from None
+    if not 0 <= value <= 0.5:
+        raise argparse.ArgumentTypeError(f"must be a share in [0, 0.5] (0: no early stopping), got {text}")
+    return value
+
+
 def bc_overrides(args) -> dict:
-    """The BC fields the flags set: ``--bc-steps``, ``--bc-epochs``."""
-    return {k: v for k, v in (("steps", args.bc_steps), ("epochs", args.bc_epochs)) if v}
+    """The BC fields the flags set: ``--bc-steps``, ``--bc-epochs``, early stopping's ``--bc-validation`` (0: off),
+    ``--bc-eval-every``, ``--bc-patience``."""
+    out = {k: v for k, v in (("steps", args.bc_steps), ("epochs", args.bc_epochs), ("eval_every", args.bc_eval_every),
+                             ("patience", args.bc_patience)) if v}
+    if args.bc_validation == 0:  # off, and its interval and patience with it
+        out.update(validation=None, eval_every=EVAL_EVERY, patience=PATIENCE)
+    elif args.bc_validation is not None:
+        out["validation"] = args.bc_validation
+    return out
 
 
 def checked_params(args, params: dict) -> dict:

@@ -141,6 +141,25 @@ def test_stored_diagnoses_of_two_start_distributions_are_printed_apart(capsys, t
     assert "-119.5 ±" in out and "-149.5 ±" in out and "left out" not in out  # both kept, never pooled
 
 
+def test_stored_rows_from_before_early_stopping_read_as_their_whole_budget(capsys, tmp_path):
+    from causalcore.data.tables import write_rows
+    from causalcore.studies.stored import stored_diagnosis
+    from tasks.bc import DIAGNOSIS_EXTRA
+
+    before = {k: DIAGNOSIS_EXTRA[k] for k in ("demonstrator", "bc_steps", "bc_epochs")}  # the columns such rows have
+    rows = [dict(env="mountaincar", setting=setting, n_demos=100, seed=seed, train_loss=0.1, test_loss=0.2, reward=-120.0 + seed,
+                 reward_std=0.0, expert_reward=-100.0, n_eval_episodes=1, start="standard", demonstrator="greedy", bc_steps=7 + 2 * seed, bc_epochs=1.0)
+            for seed in range(2) for setting in ("original", "confounded")]
+    write_rows("diagnosis", rows, tmp_path / "diagnosis" / "mountaincar" / "old.parquet", extra=before)
+    df = stored_diagnosis(tmp_path)
+    assert set(df.bc_stopping) == {"fixed budget"} and df.bc_validation_loss.isna().all()
+    assert (df.bc_steps_trained == df.bc_steps).all() and (df.bc_best_step == df.bc_steps).all()
+    assert main(["results", "diagnosis", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "BC stopping: fixed budget" in out and "val. loss" not in out
+    assert [line.split()[-2:] for line in out.splitlines() if line.startswith("mountaincar")] == [["8", "8"]] * 2  # mean of 7 and 9 steps, trained and kept
+
+
 # Every command that takes --out, on the cheapest arguments that would otherwise start its flow.
 WRITING_COMMANDS = [
     ["demo"],

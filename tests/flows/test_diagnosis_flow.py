@@ -78,3 +78,31 @@ def test_an_atari_sweep_stopped_midway_resumes_with_its_finished_fits_cached(pre
     df = read_table("diagnosis", folder, extra=("bc_steps", "bc_epochs")).set_index("n_demos")
     assert (df.loc[40, "bc_steps"] == 8).all() and (df.loc[80, "bc_steps"] == 15).all()  # ceil(3 * n / 16)
     assert (df.loc[40, "bc_epochs"] == 8 * 16 / 40).all() and (df.loc[80, "bc_epochs"] == 15 * 16 / 80).all()
+
+
+@pytest.mark.slow
+def test_rows_state_the_stopping_rule_and_the_steps_trained(prefect_harness, tmp_path, capsys):
+    """Early stopping's rows: the budget, the steps taken and kept, the rule; `ccil results diagnosis` and the reproduce command say it."""
+    import shlex
+
+    from causalcore.studies.stored import stored_diagnosis
+    from flows.cli import build_parser, main
+    from flows.cli.study import bc_overrides
+    from flows.diagnosis import diagnosis_flow
+    from flows.results_document import Document, diagnosis_command
+
+    bc = {"steps": 200, "validation": 0.25, "eval_every": 10, "patience": 2}
+    diagnosis_flow(**{**TINY, "sizes": [80], "seeds": 1, "bc": bc}, out=str(tmp_path), experts=str(experts_dir()))
+    df = stored_diagnosis(tmp_path)
+    assert len(df) == 2 and (df.bc_steps == 200).all()
+    assert (df.bc_best_step <= df.bc_steps_trained).all() and (df.bc_steps_trained <= 200).all() and (df.bc_steps_trained % 10 == 0).all()
+    assert df.bc_validation_loss.notna().all()
+    rule = "early stopping: validation 0.25 of the episodes, every 10 steps, patience 2, best weights"
+    assert set(df.bc_stopping) == {rule}
+    assert main(["results", "diagnosis", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert f"BC stopping: {rule}" in out and "trained" in out and "val. loss" in out
+    command = diagnosis_command(Document(root=tmp_path, path=tmp_path / "RESULTS.md", shown_root=str(tmp_path)), "mountaincar", df, "greedy", "standard")
+    assert "--bc-validation 0.25 --bc-eval-every 10 --bc-patience 2" in command
+    args = build_parser().parse_args(shlex.split(command)[1:])
+    assert {k: v for k, v in bc_overrides(args).items() if k in bc} == {**bc, "steps": 500}  # the stored rows show mountaincar's default steps

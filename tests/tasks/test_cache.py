@@ -195,6 +195,9 @@ def test_a_task_called_with_a_typed_config_keys_as_with_the_legacy_dict():
     # The key still sees the config: another value, another key.
     changed = {**typed, "bc": bc_config("mountaincar", {"steps": 501})}
     assert _task_key(intervention_rows, changed, intervention_rows.cache_policy.policy) != _task_key(intervention_rows, legacy, stock)
+    # Early stopping keys where it is set, and only there.
+    stopping = {**typed, "bc": bc_config("mountaincar", {"validation": 0.1})}
+    assert _task_key(intervention_rows, stopping, intervention_rows.cache_policy.policy) != _task_key(intervention_rows, legacy, stock)
 
 
 def test_result_file_names_hash_a_typed_config_as_the_legacy_dict():
