@@ -80,14 +80,15 @@ class ImitatorScore:
     bc_validation_loss: float = float("nan")  # early stopping's best loss on the training episodes it held out
 
 
-def _score(result: BCResult, test_loss: float, returns: np.ndarray, bc: BCConfig) -> ImitatorScore:
+def imitator_score(result: BCResult, test_loss: float, returns: np.ndarray, bc: BCConfig) -> ImitatorScore:
+    """One imitator's measurements, with the budget it had and how its training ended."""
     return ImitatorScore(
         result.train_loss, test_loss, float(np.mean(returns)), float(np.std(returns)), result.model, result.steps, result.epochs,
         result.steps_trained, result.best_step, bc.stopping, result.validation_loss,
     )
 
 
-def clone_and_score(
+def clone_andimitator_score(
     env: str,
     setting: str,
     train: Demonstrations,
@@ -113,7 +114,7 @@ def clone_and_score(
     )
     test_loss = dataset_loss(result.model, test.states(setting), test.action)
     returns = evaluate_imitator(result.model, env, setting, n_eval_episodes, seed=eval_seed(seed), start=start)
-    return _score(result, test_loss, returns, bc)
+    return imitator_score(result, test_loss, returns, bc)
 
 
 def eval_seed(seed: int) -> int:
@@ -182,4 +183,4 @@ def clone_and_score_atari(
     result = train_atari_bc(train, setting, n_actions=actions, config=bc, seed=seed)
     test_loss = atari_dataset_loss(result.model, test, setting)
     returns = evaluate_atari_imitator(result.model, env, setting, n_eval_episodes, eval_seed(seed), start, max_steps=max_steps)
-    return _score(result, test_loss, returns, bc)
+    return imitator_score(result, test_loss, returns, bc)

@@ -24,7 +24,7 @@ from causalcore.envs.rollout import run_episodes
 from causalcore.imitation.bc import BCConfig, train_bc
 from causalcore.imitation.graph_conditional import GraphConditionalMLP, GraphPolicy
 from causalcore.imitation.losses import dataset_loss
-from causalcore.studies.diagnosis import ImitatorScore, eval_seed, n_action_outputs
+from causalcore.studies.diagnosis import ImitatorScore, eval_seed, imitator_score, n_action_outputs
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -75,7 +75,7 @@ def clone_and_score_recorded(
                       episodes=train.episode)
     test_loss = dataset_loss(result.model, columns(test.obs, dims), test.action)
     returns = rollout_returns(env, result.model, dims, n_eval_episodes, eval_seed(seed))
-    return ImitatorScore(result.train_loss, test_loss, float(np.mean(returns)), float(np.std(returns)), result.model)
+    return imitator_score(result, test_loss, returns, bc)
 
 
 def rollout_returns(env: str, model: GraphConditionalMLP, dims, n_episodes: int, seed: int, graph=None) -> np.ndarray:

@@ -62,7 +62,7 @@ def refit_on_graph(
 
     The columns alone, not all N masked: with the true graph of a confounded state (the original
     variables first) the refit is BC original, draw for draw, and acts as it does; with all ones
-    it is BC confounded.
+    it is BC confounded. ``episodes``: each sample's episode, for early stopping's split (``train_bc``).
     """
     g = np.asarray(graph)
     if g.shape != (states.shape[1],) or not np.isin(g, (0, 1)).all():
