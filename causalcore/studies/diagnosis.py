@@ -88,7 +88,7 @@ def imitator_score(result: BCResult, test_loss: float, returns: np.ndarray, bc: 
     )
 
 
-def clone_andimitator_score(
+def clone_and_score(
     env: str,
     setting: str,
     train: Demonstrations,

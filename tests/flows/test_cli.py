@@ -141,6 +141,20 @@ def test_stored_diagnoses_of_two_start_distributions_are_printed_apart(capsys, t
     assert "-119.5 ±" in out and "-149.5 ±" in out and "left out" not in out  # both kept, never pooled
 
 
+def test_early_stopping_flags_set_the_bc_config_and_bad_ones_are_one_line(one_line_error, tmp_path):
+    from causalcore.studies.defaults import bc_config
+    from flows.cli import build_parser
+    from flows.cli.study import bc_overrides
+
+    def config(*flags: str):
+        return bc_config("pong", bc_overrides(build_parser().parse_args(["diagnose", "--env", "pong", *flags])))
+
+    assert config("--bc-validation", "0.15", "--bc-patience", "3").validation == 0.15 and config("--bc-patience", "3", "--bc-validation", "0.15").patience == 3
+    assert config() == bc_config("pong") and config("--bc-validation", "0").validation is None
+    one_line_error(["diagnose", "--bc-validation", "0.7", "--out", str(tmp_path)], "must be a share in [0, 0.5]")
+    one_line_error(["diagnose", "--bc-patience", "3", "--out", str(tmp_path)], "set validation too")
+
+
 def test_stored_rows_from_before_early_stopping_read_as_their_whole_budget(capsys, tmp_path):
     from causalcore.data.tables import write_rows
     from causalcore.studies.stored import stored_diagnosis
