@@ -14,7 +14,7 @@ def print_diagnosis(summary, verdict) -> None:
     validation = "bc_validation_loss_mean" in summary.columns
     print(f"\n{'env':<{w}}{'setting':<12}{'n_demos':>8}{'seeds':>6}  {'train loss':>15}  {'held-out loss':>15}  {'reward':>15}"
           + (f"  {'BC steps':>9}{'epochs':>8}" if budget else "") + (f"{'trained':>9}{'best':>8}" if trained else "")
-          + (f"  {'val. loss':>9}" if validation else ""))
+          + (f"  {'val. loss':>9}{'val. eps':>9}" if validation else ""))
     for r in summary.itertuples():
         print(
             f"{r.env:<{w}}{r.setting:<12}{int(r.n_demos):>8}{int(r.n_seeds):>6}  "
@@ -22,10 +22,11 @@ def print_diagnosis(summary, verdict) -> None:
             f"{r.reward_mean:>7.1f} ± {r.reward_se:<5.1f}"
             + (f"  {r.bc_steps_mean:>9.0f}{r.bc_epochs_mean:>8.1f}" if budget else "")
             + (f"{r.bc_steps_trained_mean:>9.0f}{r.bc_best_step_mean:>8.0f}" if trained else "")
-            + (f"  {r.bc_validation_loss_mean:>9.3g}" if validation else "")
+            + (f"  {r.bc_validation_loss_mean:>9.3g}{r.bc_validation_episodes_mean:>9.1f}" if validation else "")
         )
     if "bc_stopping" in summary.columns:
-        print(f"BC stopping: {' | '.join(sorted(set(summary.bc_stopping)))}" + ("  (BC steps: the most; trained: taken; best: kept)" if trained else ""))
+        print(f"BC stopping: {' | '.join(sorted(set(summary.bc_stopping)))}" + ("  (BC steps: the most; trained: taken; best: kept)" if trained else "")
+              + ("; val. eps: whole training episodes held out to stop on, 0 where a contiguous tail was" if validation else ""))
     if len(verdict):
         print("\ncausal confusion (confounded reward more than 2 standard errors below original):")
         for v in verdict.itertuples():

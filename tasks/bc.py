@@ -17,6 +17,7 @@ from tasks.cache import cached
 DIAGNOSIS_EXTRA = {
     "demonstrator": pa.string(), "bc_steps": pa.int64(), "bc_epochs": pa.float64(),
     "bc_steps_trained": pa.int64(), "bc_best_step": pa.int64(), "bc_stopping": pa.string(), "bc_validation_loss": pa.float64(),
+    "bc_validation_episodes": pa.int64(),
 }
 
 
@@ -41,7 +42,8 @@ def clone_and_score_task(
     The row carries ``demonstrator`` (how the expert acted while recorded), BC's budget (``bc_steps``,
     ``bc_epochs``: passes over the training samples), the steps it took and whose weights it kept
     (``bc_steps_trained``, ``bc_best_step``), its stopping rule (``bc_stopping``, ``BCConfig.stopping``) and,
-    with early stopping, its best validation loss (``bc_validation_loss``) beside the schema's columns.
+    with early stopping, its best validation loss and the whole episodes it held out (``bc_validation_loss``,
+    ``bc_validation_episodes``: 0 where it held out a contiguous tail instead) beside the schema's columns.
     """
     train = load_demos(train_path, max_rows=n_demos)
     test = load_demos(test_path)
@@ -67,6 +69,7 @@ def clone_and_score_task(
         bc_best_step=score.bc_best_step,
         bc_stopping=score.bc_stopping,
         bc_validation_loss=score.bc_validation_loss,
+        bc_validation_episodes=score.bc_validation_episodes,
     )
     row_path = Path(row_path)
     row_path.parent.mkdir(parents=True, exist_ok=True)

@@ -24,7 +24,12 @@ from causalcore.data.demonstrations import Demonstrations
 from causalcore.envs.atari import STATE_SHAPE, imitator_states
 from causalcore.envs.environments import check_setting
 from causalcore.imitation.atari_cnn import AtariCNN
-from causalcore.imitation.early_stopping import EarlyStopping, split_rng, validation_split
+from causalcore.imitation.early_stopping import (
+    EarlyStopping,
+    ValidationSplit,
+    split_rng,
+    validation_split,
+)
 from causalcore.imitation.graph_conditional import GraphConditionalMLP, imitator_for
 from causalcore.imitation.init import seeded_init_
 from causalcore.imitation.losses import _targets, action_loss, dataset_loss
@@ -127,7 +132,12 @@ class BCResult:
     best_step: int = 0  # the step whose weights the model holds: ``steps_trained`` without early stopping
     validation_loss: float = float("nan")  # early stopping: the best validation loss (the model's); NaN without
     validation_samples: int = 0
+    validation_episodes: int = 0  # the whole episodes held out; 0: the contiguous tail of the samples (or no early stopping)
     validation_history: tuple[tuple[int, float], ...] = ()  # early stopping: every (step, validation loss)
+
+
+def _held_out(split: ValidationSplit | None) -> dict:
+    return {} if split is None else dict(validation_samples=len(split.validation), validation_episodes=split.episodes)
 
 
 def _stopper(config: BCConfig, model: nn.Module, validation_loss: Callable[[], float], max_steps: int) -> EarlyStopping | None:
@@ -247,7 +257,7 @@ def train_bc(
         states, actions = np.asarray(states)[split.train], np.asarray(actions)[split.train]
     train_loss = dataset_loss(model, states, actions)
     return BCResult(model=model, train_loss=train_loss, samples_per_second=stopped["steps_trained"] * batch / max(elapsed, 1e-9), steps=steps,
-                    epochs=steps * batch / n, validation_samples=0 if split is None else len(split.validation), **stopped)
+                    epochs=steps * batch / n, **_held_out(split), **stopped)
 
 
 def _check_frames(demos: Demonstrations) -> None:
@@ -324,7 +334,7 @@ def train_atari_bc(
     model = model.to(memory_format=torch.contiguous_format)  # saved and evaluated as any other imitator
     train_loss = atari_dataset_loss(model, demos, setting, rows=None if split is None else split.train)
     return BCResult(model=model, train_loss=train_loss, samples_per_second=stopped["steps_trained"] * batch / max(elapsed, 1e-9), steps=steps,
-                    epochs=steps * batch / n, validation_samples=0 if split is None else len(split.validation), **stopped)
+                    epochs=steps * batch / n, **_held_out(split), **stopped)
 
 
 @torch.inference_mode()

@@ -31,7 +31,11 @@ class ValidationSplit:
 
     train: np.ndarray  # [n_train] int64
     validation: np.ndarray  # [n_val] int64
-    whole_episodes: bool  # False: the contiguous tail of one episode (no episode fitted the share)
+    episodes: int  # the whole episodes held out; 0: the contiguous tail of the samples (no episode fitted the share)
+
+    @property
+    def whole_episodes(self) -> bool:
+        return self.episodes > 0
 
 
 def split_rng(seed: int) -> np.random.Generator:
@@ -61,9 +65,9 @@ def validation_split(episodes: np.ndarray | None, n: int, fraction: float, rng: 
                 total += counts[i]
     if held:
         mask = np.isin(episode, held)
-        return ValidationSplit(train=np.flatnonzero(~mask), validation=np.flatnonzero(mask), whole_episodes=True)
+        return ValidationSplit(train=np.flatnonzero(~mask), validation=np.flatnonzero(mask), episodes=len(held))
     cut = n - budget
-    return ValidationSplit(train=np.arange(cut), validation=np.arange(cut, n), whole_episodes=False)
+    return ValidationSplit(train=np.arange(cut), validation=np.arange(cut, n), episodes=0)
 
 
 @dataclass

@@ -78,6 +78,7 @@ class ImitatorScore:
     bc_best_step: int = 0  # the step whose weights the imitator holds
     bc_stopping: str = FIXED_BUDGET  # the rule (BCConfig.stopping)
     bc_validation_loss: float = float("nan")  # early stopping's best loss on the training episodes it held out
+    bc_validation_episodes: int | None = None  # early stopping: how many whole episodes it held out (0: a contiguous tail)
 
 
 def imitator_score(result: BCResult, test_loss: float, returns: np.ndarray, bc: BCConfig) -> ImitatorScore:
@@ -85,6 +86,7 @@ def imitator_score(result: BCResult, test_loss: float, returns: np.ndarray, bc: 
     return ImitatorScore(
         result.train_loss, test_loss, float(np.mean(returns)), float(np.std(returns)), result.model, result.steps, result.epochs,
         result.steps_trained, result.best_step, bc.stopping, result.validation_loss,
+        None if bc.validation is None else result.validation_episodes,
     )
 
 
@@ -123,7 +125,7 @@ def eval_seed(seed: int) -> int:
 
 
 # BC's budget and the steps it trained, where the rows record them (the validation loss: where every row stopped early)
-BUDGET_COLUMNS = ("bc_steps", "bc_epochs", "bc_steps_trained", "bc_best_step", "bc_validation_loss")
+BUDGET_COLUMNS = ("bc_steps", "bc_epochs", "bc_steps_trained", "bc_best_step", "bc_validation_loss", "bc_validation_episodes")
 
 
 def diagnosis_summary(df: pd.DataFrame) -> pd.DataFrame:

@@ -25,7 +25,7 @@ def stored_diagnosis(root: str | Path, env: str | None = None, folder: str = "di
     """The ``diagnosis`` rows under ``root/folder`` (``references`` holds the intervention studies' BC levels)."""
     nan = float("nan")
     extra = {**RECORDED, "bc_steps": nan, "bc_epochs": nan, "bc_steps_trained": nan, "bc_best_step": nan, "bc_validation_loss": nan,
-             "bc_stopping": FIXED_BUDGET}  # rows from before early stopping trained their whole budget
+             "bc_validation_episodes": nan, "bc_stopping": FIXED_BUDGET}  # rows from before early stopping trained their whole budget
     df = read_table("diagnosis", Path(root) / folder, extra=extra, env=env, latest=DIAGNOSIS_KEY)
     for column in ("bc_steps_trained", "bc_best_step"):
         df[column] = df[column].fillna(df.bc_steps)

@@ -166,7 +166,7 @@ def test_stored_rows_from_before_early_stopping_read_as_their_whole_budget(capsy
             for seed in range(2) for setting in ("original", "confounded")]
     write_rows("diagnosis", rows, tmp_path / "diagnosis" / "mountaincar" / "old.parquet", extra=before)
     df = stored_diagnosis(tmp_path)
-    assert set(df.bc_stopping) == {"fixed budget"} and df.bc_validation_loss.isna().all()
+    assert set(df.bc_stopping) == {"fixed budget"} and df.bc_validation_loss.isna().all() and df.bc_validation_episodes.isna().all()
     assert (df.bc_steps_trained == df.bc_steps).all() and (df.bc_best_step == df.bc_steps).all()
     assert main(["results", "diagnosis", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out

@@ -96,12 +96,12 @@ def test_rows_state_the_stopping_rule_and_the_steps_trained(prefect_harness, tmp
     df = stored_diagnosis(tmp_path)
     assert len(df) == 2 and (df.bc_steps == 200).all()
     assert (df.bc_best_step <= df.bc_steps_trained).all() and (df.bc_steps_trained <= 200).all() and (df.bc_steps_trained % 10 == 0).all()
-    assert df.bc_validation_loss.notna().all()
+    assert df.bc_validation_loss.notna().all() and (df.bc_validation_episodes == 0).all()  # 80 samples: part of one episode, its tail
     rule = "early stopping: validation 0.25 of the episodes, every 10 steps, patience 2, best weights"
     assert set(df.bc_stopping) == {rule}
     assert main(["results", "diagnosis", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
-    assert f"BC stopping: {rule}" in out and "trained" in out and "val. loss" in out
+    assert f"BC stopping: {rule}" in out and "trained" in out and "val. loss" in out and "val. eps" in out
     command = diagnosis_command(Document(root=tmp_path, path=tmp_path / "RESULTS.md", shown_root=str(tmp_path)), "mountaincar", df, "greedy", "standard")
     assert "--bc-validation 0.25 --bc-eval-every 10 --bc-patience 2" in command
     args = build_parser().parse_args(shlex.split(command)[1:])

@@ -131,7 +131,7 @@ def test_early_stopping_stops_an_over_fitting_imitator_at_its_best_weights():
     # The returned weights are the best ones: their loss on the held-out episodes (the same seeded split, a
     # forward pass by hand) is the best validation loss seen.
     split = validation_split(episodes, len(x), 0.25, split_rng(0))
-    assert stopped.validation_samples == len(split.validation) == 60
+    assert stopped.validation_samples == len(split.validation) == 60 and stopped.validation_episodes == split.episodes == 6
     by_hand = _cross_entropy(numpy_forward(stopped.model, x[split.validation].astype(np.float64), np.ones(2)), y[split.validation])
     assert np.isclose(by_hand, stopped.validation_loss, rtol=1e-5)
     # Fitted (and standardized) on the other episodes only; better on fresh samples than training to the end.
@@ -172,7 +172,7 @@ def test_atari_bc_stops_early_on_whole_episodes_of_frames():
     result = train_atari_bc(demos, "confounded", n_actions=6, config=config, seed=0)
     assert result.best_step < result.steps_trained < 400
     split = validation_split(demos.episode, n, 0.25, split_rng(0))
-    assert split.whole_episodes and len(split.validation) == 80 == result.validation_samples
+    assert split.whole_episodes and len(split.validation) == 80 == result.validation_samples and result.validation_episodes == 4
     held_out = Demonstrations(**{k: getattr(demos, k)[split.validation] for k in ("episode", "step", "obs", "prev_action", "action", "reward")})
     assert np.isclose(atari_dataset_loss(result.model, held_out, "confounded"), result.validation_loss, rtol=1e-5)
     assert result.validation_loss == min(loss for _, loss in result.validation_history)

@@ -16,7 +16,7 @@ def test_the_split_holds_out_whole_episodes_within_the_share():
     n = len(episode)
     for seed in range(10):
         split = validation_split(episode, n, 0.2, split_rng(seed))
-        assert split.whole_episodes
+        assert split.whole_episodes and split.episodes == len(set(episode[split.validation]))
         held, kept = set(episode[split.validation]), set(episode[split.train])
         assert held and kept and not held & kept, "an episode is on both sides"
         assert len(split.validation) == sum(lengths[e] for e in held), "a held-out episode is not whole"
@@ -38,7 +38,7 @@ def test_without_an_episode_that_fits_the_split_is_the_tail():
     # One long game, or two whose shorter one is over the share: the last floor(0.1 n) samples.
     for episode in (np.zeros(95, np.int64), _episodes([60, 35]), None):
         split = validation_split(episode, 95, 0.1, split_rng(0))
-        assert not split.whole_episodes
+        assert not split.whole_episodes and split.episodes == 0
         np.testing.assert_array_equal(split.validation, np.arange(86, 95))
         np.testing.assert_array_equal(split.train, np.arange(86))
     with pytest.raises(ValueError, match="at least 2 samples"):
