@@ -73,6 +73,12 @@ ATARI = EnvDefaults(
     # Batch 256 with a bfloat16 forward pass trained about 4x faster than batch 64 in float32 on one thread
     # (bench/bench_atari.py); on 10,000 Pong samples its held-out loss was lower after 20 passes (1.24 against
     # 2.06, where batch 64 over-fits) and higher after 4 (1.65 against 1.47, still on the action prior's plateau).
+    # No early stopping: with validation 0.15, every 50 steps, patience 5 (Pong, 3,000 and 20,000 samples, 2 seeds,
+    # 5 games) it never stopped early at 20,000 (best step within 60 of the 2,109 trained on the 85% left; held-out
+    # losses 0.144 and 0.191 against 0.137 and 0.211 for the 30 passes on all of them, confounded and original); at
+    # 3,000 one game holds most of the data, so it could hold out only that game's tail, whose loss followed the
+    # training loss (0.34 against a held-out 1.33, confounded) and missed the over-fitting (3 of 4 imitators ran to
+    # the end, one stopped on the action prior's plateau); every imitator there lost every point either way.
     bc=BCConfig(batch_size=256, steps=500, epochs=30, precision="bfloat16"),
     n_demos=10_000,
     budget=StudyBudget(episodes=20, query_counts=(10, 20, 50, 100, 200, 500), mix_episodes=4, max_steps=MAX_EPISODE_STEPS),
