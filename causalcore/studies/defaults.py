@@ -79,6 +79,8 @@ ATARI = EnvDefaults(
     # 3,000 one game holds most of the data, so it could hold out only that game's tail, whose loss followed the
     # training loss (0.34 against a held-out 1.33, confounded) and missed the over-fitting (3 of 4 imitators ran to
     # the end, one stopped on the action prior's plateau); every imitator there lost every point either way.
+    # 30 passes are short of the validation optimum at 20,000: with at most 60 (seed 0 alone) it kept steps 2,450
+    # and 3,050 (35 and 43 passes) and held-out losses 0.107 and 0.161 (confounded, original; 0.148 and 0.233 here).
     bc=BCConfig(batch_size=256, steps=500, epochs=30, precision="bfloat16"),
     n_demos=10_000,
     budget=StudyBudget(episodes=20, query_counts=(10, 20, 50, 100, 200, 500), mix_episodes=4, max_steps=MAX_EPISODE_STEPS),
