@@ -148,6 +148,8 @@ def train_expert(
     Returns the manifest entry of the new expert (checksums, steps, returns).
     """
     spec = get_spec(env)
+    if spec.expert_name != spec.name:
+        raise ValueError(f"{env} is a protocol of {spec.expert_name} and acts with its expert; train it with `ccil expert train --env {spec.expert_name}`")
     config = expert_config(env, algo, steps)
     if n_envs is not None:
         if n_envs <= 0:
@@ -378,38 +380,42 @@ def register_expert(experts_dir: str | Path, entry: dict) -> Path:
 
 
 def verify_expert(env: str, experts_dir: str | Path) -> dict:
-    """The manifest entry of ``env``'s expert, after checking every file's checksum."""
+    """The manifest entry of ``env``'s expert, after checking every file's checksum.
+
+    A protocol of another environment (``hopper-fs1``) has that environment's expert (``hopper``).
+    """
     experts_dir = Path(experts_dir)
-    entry = read_manifest(experts_dir).get(env)
+    name = get_spec(env).expert_name
+    entry = read_manifest(experts_dir).get(name)
     if entry is None:
         raise ExpertError(
-            f"no expert for {env!r} in {experts_dir}/manifest.json; train one with `ccil expert train --env {env}`"
+            f"no expert for {name!r} in {experts_dir}/manifest.json; train one with `ccil expert train --env {name}`"
         )
-    if entry.get("env") != env:
-        raise ExpertError(f"{experts_dir}/manifest.json: the entry for {env!r} was trained for {entry.get('env')!r}")
+    if entry.get("env") != name:
+        raise ExpertError(f"{experts_dir}/manifest.json: the entry for {name!r} was trained for {entry.get('env')!r}")
     if entry.get("gym_id", get_spec(env).gym_id) != get_spec(env).gym_id:
         raise ExpertError(
-            f"{experts_dir}/manifest.json: the {env!r} expert was trained on {entry['gym_id']}, not {get_spec(env).gym_id}; "
-            f"retrain it with `ccil expert train --env {env}`"
+            f"{experts_dir}/manifest.json: the {name!r} expert was trained on {entry['gym_id']}, not {get_spec(env).gym_id}; "
+            f"retrain it with `ccil expert train --env {name}`"
         )
-    for name, digest in entry["files"].items():
-        path = expert_folder(experts_dir, env) / name
+    for file, digest in entry["files"].items():
+        path = expert_folder(experts_dir, name) / file
         if not path.exists():
-            raise ExpertError(f"{path}: missing expert file; retrain with `ccil expert train --env {env}`")
+            raise ExpertError(f"{path}: missing expert file; retrain with `ccil expert train --env {name}`")
         if sha256(path) != digest:
             raise ExpertError(
                 f"{path}: checksum mismatch with experts/manifest.json (corrupted or replaced); "
-                f"restore it from git or retrain with `ccil expert train --env {env}`"
+                f"restore it from git or retrain with `ccil expert train --env {name}`"
             )
     return entry
 
 
 def load_expert(env: str, experts_dir: str | Path, device: str = "cpu") -> Expert:
-    """Load a shipped expert, verified against the manifest first."""
+    """Load a shipped expert, verified against the manifest first; it acts in ``env`` (its protocol included)."""
     entry = verify_expert(env, experts_dir)
     if entry["gym_id"] != get_spec(env).gym_id:
         raise ExpertError(f"the {env!r} expert was trained on {entry['gym_id']}, not {get_spec(env).gym_id}")
-    folder = expert_folder(experts_dir, env)
+    folder = expert_folder(experts_dir, get_spec(env).expert_name)
     model = _algo_class(entry["algo"]).load(str(folder / MODEL_FILE), device=device)
     norm = folder / NORM_FILE
     return Expert(env=env, model=model, normalization=_read_norm(norm) if NORM_FILE in entry["files"] else None)

@@ -32,12 +32,18 @@ class EnvSpec:
     state: str  # "vector" or "image"
     expert_algo: str  # "dqn", "trpo", "ppo", "sac"
     reset_action: float | tuple[float, ...] = 0.0
-    make_kwargs: dict = field(default_factory=dict)
+    make_kwargs: dict = field(default_factory=dict)  # the protocol: Gymnasium's make() arguments (control step, horizon)
     description: str = ""
+    expert_env: str = ""  # the manifest entry whose expert acts here ("": its own); one expert serves every protocol of a task
 
     def __post_init__(self) -> None:
         if self.state not in ("vector", "image"):
             raise ValueError(f"state must be 'vector' or 'image', got {self.state!r}")
+
+    @property
+    def expert_name(self) -> str:
+        """The experts' manifest entry of this environment: ``hopper`` for every Hopper protocol."""
+        return self.expert_env or self.name
 
 
 REGISTRY: dict[str, EnvSpec] = {
@@ -56,6 +62,19 @@ REGISTRY: dict[str, EnvSpec] = {
         expert_algo="trpo",
         reset_action=(0.0, 0.0, 0.0),
         description="11-D joint state; 3-D torques",
+    ),
+    # The thesis's protocol (docs/protocols.md): control at every simulator step (frame skip 1, as the copycat
+    # line of work built on the authors' code does) for 2,000 steps, the simulated time of 500 standard steps;
+    # raw returns, about four times those of frame skip 4. The TRPO expert trained at frame skip 4 acts unchanged.
+    "hopper-fs1": EnvSpec(
+        name="hopper-fs1",
+        gym_id="Hopper-v5",
+        state="vector",
+        expert_algo="trpo",
+        reset_action=(0.0, 0.0, 0.0),
+        make_kwargs={"frame_skip": 1, "max_episode_steps": 2000},
+        description="Hopper controlled at every simulator step (frame skip 1), 2,000-step episodes; 11-D joint state; 3-D torques",
+        expert_env="hopper",
     ),
     **{
         game.lower(): EnvSpec(

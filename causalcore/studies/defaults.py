@@ -80,6 +80,29 @@ ATARI = EnvDefaults(
     vae_frames=20_000,
     vae=dict(steps=5000),
 )
+HOPPER = EnvDefaults(
+    bc=BCConfig(hidden=256, steps=5000, batch_size=256),
+    # Fig 3.3 spans 100..300,000 samples (--sizes 100,500,1000,5000,20000,100000,300000 for all of it).
+    # Ten seeds: a Hopper imitator either falls or hops, so rewards spread widely between seeds.
+    diagnosis_sizes=(1000, 2000, 5000, 20000),
+    diagnosis_seeds=10,
+    # A greedy TRPO expert repeats one gait, its actions are an exact function of the state (held-out
+    # MSE 1e-4), and neither imitator needs the previous action; sampled demonstrations cover the states
+    # around that gait and give the thesis's regime (losses near 0.3) where the copycat shortcut pays.
+    demonstrator="sampled",
+    # Where the diagnosis on the seed-independent pools finds its widest gap (10 seeds, RESULTS.md), though
+    # not above two standard errors; at 5,000 samples there is none (issue 16 measures the protocol).
+    n_demos=2000,
+    budget=StudyBudget(episodes=50, query_counts=(10, 20, 50, 100, 200, 500, 1000), mix_episodes=10, dagger_queries=8000, dagger_rounds=8),
+    graph_bc=dict(steps=20000),
+    discovery=DiscoveryConfig(variant="latent", hidden=256, batch_size=256, warmup_steps=5000, steps=15000),
+    gail=GAILConfig(n_envs=4, n_steps=512, batch_size=64),  # PPO's MuJoCo settings: 2048-step rollouts, minibatches of 64
+    gail_steps=1_000_000,
+)
+# Hopper under the thesis's protocol (frame skip 1, 2,000-step episodes, causalcore.envs.environments): the
+# greedy expert's own actions, as the copycat line of work records them; the sizes where the scratch check of
+# issue 16 saw the gap open (docs/protocols.md).
+HOPPER_FS1 = replace(HOPPER, demonstrator="greedy", diagnosis_sizes=(2000, 4000, 8000), n_demos=4000)
 DEFAULTS: dict[str, EnvDefaults] = {
     "mountaincar": EnvDefaults(
         bc=BCConfig(steps=500),
@@ -96,25 +119,8 @@ DEFAULTS: dict[str, EnvDefaults] = {
         discovery=DiscoveryConfig(variant="categorical", hidden=128, warmup_steps=2000, steps=3000, likelihood_weight=100.0),
         gail_steps=200_000,
     ),
-    "hopper": EnvDefaults(
-        bc=BCConfig(hidden=256, steps=5000, batch_size=256),
-        # Fig 3.3 spans 100..300,000 samples (--sizes 100,500,1000,5000,20000,100000,300000 for all of it).
-        # Ten seeds: a Hopper imitator either falls or hops, so rewards spread widely between seeds.
-        diagnosis_sizes=(1000, 2000, 5000, 20000),
-        diagnosis_seeds=10,
-        # A greedy TRPO expert repeats one gait, its actions are an exact function of the state (held-out
-        # MSE 1e-4), and neither imitator needs the previous action; sampled demonstrations cover the states
-        # around that gait and give the thesis's regime (losses near 0.3) where the copycat shortcut pays.
-        demonstrator="sampled",
-        # Where the diagnosis on the seed-independent pools finds its widest gap (10 seeds, RESULTS.md), though
-        # not above two standard errors; at 5,000 samples there is none (issue 16 measures the protocol).
-        n_demos=2000,
-        budget=StudyBudget(episodes=50, query_counts=(10, 20, 50, 100, 200, 500, 1000), mix_episodes=10, dagger_queries=8000, dagger_rounds=8),
-        graph_bc=dict(steps=20000),
-        discovery=DiscoveryConfig(variant="latent", hidden=256, batch_size=256, warmup_steps=5000, steps=15000),
-        gail=GAILConfig(n_envs=4, n_steps=512, batch_size=64),  # PPO's MuJoCo settings: 2048-step rollouts, minibatches of 64
-        gail_steps=1_000_000,
-    ),
+    "hopper": HOPPER,
+    "hopper-fs1": HOPPER_FS1,
     **dict.fromkeys(ATARI_GAMES, ATARI),
 }
 
