@@ -89,7 +89,7 @@ def diagnosis_flow(
     }
 
     # 3. One imitator per setting, size and seed; each writes its own row.
-    config_hash = short_hash(config.bc, n_eval_episodes, n_test, start, sha, *recorded_tag(demonstrator))
+    config_hash = short_hash(config.bc, n_eval_episodes, n_test, start, sha, *recorded_tag(demonstrator, env))
     futures = []
     for seed in range(seeds):
         for n in config.sizes:

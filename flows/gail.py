@@ -37,7 +37,7 @@ def submit_gail(
     (task,) = under(root, gail_rows_task)
     steps = steps or gail_steps(env)
     config = gail_config(env, overrides)
-    tag = short_hash(config, steps, N_CHECKPOINTS, n_eval_episodes, start, sha, *recorded_tag(demonstrator))
+    tag = short_hash(config, steps, N_CHECKPOINTS, n_eval_episodes, start, sha, *recorded_tag(demonstrator, env))
     return [
         task.submit(
             env, setting, seed, n_demos, pools[seed], steps, N_CHECKPOINTS, gail=config, n_eval_episodes=n_eval_episodes, start=start,

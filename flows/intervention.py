@@ -180,7 +180,7 @@ class StudyRun:
     def __init__(self, env: str, root: Path, experts_path: str, start: str, n_eval_episodes: int, demonstrator: str, defaults: dict):
         self.env, self.root, self.experts_path, self.start = env, root, experts_path, start
         self.n_eval_episodes, self.demonstrator, self.defaults = n_eval_episodes, demonstrator, defaults
-        self.recorded = recorded_tag(demonstrator)
+        self.recorded = recorded_tag(demonstrator, env)
         self.image = get_spec(env).state == "image"
         (self.demos_task, self.expert_eval_task, self.clone_task, self.policy_task, self.rows_task, self.random_task,
          self.discovery_task, self.refit_task) = under(

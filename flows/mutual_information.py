@@ -71,7 +71,7 @@ def mutual_information_flow(
 
     # 4. The figure, from the Parquet file read back, and the artifacts.
     stored = read_parquet(table_path).to_pandas()
-    figure = save_figure(mutual_information_figure(stored, title=env), root / "figures" / f"mutual_information_{safe_name(env)}{recorded_suffix(demonstrator)}.png")
+    figure = save_figure(mutual_information_figure(stored, title=env), root / "figures" / f"mutual_information_{safe_name(env)}{recorded_suffix(demonstrator, env)}.png")
     command = (f"ccil mi --env {env} --samples {n_samples} --k {k} --seed {seed} --start {start} "
                f"--demonstrator {demonstrator} --out {root}")
     publish(env, rows, n_samples, k, figure, table_path, command, demonstrator)
@@ -94,7 +94,7 @@ def check_mi_study(env: str, n_samples: int, k: int, demonstrator: str | None = 
 
 def mi_table_path(root: str | Path, env: str, demonstrator: str) -> Path:
     """``mutual_information/ENV.parquet``, with ``-sampled`` for sampled demonstrations."""
-    return Path(root) / "mutual_information" / f"{env}{recorded_suffix(demonstrator)}.parquet"
+    return Path(root) / "mutual_information" / f"{env}{recorded_suffix(demonstrator, env)}.parquet"
 
 
 def publish(env: str, rows: list[dict], n_samples: int, k: int, figure: Path, table_path: str, command: str, demonstrator: str) -> None:

@@ -41,11 +41,12 @@ def print_stored_interventions(root: Path, df, refs) -> None:
     from causalcore.studies.curves import curves, paired_by_prior
     from causalcore.studies.stored import reference_levels
     from flows.intervention import true_graph_text
+    from flows.shared import protocol_text
 
     print_stale(df, "runs of the same seeds")
-    for (name, demonstrator, n_demos), part in df.groupby(["env", "demonstrator", "n_demos"]):
-        levels = reference_levels(refs, name, demonstrator, n_demos)
-        print(f"\n{name} ({demonstrator} demonstrations, {n_demos} samples): {', '.join(f'{k} {v:.1f}' for k, v in levels.items())}")
+    for (name, demonstrator, protocol, n_demos), part in df.groupby(["env", "demonstrator", "protocol", "n_demos"]):
+        levels = reference_levels(refs, name, demonstrator, n_demos, protocol)
+        print(f"\n{name} ({demonstrator} demonstrations{protocol_text(protocol)}, {n_demos} samples): {', '.join(f'{k} {v:.1f}' for k, v in levels.items())}")
         width = max(9, part.prior.str.len().max() + 2)
         print(f"{'method':<18}{'prior':<{width}}{'budget':>8}{'seeds':>6}  {'reward':>16}  true graph")
         for r in curves(part, random=float("nan"), expert=float("nan")).itertuples():
@@ -66,13 +67,14 @@ def print_stale(df, what: str) -> None:
 
 
 def print_stored_diagnosis(df) -> None:
-    """``ccil results diagnosis``: one table per demonstrator and start distribution, never pooled."""
+    """``ccil results diagnosis``: one table per demonstrator, start distribution and protocol, never pooled."""
     from causalcore.studies.diagnosis import confusion_verdict, diagnosis_summary
+    from flows.shared import protocol_text
 
     print_stale(df, "runs of the same seeds")
-    for (demonstrator, start), part in df.groupby(["demonstrator", "start"]):
+    for (demonstrator, start, protocol), part in df.groupby(["demonstrator", "start", "protocol"]):
         summary = diagnosis_summary(part)
-        print(f"\n{demonstrator} demonstrations, {start} start:")
+        print(f"\n{demonstrator} demonstrations, {start} start{protocol_text(protocol)}:")
         print_diagnosis(summary, confusion_verdict(summary))
 
 

@@ -28,6 +28,7 @@ from causalcore.studies.stored import (
 )
 from flows.markdown import fixed, mean_se, missing, table
 from flows.results_recorded import recorded_section
+from flows.shared import protocol_text
 
 STUDY_ENVS = ("mountaincar", "hopper", "pong", "enduro", "upndown")
 FIGURES = Path("docs") / "figures"  # beside the document
@@ -185,9 +186,9 @@ def diagnosis_section(doc: Document) -> list[str]:
     df = stored_diagnosis(doc.root)
     lines += stale_note(df)
     for env in sorted(df.env.unique()):
-        for (demonstrator, start), part in sorted(df[df.env == env].groupby(["demonstrator", "start"])):
+        for (demonstrator, start, protocol), part in sorted(df[df.env == env].groupby(["demonstrator", "start", "protocol"])):
             summary = diagnosis_summary(part)
-            lines += [f"### {env}: {demonstrator} demonstrations, {start} start", ""]
+            lines += [f"### {env}: {demonstrator} demonstrations, {start} start{protocol_text(protocol)}", ""]
             lines += doc.code(diagnosis_command(doc, env, part, demonstrator, start))
             lines += [f"Expert, on the same evaluation: {part.expert_reward.mean():.1f}.", ""]
             rows = [[r.setting, f"{int(r.n_demos):,}", str(int(r.n_seeds)), mean_se(r.train_loss_mean, r.train_loss_se, ".3g", ".2g"),
@@ -260,9 +261,9 @@ def interventions_section(doc: Document) -> list[str]:
     lines += stale_note(df)
     for env in sorted(df.env.unique()):
         lines += [f"### {env}", ""]
-        for (demonstrator, n_demos), part in sorted(df[df.env == env].groupby(["demonstrator", "n_demos"])):
-            levels = reference_levels(refs, env, demonstrator, n_demos)
-            lines += [f"#### {demonstrator} demonstrations, {int(n_demos):,} samples", ""]
+        for (demonstrator, protocol, n_demos), part in sorted(df[df.env == env].groupby(["demonstrator", "protocol", "n_demos"])):
+            levels = reference_levels(refs, env, demonstrator, n_demos, protocol)
+            lines += [f"#### {demonstrator} demonstrations{protocol_text(protocol)}, {int(n_demos):,} samples", ""]
             lines += doc.code("\n".join(intervention_command(doc, env, p, refs, demonstrator, int(n_demos), prior) for prior, p in sorted(part.groupby("prior"))))
             if levels:
                 lines += ["Reference levels on these pools: " + ", ".join(f"{k} {v:.1f}" for k, v in levels.items()) + ".", ""]

@@ -6,6 +6,7 @@ import re
 from pathlib import Path
 
 from causalcore.data.paths import safe_name
+from causalcore.envs.environments import get_spec
 
 
 def expert_sha(entry: dict) -> str:
@@ -13,22 +14,29 @@ def expert_sha(entry: dict) -> str:
     return entry["files"]["model.zip"]
 
 
-def recorded_tag(demonstrator: str) -> tuple[str, ...]:
-    """What a run's file names and cache tags add for its demonstrator: nothing for greedy,
-    so greedy runs keep the names they had before demonstrators could sample."""
-    return () if demonstrator == "greedy" else (demonstrator,)
+def recorded_tag(demonstrator: str, env: str | None = None) -> tuple[str, ...]:
+    """What a run's file names and cache tags add for its demonstrator and ``env``'s protocol: nothing for
+    greedy demonstrations of a Gymnasium environment as registered, so those runs keep the names they had
+    before demonstrators could sample and environments had protocols (``hopper`` once meant Hopper-v5 as is)."""
+    protocol = get_spec(env).protocol if env else ""
+    return (() if demonstrator == "greedy" else (demonstrator,)) + ((protocol,) if protocol else ())
 
 
-def recorded_suffix(demonstrator: str) -> str:
-    """``recorded_tag`` as a file-name suffix: "" for greedy, "-sampled" for sampled."""
-    return "".join(f"-{t}" for t in recorded_tag(demonstrator))
+def recorded_suffix(demonstrator: str, env: str | None = None) -> str:
+    """``recorded_tag`` as a file-name suffix: "" for greedy, "-sampled" for sampled, "-fs1-h2000" for that protocol."""
+    return "".join(f"-{t}" for t in recorded_tag(demonstrator, env))
+
+
+def protocol_text(protocol: str) -> str:
+    """How a table's heading names its environment's protocol: nothing for the Gymnasium environment as registered."""
+    return f", protocol {protocol}" if protocol else ""
 
 
 def demos_path(
     root: str | Path, env: str, start: str, role: str, seed: int, n_samples: int, sha: str, demonstrator: str = "greedy"
 ) -> str:
     """Where ``generate_demos`` writes one demonstration set (the diagnosis flow's naming)."""
-    return str(Path(root) / "demos" / safe_name(env) / start / f"{role}-seed{seed}-n{n_samples}-{sha[:10]}{recorded_suffix(demonstrator)}.parquet")
+    return str(Path(root) / "demos" / safe_name(env) / start / f"{role}-seed{seed}-n{n_samples}-{sha[:10]}{recorded_suffix(demonstrator, env)}.parquet")
 
 
 def artifact_key(*parts: str) -> str:

@@ -9,12 +9,13 @@ from prefect import task
 
 from causalcore.data.demonstrations import load_demos
 from causalcore.data.tables import write_rows
+from causalcore.envs.environments import get_spec
 from causalcore.imitation.bc import BCConfig
 from causalcore.imitation.serialize import save_policy
 from causalcore.studies.diagnosis import clone_and_score
 from tasks.cache import cached
 
-DIAGNOSIS_EXTRA = {"demonstrator": pa.string(), "bc_steps": pa.int64(), "bc_epochs": pa.float64()}
+DIAGNOSIS_EXTRA = {"demonstrator": pa.string(), "protocol": pa.string(), "bc_steps": pa.int64(), "bc_epochs": pa.float64()}
 
 
 @task(name="clone-and-score", task_run_name="bc-{env}-{setting}-n{n_demos}-seed{seed}", **cached("row_path"))
@@ -35,7 +36,8 @@ def clone_and_score_task(
 ) -> dict:
     """Writes the diagnosis row (and the imitator beside it); returns the row.
 
-    The row carries ``demonstrator`` (how the expert acted while recorded) and the budget BC took
+    The row carries ``demonstrator`` (how the expert acted while recorded), ``protocol`` (the environment's
+    control step and horizon, causalcore.envs.environments) and the budget BC took
     (``bc_steps``, ``bc_epochs``: passes over the training samples) beside the schema's columns.
     """
     train = load_demos(train_path, max_rows=n_demos)
@@ -56,6 +58,7 @@ def clone_and_score_task(
         n_eval_episodes=n_eval_episodes,
         start=start,
         demonstrator=demonstrator,
+        protocol=get_spec(env).protocol,
         bc_steps=score.bc_steps,
         bc_epochs=score.bc_epochs,
     )

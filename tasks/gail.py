@@ -7,13 +7,14 @@ from prefect import task
 
 from causalcore.data.demonstrations import load_demos
 from causalcore.data.tables import write_rows
+from causalcore.envs.environments import get_spec
 from causalcore.imitation.gail import gail_rows
 from causalcore.imitation.gail_config import GAILConfig
 from causalcore.studies.interventions import StudyContext
 from tasks.cache import cached
 
 # Beside the schema's columns: GAIL's environment steps, and how the demonstrations were recorded.
-EXTRA_COLUMNS = {"n_steps": pa.int64(), "demonstrator": pa.string()}
+EXTRA_COLUMNS = {"n_steps": pa.int64(), "demonstrator": pa.string(), "protocol": pa.string()}
 
 
 @task(name="gail", task_run_name="gail-{env}-{setting}-seed{seed}", **cached("row_path"))
@@ -36,6 +37,6 @@ def gail_rows_task(
     demos = load_demos(train_path, max_rows=n_demos)
     ctx = StudyContext(env=env, seed=seed, n_demos=n_demos, start=start, n_eval_episodes=n_eval_episodes)
     rows = gail_rows(ctx, demos, budget_steps, settings=(setting,), config=gail, n_checkpoints=n_checkpoints)
-    rows = [{**row, "demonstrator": demonstrator} for row in rows]
+    rows = [{**row, "demonstrator": demonstrator, "protocol": get_spec(env).protocol} for row in rows]
     write_rows("interventions", rows, row_path, extra=EXTRA_COLUMNS)
     return rows

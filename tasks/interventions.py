@@ -12,7 +12,7 @@ from prefect import task
 from causalcore.data.demonstrations import load_demos
 from causalcore.data.experts import load_expert
 from causalcore.data.tables import write_rows
-from causalcore.envs.environments import state_dims, true_graph
+from causalcore.envs.environments import get_spec, state_dims, true_graph
 from causalcore.envs.rollout import run_episodes
 from causalcore.imitation.bc import BCConfig, train_bc
 from causalcore.imitation.serialize import load_policy, save_policy
@@ -146,8 +146,8 @@ def intervention_rows(
     rows = methods.method_rows(method, ctx, inputs)
     # Beside the schema: how the demonstrations were recorded, and which q(G) a disc run used ("" for uniform).
     learned = "" if discovery is None else discovery_label(policy["variant"], policy["likelihood_weight"], policy["sparsity"])
-    rows = [{**row, "demonstrator": demonstrator, "discovery": learned} for row in rows]
-    write_rows("interventions", rows, row_path, extra={"demonstrator": pa.string(), "discovery": pa.string()})
+    rows = [{**row, "demonstrator": demonstrator, "protocol": get_spec(env).protocol, "discovery": learned} for row in rows]
+    write_rows("interventions", rows, row_path, extra={"demonstrator": pa.string(), "protocol": pa.string(), "discovery": pa.string()})
     return rows
 
 

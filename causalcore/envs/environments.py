@@ -35,10 +35,13 @@ class EnvSpec:
     make_kwargs: dict = field(default_factory=dict)  # the protocol: Gymnasium's make() arguments (control step, horizon)
     description: str = ""
     expert_env: str = ""  # the manifest entry whose expert acts here ("": its own); one expert serves every protocol of a task
+    protocol: str = ""  # the protocol's name in rows, file names and cache tags ("": the Gymnasium environment as registered)
 
     def __post_init__(self) -> None:
         if self.state not in ("vector", "image"):
             raise ValueError(f"state must be 'vector' or 'image', got {self.state!r}")
+        if self.make_kwargs and not self.protocol:
+            raise ValueError(f"{self.name}: make_kwargs {self.make_kwargs} change the environment; name the protocol (protocol=...)")
 
     @property
     def expert_name(self) -> str:
@@ -75,6 +78,7 @@ REGISTRY: dict[str, EnvSpec] = {
         make_kwargs={"frame_skip": 1, "max_episode_steps": 2000},
         description="Hopper controlled at every simulator step (frame skip 1), 2,000-step episodes; 11-D joint state; 3-D torques",
         expert_env="hopper",
+        protocol="fs1-h2000",
     ),
     **{
         game.lower(): EnvSpec(

@@ -13,11 +13,13 @@ import pandas as pd
 
 from causalcore.data.tables import read_table
 
-# Stored rows carry their demonstrator; rows written before demonstrators could sample were greedy.
-# Read with it, so that the two protocols are never pooled.
-RECORDED = {"demonstrator": "greedy"}
-DIAGNOSIS_KEY = ("env", "setting", "start", "n_demos", "seed", "demonstrator")
-INTERVENTIONS_KEY = ("env", "method", "prior", "discovery", "n_demos", "seed", "demonstrator")
+# Stored rows carry their demonstrator and their environment's protocol (causalcore.envs.environments); rows
+# written before demonstrators could sample were greedy, and before protocols, of the Gymnasium environment as
+# registered (""). Read with them, so that two protocols under one name (hopper, before and after its
+# default changed) are never pooled.
+RECORDED = {"demonstrator": "greedy", "protocol": ""}
+DIAGNOSIS_KEY = ("env", "setting", "start", "n_demos", "seed", "demonstrator", "protocol")
+INTERVENTIONS_KEY = ("env", "method", "prior", "discovery", "n_demos", "seed", "demonstrator", "protocol")
 
 
 def stored_diagnosis(root: str | Path, env: str | None = None, folder: str = "diagnosis") -> pd.DataFrame:
@@ -34,9 +36,9 @@ def stored_interventions(root: str | Path, env: str | None = None) -> pd.DataFra
     return df
 
 
-def reference_levels(refs: pd.DataFrame, env: str, demonstrator: str, n_demos: int) -> dict[str, float]:
+def reference_levels(refs: pd.DataFrame, env: str, demonstrator: str, n_demos: int, protocol: str = "") -> dict[str, float]:
     """The expert's and the two BC imitators' mean rewards on one intervention study's own pools."""
-    ref = refs[(refs.env == env) & (refs.demonstrator == demonstrator) & (refs.n_demos == n_demos)]
+    ref = refs[(refs.env == env) & (refs.demonstrator == demonstrator) & (refs.n_demos == n_demos) & (refs.protocol == protocol)]
     levels = {"expert": float(ref.expert_reward.mean())} if len(ref) else {}
     levels.update({f"BC {s}": float(ref[ref.setting == s].reward.mean()) for s in ("original", "confounded") if (ref.setting == s).any()})
     return levels
