@@ -36,6 +36,8 @@ def reference_return(env: str) -> tuple[float, str] | None:
     import gymnasium as gym
 
     gym_id = get_spec(env).gym_id
+    if get_spec(env).protocol:
+        return None  # the levels above are of the environment as registered, not of another control step or horizon
     if gym_id in REFERENCE_RETURNS:
         return REFERENCE_RETURNS[gym_id]
     if get_spec(env).state == "image":
@@ -96,7 +98,9 @@ class ExpertScore:
         """One line: the three returns and the normalized score."""
         head = f"{self.env} expert: return {self.expert:.1f}, random policy {self.random:.1f}"
         if self.reference is None:
-            return f"{head}; no reference return known for {get_spec(self.env).gym_id}: normalized score not available"
+            protocol = get_spec(self.env).protocol
+            known = get_spec(self.env).gym_id + (f" under protocol {protocol}" if protocol else "")
+            return f"{head}; no reference return known for {known}: normalized score not available"
         if self.normalized is None:
             return f"{head}, reference {self.reference:g} ({self.reference_source}) not above random: normalized score not available"
         return f"{head}, reference {self.reference:g} ({self.reference_source}): normalized score {self.normalized:.2f}"

@@ -147,9 +147,7 @@ def train_expert(
     committed resume snapshot (``snapshot``, default ``out_dir/resume.pt.xz``).
     Returns the manifest entry of the new expert (checksums, steps, returns).
     """
-    spec = get_spec(env)
-    if spec.expert_name != spec.name:
-        raise ValueError(f"{env} is a protocol of {spec.expert_name} and acts with its expert; train it with `ccil expert train --env {spec.expert_name}`")
+    spec = check_own_expert(env)
     config = expert_config(env, algo, steps)
     if n_envs is not None:
         if n_envs <= 0:
@@ -174,6 +172,14 @@ def train_expert(
     files = _save_expert(model, venv, config, out_dir)
     venv.close()
     return _evaluated_entry(env, Expert(env=env, model=model, normalization=_read_norm(files.get(NORM_FILE))), config, files, trained_steps, seed)
+
+
+def check_own_expert(env: str) -> EnvSpec:
+    """``env``'s spec, if it trains an expert of its own; a protocol of another environment acts with that one's."""
+    spec = get_spec(env)
+    if spec.expert_name != spec.name:
+        raise ExpertError(f"{env} is a protocol of {spec.expert_name} and acts with its expert; train that one: `ccil expert train --env {spec.expert_name}`")
+    return spec
 
 
 def new_model(spec: EnvSpec, config: ExpertConfig, venv, *, seed: int, device: str):

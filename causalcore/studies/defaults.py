@@ -172,12 +172,16 @@ def per_env_default(value: Callable[[EnvDefaults], object]) -> str:
     """How a flag's help states a per-environment default, read from these configs so that it cannot go
     stale: the environments whose value differs from the generic one, then "else" the generic value.
 
-    ``per_env_default(lambda d: d.gail_steps)`` -> "hopper 1000000, else 200000".
+    ``per_env_default(lambda d: d.gail_steps)`` -> "hopper/hopper-fs1 1000000, else 200000".
     """
 
     def shown(v) -> str:
         return f"{v:g}" if isinstance(v, float) else ",".join(map(str, v)) if isinstance(v, tuple) else str(v)
 
     generic = value(GENERIC)
-    special = [f"{env} {shown(v)}" for env, d in DEFAULTS.items() if (v := value(d)) != generic]
+    by_value: dict[str, list[str]] = {}  # the environments that share a value, named together (hopper and its protocols)
+    for env, d in DEFAULTS.items():
+        if (v := value(d)) != generic:
+            by_value.setdefault(shown(v), []).append(env)
+    special = [f"{'/'.join(envs)} {v}" for v, envs in by_value.items()]
     return ", ".join([*special, f"else {shown(generic)}"]) if special else shown(generic)

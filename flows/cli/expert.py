@@ -46,13 +46,12 @@ def run_expert_train(args) -> int:
 
     from causalcore.data.expert_configs import expert_config
     from causalcore.data.expert_score import score_expert
-    from causalcore.data.experts import expert_folder, register_expert
+    from causalcore.data.experts import check_own_expert, expert_folder, register_expert
     from causalcore.data.paths import experts_dir
-    from causalcore.envs.environments import get_spec
     from flows.api_server import prefect_api
     from tasks.experts import train_expert
 
-    spec = get_spec(args.env)
+    spec = check_own_expert(args.env)
     config = expert_config(args.env, args.algo, args.steps)  # validates algorithm and steps
     folder = experts_dir(args.experts)
     checkpoints = checkpoint_folder(args, spec.name)
@@ -71,12 +70,11 @@ def run_expert_train(args) -> int:
 
 
 def run_expert_snapshot(args) -> int:
-    from causalcore.data.experts import expert_folder, take_snapshot
+    from causalcore.data.experts import check_own_expert, expert_folder, take_snapshot
     from causalcore.data.paths import experts_dir
     from causalcore.data.resume_snapshot import SNAPSHOT_FILE
-    from causalcore.envs.environments import get_spec
 
-    spec = get_spec(args.env)
+    spec = check_own_expert(args.env)
     checkpoints = checkpoint_folder(args, spec.name)
     path = expert_folder(experts_dir(args.experts), spec.name) / SNAPSHOT_FILE
     snap = take_snapshot(spec.name, checkpoints, path, args.algo)

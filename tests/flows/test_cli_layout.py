@@ -64,7 +64,8 @@ def test_per_environment_defaults_in_the_help_follow_the_defaults(monkeypatch):
 
     hopper, generic = defaults.env_defaults("hopper"), defaults.GENERIC
     parser = build_parser()
-    assert f"hopper {hopper.gail_steps}, else {generic.gail_steps}" in _help_of(parser, "intervene", "--gail-steps")
+    # Hopper's protocols share its GAIL budget: named together, the value once.
+    assert f"hopper/hopper-fs1 {hopper.gail_steps}, else {generic.gail_steps}" in _help_of(parser, "intervene", "--gail-steps")
     assert f"else {generic.discovery.likelihood_weight:g})" in _help_of(parser, "intervene", "--likelihood-weight")
     assert f"hopper {hopper.demonstrator}, else {generic.demonstrator}" in _help_of(parser, "diagnose", "--demonstrator")
     # A changed default changes the help: nothing is spelled by hand.
