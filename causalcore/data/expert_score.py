@@ -54,12 +54,14 @@ def normalized(reward, random, reference):
 
 
 def random_policy_return(
-    env: str, n_episodes: int, seed: int, start: str = "standard", *, max_steps: int | None = None, policy_seed: int | None = None
+    env: str, n_episodes: int, seed: int, start: str = "standard", *, max_steps: int | None = None, policy_seed: int | None = None,
+    registered: bool = False,
 ) -> float:
     """R_random: the mean return of a uniformly random policy, episode j reset with ``episode_seed(seed, j)``.
 
     Pass the seed of the evaluation it is compared with: both then meet the same start states.
-    The actions are drawn with ``policy_seed`` (default: ``seed``).
+    The actions are drawn with ``policy_seed`` (default: ``seed``). Under ``env``'s protocol, or (``registered``)
+    in the Gymnasium environment as registered, as an expert's manifest entry scores it.
     Atari: full games of the evaluation environment (``causalcore.envs.atari``), capped at ``max_steps``.
     """
     policy_seed = seed if policy_seed is None else policy_seed
@@ -75,7 +77,7 @@ def random_policy_return(
     probe = make_env(env)
     space = probe.action_space
     probe.close()
-    return run_episodes(lambda: make_env(env, start=start), random_policy(space, policy_seed), n_episodes, seed).mean_return
+    return run_episodes(lambda: make_env(env, start=start, registered=registered), random_policy(space, policy_seed), n_episodes, seed).mean_return
 
 
 @dataclass(frozen=True)

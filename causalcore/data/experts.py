@@ -112,7 +112,7 @@ def make_training_env(spec: EnvSpec, config: ExpertConfig, seed: int):
         venv = make_atari_env(make, n_envs=config.n_envs, seed=seed, vec_env_cls=vec_cls)
         return VecFrameStack(venv, n_stack=EXPERT_STACK)
 
-    venv = make_vec_env(lambda: make_env(spec.name, "original"), n_envs=config.n_envs, seed=seed)
+    venv = make_vec_env(lambda: make_env(spec.name, "original", registered=True), n_envs=config.n_envs, seed=seed)
     if config.normalize_obs:
         # As the RL zoo's `normalize: true`: observations and rewards while training; the
         # observation statistics ship with the expert, rewards are never normalized at evaluation.
@@ -267,7 +267,7 @@ def _evaluated_entry(env: str, expert: Expert, config: ExpertConfig, files: dict
     from causalcore.data.expert_score import random_policy_return
 
     eval_seed = seeds.EXPERT_EVALUATION + seed
-    result = evaluate_expert(expert, n_episodes=config.eval_episodes, seed=eval_seed)
+    result = evaluate_expert(expert, n_episodes=config.eval_episodes, seed=eval_seed, registered=True)  # where it trained
     return {
         "env": env,
         "gym_id": get_spec(env).gym_id,
@@ -281,7 +281,7 @@ def _evaluated_entry(env: str, expert: Expert, config: ExpertConfig, files: dict
         "eval_episodes": config.eval_episodes,
         "eval_return_mean": float(np.mean(result.returns)),
         "eval_return_std": float(np.std(result.returns)),
-        "random_return_mean": random_policy_return(env, config.eval_episodes, eval_seed),
+        "random_return_mean": random_policy_return(env, config.eval_episodes, eval_seed, registered=True),
     }
 
 
@@ -350,17 +350,19 @@ def _read_norm(path: Path | None) -> dict | None:
 
 
 def evaluate_expert(
-    expert: Expert, n_episodes: int, seed: int, start: str = "standard", progress: Callable[[int], None] | None = None
+    expert: Expert, n_episodes: int, seed: int, start: str = "standard", progress: Callable[[int], None] | None = None,
+    *, registered: bool = False,
 ) -> Episodes:
     """Returns of ``n_episodes`` greedy episodes; Atari: full games, raw scores (causalcore.envs.atari).
 
+    Under the protocol of ``expert.env``, or (``registered``) in the Gymnasium environment as registered.
     ``progress(k)`` is called as episodes finish (vector states; e.g. a tqdm bar's ``update``).
     """
     if get_spec(expert.env).state == "image":
         from causalcore.envs.atari_rollout import evaluate_atari_expert
 
         return evaluate_atari_expert(expert, n_episodes, seed, start)
-    return run_episodes(lambda: make_env(expert.env, "original", start=start), expert.act, n_episodes, seed, progress=progress)
+    return run_episodes(lambda: make_env(expert.env, "original", start=start, registered=registered), expert.act, n_episodes, seed, progress=progress)
 
 
 # --- the manifest -----------------------------------------------------------------

@@ -295,15 +295,19 @@ class WideStartWrapper(gym.Wrapper):
         return np.array(base.state, dtype=np.float32), info
 
 
-def make_env(name: str, setting: str = "original", *, start: str = "standard", **kwargs) -> gym.Env:
-    """A Gymnasium environment for one study environment and setting."""
+def make_env(name: str, setting: str = "original", *, start: str = "standard", registered: bool = False, **kwargs) -> gym.Env:
+    """A Gymnasium environment for one study environment and setting, under its protocol (``make_kwargs``).
+
+    ``registered``: the Gymnasium environment as registered instead, without the protocol's arguments: where
+    the experts train and are scored in the manifest (one expert serves every protocol of its task).
+    """
     spec = get_spec(name)
     check_setting(setting)
     if start not in START_DISTRIBUTIONS:
         raise ValueError(f"unknown start distribution {start!r}; expected one of {START_DISTRIBUTIONS}")
     if spec.state == "image":
         register_atari()
-    env = gym.make(spec.gym_id, **{**spec.make_kwargs, **kwargs})
+    env = gym.make(spec.gym_id, **{**({} if registered else spec.make_kwargs), **kwargs})
     if start == "wide":
         if spec.gym_id != "MountainCar-v0":
             raise ValueError(f"the wide start distribution is defined for MountainCar only, not {name}")

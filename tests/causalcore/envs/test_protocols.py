@@ -70,3 +70,17 @@ def test_a_protocol_trains_no_expert_of_its_own(tmp_path):
     with pytest.raises(ExpertError, match="protocol of hopper"):
         train_expert("hopper-fs1", tmp_path / "experts")
     assert not (tmp_path / "experts").exists()
+
+
+def test_experts_train_in_the_environment_as_registered():
+    """One expert serves every protocol of its task: it trains (and the manifest scores it) without the protocol's arguments."""
+    from causalcore.data.expert_configs import expert_config
+    from causalcore.data.experts import make_training_env
+
+    venv = make_training_env(get_spec("hopper-fs1"), expert_config("hopper"), seed=0)
+    try:
+        inner = venv.venv if hasattr(venv, "venv") else venv  # under VecNormalize where the config normalizes
+        assert inner.envs[0].unwrapped.frame_skip == 4 and inner.envs[0].spec.max_episode_steps == 1000
+    finally:
+        venv.close()
+    assert make_env("hopper-fs1", registered=True).unwrapped.frame_skip == 4
