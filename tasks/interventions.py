@@ -62,11 +62,11 @@ def refit_graph_policy(
     ctx = study.StudyContext(env=env, seed=seed, n_demos=n_demos, start=start, n_eval_episodes=n_eval_episodes)
     reward = run_episodes(ctx.make_env(), refit.act, n_eval_episodes, ctx.eval_seed).mean_return
     row = dict(env=env, seed=seed, n_demos=n_demos, graph=graph, graph_hamming=hamming(refit.graph, true_graph(env, "confounded")),
-               reward=reward, train_loss=refit.train_loss)
+               reward=reward, train_loss=refit.train_loss, protocol=get_spec(env).protocol)
     path = Path(row_path)
     path.parent.mkdir(parents=True, exist_ok=True)
     save_policy(refit.model, path.with_suffix(".pt"))
-    write_rows("refits", [row], path)
+    write_rows("refits", [row], path, extra={"protocol": pa.string()})
     return row
 
 

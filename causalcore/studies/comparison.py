@@ -192,17 +192,27 @@ def _refit_reward(final: pd.DataFrame, refits: pd.DataFrame) -> dict:
 
 def stored_comparison(env: str, root, n_demos: int | None = None) -> pd.DataFrame:
     """``comparison_table`` of the tables stored under ``root``: the newest run of each seed (a rerun with
-    another expert or config writes files of its own)."""
+    another expert or config writes files of its own), under ``env``'s protocol as it is now (rows of an
+    earlier default protocol under the same name are left out, not mixed in seed by seed)."""
     from pathlib import Path
 
     from causalcore.data.tables import read_table
+    from causalcore.envs.environments import get_spec
 
     root = Path(root)
-    interventions = read_table("interventions", root / "interventions", extra=("n_steps",), env=env,
-                               latest=("env", "method", "prior", "n_demos", "seed"))
-    references = read_table("diagnosis", root / "references", env=env, latest=("env", "setting", "start", "n_demos", "seed"))
-    diagnosis = read_table("diagnosis", root / "diagnosis", env=env, latest=("env", "setting", "start", "n_demos", "seed"))
-    refits = read_table("refits", root / "refits", env=env, latest=("env", "n_demos", "seed", "graph"))
+    protocol = get_spec(env).protocol
+    unrecorded = {"protocol": ""}  # rows written before protocols: the Gymnasium environment as registered
+
+    def current(df: pd.DataFrame) -> pd.DataFrame:
+        return df[df.protocol == protocol].drop(columns="protocol") if len(df) else df.drop(columns="protocol", errors="ignore")
+
+    interventions = current(read_table("interventions", root / "interventions", extra={"n_steps": float("nan"), **unrecorded}, env=env,
+                                       latest=("env", "method", "prior", "n_demos", "seed", "protocol")))
+    references = current(read_table("diagnosis", root / "references", extra=unrecorded, env=env,
+                                    latest=("env", "setting", "start", "n_demos", "seed", "protocol")))
+    diagnosis = current(read_table("diagnosis", root / "diagnosis", extra=unrecorded, env=env,
+                                   latest=("env", "setting", "start", "n_demos", "seed", "protocol")))
+    refits = current(read_table("refits", root / "refits", extra=unrecorded, env=env, latest=("env", "n_demos", "seed", "graph", "protocol")))
     return comparison_table(env, interventions, references, diagnosis, n_demos=n_demos, refits=refits)
 
 

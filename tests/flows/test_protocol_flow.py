@@ -81,3 +81,22 @@ def test_a_protocol_trains_no_expert_of_its_own(one_line_error, tmp_path, comman
     argv = ["expert", command, "--env", "hopper-fs1", "--experts", str(tmp_path / "experts"), "--checkpoints", str(tmp_path / "ckpt")]
     one_line_error(argv, "hopper-fs1 is a protocol of hopper and acts with its expert")
     assert not (tmp_path / "experts").exists() and not (tmp_path / "ckpt").exists()
+
+
+def test_the_comparison_reads_the_rows_of_the_protocol_its_environment_has_now(tmp_path):
+    """An older default protocol's rows under the same name never fill in seeds of the current one."""
+    from causalcore.data.tables import write_rows
+    from causalcore.studies.comparison import stored_comparison
+
+    def bc_rows(reward, seeds, **extra):
+        return [dict(env="hopper-fs1", setting=setting, n_demos=100, seed=seed, train_loss=0.1, test_loss=0.2, reward=reward + seed,
+                     reward_std=0.0, expert_reward=3000.0, n_eval_episodes=5, start="standard", **extra)
+                for setting in ("original", "confounded") for seed in seeds]
+
+    folder = tmp_path / "references" / "hopper-fs1"
+    write_rows("diagnosis", bc_rows(500.0, [0, 1], protocol="fs1-h2000"), folder / "now.parquet", extra={"protocol": pa.string()})
+    write_rows("diagnosis", bc_rows(100.0, [0, 1, 2, 3]), folder / "before.parquet")  # no protocol column: as registered
+    os.utime(folder / "now.parquet", (1_000_000, 1_000_000))  # older file, yet the only rows of the current protocol
+    table = stored_comparison("hopper-fs1", tmp_path).set_index("method")
+    original = table.loc["BC original"]
+    assert original.n_seeds == 2 and original.reward_mean == pytest.approx(500.5)
