@@ -49,6 +49,26 @@ class EnvSpec:
         return self.expert_env or self.name
 
 
+def _hopper(name: str, *, thesis: bool) -> EnvSpec:
+    """Hopper-v5 under one of its protocols, each acting with the one ``hopper`` expert (trained as registered).
+
+    ``thesis``: control at every simulator step (frame skip 1, as the copycat line of work built on the
+    authors' code does) for 2,000 steps, the simulated time of the thesis's 500 standard steps; returns are
+    raw, about four times those of frame skip 4. Else Hopper-v5 as registered: frame skip 4, 1,000 steps.
+    """
+    expert_env = "" if name == "hopper" else "hopper"
+    if thesis:
+        return EnvSpec(
+            name=name, gym_id="Hopper-v5", state="vector", expert_algo="trpo", reset_action=(0.0, 0.0, 0.0),
+            make_kwargs={"frame_skip": 1, "max_episode_steps": 2000}, protocol="fs1-h2000", expert_env=expert_env,
+            description="Hopper controlled at every simulator step (frame skip 1), 2,000-step episodes; 11-D joint state; 3-D torques",
+        )
+    return EnvSpec(
+        name=name, gym_id="Hopper-v5", state="vector", expert_algo="trpo", reset_action=(0.0, 0.0, 0.0), expert_env=expert_env,
+        description="Hopper-v5 as registered (frame skip 4, 1,000-step episodes); 11-D joint state; 3-D torques",
+    )
+
+
 REGISTRY: dict[str, EnvSpec] = {
     "mountaincar": EnvSpec(
         name="mountaincar",
@@ -58,28 +78,10 @@ REGISTRY: dict[str, EnvSpec] = {
         reset_action=1.0,
         description="position, velocity; actions push left / none / right",
     ),
-    "hopper": EnvSpec(
-        name="hopper",
-        gym_id="Hopper-v5",
-        state="vector",
-        expert_algo="trpo",
-        reset_action=(0.0, 0.0, 0.0),
-        description="11-D joint state; 3-D torques",
-    ),
-    # The thesis's protocol (docs/protocols.md): control at every simulator step (frame skip 1, as the copycat
-    # line of work built on the authors' code does) for 2,000 steps, the simulated time of 500 standard steps;
-    # raw returns, about four times those of frame skip 4. The TRPO expert trained at frame skip 4 acts unchanged.
-    "hopper-fs1": EnvSpec(
-        name="hopper-fs1",
-        gym_id="Hopper-v5",
-        state="vector",
-        expert_algo="trpo",
-        reset_action=(0.0, 0.0, 0.0),
-        make_kwargs={"frame_skip": 1, "max_episode_steps": 2000},
-        description="Hopper controlled at every simulator step (frame skip 1), 2,000-step episodes; 11-D joint state; 3-D torques",
-        expert_env="hopper",
-        protocol="fs1-h2000",
-    ),
+    # Hopper's default protocol, and each protocol under a name that never changes meaning (docs/protocols.md).
+    "hopper": _hopper("hopper", thesis=False),
+    "hopper-fs4": _hopper("hopper-fs4", thesis=False),
+    "hopper-fs1": _hopper("hopper-fs1", thesis=True),
     **{
         game.lower(): EnvSpec(
             name=game.lower(),

@@ -80,7 +80,7 @@ ATARI = EnvDefaults(
     vae_frames=20_000,
     vae=dict(steps=5000),
 )
-HOPPER = EnvDefaults(
+HOPPER_GYM = EnvDefaults(
     bc=BCConfig(hidden=256, steps=5000, batch_size=256),
     # Fig 3.3 spans 100..300,000 samples (--sizes 100,500,1000,5000,20000,100000,300000 for all of it).
     # Ten seeds: a Hopper imitator either falls or hops, so rewards spread widely between seeds.
@@ -102,7 +102,7 @@ HOPPER = EnvDefaults(
 # Hopper under the thesis's protocol (frame skip 1, 2,000-step episodes, causalcore.envs.environments): the
 # greedy expert's own actions, as the copycat line of work records them; the sizes where the scratch check of
 # issue 16 saw the gap open (docs/protocols.md).
-HOPPER_FS1 = replace(HOPPER, demonstrator="greedy", diagnosis_sizes=(2000, 4000, 8000), n_demos=4000)
+HOPPER_THESIS = replace(HOPPER_GYM, demonstrator="greedy", diagnosis_sizes=(2000, 4000, 8000), n_demos=4000)
 DEFAULTS: dict[str, EnvDefaults] = {
     "mountaincar": EnvDefaults(
         bc=BCConfig(steps=500),
@@ -119,8 +119,8 @@ DEFAULTS: dict[str, EnvDefaults] = {
         discovery=DiscoveryConfig(variant="categorical", hidden=128, warmup_steps=2000, steps=3000, likelihood_weight=100.0),
         gail_steps=200_000,
     ),
-    "hopper": HOPPER,
-    "hopper-fs1": HOPPER_FS1,
+    # Each Hopper name has its protocol's defaults: the default protocol is chosen in causalcore.envs.environments alone.
+    **{name: {"": HOPPER_GYM, "fs1-h2000": HOPPER_THESIS}[get_spec(name).protocol] for name in ("hopper", "hopper-fs4", "hopper-fs1")},
     **dict.fromkeys(ATARI_GAMES, ATARI),
 }
 

@@ -60,7 +60,7 @@ def option(*flags: str, **kwargs) -> argparse.ArgumentParser:
     return parser
 
 
-STUDY_ENVS = ("mountaincar", "hopper", "hopper-fs1", "pong", "enduro", "upndown")
+STUDY_ENVS = ("mountaincar", "hopper", "hopper-fs1", "hopper-fs4", "pong", "enduro", "upndown")
 ENV_HELP = f"{', '.join(STUDY_ENVS)} or gym:ENV_ID"
 
 OUT = option("--out", default=None, help="results root (default $CCIL_RESULTS or ./results)")

@@ -65,9 +65,10 @@ def test_per_environment_defaults_in_the_help_follow_the_defaults(monkeypatch):
     hopper, generic = defaults.env_defaults("hopper"), defaults.GENERIC
     parser = build_parser()
     # Hopper's protocols share its GAIL budget: named together, the value once.
-    assert f"hopper/hopper-fs1 {hopper.gail_steps}, else {generic.gail_steps}" in _help_of(parser, "intervene", "--gail-steps")
+    assert f"hopper/hopper-fs4/hopper-fs1 {hopper.gail_steps}, else {generic.gail_steps}" in _help_of(parser, "intervene", "--gail-steps")
     assert f"else {generic.discovery.likelihood_weight:g})" in _help_of(parser, "intervene", "--likelihood-weight")
-    assert f"hopper {hopper.demonstrator}, else {generic.demonstrator}" in _help_of(parser, "diagnose", "--demonstrator")
+    sampling = "/".join(n for n in ("hopper", "hopper-fs4", "hopper-fs1") if defaults.env_defaults(n).demonstrator != generic.demonstrator)
+    assert f"{sampling} sampled, else {generic.demonstrator}" in _help_of(parser, "diagnose", "--demonstrator")
     # A changed default changes the help: nothing is spelled by hand.
     changed = {**defaults.DEFAULTS, "mountaincar": replace(defaults.DEFAULTS["mountaincar"], gail_steps=12_345, diagnosis_seeds=3)}
     monkeypatch.setattr(defaults, "DEFAULTS", changed)

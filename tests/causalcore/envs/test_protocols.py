@@ -8,7 +8,7 @@ from causalcore.envs.environments import EnvSpec, get_spec, make_env
 from causalcore.envs.rollout import random_policy, run_episodes
 
 
-@pytest.mark.parametrize("name, frame_skip, horizon", [("hopper", 4, 1000), ("hopper-fs1", 1, 2000)])
+@pytest.mark.parametrize("name, frame_skip, horizon", [("hopper-fs4", 4, 1000), ("hopper-fs1", 1, 2000)])
 def test_a_made_environment_steps_its_protocols_control_step_and_horizon(name, frame_skip, horizon):
     for setting in ("original", "confounded"):
         env = make_env(name, setting)
@@ -28,6 +28,15 @@ def test_a_spec_that_changes_the_environment_must_name_its_protocol():
     with pytest.raises(ValueError, match="name the protocol"):
         EnvSpec(name="x", gym_id="Hopper-v5", state="vector", expert_algo="trpo", make_kwargs={"frame_skip": 1})
     assert get_spec("hopper-fs1").protocol == "fs1-h2000" and get_spec("hopper").protocol in ("", "fs1-h2000")
+
+
+def test_hopper_is_its_default_protocol_with_that_protocols_study_defaults():
+    from causalcore.studies.defaults import env_defaults
+
+    default = {"": "hopper-fs4", "fs1-h2000": "hopper-fs1"}[get_spec("hopper").protocol]
+    assert get_spec("hopper").make_kwargs == get_spec(default).make_kwargs and env_defaults("hopper") == env_defaults(default)
+    assert env_defaults("hopper-fs1").demonstrator == "greedy" and env_defaults("hopper-fs4").demonstrator == "sampled"
+    assert get_spec("hopper").expert_name == get_spec("hopper-fs4").expert_name == get_spec("hopper-fs1").expert_name == "hopper"
 
 
 def test_random_return_is_measured_under_the_protocol():
