@@ -121,11 +121,11 @@ deployments:
     entrypoint: flows/diagnosis.py:diagnosis_flow
     tags: [sweep, diagnosis, hopper]
     parameters:
-      env: hopper
-      sizes: [1000, 2000, 5000, 20000]
+      env: hopper  # the default protocol (docs/protocols.md): frame skip 1, 2,000-step episodes
+      sizes: [2000, 4000, 8000]
       seeds: 10
       start: standard
-      demonstrator: sampled
+      demonstrator: greedy
       n_eval_episodes: 50
     schedules:
       - cron: "0 3 * * *"

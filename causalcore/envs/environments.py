@@ -79,7 +79,9 @@ REGISTRY: dict[str, EnvSpec] = {
         description="position, velocity; actions push left / none / right",
     ),
     # Hopper's default protocol, and each protocol under a name that never changes meaning (docs/protocols.md).
-    "hopper": _hopper("hopper", thesis=False),
+    # The thesis's: the only one where BC confounded falls more than two standard errors below BC original
+    # over 10 seeds on the study's pools (RESULTS.md; issue 16). Hopper-v5 as registered is hopper-fs4.
+    "hopper": _hopper("hopper", thesis=True),
     "hopper-fs4": _hopper("hopper-fs4", thesis=False),
     "hopper-fs1": _hopper("hopper-fs1", thesis=True),
     **{

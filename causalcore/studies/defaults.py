@@ -91,7 +91,7 @@ HOPPER_GYM = EnvDefaults(
     # around that gait and give the thesis's regime (losses near 0.3) where the copycat shortcut pays.
     demonstrator="sampled",
     # Where the diagnosis on the seed-independent pools finds its widest gap (10 seeds, RESULTS.md), though
-    # not above two standard errors; at 5,000 samples there is none (issue 16 measures the protocol).
+    # not above two standard errors; at 5,000 samples there is none (hence hopper's default is the thesis's protocol).
     n_demos=2000,
     budget=StudyBudget(episodes=50, query_counts=(10, 20, 50, 100, 200, 500, 1000), mix_episodes=10, dagger_queries=8000, dagger_rounds=8),
     graph_bc=dict(steps=20000),
@@ -99,9 +99,11 @@ HOPPER_GYM = EnvDefaults(
     gail=GAILConfig(n_envs=4, n_steps=512, batch_size=64),  # PPO's MuJoCo settings: 2048-step rollouts, minibatches of 64
     gail_steps=1_000_000,
 )
-# Hopper under the thesis's protocol (frame skip 1, 2,000-step episodes, causalcore.envs.environments): the
-# greedy expert's own actions, as the copycat line of work records them; the sizes where the scratch check of
-# issue 16 saw the gap open (docs/protocols.md).
+# Hopper under the thesis's protocol (frame skip 1, 2,000-step episodes, causalcore.envs.environments), the
+# default: the greedy expert's own actions, as the copycat line of work records them. Over 10 seeds on the
+# seed-independent pools (ccil diagnose --env hopper-fs1 --sizes 2000,4000,8000 --seeds 10 --eval-episodes 10)
+# BC confounded fell more than two standard errors below BC original at every size; the intervention study
+# takes 4,000 samples, where BC original came nearest the expert with the smallest spread (docs/protocols.md).
 HOPPER_THESIS = replace(HOPPER_GYM, demonstrator="greedy", diagnosis_sizes=(2000, 4000, 8000), n_demos=4000)
 DEFAULTS: dict[str, EnvDefaults] = {
     "mountaincar": EnvDefaults(

@@ -36,15 +36,19 @@ def test_mutual_information_flow(prefect_harness, tmp_path):
 
 
 @pytest.mark.skipif(not _has_expert("hopper"), reason="experts/manifest.json has no hopper expert")
-def test_hopper_mutual_information_follows_its_sampled_protocol(prefect_harness, tmp_path):
+def test_hopper_mutual_information_follows_each_protocols_demonstrator(prefect_harness, tmp_path):
     from flows.mutual_information import mutual_information_flow
 
-    rows = mutual_information_flow(env="hopper", n_samples=300, k=3, out=str(tmp_path))
+    rows = mutual_information_flow(env="hopper-fs4", n_samples=300, k=3, out=str(tmp_path))
     assert len(rows) == 14 and [r["is_cause"] for r in rows] == [True] * 11 + [False] * 3
-    assert {r["demonstrator"] for r in rows} == {"sampled"}  # Hopper's default, as in the diagnosis
-    assert read_parquet(tmp_path / "mutual_information" / "hopper-sampled.parquet").to_pylist() == rows
+    assert {r["demonstrator"] for r in rows} == {"sampled"}  # the default of Hopper-v5 as registered, as in its diagnosis
+    assert read_parquet(tmp_path / "mutual_information" / "hopper-fs4-sampled.parquet").to_pylist() == rows
     (demos,) = (tmp_path / "demos").rglob("*.parquet")
     assert demos.name.endswith("-sampled.parquet")
+    # Hopper's default protocol records the greedy expert, and names its protocol in its files.
+    rows = mutual_information_flow(env="hopper", n_samples=300, k=3, out=str(tmp_path))
+    assert {r["demonstrator"] for r in rows} == {"greedy"}
+    assert read_parquet(tmp_path / "mutual_information" / "hopper-fs1-h2000.parquet").to_pylist() == rows
 
 
 @pytest.mark.skipif(not _has_expert("mountaincar"), reason="experts/manifest.json has no mountaincar expert")

@@ -43,7 +43,7 @@ def test_diagnosis_under_a_protocol_scores_its_own_rollouts(prefect_harness, tmp
     score = result["expert_score"]
     assert score.expert == pytest.approx(expert) and score.random == pytest.approx(random)
     assert set(rows.expert_reward) == {score.expert}
-    assert evaluate_expert(load_expert("hopper", experts_dir()), n_episodes=1, seed=HELD_OUT_SEED).mean_return != pytest.approx(expert)
+    assert evaluate_expert(load_expert("hopper-fs4", experts_dir()), n_episodes=1, seed=HELD_OUT_SEED).mean_return != pytest.approx(expert)
     # Every file the run wrote names the protocol: another protocol's run never reads or replaces it.
     written = [p for p in (tmp_path / "diagnosis").rglob("*.parquet")] + [p for p in (tmp_path / "demos").rglob("*.parquet")]
     assert len(written) == 4 and all(p.stem.endswith("fs1-h2000") or "hopper-fs1" in p.parts for p in written)

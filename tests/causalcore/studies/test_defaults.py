@@ -29,6 +29,7 @@ def test_overrides_replace_fields_and_are_validated():
 def test_the_defaults_are_frozen():
     with pytest.raises(dataclasses.FrozenInstanceError):
         defaults.env_defaults("hopper").n_demos = 1
-    assert defaults.default_demonstrator("hopper") == "sampled" and defaults.default_demonstrator("mountaincar") == "greedy"
+    assert defaults.default_demonstrator("hopper-fs4") == "sampled" and defaults.default_demonstrator("mountaincar") == "greedy"
+    assert defaults.default_demonstrator("hopper") == defaults.default_demonstrator("hopper-fs1") == "greedy"  # the default protocol's
     with pytest.raises(ValueError, match="unknown environment"):
         defaults.default_demonstrator("nope")
