@@ -174,7 +174,7 @@ def per_env_default(value: Callable[[EnvDefaults], object]) -> str:
     """How a flag's help states a per-environment default, read from these configs so that it cannot go
     stale: the environments whose value differs from the generic one, then "else" the generic value.
 
-    ``per_env_default(lambda d: d.gail_steps)`` -> "hopper/hopper-fs1 1000000, else 200000".
+    ``per_env_default(lambda d: d.gail_steps)`` -> "hopper/hopper-fs4/hopper-fs1 1000000, else 200000".
     """
 
     def shown(v) -> str:
