@@ -19,7 +19,7 @@ import pandas as pd
 from causalcore.data.atomic import atomic_path, write_text_atomic
 from causalcore.data.paths import PROJECT_ROOT, experts_dir, safe_name
 from causalcore.data.tables import ResultsError, read_parquet, read_table
-from causalcore.envs.environments import get_spec
+from causalcore.envs.environments import get_spec, name_for_protocol
 from causalcore.studies.stored import (
     RECORDED,
     reference_levels,
@@ -189,7 +189,7 @@ def diagnosis_section(doc: Document) -> list[str]:
         for (demonstrator, start, protocol), part in sorted(df[df.env == env].groupby(["demonstrator", "start", "protocol"])):
             summary = diagnosis_summary(part)
             lines += [f"### {env}: {demonstrator} demonstrations, {start} start{protocol_text(protocol)}", ""]
-            lines += doc.code(diagnosis_command(doc, env, part, demonstrator, start))
+            lines += doc.code(diagnosis_command(doc, name_for_protocol(env, protocol), part, demonstrator, start))
             lines += [f"Expert, on the same evaluation: {part.expert_reward.mean():.1f}.", ""]
             rows = [[r.setting, f"{int(r.n_demos):,}", str(int(r.n_seeds)), mean_se(r.train_loss_mean, r.train_loss_se, ".3g", ".2g"),
                      mean_se(r.test_loss_mean, r.test_loss_se, ".3g", ".2g"), mean_se(r.reward_mean, r.reward_se, ".1f")]
@@ -264,7 +264,8 @@ def interventions_section(doc: Document) -> list[str]:
         for (demonstrator, protocol, n_demos), part in sorted(df[df.env == env].groupby(["demonstrator", "protocol", "n_demos"])):
             levels = reference_levels(refs, env, demonstrator, n_demos, protocol)
             lines += [f"#### {demonstrator} demonstrations{protocol_text(protocol)}, {int(n_demos):,} samples", ""]
-            lines += doc.code("\n".join(intervention_command(doc, env, p, refs, demonstrator, int(n_demos), prior) for prior, p in sorted(part.groupby("prior"))))
+            lines += doc.code("\n".join(intervention_command(doc, env, p, refs, demonstrator, int(n_demos), prior, name_for_protocol(env, protocol))
+                                         for prior, p in sorted(part.groupby("prior"))))
             if levels:
                 lines += ["Reference levels on these pools: " + ", ".join(f"{k} {v:.1f}" for k, v in levels.items()) + ".", ""]
             rows = [[r.method, r.prior, f"{r.budget:.0f}", str(int(r.n_seeds)), mean_se(r.reward_mean, r.reward_se, ".1f"), true_graph_text(r.true_graph)]
@@ -299,9 +300,10 @@ def intervention_figures(doc: Document, env: str, rows: pd.DataFrame) -> list[st
     return lines
 
 
-def intervention_command(doc: Document, env: str, rows: pd.DataFrame, refs: pd.DataFrame, demonstrator: str, n_demos: int, prior: str) -> str:
+def intervention_command(doc: Document, env: str, rows: pd.DataFrame, refs: pd.DataFrame, demonstrator: str, n_demos: int, prior: str,
+                         command_env: str | None = None) -> str:
     """The ``ccil intervene`` command of one prior's rows: methods, seeds, samples and budget as stored; the
-    evaluation episodes and start of its BC references."""
+    evaluation episodes and start of its BC references. ``command_env``: the name that runs the rows' protocol now."""
     from causalcore.studies.defaults import study_defaults
     from causalcore.studies.methods import REGISTRY
     from flows.demo import INTERVENTION
@@ -310,6 +312,7 @@ def intervention_command(doc: Document, env: str, rows: pd.DataFrame, refs: pd.D
     stored = set(rows.method)
     methods = [m.name for m in REGISTRY if set(m.written_as) & stored]
     ref = refs[(refs.env == env) & (refs.demonstrator == demonstrator) & (refs.n_demos == n_demos)]
+    env = command_env or env
     default = study_defaults(env)["budget"]
     budget = None
     searched = rows[rows.method == "policy-execution"]

@@ -98,6 +98,17 @@ REGISTRY: dict[str, EnvSpec] = {
 }
 
 
+def name_for_protocol(env: str, protocol: str) -> str:
+    """The name that runs ``env``'s task under ``protocol`` now: ``env`` where that is its protocol, else the
+    registered name of the same task that has it (rows written under ``hopper`` before its default changed
+    are reproduced by ``hopper-fs4``), else ``env``."""
+    spec = get_spec(env)
+    if spec.protocol == protocol:
+        return env
+    same_task = [n for n, s in REGISTRY.items() if s.expert_name == spec.expert_name and s.protocol == protocol]
+    return same_task[0] if same_task else env
+
+
 def register_atari() -> None:
     """Make the ALE's environments known to Gymnasium (the ROMs ship inside ale-py)."""
     import ale_py

@@ -100,3 +100,18 @@ def test_the_comparison_reads_the_rows_of_the_protocol_its_environment_has_now(t
     table = stored_comparison("hopper-fs1", tmp_path).set_index("method")
     original = table.loc["BC original"]
     assert original.n_seeds == 2 and original.reward_mean == pytest.approx(500.5)
+
+
+def test_rows_of_an_earlier_default_protocol_are_reproduced_by_that_protocols_name_now(tmp_path):
+    from causalcore.data.tables import write_rows
+    from causalcore.envs.environments import name_for_protocol
+
+    assert name_for_protocol("hopper", "") == "hopper-fs4" and name_for_protocol("hopper", "fs1-h2000") == "hopper"
+    assert name_for_protocol("mountaincar", "") == "mountaincar"
+    rows = [dict(env="hopper", setting=setting, n_demos=100, seed=seed, train_loss=0.1, test_loss=0.2, reward=1000.0, expert_reward=3000.0,
+                 reward_std=0.0, n_eval_episodes=5, start="standard", demonstrator="sampled") for setting in ("original", "confounded") for seed in range(2)]
+    write_rows("diagnosis", rows, tmp_path / "diagnosis" / "hopper" / "old.parquet", extra={"demonstrator": pa.string()})
+    doc = tmp_path / "RESULTS.md"
+    assert main(["results", "markdown", "--out", str(tmp_path), "--to", str(doc)]) == 0
+    text = doc.read_text()
+    assert "ccil diagnose --env hopper-fs4 --sizes 100 --seeds 2" in text and "ccil diagnose --env hopper --sizes 100 " not in text
