@@ -2,7 +2,7 @@
 
 usage: python bench/hopper_graph_returns.py DEMOS.parquet OUT.npz [SEED] [N_DEMOS] [N_RANDOM] [N_REPEAT]
 
-Trains the study's graph-conditional network (``bc_config("hopper")`` with the study's ``graph_bc``
+Trains the study's graph-conditional network (``bc_config("hopper-fs4")`` with the study's ``graph_bc``
 overrides, uniform graphs) on the first N_DEMOS rows (default 2000) of a seed's sampled pool, then plays
 N_RANDOM uniformly drawn graphs one episode each (default 200) and a few named graphs N_REPEAT episodes
 each (default 10), all at the study's intervention seeds; saves every graph and return to OUT.npz. Prints the per-bit effects of a least-squares
@@ -29,16 +29,19 @@ from causalcore.imitation.graph_conditional import GraphPolicy
 from causalcore.search.graphs import to_bits
 from causalcore.studies.defaults import bc_config, study_defaults
 
+# Measured on Hopper-v5 as registered (frame skip 4, 1,000-step episodes, sampled demonstrations).
+ENV = "hopper-fs4"
+
 
 def main(path: str, out_path: str, seed: int = 0, n_demos: int = 2000, n_random: int = 200, n_repeat: int = 10) -> None:
     torch.set_num_threads(1)
     demos = load_demos(path, max_rows=n_demos)
-    bc = replace(bc_config("hopper", study_defaults("hopper")["graph_bc"]), graphs="uniform")
+    bc = replace(bc_config(ENV, study_defaults(ENV)["graph_bc"]), graphs="uniform")
     start = time.perf_counter()
     model = train_bc(demos.states("confounded"), demos.action, discrete=False, n_actions=demos.action.shape[1], config=bc, seed=seed).model
     print(f"trained {bc.steps_for(len(demos.action))} steps on {len(demos.action)} samples in {time.perf_counter() - start:.0f} s", flush=True)
-    env = lambda: make_env("hopper", "confounded")  # noqa: E731
-    truth = true_graph("hopper", "confounded")
+    env = lambda: make_env(ENV, "confounded")  # noqa: E731
+    truth = true_graph(ENV, "confounded")
     n = len(truth)
     rng = np.random.default_rng(seed)
     graphs = rng.integers(0, 2, (n_random, n)).astype(np.int8)  # [R, N]

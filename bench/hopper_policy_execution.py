@@ -30,14 +30,17 @@ from causalcore.search.policy_execution import (
 )
 from causalcore.studies.defaults import bc_config, env_defaults, study_defaults
 
+# Measured on Hopper-v5 as registered (frame skip 4, 1,000-step episodes, sampled demonstrations).
+ENV = "hopper-fs4"
+
 
 def main(path: str, seed: int = 0, n_demos: int = 2000, runs: int = 5, budget: int = 50, n_eval: int = 10) -> None:
     torch.set_num_threads(1)
     demos = load_demos(path, max_rows=n_demos)
-    bc = replace(bc_config("hopper", study_defaults("hopper")["graph_bc"]), graphs="uniform")
+    bc = replace(bc_config(ENV, study_defaults(ENV)["graph_bc"]), graphs="uniform")
     model = train_bc(demos.states("confounded"), demos.action, discrete=False, n_actions=demos.action.shape[1], config=bc, seed=seed).model
-    env = lambda: make_env("hopper", "confounded")  # noqa: E731
-    for name, config in (("algorithm 3", None), ("hopper default", env_defaults("hopper").budget.policy_execution)):
+    env = lambda: make_env(ENV, "confounded")  # noqa: E731
+    for name, config in (("algorithm 3", None), ("hopper default", env_defaults(ENV).budget.policy_execution)):
         start = time.perf_counter()
         answers = [
             policy_execution_search(make_episode_return(env, model, seeds.intervention_seed(seed) + 100 * r), model.n_vars, budget,

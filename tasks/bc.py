@@ -9,13 +9,14 @@ from prefect import task
 
 from causalcore.data.demonstrations import load_demos
 from causalcore.data.tables import write_rows
+from causalcore.envs.environments import get_spec
 from causalcore.imitation.bc import BCConfig
 from causalcore.imitation.serialize import save_policy
 from causalcore.studies.diagnosis import clone_and_score
 from tasks.cache import cached
 
 DIAGNOSIS_EXTRA = {
-    "demonstrator": pa.string(), "bc_steps": pa.int64(), "bc_epochs": pa.float64(),
+    "demonstrator": pa.string(), "protocol": pa.string(), "bc_steps": pa.int64(), "bc_epochs": pa.float64(),
     "bc_steps_trained": pa.int64(), "bc_best_step": pa.int64(), "bc_stopping": pa.string(), "bc_validation_loss": pa.float64(),
     "bc_validation_episodes": pa.int64(),
 }
@@ -39,7 +40,8 @@ def clone_and_score_task(
 ) -> dict:
     """Writes the diagnosis row (and the imitator beside it); returns the row.
 
-    The row carries ``demonstrator`` (how the expert acted while recorded), BC's budget (``bc_steps``,
+    The row carries ``demonstrator`` (how the expert acted while recorded), ``protocol`` (the environment's
+    control step and horizon, causalcore.envs.environments), BC's budget (``bc_steps``,
     ``bc_epochs``: passes over the training samples), the steps it took and whose weights it kept
     (``bc_steps_trained``, ``bc_best_step``), its stopping rule (``bc_stopping``, ``BCConfig.stopping``) and,
     with early stopping, its best validation loss and the whole episodes it held out (``bc_validation_loss``,
@@ -63,6 +65,7 @@ def clone_and_score_task(
         n_eval_episodes=n_eval_episodes,
         start=start,
         demonstrator=demonstrator,
+        protocol=get_spec(env).protocol,
         bc_steps=score.bc_steps,
         bc_epochs=score.bc_epochs,
         bc_steps_trained=score.bc_steps_trained,

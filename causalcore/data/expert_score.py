@@ -36,6 +36,8 @@ def reference_return(env: str) -> tuple[float, str] | None:
     import gymnasium as gym
 
     gym_id = get_spec(env).gym_id
+    if get_spec(env).protocol:
+        return None  # the levels above are of the environment as registered, not of another control step or horizon
     if gym_id in REFERENCE_RETURNS:
         return REFERENCE_RETURNS[gym_id]
     if get_spec(env).state == "image":
@@ -52,12 +54,14 @@ def normalized(reward, random, reference):
 
 
 def random_policy_return(
-    env: str, n_episodes: int, seed: int, start: str = "standard", *, max_steps: int | None = None, policy_seed: int | None = None
+    env: str, n_episodes: int, seed: int, start: str = "standard", *, max_steps: int | None = None, policy_seed: int | None = None,
+    registered: bool = False,
 ) -> float:
     """R_random: the mean return of a uniformly random policy, episode j reset with ``episode_seed(seed, j)``.
 
     Pass the seed of the evaluation it is compared with: both then meet the same start states.
-    The actions are drawn with ``policy_seed`` (default: ``seed``).
+    The actions are drawn with ``policy_seed`` (default: ``seed``). Under ``env``'s protocol, or (``registered``)
+    in the Gymnasium environment as registered, as an expert's manifest entry scores it.
     Atari: full games of the evaluation environment (``causalcore.envs.atari``), capped at ``max_steps``.
     """
     policy_seed = seed if policy_seed is None else policy_seed
@@ -73,7 +77,7 @@ def random_policy_return(
     probe = make_env(env)
     space = probe.action_space
     probe.close()
-    return run_episodes(lambda: make_env(env, start=start), random_policy(space, policy_seed), n_episodes, seed).mean_return
+    return run_episodes(lambda: make_env(env, start=start, registered=registered), random_policy(space, policy_seed), n_episodes, seed).mean_return
 
 
 @dataclass(frozen=True)
@@ -96,7 +100,9 @@ class ExpertScore:
         """One line: the three returns and the normalized score."""
         head = f"{self.env} expert: return {self.expert:.1f}, random policy {self.random:.1f}"
         if self.reference is None:
-            return f"{head}; no reference return known for {get_spec(self.env).gym_id}: normalized score not available"
+            protocol = get_spec(self.env).protocol
+            known = get_spec(self.env).gym_id + (f" under protocol {protocol}" if protocol else "")
+            return f"{head}; no reference return known for {known}: normalized score not available"
         if self.normalized is None:
             return f"{head}, reference {self.reference:g} ({self.reference_source}) not above random: normalized score not available"
         return f"{head}, reference {self.reference:g} ({self.reference_source}): normalized score {self.normalized:.2f}"

@@ -112,7 +112,7 @@ def make_training_env(spec: EnvSpec, config: ExpertConfig, seed: int):
         venv = make_atari_env(make, n_envs=config.n_envs, seed=seed, vec_env_cls=vec_cls)
         return VecFrameStack(venv, n_stack=EXPERT_STACK)
 
-    venv = make_vec_env(lambda: make_env(spec.name, "original"), n_envs=config.n_envs, seed=seed)
+    venv = make_vec_env(lambda: make_env(spec.name, "original", registered=True), n_envs=config.n_envs, seed=seed)
     if config.normalize_obs:
         # As the RL zoo's `normalize: true`: observations and rewards while training; the
         # observation statistics ship with the expert, rewards are never normalized at evaluation.
@@ -147,7 +147,7 @@ def train_expert(
     committed resume snapshot (``snapshot``, default ``out_dir/resume.pt.xz``).
     Returns the manifest entry of the new expert (checksums, steps, returns).
     """
-    spec = get_spec(env)
+    spec = check_own_expert(env)
     config = expert_config(env, algo, steps)
     if n_envs is not None:
         if n_envs <= 0:
@@ -172,6 +172,14 @@ def train_expert(
     files = _save_expert(model, venv, config, out_dir)
     venv.close()
     return _evaluated_entry(env, Expert(env=env, model=model, normalization=_read_norm(files.get(NORM_FILE))), config, files, trained_steps, seed)
+
+
+def check_own_expert(env: str) -> EnvSpec:
+    """``env``'s spec, if it trains an expert of its own; a protocol of another environment acts with that one's."""
+    spec = get_spec(env)
+    if spec.expert_name != spec.name:
+        raise ExpertError(f"{env} is a protocol of {spec.expert_name} and acts with its expert; train that one: `ccil expert train --env {spec.expert_name}`")
+    return spec
 
 
 def new_model(spec: EnvSpec, config: ExpertConfig, venv, *, seed: int, device: str):
@@ -259,7 +267,7 @@ def _evaluated_entry(env: str, expert: Expert, config: ExpertConfig, files: dict
     from causalcore.data.expert_score import random_policy_return
 
     eval_seed = seeds.EXPERT_EVALUATION + seed
-    result = evaluate_expert(expert, n_episodes=config.eval_episodes, seed=eval_seed)
+    result = evaluate_expert(expert, n_episodes=config.eval_episodes, seed=eval_seed, registered=True)  # where it trained
     return {
         "env": env,
         "gym_id": get_spec(env).gym_id,
@@ -273,7 +281,7 @@ def _evaluated_entry(env: str, expert: Expert, config: ExpertConfig, files: dict
         "eval_episodes": config.eval_episodes,
         "eval_return_mean": float(np.mean(result.returns)),
         "eval_return_std": float(np.std(result.returns)),
-        "random_return_mean": random_policy_return(env, config.eval_episodes, eval_seed),
+        "random_return_mean": random_policy_return(env, config.eval_episodes, eval_seed, registered=True),
     }
 
 
@@ -342,17 +350,19 @@ def _read_norm(path: Path | None) -> dict | None:
 
 
 def evaluate_expert(
-    expert: Expert, n_episodes: int, seed: int, start: str = "standard", progress: Callable[[int], None] | None = None
+    expert: Expert, n_episodes: int, seed: int, start: str = "standard", progress: Callable[[int], None] | None = None,
+    *, registered: bool = False,
 ) -> Episodes:
     """Returns of ``n_episodes`` greedy episodes; Atari: full games, raw scores (causalcore.envs.atari).
 
+    Under the protocol of ``expert.env``, or (``registered``) in the Gymnasium environment as registered.
     ``progress(k)`` is called as episodes finish (vector states; e.g. a tqdm bar's ``update``).
     """
     if get_spec(expert.env).state == "image":
         from causalcore.envs.atari_rollout import evaluate_atari_expert
 
         return evaluate_atari_expert(expert, n_episodes, seed, start)
-    return run_episodes(lambda: make_env(expert.env, "original", start=start), expert.act, n_episodes, seed, progress=progress)
+    return run_episodes(lambda: make_env(expert.env, "original", start=start, registered=registered), expert.act, n_episodes, seed, progress=progress)
 
 
 # --- the manifest -----------------------------------------------------------------
@@ -378,38 +388,42 @@ def register_expert(experts_dir: str | Path, entry: dict) -> Path:
 
 
 def verify_expert(env: str, experts_dir: str | Path) -> dict:
-    """The manifest entry of ``env``'s expert, after checking every file's checksum."""
+    """The manifest entry of ``env``'s expert, after checking every file's checksum.
+
+    A protocol of another environment (``hopper-fs1``) has that environment's expert (``hopper``).
+    """
     experts_dir = Path(experts_dir)
-    entry = read_manifest(experts_dir).get(env)
+    name = get_spec(env).expert_name
+    entry = read_manifest(experts_dir).get(name)
     if entry is None:
         raise ExpertError(
-            f"no expert for {env!r} in {experts_dir}/manifest.json; train one with `ccil expert train --env {env}`"
+            f"no expert for {name!r} in {experts_dir}/manifest.json; train one with `ccil expert train --env {name}`"
         )
-    if entry.get("env") != env:
-        raise ExpertError(f"{experts_dir}/manifest.json: the entry for {env!r} was trained for {entry.get('env')!r}")
+    if entry.get("env") != name:
+        raise ExpertError(f"{experts_dir}/manifest.json: the entry for {name!r} was trained for {entry.get('env')!r}")
     if entry.get("gym_id", get_spec(env).gym_id) != get_spec(env).gym_id:
         raise ExpertError(
-            f"{experts_dir}/manifest.json: the {env!r} expert was trained on {entry['gym_id']}, not {get_spec(env).gym_id}; "
-            f"retrain it with `ccil expert train --env {env}`"
+            f"{experts_dir}/manifest.json: the {name!r} expert was trained on {entry['gym_id']}, not {get_spec(env).gym_id}; "
+            f"retrain it with `ccil expert train --env {name}`"
         )
-    for name, digest in entry["files"].items():
-        path = expert_folder(experts_dir, env) / name
+    for file, digest in entry["files"].items():
+        path = expert_folder(experts_dir, name) / file
         if not path.exists():
-            raise ExpertError(f"{path}: missing expert file; retrain with `ccil expert train --env {env}`")
+            raise ExpertError(f"{path}: missing expert file; retrain with `ccil expert train --env {name}`")
         if sha256(path) != digest:
             raise ExpertError(
                 f"{path}: checksum mismatch with experts/manifest.json (corrupted or replaced); "
-                f"restore it from git or retrain with `ccil expert train --env {env}`"
+                f"restore it from git or retrain with `ccil expert train --env {name}`"
             )
     return entry
 
 
 def load_expert(env: str, experts_dir: str | Path, device: str = "cpu") -> Expert:
-    """Load a shipped expert, verified against the manifest first."""
+    """Load a shipped expert, verified against the manifest first; it acts in ``env`` (its protocol included)."""
     entry = verify_expert(env, experts_dir)
     if entry["gym_id"] != get_spec(env).gym_id:
         raise ExpertError(f"the {env!r} expert was trained on {entry['gym_id']}, not {get_spec(env).gym_id}")
-    folder = expert_folder(experts_dir, env)
+    folder = expert_folder(experts_dir, get_spec(env).expert_name)
     model = _algo_class(entry["algo"]).load(str(folder / MODEL_FILE), device=device)
     norm = folder / NORM_FILE
     return Expert(env=env, model=model, normalization=_read_norm(norm) if NORM_FILE in entry["files"] else None)

@@ -32,12 +32,41 @@ class EnvSpec:
     state: str  # "vector" or "image"
     expert_algo: str  # "dqn", "trpo", "ppo", "sac"
     reset_action: float | tuple[float, ...] = 0.0
-    make_kwargs: dict = field(default_factory=dict)
+    make_kwargs: dict = field(default_factory=dict)  # the protocol: Gymnasium's make() arguments (control step, horizon)
     description: str = ""
+    expert_env: str = ""  # the manifest entry whose expert acts here ("": its own); one expert serves every protocol of a task
+    protocol: str = ""  # the protocol's name in rows, file names and cache tags ("": the Gymnasium environment as registered)
 
     def __post_init__(self) -> None:
         if self.state not in ("vector", "image"):
             raise ValueError(f"state must be 'vector' or 'image', got {self.state!r}")
+        if self.make_kwargs and not self.protocol:
+            raise ValueError(f"{self.name}: make_kwargs {self.make_kwargs} change the environment; name the protocol (protocol=...)")
+
+    @property
+    def expert_name(self) -> str:
+        """The experts' manifest entry of this environment: ``hopper`` for every Hopper protocol."""
+        return self.expert_env or self.name
+
+
+def _hopper(name: str, *, thesis: bool) -> EnvSpec:
+    """Hopper-v5 under one of its protocols, each acting with the one ``hopper`` expert (trained as registered).
+
+    ``thesis``: control at every simulator step (frame skip 1, as the copycat line of work built on the
+    authors' code does) for 2,000 steps, the simulated time of the thesis's 500 standard steps; returns are
+    raw, about four times those of frame skip 4. Else Hopper-v5 as registered: frame skip 4, 1,000 steps.
+    """
+    expert_env = "" if name == "hopper" else "hopper"
+    if thesis:
+        return EnvSpec(
+            name=name, gym_id="Hopper-v5", state="vector", expert_algo="trpo", reset_action=(0.0, 0.0, 0.0),
+            make_kwargs={"frame_skip": 1, "max_episode_steps": 2000}, protocol="fs1-h2000", expert_env=expert_env,
+            description="Hopper controlled at every simulator step (frame skip 1), 2,000-step episodes; 11-D joint state; 3-D torques",
+        )
+    return EnvSpec(
+        name=name, gym_id="Hopper-v5", state="vector", expert_algo="trpo", reset_action=(0.0, 0.0, 0.0), expert_env=expert_env,
+        description="Hopper-v5 as registered (frame skip 4, 1,000-step episodes); 11-D joint state; 3-D torques",
+    )
 
 
 REGISTRY: dict[str, EnvSpec] = {
@@ -49,14 +78,12 @@ REGISTRY: dict[str, EnvSpec] = {
         reset_action=1.0,
         description="position, velocity; actions push left / none / right",
     ),
-    "hopper": EnvSpec(
-        name="hopper",
-        gym_id="Hopper-v5",
-        state="vector",
-        expert_algo="trpo",
-        reset_action=(0.0, 0.0, 0.0),
-        description="11-D joint state; 3-D torques",
-    ),
+    # Hopper's default protocol, and each protocol under a name that never changes meaning (docs/protocols.md).
+    # The thesis's: the only one where BC confounded falls more than two standard errors below BC original
+    # over 10 seeds on the study's pools (RESULTS.md; issue 16). Hopper-v5 as registered is hopper-fs4.
+    "hopper": _hopper("hopper", thesis=True),
+    "hopper-fs4": _hopper("hopper-fs4", thesis=False),
+    "hopper-fs1": _hopper("hopper-fs1", thesis=True),
     **{
         game.lower(): EnvSpec(
             name=game.lower(),
@@ -69,6 +96,17 @@ REGISTRY: dict[str, EnvSpec] = {
         for game in ("Pong", "Enduro", "UpNDown")
     },
 }
+
+
+def name_for_protocol(env: str, protocol: str) -> str:
+    """The name that runs ``env``'s task under ``protocol`` now: ``env`` where that is its protocol, else the
+    registered name of the same task that has it (rows written under ``hopper`` before its default changed
+    are reproduced by ``hopper-fs4``), else ``env``."""
+    spec = get_spec(env)
+    if spec.protocol == protocol:
+        return env
+    same_task = [n for n, s in REGISTRY.items() if s.expert_name == spec.expert_name and s.protocol == protocol]
+    return same_task[0] if same_task else env
 
 
 def register_atari() -> None:
@@ -272,15 +310,19 @@ class WideStartWrapper(gym.Wrapper):
         return np.array(base.state, dtype=np.float32), info
 
 
-def make_env(name: str, setting: str = "original", *, start: str = "standard", **kwargs) -> gym.Env:
-    """A Gymnasium environment for one study environment and setting."""
+def make_env(name: str, setting: str = "original", *, start: str = "standard", registered: bool = False, **kwargs) -> gym.Env:
+    """A Gymnasium environment for one study environment and setting, under its protocol (``make_kwargs``).
+
+    ``registered``: the Gymnasium environment as registered instead, without the protocol's arguments: where
+    the experts train and are scored in the manifest (one expert serves every protocol of its task).
+    """
     spec = get_spec(name)
     check_setting(setting)
     if start not in START_DISTRIBUTIONS:
         raise ValueError(f"unknown start distribution {start!r}; expected one of {START_DISTRIBUTIONS}")
     if spec.state == "image":
         register_atari()
-    env = gym.make(spec.gym_id, **{**spec.make_kwargs, **kwargs})
+    env = gym.make(spec.gym_id, **{**({} if registered else spec.make_kwargs), **kwargs})
     if start == "wide":
         if spec.gym_id != "MountainCar-v0":
             raise ValueError(f"the wide start distribution is defined for MountainCar only, not {name}")

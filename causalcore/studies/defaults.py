@@ -92,6 +92,41 @@ ATARI = EnvDefaults(
     vae_frames=20_000,
     vae=dict(steps=5000),
 )
+HOPPER_GYM = EnvDefaults(
+    bc=BCConfig(hidden=256, steps=5000, batch_size=256),
+    # Fig 3.3 spans 100..300,000 samples (--sizes 100,500,1000,5000,20000,100000,300000 for all of it).
+    # Ten seeds: a Hopper imitator either falls or hops, so rewards spread widely between seeds.
+    diagnosis_sizes=(1000, 2000, 5000, 20000),
+    diagnosis_seeds=10,
+    # A greedy TRPO expert repeats one gait, its actions are an exact function of the state (held-out
+    # MSE 1e-4), and neither imitator needs the previous action; sampled demonstrations cover the states
+    # around that gait and give the thesis's regime (losses near 0.3) where the copycat shortcut pays.
+    demonstrator="sampled",
+    # Where the diagnosis on the seed-independent pools finds its widest gap (10 seeds, RESULTS.md), though
+    # not above two standard errors; at 5,000 samples there is none (hence hopper's default is the thesis's protocol).
+    n_demos=2000,
+    # Policy execution by Thompson sampling from the linear model's posterior: on the planted bandit with
+    # Hopper's measured returns (causalcore.search.bandits, bench/bench_policy_execution.py, 100 runs) its
+    # answer after 50 episodes is acceptable in 19 runs against Algorithm 3's 12 (78 against 67 after 200),
+    # worth 0.75 of the best graph's return against 0.64; neither reaches the issue's 18 of 20. On real
+    # episodes (bench/hopper_policy_execution.py, the networks of seeds 0 and 1, 5 searches each) the two were
+    # alike: all three previous-action bits dropped in 3 of 10 answers against 1, reward 1651 against 1764.
+    budget=StudyBudget(episodes=50, query_counts=(10, 20, 50, 100, 200, 500, 1000), mix_episodes=10, dagger_queries=8000, dagger_rounds=8,
+                       policy_execution=PolicyExecutionConfig(sampler="thompson")),
+    graph_bc=dict(steps=20000),
+    discovery=DiscoveryConfig(variant="latent", hidden=256, batch_size=256, warmup_steps=5000, steps=15000),
+    gail=GAILConfig(n_envs=4, n_steps=512, batch_size=64),  # PPO's MuJoCo settings: 2048-step rollouts, minibatches of 64
+    gail_steps=1_000_000,
+)
+# Hopper under the thesis's protocol (frame skip 1, 2,000-step episodes, causalcore.envs.environments), the
+# default: the greedy expert's own actions, as the copycat line of work records them. Over 10 seeds on the
+# seed-independent pools (ccil diagnose --env hopper-fs1 --sizes 2000,4000,8000 --seeds 10 --eval-episodes 10)
+# BC confounded fell more than two standard errors below BC original at every size; the intervention study
+# takes 4,000 samples, where BC original came nearest the expert with the smallest spread (docs/protocols.md).
+# Its searches were measured end to end with the thesis's Algorithm 3 (issue 16); the planted bandit behind
+# Thompson sampling was calibrated on Hopper-v5's returns, so that lever stays with hopper-fs4 until measured here.
+HOPPER_THESIS = replace(HOPPER_GYM, demonstrator="greedy", diagnosis_sizes=(2000, 4000, 8000), n_demos=4000,
+                        budget=replace(HOPPER_GYM.budget, policy_execution=None))
 DEFAULTS: dict[str, EnvDefaults] = {
     "mountaincar": EnvDefaults(
         bc=BCConfig(steps=500),
@@ -108,32 +143,8 @@ DEFAULTS: dict[str, EnvDefaults] = {
         discovery=DiscoveryConfig(variant="categorical", hidden=128, warmup_steps=2000, steps=3000, likelihood_weight=100.0),
         gail_steps=200_000,
     ),
-    "hopper": EnvDefaults(
-        bc=BCConfig(hidden=256, steps=5000, batch_size=256),
-        # Fig 3.3 spans 100..300,000 samples (--sizes 100,500,1000,5000,20000,100000,300000 for all of it).
-        # Ten seeds: a Hopper imitator either falls or hops, so rewards spread widely between seeds.
-        diagnosis_sizes=(1000, 2000, 5000, 20000),
-        diagnosis_seeds=10,
-        # A greedy TRPO expert repeats one gait, its actions are an exact function of the state (held-out
-        # MSE 1e-4), and neither imitator needs the previous action; sampled demonstrations cover the states
-        # around that gait and give the thesis's regime (losses near 0.3) where the copycat shortcut pays.
-        demonstrator="sampled",
-        # Where the diagnosis on the seed-independent pools finds its widest gap (10 seeds, RESULTS.md), though
-        # not above two standard errors; at 5,000 samples there is none (issue 16 measures the protocol).
-        n_demos=2000,
-        # Policy execution by Thompson sampling from the linear model's posterior: on the planted bandit with
-        # Hopper's measured returns (causalcore.search.bandits, bench/bench_policy_execution.py, 100 runs) its
-        # answer after 50 episodes is acceptable in 19 runs against Algorithm 3's 12 (78 against 67 after 200),
-        # worth 0.75 of the best graph's return against 0.64; neither reaches the issue's 18 of 20. On real
-        # episodes (bench/hopper_policy_execution.py, the networks of seeds 0 and 1, 5 searches each) the two were
-        # alike: all three previous-action bits dropped in 3 of 10 answers against 1, reward 1651 against 1764.
-        budget=StudyBudget(episodes=50, query_counts=(10, 20, 50, 100, 200, 500, 1000), mix_episodes=10, dagger_queries=8000, dagger_rounds=8,
-                           policy_execution=PolicyExecutionConfig(sampler="thompson")),
-        graph_bc=dict(steps=20000),
-        discovery=DiscoveryConfig(variant="latent", hidden=256, batch_size=256, warmup_steps=5000, steps=15000),
-        gail=GAILConfig(n_envs=4, n_steps=512, batch_size=64),  # PPO's MuJoCo settings: 2048-step rollouts, minibatches of 64
-        gail_steps=1_000_000,
-    ),
+    # Each Hopper name has its protocol's defaults: the default protocol is chosen in causalcore.envs.environments alone.
+    **{name: {"": HOPPER_GYM, "fs1-h2000": HOPPER_THESIS}[get_spec(name).protocol] for name in ("hopper", "hopper-fs4", "hopper-fs1")},
     **dict.fromkeys(ATARI_GAMES, ATARI),
 }
 
@@ -185,12 +196,16 @@ def per_env_default(value: Callable[[EnvDefaults], object]) -> str:
     """How a flag's help states a per-environment default, read from these configs so that it cannot go
     stale: the environments whose value differs from the generic one, then "else" the generic value.
 
-    ``per_env_default(lambda d: d.gail_steps)`` -> "hopper 1000000, else 200000".
+    ``per_env_default(lambda d: d.gail_steps)`` -> "hopper/hopper-fs4/hopper-fs1 1000000, else 200000".
     """
 
     def shown(v) -> str:
         return f"{v:g}" if isinstance(v, float) else ",".join(map(str, v)) if isinstance(v, tuple) else str(v)
 
     generic = value(GENERIC)
-    special = [f"{env} {shown(v)}" for env, d in DEFAULTS.items() if (v := value(d)) != generic]
+    by_value: dict[str, list[str]] = {}  # the environments that share a value, named together (hopper and its protocols)
+    for env, d in DEFAULTS.items():
+        if (v := value(d)) != generic:
+            by_value.setdefault(shown(v), []).append(env)
+    special = [f"{'/'.join(envs)} {v}" for v, envs in by_value.items()]
     return ", ".join([*special, f"else {shown(generic)}"]) if special else shown(generic)

@@ -59,7 +59,7 @@ def acceptable_runs(config: PolicyExecutionConfig | None, runs: int, budget: int
     return hits, float(np.mean(share))
 
 
-HOPPER = env_defaults("hopper").budget.policy_execution
+HOPPER = env_defaults("hopper-fs4").budget.policy_execution
 
 
 @pytest.mark.xfail(strict=True, reason="issue 16's target, not met: 19 of 100 runs at 50 episodes (Algorithm 3: 12); 18 of 20 needs about 300")

@@ -29,7 +29,8 @@ def test_overrides_replace_fields_and_are_validated():
 def test_the_defaults_are_frozen():
     with pytest.raises(dataclasses.FrozenInstanceError):
         defaults.env_defaults("hopper").n_demos = 1
-    assert defaults.default_demonstrator("hopper") == "sampled" and defaults.default_demonstrator("mountaincar") == "greedy"
+    assert defaults.default_demonstrator("hopper-fs4") == "sampled" and defaults.default_demonstrator("mountaincar") == "greedy"
+    assert defaults.default_demonstrator("hopper") == defaults.default_demonstrator("hopper-fs1") == "greedy"  # the default protocol's
     with pytest.raises(ValueError, match="unknown environment"):
         defaults.default_demonstrator("nope")
 
@@ -37,7 +38,7 @@ def test_the_defaults_are_frozen():
 def test_policy_execution_config_travels_in_the_budget():
     from causalcore.search.policy_execution import PolicyExecutionConfig
 
-    hopper, mountaincar = defaults.env_defaults("hopper").budget, defaults.env_defaults("mountaincar").budget
+    hopper, mountaincar = defaults.env_defaults("hopper-fs4").budget, defaults.env_defaults("mountaincar").budget
     assert hopper.policy_execution == PolicyExecutionConfig(sampler="thompson")
     assert hopper.capped(20).policy_execution == hopper.policy_execution  # a --budget keeps the search
     assert hopper.to_dict()["policy_execution"] == dict(
