@@ -71,6 +71,9 @@ def bc_overrides(args) -> dict:
     out = {k: v for k, v in (("steps", args.bc_steps), ("epochs", args.bc_epochs), ("eval_every", args.bc_eval_every),
                              ("patience", args.bc_patience)) if v}
     if args.bc_validation == 0:  # off, and its interval and patience with it
+        given = [flag for flag, v in (("--bc-eval-every", args.bc_eval_every), ("--bc-patience", args.bc_patience)) if v]
+        if given:
+            raise UsageError(f"{', '.join(given)}: early stopping's settings, but --bc-validation 0 turns early stopping off")
         out.update(validation=None, eval_every=EVAL_EVERY, patience=PATIENCE)
     elif args.bc_validation is not None:
         out["validation"] = args.bc_validation

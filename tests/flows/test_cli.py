@@ -153,6 +153,7 @@ def test_early_stopping_flags_set_the_bc_config_and_bad_ones_are_one_line(one_li
     assert config() == bc_config("pong") and config("--bc-validation", "0").validation is None
     one_line_error(["diagnose", "--bc-validation", "0.7", "--out", str(tmp_path)], "must be a share in [0, 0.5]")
     one_line_error(["diagnose", "--bc-patience", "3", "--out", str(tmp_path)], "set validation too")
+    one_line_error(["diagnose", "--bc-validation", "0", "--bc-patience", "3", "--out", str(tmp_path)], "--bc-validation 0 turns early stopping off")
 
 
 def test_stored_rows_from_before_early_stopping_read_as_their_whole_budget(capsys, tmp_path):
