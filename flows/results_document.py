@@ -315,7 +315,8 @@ def intervention_command(doc: Document, env: str, rows: pd.DataFrame, refs: pd.D
 
     stored = set(rows.method)
     methods = [m.name for m in REGISTRY if set(m.written_as) & stored]
-    ref = refs[(refs.env == env) & (refs.demonstrator == demonstrator) & (refs.n_demos == n_demos)]
+    protocol = rows.protocol.iloc[0]  # one protocol's rows (stored readers fill "" for rows from before protocols)
+    ref = refs[(refs.env == env) & (refs.demonstrator == demonstrator) & (refs.n_demos == n_demos) & (refs.protocol == protocol)]
     env = command_env or env
     default = study_defaults(env)["budget"]
     budget = None

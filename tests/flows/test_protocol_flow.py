@@ -115,3 +115,20 @@ def test_rows_of_an_earlier_default_protocol_are_reproduced_by_that_protocols_na
     assert main(["results", "markdown", "--out", str(tmp_path), "--to", str(doc)]) == 0
     text = doc.read_text()
     assert "ccil diagnose --env hopper-fs4 --sizes 100 --seeds 2" in text and "ccil diagnose --env hopper --sizes 100 " not in text
+
+
+def test_an_intervention_command_takes_the_evaluation_of_its_own_protocols_bc_references(tmp_path):
+    """Two protocols' BC references under one name: the command of the new protocol's rows names its own
+    evaluation episodes (10), not the older protocol's (5)."""
+    import pandas as pd
+
+    from flows.results_document import Document, intervention_command
+
+    refs = pd.DataFrame([dict(env="hopper", demonstrator="greedy", n_demos=4000, protocol=protocol, start="standard", n_eval_episodes=episodes)
+                         for protocol, episodes in (("", 5), ("fs1-h2000", 10))])
+    rows = pd.DataFrame([dict(method="dropout", seed=seed, n_episodes=0, protocol="fs1-h2000") for seed in (0, 1)])
+    doc = Document(root=tmp_path, path=tmp_path / "RESULTS.md", shown_root=str(tmp_path))
+    command = intervention_command(doc, "hopper", rows, refs[::-1].reset_index(drop=True), "greedy", 4000, "uniform")
+    assert "--eval-episodes 10" in command and "--seeds 2" in command
+    command = intervention_command(doc, "hopper", rows.assign(protocol=""), refs, "greedy", 4000, "uniform")
+    assert "--eval-episodes 5" in command
