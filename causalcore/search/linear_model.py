@@ -339,6 +339,30 @@ def temperature_at(step: int, budget: int, start: float, end: float | None) -> f
     return float(start * (end / start) ** (step / (budget - 1)))
 
 
+def _checked_search(n_vars: int, budget: int, *, temperature: float, ridge: float, prior: GaussianPrior | None, samples_per_fit: int,
+                    sampler: str, temperature_end: float | None, repeats: int, answer: str) -> GaussianPrior:
+    """:func:`linear_graph_search`'s arguments checked, one line per fault; returns the prior on w it uses."""
+    if budget <= 0:
+        raise ValueError(f"the budget must be a positive number of evaluations, got {budget}")
+    if samples_per_fit <= 0:
+        raise ValueError(f"samples_per_fit must be positive, got {samples_per_fit}")
+    if repeats <= 0:
+        raise ValueError(f"repeats (evaluations per sampled graph) must be positive, got {repeats}")
+    for name, t in (("temperature", temperature), ("temperature_end", temperature if temperature_end is None else temperature_end)):
+        if not (t > 0 and np.isfinite(t)):
+            raise ValueError(f"the {name} must be positive and finite, got {t}")
+    if sampler not in SAMPLERS:
+        raise ValueError(f"the sampler must be one of {', '.join(SAMPLERS)}, got {sampler!r}")
+    if answer not in ANSWERS:
+        raise ValueError(f"the answer must be one of {', '.join(ANSWERS)}, got {answer!r}")
+    prior = GaussianPrior.ridge(n_vars, ridge) if prior is None else prior
+    if prior.n_vars != n_vars:
+        raise ValueError(f"the prior is over {prior.n_vars} variables, the search over {n_vars}")
+    if sampler == "thompson" and np.linalg.eigvalsh(prior.matrix()).min() <= 0:
+        raise ValueError("Thompson sampling needs a proper prior on w (a positive ridge or prior precision)")
+    return prior
+
+
 def linear_graph_search(
     evaluate: Callable[[np.ndarray], np.ndarray],
     n_vars: int,
@@ -382,24 +406,8 @@ def linear_graph_search(
     the mode under the posterior mean (G_i = 1 iff w_i > 0, the thesis's
     arg max p(G)); ``"draw"``, the graph last drawn.
     """
-    if budget <= 0:
-        raise ValueError(f"the budget must be a positive number of evaluations, got {budget}")
-    if samples_per_fit <= 0:
-        raise ValueError(f"samples_per_fit must be positive, got {samples_per_fit}")
-    if repeats <= 0:
-        raise ValueError(f"repeats (evaluations per sampled graph) must be positive, got {repeats}")
-    for name, t in (("temperature", temperature), ("temperature_end", temperature if temperature_end is None else temperature_end)):
-        if not (t > 0 and np.isfinite(t)):
-            raise ValueError(f"the {name} must be positive and finite, got {t}")
-    if sampler not in SAMPLERS:
-        raise ValueError(f"the sampler must be one of {', '.join(SAMPLERS)}, got {sampler!r}")
-    if answer not in ANSWERS:
-        raise ValueError(f"the answer must be one of {', '.join(ANSWERS)}, got {answer!r}")
-    prior = GaussianPrior.ridge(n_vars, ridge) if prior is None else prior
-    if prior.n_vars != n_vars:
-        raise ValueError(f"the prior is over {prior.n_vars} variables, the search over {n_vars}")
-    if sampler == "thompson" and np.linalg.eigvalsh(prior.matrix()).min() <= 0:
-        raise ValueError("Thompson sampling needs a proper prior on w (a positive ridge or prior precision)")
+    prior = _checked_search(n_vars, budget, temperature=temperature, ridge=ridge, prior=prior, samples_per_fit=samples_per_fit,
+                            sampler=sampler, temperature_end=temperature_end, repeats=repeats, answer=answer)
     sign = 1.0 if maximize else -1.0
     w = prior.mean.copy()
     initial = NaiveBayes(w, temperature).mode()
