@@ -56,18 +56,12 @@ def _hopper(name: str, *, thesis: bool) -> EnvSpec:
     authors' code does) for 2,000 steps, the simulated time of the thesis's 500 standard steps; returns are
     raw, about four times those of frame skip 4. Else Hopper-v5 as registered: frame skip 4, 1,000 steps.
     """
-    expert_env = "" if name == "hopper" else "hopper"
+    common = dict(name=name, gym_id="Hopper-v5", state="vector", expert_algo="trpo", reset_action=(0.0, 0.0, 0.0),
+                  expert_env="" if name == "hopper" else "hopper")
     if thesis:
-        return EnvSpec(
-            name=name, gym_id="Hopper-v5", state="vector", expert_algo="trpo", reset_action=(0.0, 0.0, 0.0),
-            make_kwargs={"frame_skip": 1, "max_episode_steps": 2000}, protocol="fs1-h2000", expert_env=expert_env,
-            description="Hopper controlled at every simulator step (frame skip 1), 2,000-step episodes; 11-D joint state; 3-D torques",
-        )
-    return EnvSpec(
-        name=name, gym_id="Hopper-v5", state="vector", expert_algo="trpo", reset_action=(0.0, 0.0, 0.0), expert_env=expert_env,
-        description="Hopper-v5 as registered (frame skip 4, 1,000-step episodes); 11-D joint state; 3-D torques",
-    )
-
+        return EnvSpec(**common, make_kwargs={"frame_skip": 1, "max_episode_steps": 2000}, protocol="fs1-h2000",
+                       description="Hopper controlled at every simulator step (frame skip 1), 2,000-step episodes; 11-D joint state; 3-D torques")
+    return EnvSpec(**common, description="Hopper-v5 as registered (frame skip 4, 1,000-step episodes); 11-D joint state; 3-D torques")
 
 REGISTRY: dict[str, EnvSpec] = {
     "mountaincar": EnvSpec(
