@@ -71,6 +71,7 @@ def run_dagger(
     n_actions: int,
     config: DAggerConfig,
     seed: int,
+    demo_episodes: np.ndarray | None = None,
     progress: Callable[[DAggerRound], None] | None = None,
 ) -> list[DAggerRound]:
     """DAgger from the demonstrations: ``[round 0 (BC), round 1, ...]``, one record per round.
@@ -82,14 +83,19 @@ def run_dagger(
     all T visited states (T queries, cut to what is left of ``max_queries``;
     the run stops when that budget is spent), and retrains from scratch with
     ``train_bc(config.bc, seed=seed)`` on demonstrations plus all labels.
+    ``demo_episodes`` [n], the demonstrations' episode ids, lets early stopping (``config.bc.validation``)
+    hold out whole episodes: each rollout is labelled as one more episode. None: one episode in time order.
     """
     states = np.asarray(demo_states, dtype=np.float32)
     actions = np.asarray(demo_actions)
     if len(states) != len(actions):
         raise ValueError(f"got {len(actions)} demonstration actions for {len(states)} states")
+    ids = None if demo_episodes is None else np.asarray(demo_episodes, dtype=np.int64)
+    if ids is not None and len(ids) != len(states):
+        raise ValueError(f"got {len(ids)} demonstration episode ids for {len(states)} states")
 
     def fit(x: np.ndarray, y: np.ndarray):
-        return train_bc(x, y, discrete=discrete, n_actions=n_actions, config=config.bc, seed=seed)
+        return train_bc(x, y, discrete=discrete, n_actions=n_actions, config=config.bc, seed=seed, episodes=ids)
 
     result = fit(states, actions)
     history = [DAggerRound(round=0, n_queries=0, n_samples=len(states), model=result.model, train_loss=result.train_loss)]
@@ -115,6 +121,10 @@ def run_dagger(
         if len(labels) != len(visited):
             raise ValueError(f"expert_act returned {len(labels)} actions for {len(visited)} states")
         n_queries += len(visited)
+        if ids is not None:  # each rollout a new episode, numbered after every id so far
+            lengths = [len(o) for o in episodes.obs]
+            new = np.repeat(ids.max(initial=-1) + 1 + np.arange(len(lengths)), lengths)[: len(visited)]
+            ids = np.concatenate([ids, new])
         states = np.concatenate([states, visited])
         actions = np.concatenate([actions, labels.astype(actions.dtype).reshape(len(labels), *actions.shape[1:])])
         result = fit(states, actions)

@@ -133,6 +133,7 @@ def dagger_rows(
     bc: BCConfig,
     max_queries: int,
     rounds: int,
+    demo_episodes: np.ndarray | None = None,
 ) -> list[dict]:
     """DAgger on the confounded states: one row per round, queries counted per labelled state."""
     from causalcore.envs.environments import state_dims
@@ -153,6 +154,7 @@ def dagger_rows(
         n_actions=n_actions,
         config=DAggerConfig(rounds=rounds, episodes_per_round=1, max_queries=max_queries, bc=bc),
         seed=ctx.seed,
+        demo_episodes=demo_episodes,
     )
     rows = []
     for r in history:
@@ -260,7 +262,7 @@ REGISTRY: tuple[InterventionMethod, ...] = (
         name="dagger", help="DAgger, the expert labelling the imitator's own states",
         rows=lambda ctx, i: dagger_rows(
             ctx, i.demos.states("confounded"), i.demos.action, i.expert_act, discrete=i.demos.discrete, n_actions=i.n_actions,
-            bc=i.bc, max_queries=i.budget.dagger_queries, rounds=i.budget.dagger_rounds,
+            bc=i.bc, max_queries=i.budget.dagger_queries, rounds=i.budget.dagger_rounds, demo_episodes=i.demos.episode,
         ),
         budget="queries", answers_graph=False, needs_expert=True, needs_demos=True,
         comparison=(ComparisonRow("DAgger", "interventions", "dagger", budget_unit="rounds"),),  # queries per round differ by seed

@@ -98,3 +98,34 @@ def test_dagger_continuous_actions_and_validation():
         DAggerConfig(max_queries=0)
     with pytest.raises(ValueError, match="demonstration actions"):
         run_dagger(Walk, expert, x, np.zeros(3, dtype=np.int64), discrete=True, n_actions=2, config=config, seed=0)
+
+
+def test_dagger_gives_early_stopping_whole_episodes(monkeypatch):
+    """With the demonstrations' episode ids, each rollout joins the aggregate as one new episode, so the
+    validation split of ``config.bc.validation`` holds out whole episodes (not the aggregate's tail)."""
+    import causalcore.imitation.dagger as dagger
+
+    seen: list[np.ndarray | None] = []
+    real_train_bc = dagger.train_bc
+
+    def spying_train_bc(*args, episodes=None, **kwargs):
+        seen.append(None if episodes is None else np.array(episodes))
+        return real_train_bc(*args, episodes=episodes, **kwargs)
+
+    monkeypatch.setattr(dagger, "train_bc", spying_train_bc)
+    x, a = demos()
+    ids = np.repeat([3, 7, 9], 10)  # three demonstration episodes of 10 states, ids not contiguous
+    config = DAggerConfig(rounds=2, episodes_per_round=2, bc=BCConfig(steps=100, hidden=16, n_layers=2, validation=0.3, eval_every=20))
+    history = run_dagger(Walk, expert, x, a, discrete=True, n_actions=2, config=config, seed=0, demo_episodes=ids)
+    assert len(seen) == len(history) == 3
+    np.testing.assert_array_equal(seen[0], ids)
+    expected = np.concatenate([ids, np.repeat([10, 11], EPISODE_STEPS), np.repeat([12, 13], EPISODE_STEPS)])
+    np.testing.assert_array_equal(seen[2], expected)
+    assert len(seen[2]) == history[2].n_samples
+
+
+def test_dagger_refuses_episode_ids_of_another_length():
+    x, a = demos()
+    config = DAggerConfig(rounds=1, bc=BCConfig(steps=10, hidden=16, n_layers=2))
+    with pytest.raises(ValueError, match="2 demonstration episode ids for 30 states"):
+        run_dagger(Walk, expert, x, a, discrete=True, n_actions=2, config=config, seed=0, demo_episodes=np.zeros(2))
