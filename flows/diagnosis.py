@@ -27,7 +27,14 @@ from causalcore.envs.environments import SETTINGS, get_spec
 from causalcore.plots.figures import diagnosis_figure, save_figure
 from causalcore.studies.defaults import bc_config, default_demonstrator
 from causalcore.studies.diagnosis import DiagnosisConfig, confusion_verdict, diagnosis_summary
-from flows.shared import artifact_key, demos_path, expert_sha, figure_markdown, recorded_tag
+from flows.shared import (
+    artifact_key,
+    bc_flags,
+    demos_path,
+    expert_sha,
+    figure_markdown,
+    recorded_tag,
+)
 from tasks.bc import clone_and_score_task
 from tasks.cache import short_hash, under
 from tasks.demos import generate_demos
@@ -175,12 +182,9 @@ def reproduce_command(env: str, config: DiagnosisConfig, root: Path, demonstrato
     flagged = ("steps", "epochs", "validation", "eval_every", "patience")  # what `ccil diagnose`'s --bc-* flags set
     default_bc = bc_config(env, {name: getattr(bc, name) for name in flagged})
     if config.n_test == DiagnosisConfig.n_test and bc == default_bc and (bc.epochs or not bc_config(env).epochs):
-        epochs = f" --bc-epochs {bc.epochs:g}" if bc.epochs else ""
-        # The stopping rule is always named where it is early stopping, and turned off by name where the default has it.
-        stopping = (f" --bc-validation {bc.validation:g} --bc-eval-every {bc.eval_every} --bc-patience {bc.patience}" if bc.validation
-                    else " --bc-validation 0" if bc_config(env).validation else "")
         return (f"ccil diagnose --env {env} --sizes {sizes} --seeds {config.seeds} --start {config.start} "
-                f"--eval-episodes {config.n_eval_episodes} --bc-steps {bc.steps}{epochs}{stopping} --demonstrator {demonstrator} --out {root}")
+                f"--eval-episodes {config.n_eval_episodes}{bc_flags(env, bc)} --demonstrator {demonstrator} --out {root}")
     return (f"python -c \"from flows.diagnosis import diagnosis_flow; diagnosis_flow(env={env!r}, sizes={list(config.sizes)}, "
             f"seeds={config.seeds}, start={config.start!r}, n_eval_episodes={config.n_eval_episodes}, n_test={config.n_test}, "
             f"bc={bc.to_dict()!r}, out={str(root)!r}, demonstrator={demonstrator!r})\"")
+

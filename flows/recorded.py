@@ -30,7 +30,7 @@ from causalcore.studies.diagnosis import confusion_verdict, diagnosis_summary
 from causalcore.studies.methods import BY_NAME
 from causalcore.studies.refit import final_rows
 from causalcore.studies.statistics import summarize
-from flows.shared import artifact_key, figure_markdown
+from flows.shared import artifact_key, bc_flags, figure_markdown
 from tasks.cache import short_hash, under
 from tasks.recorded import (
     clone_and_score_recorded_task,
@@ -118,9 +118,8 @@ def recorded_diagnosis_flow(
 
 def diagnosis_command(env, demos, variables: Variables, suspects, sizes, seeds, n_eval, bc: BCConfig, root) -> str:
     named = "" if variables.unnamed() else f' --variables "{variables.spec()}"'
-    epochs = f" --bc-epochs {bc.epochs:g}" if bc.epochs is not None else ""
     return (f"ccil diagnose --env {env} --demos {demos}{named} --suspect {','.join(suspects)} --sizes {','.join(map(str, sizes))} "
-            f"--seeds {seeds} --eval-episodes {n_eval} --bc-steps {bc.steps}{epochs} --out {root}")
+            f"--seeds {seeds} --eval-episodes {n_eval}{bc_flags(env, bc)} --out {root}")
 
 
 def check_recorded_study(env: str, demos: str, variables: str | None, methods: list[str], expert: str | None,

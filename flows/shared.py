@@ -7,6 +7,8 @@ from pathlib import Path
 
 from causalcore.data.paths import safe_name
 from causalcore.envs.environments import get_spec
+from causalcore.imitation.bc import BCConfig
+from causalcore.studies.defaults import bc_config
 
 
 def expert_sha(entry: dict) -> str:
@@ -55,3 +57,12 @@ def figure_markdown(path: str | Path, caption: str) -> str:
     path = Path(path)
     encoded = base64.b64encode(path.read_bytes()).decode("ascii")
     return f"![{caption}](data:image/png;base64,{encoded})\n\n{caption}: `{path}`\n\n"
+
+
+def bc_flags(env: str, bc: BCConfig) -> str:
+    """``ccil diagnose``'s --bc-* flags for ``bc``: its budget, and its stopping rule, named where it is early
+    stopping and turned off by name where the environment's default has it."""
+    epochs = f" --bc-epochs {bc.epochs:g}" if bc.epochs else ""
+    stopping = (f" --bc-validation {bc.validation:g} --bc-eval-every {bc.eval_every} --bc-patience {bc.patience}" if bc.validation
+                else " --bc-validation 0" if bc_config(env).validation else "")
+    return f" --bc-steps {bc.steps}{epochs}{stopping}"

@@ -12,14 +12,20 @@ from causalcore.data.tables import write_rows
 from causalcore.envs.environments import get_spec
 from causalcore.imitation.bc import BCConfig
 from causalcore.imitation.serialize import save_policy
-from causalcore.studies.diagnosis import clone_and_score
+from causalcore.studies.diagnosis import ImitatorScore, clone_and_score
 from tasks.cache import cached
 
-DIAGNOSIS_EXTRA = {
-    "demonstrator": pa.string(), "protocol": pa.string(), "bc_steps": pa.int64(), "bc_epochs": pa.float64(),
-    "bc_steps_trained": pa.int64(), "bc_best_step": pa.int64(), "bc_stopping": pa.string(), "bc_validation_loss": pa.float64(),
-    "bc_validation_episodes": pa.int64(),
+# How each imitator's training went, beside the diagnosis schema's columns (recorded demonstrations' rows too).
+BC_BUDGET_EXTRA = {
+    "bc_steps": pa.int64(), "bc_epochs": pa.float64(), "bc_steps_trained": pa.int64(), "bc_best_step": pa.int64(),
+    "bc_stopping": pa.string(), "bc_validation_loss": pa.float64(), "bc_validation_episodes": pa.int64(),
 }
+DIAGNOSIS_EXTRA = {"demonstrator": pa.string(), "protocol": pa.string(), **BC_BUDGET_EXTRA}
+
+
+def bc_budget_fields(score: ImitatorScore) -> dict:
+    """The row's ``BC_BUDGET_EXTRA`` columns, from the score."""
+    return {name: getattr(score, name) for name in BC_BUDGET_EXTRA}
 
 
 @task(name="clone-and-score", task_run_name="bc-{env}-{setting}-n{n_demos}-seed{seed}", **cached("row_path"))
@@ -66,13 +72,7 @@ def clone_and_score_task(
         start=start,
         demonstrator=demonstrator,
         protocol=get_spec(env).protocol,
-        bc_steps=score.bc_steps,
-        bc_epochs=score.bc_epochs,
-        bc_steps_trained=score.bc_steps_trained,
-        bc_best_step=score.bc_best_step,
-        bc_stopping=score.bc_stopping,
-        bc_validation_loss=score.bc_validation_loss,
-        bc_validation_episodes=score.bc_validation_episodes,
+        **bc_budget_fields(score),
     )
     row_path = Path(row_path)
     row_path.parent.mkdir(parents=True, exist_ok=True)

@@ -26,11 +26,12 @@ from causalcore.studies.defaults import StudyBudget
 from causalcore.studies.diagnosis import n_action_outputs
 from causalcore.studies.interventions import StudyContext
 from causalcore.studies.recorded import SuspectedVariables, clone_and_score_recorded
+from tasks.bc import BC_BUDGET_EXTRA, bc_budget_fields
 from tasks.cache import cached
 
 # Beside the diagnosis and interventions schemas: which file, which variables, which suspects.
 DIAGNOSIS_EXTRA = {"demonstrator": pa.string(), "demos": pa.string(), "demos_file": pa.string(), "variables": pa.string(),
-                   "suspects": pa.string()}
+                   "suspects": pa.string(), **BC_BUDGET_EXTRA}
 INTERVENTIONS_EXTRA = {"demonstrator": pa.string(), "discovery": pa.string(), "demos": pa.string(), "demos_file": pa.string(),
                        "variables": pa.string(), "kept": pa.string(), "n_eval_episodes": pa.int64(), "expert_file": pa.string()}
 
@@ -56,7 +57,7 @@ def clone_and_score_recorded_task(
         env=env, setting=setting, n_demos=n_demos, seed=seed, train_loss=score.train_loss, test_loss=score.test_loss,
         reward=score.reward, reward_std=score.reward_std, expert_reward=float("nan"), n_eval_episodes=n_eval_episodes,
         start="standard", demonstrator="recorded", demos=demos_sha[:12], demos_file=demos_path, variables=names.spec(),
-        suspects=",".join(names.names[i] for i in suspects),
+        suspects=",".join(names.names[i] for i in suspects), **bc_budget_fields(score),
     )
     path = Path(row_path)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -179,9 +179,11 @@ def test_a_recording_of_the_builtin_mountaincar_pools_gives_the_builtin_table(pr
     mine = tmp_path / "recorded"
     recorded_diagnosis_flow(env="gym:tests.flows.recorded_mountaincar:MountainCarPreviousAction-v0", demos=str(tmp_path / "mountaincar.parquet"),
                             suspects=["2"], sizes=sizes, seeds=1, n_eval_episodes=3, bc=asdict(bc_config("mountaincar", bc)), out=str(mine))
-    columns = ["setting", "n_demos", "seed", "train_loss", "test_loss", "reward", "reward_std"]
-    expected = read_table("diagnosis", builtin / "diagnosis")[columns].sort_values(columns[:3]).reset_index(drop=True)
-    got = read_table("diagnosis", mine / "recorded" / "diagnosis")[columns].sort_values(columns[:3]).reset_index(drop=True)
+    columns = ["setting", "n_demos", "seed", "train_loss", "test_loss", "reward", "reward_std", "bc_steps", "bc_epochs", "bc_steps_trained",
+               "bc_best_step", "bc_stopping"]  # how training went, stored alike
+    budget = {c: "" if c == "bc_stopping" else -1 for c in columns[7:]}  # absent reads as a value no row holds
+    expected = read_table("diagnosis", builtin / "diagnosis", extra=budget)[columns].sort_values(columns[:3]).reset_index(drop=True)
+    got = read_table("diagnosis", mine / "recorded" / "diagnosis", extra=budget)[columns].sort_values(columns[:3]).reset_index(drop=True)
     assert len(expected) == 4
     pd.testing.assert_frame_equal(got, expected, check_exact=True)
 
@@ -196,3 +198,5 @@ def test_the_reproducing_command_names_the_bc_budget_it_ran_with():
     passes = diagnosis_command(BRAKING, "f.parquet", names, ["light"], [100], 2, 5, BCConfig(steps=300, epochs=2.5), "results")
     assert "--bc-steps 300 --out" in fixed and "--bc-epochs" not in fixed
     assert "--bc-steps 300 --bc-epochs 2.5 --out" in passes
+    stopped = diagnosis_command(BRAKING, "f.parquet", names, ["light"], [100], 2, 5, BCConfig(steps=300, validation=0.2, patience=3), "results")
+    assert "--bc-steps 300 --bc-validation 0.2 --bc-eval-every 100 --bc-patience 3 --out" in stopped
