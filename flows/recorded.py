@@ -21,6 +21,7 @@ from prefect.futures import as_completed
 from causalcore.data.experts import load_model_file, sha256
 from causalcore.data.paths import safe_name
 from causalcore.data.recorded import read_recorded
+from causalcore.data.tables import SCHEMAS
 from causalcore.data.variables import Variables, parse_variables
 from causalcore.envs.environments import SETTINGS, env_source_digest, get_spec
 from causalcore.imitation.bc import BCConfig
@@ -28,13 +29,14 @@ from causalcore.plots.figures import diagnosis_figure, save_figure
 from causalcore.studies.defaults import bc_config, study_defaults
 from causalcore.studies.diagnosis import confusion_verdict, diagnosis_summary
 from causalcore.studies.methods import BY_NAME
-from causalcore.studies.refit import final_rows
+from causalcore.studies.refit import final_answers, final_rows, refit_summary
 from causalcore.studies.statistics import summarize
 from flows.shared import artifact_key, bc_flags, figure_markdown
 from tasks.cache import short_hash, under
 from tasks.recorded import (
     clone_and_score_recorded_task,
     recorded_intervention_rows,
+    refit_recorded_graph,
     train_recorded_graph_policy,
 )
 
@@ -156,7 +158,7 @@ def recorded_intervention_flow(
     defaults, root = study_defaults(env, budget), Path(out)
     bc = bc_config(env)
     graph_bc = replace(bc, **defaults["graph_bc"])  # every graph at once needs more capacity and steps
-    policy_task, rows_task = under(root, train_recorded_graph_policy, recorded_intervention_rows)
+    policy_task, rows_task, refit_task = under(root, train_recorded_graph_policy, recorded_intervention_rows, refit_recorded_graph)
     spec, common = recording.variables.spec(), dict(demos_sha=recording.sha, env_source=recording.env_source)
     model_tag = short_hash(graph_bc, recording.sha, spec, recording.env_source)
     tag = short_hash(bc, graph_bc, defaults["budget"], n_eval_episodes, recording.sha, spec, recording.env_source, expert_sha)
@@ -171,23 +173,35 @@ def recorded_intervention_flow(
             for method in methods
         ]
     df = pd.DataFrame([row for f in as_completed(futures) for row in f.result()])
-    answers = answer_summary(df)
+    refit_tag = short_hash(bc, n_eval_episodes, recording.sha, spec, recording.env_source)  # no budget, no graph network
+    refit_futures = [  # the imitator a user keeps: a fresh BC on each seed's final answer
+        refit_task.submit(env, n_demos, int(a.seed), a.graph, recording.path, **common, variables=spec, bc=bc, n_eval_episodes=n_eval_episodes,
+                          row_path=str(root / "recorded" / "refits" / safe_name(env) / f"n{n_demos}-seed{int(a.seed)}-{a.graph}-{refit_tag}.parquet"))
+        for a in final_answers(df)[["seed", "graph"]].drop_duplicates().itertuples()
+    ]
+    refits = pd.DataFrame([f.result() for f in refit_futures], columns=[*SCHEMAS["refits"].names, "kept", "model_path"])
+    answers = answer_summary(df, refits)
     command = intervention_command(env, demos, recording.variables, list(methods), seeds, budget, n_demos, n_eval_episodes, expert, root)
     create_table_artifact(answers.to_dict("records"), key=artifact_key("recorded-interventions", env),
                           description=f"Interventions on {env} from {Path(demos).name}: each method's final answer over seeds")
     create_markdown_artifact(f"# Interventions: {env}, recorded demonstrations\n\nReproduce: `{command}`\n", key=artifact_key("recorded-interventions", env, "report"))
     return {"rows": len(df), "answers": answers, "table": str(root / "recorded" / "interventions" / safe_name(env)), "command": command,
-            "variables": list(recording.variables.names)}
+            "variables": list(recording.variables.names), "refits": refits}
 
 
-def answer_summary(df: pd.DataFrame) -> pd.DataFrame:
-    """Per method: the reward of its answer at its final budget (mean, standard error over seeds) and the variables kept, by seed count."""
+def answer_summary(df: pd.DataFrame, refits: pd.DataFrame | None = None) -> pd.DataFrame:
+    """Per method: the reward of its answer at its final budget (mean, standard error over seeds), the variables
+    kept, by seed count, and with ``refits`` (the refits rows) the refit's reward on those answers (NaN where
+    the answer is a policy, or a seed's refit is missing)."""
     last = final_rows(df)
     summary = summarize(last, ["method"], ["reward"])
     kept = last.groupby("method").kept.agg(lambda k: "; ".join(f"{v or '(a policy)'} ×{c}" for v, c in k.value_counts().items()))
     budget = last.groupby("method").apply(lambda p: int(max(p.n_episodes.max(), p.n_queries.max())), include_groups=False)
-    return summary.assign(kept=summary.method.map(kept), budget=summary.method.map(budget))[
-        ["method", "budget", "n_seeds", "reward_mean", "reward_se", "kept"]]
+    summary = summary.assign(kept=summary.method.map(kept), budget=summary.method.map(budget), refit_mean=float("nan"), refit_se=float("nan"))
+    if refits is not None:
+        refit = refit_summary(df, refits).set_index("method")
+        summary = summary.assign(refit_mean=summary.method.map(refit.refit_mean), refit_se=summary.method.map(refit.refit_se))
+    return summary[["method", "budget", "n_seeds", "reward_mean", "reward_se", "refit_mean", "refit_se", "kept"]]
 
 
 def intervention_command(env, demos, variables: Variables, methods, seeds, budget, n_demos, n_eval, expert, root) -> str:

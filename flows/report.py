@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -206,10 +207,14 @@ def print_recorded_diagnosis(result: dict, seconds: float) -> None:
 def print_recorded_interventions(result: dict, seconds: float) -> None:
     """``ccil intervene --demos``: each method's final answer, its reward and the variables its graph keeps, by name."""
     print(f"variables: {', '.join(result['variables'])}")
-    print(f"{'method':<18}{'budget':>7}{'seeds':>6}  {'reward':>16}  variables kept (seeds)")
+    print(f"{'method':<18}{'budget':>7}{'seeds':>6}  {'reward':>16}  {'refit reward':>16}  variables kept (seeds)")
     for r in result["answers"].itertuples():
-        print(f"{r.method:<18}{r.budget:>7}{r.n_seeds:>6}  {r.reward_mean:>8.1f} ± {r.reward_se:<6.1f}  {r.kept}")
-    print(f"\ntable: {result['table']}")
+        refit = "—" if math.isnan(r.refit_mean) else f"{r.refit_mean:.1f} ± {r.refit_se:<6.1f}"
+        print(f"{r.method:<18}{r.budget:>7}{r.n_seeds:>6}  {r.reward_mean:>8.1f} ± {r.reward_se:<6.1f}  {refit:>16}  {r.kept}")
+    print("\nreward: the graph-conditional policy acting with the answer; refit reward: a fresh BC on the variables it keeps")
+    if len(result["refits"]):  # the imitators to keep: a policy (.pt) per seed and answer, beside its row
+        print(f"refits: {Path(result['refits'].model_path.iloc[0]).parent}")
+    print(f"table:  {result['table']}")
     print_wall_time(seconds)
 
 

@@ -21,22 +21,24 @@ from flows.recorded import answer_summary, diagnosis_command, intervention_comma
 RECORDING = ("env", "demos", "demos_file", "variables")
 DIAGNOSIS_EXTRA = {"demos": "", "demos_file": "", "variables": "", "suspects": ""}
 INTERVENTIONS_EXTRA = {"demos": "", "demos_file": "", "variables": "", "kept": "", "n_eval_episodes": np.nan, "expert_file": ""}
+REFITS_EXTRA = {"demos": "", "demos_file": "", "variables": ""}
 WORKED_EXAMPLE = ("python -m examples.braking --episodes 40 --seed 0 --out braking.parquet && ccil diagnose --env gym:examples.braking:Braking-v0 "
                   '--demos braking.parquet --variables "gap=0,speed=1,lead_speed=2,light=3" --suspect light')
 
 
-def stored_recorded(root) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """The newest run of each seed of each recording's diagnosis and interventions."""
+def stored_recorded(root) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+    """The newest run of each seed of each recording's diagnosis, interventions and refits."""
     diagnosed = read_table("diagnosis", root / "recorded" / "diagnosis", extra=DIAGNOSIS_EXTRA,
                            latest=("env", "setting", "n_demos", "seed", "demos", "variables", "suspects"))
     fixed = read_table("interventions", root / "recorded" / "interventions", extra=INTERVENTIONS_EXTRA,
                        latest=("env", "method", "n_demos", "seed", "demos", "variables"))
-    return diagnosed, fixed
+    refits = read_table("refits", root / "recorded" / "refits", extra=REFITS_EXTRA, latest=("env", "n_demos", "seed", "graph", "demos", "variables"))
+    return diagnosed, fixed, refits
 
 
 def recorded_section(doc) -> list[str]:
     lines = ["## Your own demonstrations: a recording, its suspects, the diagnosis and the fix (`--demos`)", ""]
-    diagnosed, fixed = stored_recorded(doc.root)
+    diagnosed, fixed, refits = stored_recorded(doc.root)
     if diagnosed.empty and fixed.empty:
         return lines + ["Not in this results root: the worked example (README, Your own demonstrations). "
                         f"`{WORKED_EXAMPLE} --out {doc.shown_root}` produces its diagnosis.", ""]
@@ -45,7 +47,7 @@ def recorded_section(doc) -> list[str]:
         env, sha, file, variables = key
         lines += [f"### {env}: `{file}` (SHA-256 {sha}…), variables {variables}", ""]
         lines += recording_diagnosis(doc, of_recording(diagnosed, key))
-        lines += recording_interventions(doc, of_recording(fixed, key))
+        lines += recording_interventions(doc, of_recording(fixed, key), of_recording(refits, key))
         lines += doc.figure(f"fig_3_3_{safe_name(env)}_recorded.png", f"Fig 3.3 for {env} on its recording, as its newest diagnosis run drew it")
     return lines
 
@@ -79,7 +81,7 @@ def recording_diagnosis(doc, rows: pd.DataFrame) -> list[str]:
     return lines
 
 
-def recording_interventions(doc, rows: pd.DataFrame) -> list[str]:
+def recording_interventions(doc, rows: pd.DataFrame, refits: pd.DataFrame) -> list[str]:
     if rows.empty:
         return []
     env, first = rows.env.iloc[0], rows.iloc[0]
@@ -90,9 +92,11 @@ def recording_interventions(doc, rows: pd.DataFrame) -> list[str]:
     command = intervention_command(env, first.demos_file, names, methods, int(rows.seed.max()) + 1,
                                    None if budget == study_defaults(env)["budget"].episodes else budget, int(rows.n_demos.max()),
                                    int(rows.n_eval_episodes.max()), first.expert_file or None, doc.shown_root)
-    answers = answer_summary(rows)
-    body = [[r.method, str(r.budget), str(int(r.n_seeds)), mean_se(r.reward_mean, r.reward_se, ".1f"), r.kept] for r in answers.itertuples()]
+    answers = answer_summary(rows, refits)
+    body = [[r.method, str(r.budget), str(int(r.n_seeds)), mean_se(r.reward_mean, r.reward_se, ".1f"),
+             "—" if np.isnan(r.refit_mean) else mean_se(r.refit_mean, r.refit_se, ".1f"), r.kept] for r in answers.itertuples()]
     return ["#### The fix: the graph-conditional policy over these variables", "", *doc.code(command),
-            "Each method's answer at its final budget (episodes for policy execution, none for dropout); "
-            "the variables its graph keeps, with the number of seeds that chose them.", "",
-            *table(["method", "budget", "seeds", "reward", "variables kept (seeds)"], body, "lrrrl")]
+            "Each method's answer at its final budget (episodes for policy execution, none for dropout): the graph-conditional "
+            "policy's reward acting with it, a fresh BC's on the variables it keeps (the refit, the imitator to keep), and those "
+            "variables, with the number of seeds that chose them.", "",
+            *table(["method", "budget", "seeds", "reward", "refit reward", "variables kept (seeds)"], body, "lrrrrl")]

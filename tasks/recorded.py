@@ -1,5 +1,5 @@
 """Tasks of the studies on a user's recorded demonstrations: one diagnosis row, the graph-conditional
-policy over the user's variables, one method's rows.
+policy over the user's variables, one method's rows, the refit on an answer's variables.
 
 Each task takes the file's path and its content hash (``demos_sha``), and the hash of the module that
 registers the environment (``env_source``): both key the cache, so an edited file or environment is a
@@ -19,6 +19,7 @@ from causalcore.data.experts import load_model_file
 from causalcore.data.recorded import RecordedDemos, RecordedError, read_recorded
 from causalcore.data.tables import write_rows
 from causalcore.data.variables import Variables, parse_variables
+from causalcore.envs.rollout import run_episodes
 from causalcore.imitation.bc import BCConfig, train_bc
 from causalcore.imitation.serialize import load_policy, save_policy
 from causalcore.studies import methods
@@ -26,6 +27,7 @@ from causalcore.studies.defaults import StudyBudget
 from causalcore.studies.diagnosis import n_action_outputs
 from causalcore.studies.interventions import StudyContext
 from causalcore.studies.recorded import SuspectedVariables, clone_and_score_recorded
+from causalcore.studies.refit import refit_on_graph
 from tasks.bc import BC_BUDGET_EXTRA, bc_budget_fields
 from tasks.cache import cached
 
@@ -34,6 +36,8 @@ DIAGNOSIS_EXTRA = {"demonstrator": pa.string(), "demos": pa.string(), "demos_fil
                    "suspects": pa.string(), **BC_BUDGET_EXTRA}
 INTERVENTIONS_EXTRA = {"demonstrator": pa.string(), "discovery": pa.string(), "demos": pa.string(), "demos_file": pa.string(),
                        "variables": pa.string(), "kept": pa.string(), "n_eval_episodes": pa.int64(), "expert_file": pa.string()}
+REFITS_EXTRA = {"demonstrator": pa.string(), "demos": pa.string(), "demos_file": pa.string(), "variables": pa.string(), "kept": pa.string(),
+                "n_eval_episodes": pa.int64()}
 
 
 def read_checked(path: str, env: str, demos_sha: str) -> RecordedDemos:
@@ -103,6 +107,33 @@ def recorded_intervention_rows(
             for row in methods.method_rows(method, ctx, inputs)]
     write_rows("interventions", rows, row_path, extra=INTERVENTIONS_EXTRA)
     return rows
+
+
+@task(name="refit-recorded", task_run_name="refit-recorded-n{n_demos}-seed{seed}-{graph}", **cached("row_path"))
+def refit_recorded_graph(
+    env: str, n_demos: int, seed: int, graph: str, demos_path: str, *, demos_sha: str, env_source: str, variables: str, bc: BCConfig,
+    n_eval_episodes: int, row_path: str,
+) -> dict:
+    """Plain BC on the dimensions of the variables ``graph`` (a bit per variable) keeps, on the first ``n_demos``
+    training rows, scored on the answers' evaluation episodes: the imitator a user keeps once a search has
+    answered. Writes the ``refits`` row at ``row_path`` and the refit beside it (``.pt``, a policy over those
+    dimensions alone, in the observation's order). Keyed by the graph: methods answering alike share it."""
+    demos = read_checked(demos_path, env, demos_sha)
+    names = parse_variables(variables, demos.obs.shape[1])
+    train = demos.part(False, n_demos)
+    dims_graph = np.array([int(graph[v]) for v in names.groups()], dtype=np.int8)  # each dimension takes its variable's bit
+    refit = refit_on_graph(train.obs, train.action, dims_graph, discrete=demos.discrete, n_actions=n_action_outputs(demos, env), bc=bc, seed=seed,
+                           episodes=train.episode)
+    ctx = StudyContext(env=env, seed=seed, n_demos=n_demos, n_eval_episodes=n_eval_episodes, prior="uniform", recorded=True)
+    reward = run_episodes(ctx.make_env(), refit.act, n_eval_episodes, ctx.eval_seed).mean_return
+    row = dict(env=env, seed=seed, n_demos=n_demos, graph=graph, graph_hamming=None, reward=reward, train_loss=refit.train_loss,
+               demonstrator="recorded", demos=demos_sha[:12], demos_file=demos_path, variables=names.spec(), kept=kept_text(names, graph),
+               n_eval_episodes=n_eval_episodes)
+    path = Path(row_path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    save_policy(refit.model, path.with_suffix(".pt"))
+    write_rows("refits", [row], path, extra=REFITS_EXTRA)
+    return {**row, "model_path": str(path.with_suffix(".pt"))}
 
 
 def kept_text(names: Variables, bits: str) -> str:

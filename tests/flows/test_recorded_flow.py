@@ -52,10 +52,15 @@ def test_the_worked_example_diagnoses_and_fixes_a_recording(prefect_harness, bra
     for r in fixed.itertuples():  # each answer's kept variables are the names of its graph's 1 bits
         assert r.kept == (",".join(n for n, b in zip(NAMES, r.graph, strict=True) if b == "1") or "(none)")
     assert fixed.graph_hamming.isna().all()  # no true graph is known for a user's variables
+    refits = read_table("refits", out / "recorded" / "refits", extra={"kept": ""})
+    answers = fixed[fixed.n_episodes == fixed.groupby("method").n_episodes.transform("max")]
+    assert set(refits.graph) == set(answers.graph) and "refit reward" in printed  # a fresh BC on every final answer's variables
+    assert (refits.graph.str.len() == 4).all() and len(list((out / "recorded" / "refits").rglob("*.pt"))) == len(refits)
 
     assert main(["results", "markdown", "--out", str(out), "--to", str(tmp_path / "RESULTS.md")]) == 0
     document = (tmp_path / "RESULTS.md").read_text()
     assert "## Your own demonstrations" in document and f"--demos {braking_file}" in document and "light" in document
+    assert "| refit reward |" in document
 
 
 @pytest.mark.slow
@@ -200,3 +205,23 @@ def test_the_reproducing_command_names_the_bc_budget_it_ran_with():
     assert "--bc-steps 300 --bc-epochs 2.5 --out" in passes
     stopped = diagnosis_command(BRAKING, "f.parquet", names, ["light"], [100], 2, 5, BCConfig(steps=300, validation=0.2, patience=3), "results")
     assert "--bc-steps 300 --bc-validation 0.2 --bc-eval-every 100 --bc-patience 3 --out" in stopped
+
+
+def test_the_refit_on_an_answer_is_bc_on_the_dimensions_of_the_variables_it_keeps(braking_file, tmp_path):
+    """Grouped variables: graph "101" over front=0+2, speed=1, light=3 keeps dimensions 0, 2 and 3, and the refit is
+    plain BC on those columns (the same training loss as BC fitted on them directly)."""
+    from causalcore.data.recorded import read_recorded
+    from causalcore.imitation.bc import BCConfig, train_bc
+    from causalcore.imitation.serialize import load_policy
+    from tasks.recorded import refit_recorded_graph
+
+    demos = read_recorded(str(braking_file), BRAKING)
+    bc = BCConfig(steps=40, hidden=16, n_layers=2)
+    row = refit_recorded_graph.fn(BRAKING, 200, 1, "101", str(braking_file), demos_sha=demos.sha256, env_source="", variables="front=0+2,speed=1,light=3",
+                                  bc=bc, n_eval_episodes=1, row_path=str(tmp_path / "refit.parquet"))
+    train = demos.part(False, 200)
+    direct = train_bc(np.ascontiguousarray(train.obs[:, [0, 2, 3]]), train.action, discrete=True, n_actions=2, config=bc, seed=1)
+    assert row["kept"] == "front,light" and row["train_loss"] == direct.train_loss
+    assert load_policy(row["model_path"]).n_vars == 3
+    stored = read_table("refits", tmp_path, extra={"kept": ""})
+    assert list(stored.graph) == ["101"] and stored.reward.iloc[0] == row["reward"]
