@@ -86,7 +86,7 @@ def collect(out: str, n: int, seed: int) -> None:
 
 def screen(args) -> None:
     from causalcore.envs.atari_ram import object_coordinates
-    from causalcore.representation.frame_views import frame_view, pair_states
+    from causalcore.envs.frame_views import frame_view, pair_states
     from causalcore.representation.probes import (
         held_out_split,
         probe_rows,

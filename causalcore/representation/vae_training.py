@@ -10,8 +10,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from causalcore.envs.frame_views import check_view
 from causalcore.imitation.init import seeded_init_
-from causalcore.representation.frame_views import check_view
 from causalcore.representation.vae import (
     DECODERS,
     FrameVAE,
@@ -28,7 +28,7 @@ class VAEConfig:
 
     The frames it sees: ``size`` 32 or 64 pixels, resized from the expert's 84x84 by
     ``downsample`` "area" (the imitator's own 32x32 frames) or "max" (max-pooling,
-    ``causalcore.representation.frame_views``). The network: ``decoder`` "deconv", "broadcast"
+    ``causalcore.envs.frame_views``). The network: ``decoder`` "deconv", "broadcast"
     (spatial broadcast, ``broadcast_channels`` wide) or "hybrid" (both, logits added), ``coord_conv``
     (x, y input channels), ``frame_diff`` (a |difference| channel, input and target).
     ``beta_warmup``: the KL weight rises linearly from 0 to ``beta`` over these first steps (an

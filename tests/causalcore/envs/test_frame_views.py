@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from causalcore.representation.frame_views import frame_view, pair_states
+from causalcore.envs.frame_views import frame_view, pair_states
 
 
 def one_bright_pixel(row: int, col: int, grey: int = 87, bright: int = 236) -> np.ndarray:
