@@ -102,21 +102,23 @@ def screen(args) -> None:
     cfg = VAEConfig(latent_dim=args.latents, beta=args.beta, steps=args.steps, batch_size=args.batch, seed=args.seed,
                     size=args.size, downsample=args.downsample, decoder=args.decoder, coord_conv=args.coord,
                     frame_diff=args.diff, broadcast_channels=args.bc, beta_warmup=args.warmup,
-                    background=args.background)  # fmt: skip
+                    background=args.background, focus_columns=_columns(args.focus_columns),
+                    focus_weight=args.focus_weight)  # fmt: skip
     states = pair_states(
         frame_view(data["big"][:n], cfg.size, cfg.downsample), data["step"][:n]
     )  # [n, 2, S, S], un-drawn
     prev = data["prev_action"][:n].astype(np.int64)
     resolution = f"{cfg.size}x{cfg.size} {cfg.downsample}"
+    weights, lever = paddle_weights(data["ram"][:n], args.paddle_share, args.away_below)
     started = time.perf_counter()
-    result = train_vae(states, cfg, prev_action=prev, n_actions=6)
+    result = train_vae(states, cfg, prev_action=prev, n_actions=6, sample_weights=weights)
     fit_s = time.perf_counter() - started
     latents = encode(result.model, states, prev_action=prev, n_actions=6)
     # the digit swapped on held-out states (every 4th, the state fixed): which latents move
     sample = np.flatnonzero(held_out_split(data["episode"][:n])[1])[::4]
     by_digit = np.stack([encode(result.model, states[sample], prev_action=np.full(len(sample), a), n_actions=6) for a in range(6)])
     rows = probe_rows(latents, object_coordinates("pong", data["ram"][:n]), prev, data["episode"][:n], env="pong",
-                      representation=args.name or cfg_name(cfg), resolution=resolution, setting="confounded", seed=args.seed,
+                      representation=args.name or cfg_name(cfg) + lever, resolution=resolution, setting="confounded", seed=args.seed,
                       latents_by_digit=by_digit)  # fmt: skip
     for r in rows:
         r.update(n_frames=n, fit_s=fit_s, final_loss=result.final_loss)
@@ -126,10 +128,50 @@ def screen(args) -> None:
         pd.concat([old, table] if old is not None else [table]).to_parquet(args.results)
     line = probe_summary(table).to_dict(orient="records")[0]
     print(f"[{fit_s:.0f} s, loss {result.final_loss:.1f}, n {n}] " + summary_text(line), flush=True)
+    knn = knn_r2(latents, object_coordinates("pong", data["ram"][:n]), data["episode"][:n])
+    print("k-NN (k=10) held-out R², whether the latents hold it at all: " + ", ".join(f"{k} {v:.2f}" for k, v in knn.items()), flush=True)
     if args.save:
         from causalcore.representation.vae_serialize import save_vae
 
         save_vae(result.model, args.save, meta={"config": cfg.to_dict()})
+
+
+def knn_r2(latents: np.ndarray, coordinates: dict, episode: np.ndarray, k: int = 10) -> dict[str, float]:
+    """Held-out R² of a k-nearest-neighbour regression on the standardized latents (the same split as the
+    linear probes): a coordinate that k-NN reads but a line does not is in the latents, not linearly."""
+    from causalcore.representation.probes import held_out_split, r2_score
+
+    train, test = held_out_split(episode)
+    z = (latents - latents[train].mean(0)) / (latents[train].std(0) + 1e-6)
+    out = {}
+    for name, (value, present) in coordinates.items():
+        tr, te = np.flatnonzero(train & present), np.flatnonzero(test & present)
+        guess = np.empty(len(te))
+        for lo in range(0, len(te), 500):
+            rows = te[lo : lo + 500]
+            d = (z[tr] ** 2).sum(1)[None, :] - 2 * z[rows] @ z[tr].T  # [b, n_train], squared distances less |z_row|^2
+            guess[lo : lo + len(rows)] = value[tr][np.argpartition(d, k, axis=1)[:, :k]].mean(1)
+        out[name] = r2_score(value[te], guess)
+    return out
+
+
+def paddle_weights(ram: np.ndarray, share: float, below: float) -> tuple[np.ndarray | None, str]:
+    """Sampling weights under which the states whose player paddle is away from the bottom (RAM y < ``below``)
+    make up ``share`` of the minibatches; (None, "") when ``share`` is 0 (uniform draws)."""
+    if not share:
+        return None, ""
+    from causalcore.envs.atari_ram import object_coordinates
+
+    away = object_coordinates("pong", ram)["player_y"][0] < below
+    if not 0 < share < 1 or not away.any() or away.all():
+        raise SystemExit(f"--paddle-share must lie in (0, 1) and some, not all, states need player y < {below}")
+    weights = np.where(away, share / away.sum(), (1 - share) / (~away).sum())
+    print(f"{away.mean():.3f} of the states have player y < {below}; drawn as {share} of each batch", flush=True)
+    return weights, f",paddle_share={share}@y<{below:g}"
+
+
+def _columns(text: str) -> tuple[float, float] | None:
+    return tuple(float(v) for v in text.split(",")) if text else None
 
 
 def ram_ceiling(data_path: str) -> None:
@@ -180,6 +222,10 @@ def main() -> None:
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--bc", type=int, default=32, help="the broadcast decoder's channels")
     s.add_argument("--threads", type=int, default=2)
+    s.add_argument("--focus-columns", default="", help="lo,hi: fractions of the width whose pixels weigh --focus-weight")
+    s.add_argument("--focus-weight", type=float, default=1.0)
+    s.add_argument("--paddle-share", type=float, default=0.0, help="share of each batch drawn from states with player y < --away-below")
+    s.add_argument("--away-below", type=float, default=180.0)
     s.add_argument("--name", default="")
     s.add_argument("--results", default="")
     s.add_argument("--save", default="")

@@ -34,6 +34,8 @@ class VAEConfig:
     ``beta_warmup``: the KL weight rises linearly from 0 to ``beta`` over these first steps (an
     auto-encoder first, so that small objects are found before the KL term can prune them).
     ``background``: pixels as their distance from the frames' most common grey (the background at 0).
+    ``focus_columns`` (lo, hi), fractions of the frame's width, and ``focus_weight``: the pixels of those
+    columns weigh ``focus_weight`` times in the likelihood (a sprite confined to a column, Pong's paddles).
     """
 
     latent_dim: int = 30
@@ -52,6 +54,8 @@ class VAEConfig:
     broadcast_channels: int = 32
     beta_warmup: int = 0
     background: bool = False
+    focus_columns: tuple[float, float] | None = None
+    focus_weight: float = 1.0
 
     def __post_init__(self) -> None:
         for name in ("latent_dim", "steps", "batch_size", "hidden", "broadcast_channels"):
@@ -68,6 +72,13 @@ class VAEConfig:
             raise ValueError(f"VAEConfig.channels must be 3 positive numbers, got {self.channels}")
         object.__setattr__(self, "channels", channels)  # lists (from JSON) become a tuple
         check_view(self.size, self.downsample)
+        if not (self.focus_weight > 0 and math.isfinite(self.focus_weight)):
+            raise ValueError(f"VAEConfig.focus_weight must be positive and finite, got {self.focus_weight}")
+        if self.focus_columns is not None:
+            lo, hi = (float(c) for c in self.focus_columns)
+            if not 0 <= lo < hi <= 1:
+                raise ValueError(f"VAEConfig.focus_columns must be fractions 0 <= lo < hi <= 1 of the width, got {self.focus_columns}")
+            object.__setattr__(self, "focus_columns", (lo, hi))
         if self.decoder not in DECODERS:
             raise ValueError(f"VAEConfig.decoder must be one of {DECODERS}, got {self.decoder!r}")
 
@@ -82,7 +93,17 @@ class VAEConfig:
         config written before they existed names (and hashes to) the same VAE it always did."""
         d = asdict(self)
         d["channels"] = list(self.channels)
+        if self.focus_columns is not None:
+            d["focus_columns"] = list(self.focus_columns)
         return {k: v for k, v in d.items() if not (k in OPTIONS and v == OPTIONS[k])}
+
+    def pixel_weights(self) -> torch.Tensor | None:
+        """The likelihood's weight of each pixel column, [S] (None: every pixel weighs 1)."""
+        if self.focus_columns is None or self.focus_weight == 1.0:
+            return None
+        lo, hi = self.focus_columns
+        centres = (torch.arange(self.size) + 0.5) / self.size  # each column's centre, as a fraction of the width
+        return torch.where((centres >= lo) & (centres < hi), self.focus_weight, 1.0)
 
     def check_imitator_frames(self) -> None:
         """The study's VAE encodes the demonstrations' and the rollouts' frames (the imitator's 32x32 area
@@ -95,13 +116,17 @@ class VAEConfig:
                              "are screened with bench/repr_levers.py only (its figures show two plain frames)")  # fmt: skip
 
 
-OPTIONS = dict(size=32, downsample="area", decoder="deconv", coord_conv=False, frame_diff=False, broadcast_channels=32, beta_warmup=0, background=False)
+OPTIONS = dict(size=32, downsample="area", decoder="deconv", coord_conv=False, frame_diff=False, broadcast_channels=32, beta_warmup=0, background=False,
+               focus_columns=None, focus_weight=1.0)
 
 
-def elbo_terms(model: FrameVAE, frames: torch.Tensor, generator: torch.Generator | None) -> tuple[torch.Tensor, torch.Tensor]:
+def elbo_terms(
+    model: FrameVAE, frames: torch.Tensor, generator: torch.Generator | None, column_weights: torch.Tensor | None = None
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Per-sample reconstruction nats -log p(s | z), z ~ q(z | s), and KL(q(z | s) || N(0, I)): [B], [B].
 
     ``generator`` draws the reparameterization noise; None uses the mean (no noise).
+    ``column_weights`` [S] weighs each pixel column's nats (``VAEConfig.pixel_weights``).
     """
     mean, logvar = model.encode(frames)  # [B, D] each
     if generator is None:
@@ -109,7 +134,9 @@ def elbo_terms(model: FrameVAE, frames: torch.Tensor, generator: torch.Generator
     else:
         z = mean + torch.exp(0.5 * logvar) * torch.randn(mean.shape, generator=generator)  # [B, D]
     target = model.targets(frames)  # [B, out, S, S] in [0, 1]
-    bce = nn.functional.binary_cross_entropy_with_logits(model.decode_logits(z), target, reduction="none")
+    bce = nn.functional.binary_cross_entropy_with_logits(model.decode_logits(z), target, reduction="none")  # [B, out, S, S]
+    if column_weights is not None:
+        bce = bce * column_weights  # broadcast over the last (x) axis
     recon = bce.flatten(1).sum(dim=1)  # [B]
     kl = 0.5 * (mean.pow(2) + logvar.exp() - 1.0 - logvar).sum(dim=1)  # [B]
     return recon, kl
@@ -135,6 +162,7 @@ def train_vae(
     *,
     prev_action: np.ndarray | None = None,
     n_actions: int | None = None,
+    sample_weights: np.ndarray | None = None,
 ) -> VAEResult:
     """Fit the VAE to uint8 states [n, 2, S, S] (S = ``config.size``) by minibatch Adam on the beta-ELBO.
 
@@ -143,6 +171,8 @@ def train_vae(
     (``causalcore.envs.atari.imitator_states``); the array itself is never changed
     or copied whole. Minibatches, the initialization and the noise come from
     ``torch.Generator(config.seed)``; the global RNG is left as it was.
+    ``sample_weights`` [n] (non-negative, not all zero): minibatches draw state i with probability
+    proportional to its weight (with replacement) instead of uniformly.
     """
     source = _frames_tensor(frames, state_shape(config.size))  # [n, 2, S, S] uint8, no copy
     prev = _prev_tensor(prev_action, n_actions, len(source))
@@ -155,15 +185,17 @@ def train_vae(
     optimizer = torch.optim.Adam(model.parameters(), lr=config.lr)
     n = len(source)
     batch = min(config.batch_size, n)
+    draw_probs = _draw_probabilities(sample_weights, n)
+    column_weights = config.pixel_weights()
     losses = np.zeros(config.steps)
     model.train()
     start = time.perf_counter()
     for step in range(config.steps):
-        idx = torch.randint(0, n, (batch,), generator=generator)  # [B]
+        idx = draw_batch(n, batch, draw_probs, generator)  # [B]
         x = source[idx]  # [B, 2, S, S] uint8 (a gathered copy of B states only)
         if prev is not None:
             x = draw_digit(x, prev[idx], n_actions)
-        recon, kl = elbo_terms(model, x, generator)  # [B], [B]
+        recon, kl = elbo_terms(model, x, generator, column_weights)  # [B], [B]
         beta = config.beta * min(1.0, (step + 1) / config.beta_warmup) if config.beta_warmup else config.beta
         loss = (recon + beta * kl).mean()
         optimizer.zero_grad(set_to_none=True)
@@ -173,3 +205,19 @@ def train_vae(
     elapsed = time.perf_counter() - start
     model.eval()
     return VAEResult(model=model, config=config, losses=losses, samples_per_second=config.steps * batch / max(elapsed, 1e-9))
+
+
+def draw_batch(n: int, batch: int, probs: torch.Tensor | None, generator: torch.Generator) -> torch.Tensor:
+    """Minibatch indices [batch]: uniform over the ``n`` states, or by ``probs`` [n] with replacement."""
+    if probs is None:
+        return torch.randint(0, n, (batch,), generator=generator)
+    return torch.multinomial(probs, batch, replacement=True, generator=generator)
+
+
+def _draw_probabilities(sample_weights: np.ndarray | None, n: int) -> torch.Tensor | None:
+    if sample_weights is None:
+        return None
+    w = np.asarray(sample_weights, dtype=np.float64).reshape(-1)
+    if len(w) != n or not np.isfinite(w).all() or (w < 0).any() or w.sum() <= 0:
+        raise ValueError(f"sample_weights must be {n} finite non-negative numbers, not all zero")
+    return torch.from_numpy(w / w.sum())

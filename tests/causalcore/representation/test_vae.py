@@ -282,3 +282,36 @@ def test_background_subtraction_puts_the_commonest_grey_at_zero_and_is_saved():
     assert target[1, 3, 3].item() == pytest.approx(149 / 255) and target[0, 0, 0].item() == pytest.approx(67 / 255)
     assert target[1, 10, 10].item() == 0.0
     assert "background_level" in model.state_dict() and "background_level" not in VAEConfig(**TINY).model().state_dict()
+
+
+def test_the_focus_columns_weigh_their_pixels_nats_and_only_theirs():
+    """focus_columns (0.86, 0.91) at 32 pixels: column 28 alone (centre 28.5 / 32 = 0.891; 27 at 0.859, 29 at 0.922)."""
+    from causalcore.representation.vae_training import elbo_terms
+
+    config = VAEConfig(focus_columns=(0.86, 0.91), focus_weight=5.0, **{**TINY, "latent_dim": 3})
+    weights = config.pixel_weights()
+    assert weights.tolist() == [5.0 if c == 28 else 1.0 for c in range(32)]
+    assert VAEConfig(focus_columns=(0.86, 0.91)).pixel_weights() is None  # weight 1: the plain likelihood
+    assert VAEConfig(focus_columns=(0.86, 0.91)).to_dict()["focus_columns"] == [0.86, 0.91]
+    model = config.model()
+    frames = torch.from_numpy(moving_squares(4, seed=2))
+    plain, _ = elbo_terms(model, frames, None)
+    weighted, _ = elbo_terms(model, frames, None, weights)
+    mean, _ = model.encode(frames)
+    bce = torch.nn.functional.binary_cross_entropy_with_logits(model.decode_logits(mean), model.targets(frames), reduction="none")
+    np.testing.assert_allclose(weighted.detach(), (plain + 4.0 * bce[..., 28].sum(dim=(1, 2))).detach(), rtol=1e-5)
+    for bad in (dict(focus_columns=(0.5, 0.4)), dict(focus_columns=(0.2, 1.2)), dict(focus_weight=0.0)):
+        with pytest.raises(ValueError, match="focus"):
+            VAEConfig(**bad)
+
+
+def test_sample_weights_draw_the_states_in_proportion():
+    from causalcore.representation.vae_training import _draw_probabilities, draw_batch
+
+    probs = _draw_probabilities(np.array([0.0, 1.0, 3.0, 0.0]), 4)
+    drawn = draw_batch(4, 40_000, probs, torch.Generator().manual_seed(0))
+    counts = np.bincount(drawn.numpy(), minlength=4)
+    assert counts[0] == counts[3] == 0 and abs(counts[2] / counts[1] - 3.0) < 0.1
+    for bad in (np.zeros(4), np.array([1.0, -1.0, 1.0, 1.0]), np.ones(3)):
+        with pytest.raises(ValueError, match="sample_weights"):
+            _draw_probabilities(bad, 4)
