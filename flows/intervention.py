@@ -32,6 +32,7 @@ from causalcore.data.collection import check_demonstrator
 from causalcore.data.paths import experts_dir as default_experts_dir
 from causalcore.data.tables import SCHEMAS, read_parquet
 from causalcore.envs.environments import get_spec, true_graph
+from causalcore.envs.frame_views import frames_label, parse_view, view_name
 from causalcore.plots.figures import discovery_figure, intervention_figure, save_figure
 from causalcore.representation.probes import summary_text
 from causalcore.representation.vae_training import VAEConfig
@@ -191,12 +192,17 @@ class StudyRun:
         self.sha = expert_sha(verify_expert(env, experts_path))
         self.bc = bc_config(env)
         self.graph_bc = replace(self.bc, **defaults["graph_bc"])  # every graph at once needs more capacity and steps
-        self.vae_record, self.vae_tag = None, ""
+        self.vae_record, self.vae_tag, self.view = None, "", None
 
-    def demos(self, kind: str, n: int, seed: int, *, demonstrator: bool = True):
+    def demos(self, kind: str, n: int, seed: int, *, demonstrator: bool = True, view: str | None = None):
+        """One demonstration set; ``view`` (Atari): its states also stored in that frame view, in a file of its own."""
         extra = (self.demonstrator,) if demonstrator else ()
-        path = demos_path(self.root, self.env, self.start, kind, seed, n, self.sha, *extra)
-        return self.demos_task.submit(self.env, kind, n, seed, self.start, self.experts_path, self.sha, path, *extra)
+        if view is None:
+            path = demos_path(self.root, self.env, self.start, kind, seed, n, self.sha, *extra)
+            return self.demos_task.submit(self.env, kind, n, seed, self.start, self.experts_path, self.sha, path, *extra)
+        who = extra or ("greedy",)
+        path = demos_path(self.root, self.env, self.start, kind, seed, n, self.sha, *who, view=view)
+        return self.demos_task.submit(self.env, kind, n, seed, self.start, self.experts_path, self.sha, path, *who, view=view)
 
     def score_ends(self, n_seeds: int) -> tuple[float, float]:
         """The expert's reward on held-out episodes and the random policy's over the seeds' evaluation episodes."""
@@ -212,9 +218,10 @@ class StudyRun:
         """Atari: the VAE over the game's confounded frames, its report, and its probes against the RAM (futures)."""
         n_frames = self.defaults["vae"]["n_frames"]
         vae_cfg = VAEConfig(**{**self.defaults["vae"]["config"], **(vae or {}), "latent_dim": latent_dim})
-        vae_cfg.check_imitator_frames()
+        vae_cfg.check_study_frames()
         self.vae_tag = short_hash(vae_cfg, n_frames, self.start, self.sha)
-        frames = self.demos("vae", n_frames, VAE_SEED, demonstrator=False)
+        self.view = view_name(vae_cfg.size, vae_cfg.downsample)  # None: the imitator's 32x32 area frames
+        frames = self.demos("vae", n_frames, VAE_SEED, demonstrator=False, view=self.view)
         self.vae_record = self.vae_task.submit(self.env, "confounded", frames, n_frames, config=vae_cfg,
                                                model_path=str(self.root / "models" / self.env / f"vae-confounded-{self.vae_tag}.pt"))
         report = self.vae_figures_task.submit(self.env, "confounded", self.vae_record, frames, n_frames, str(self.root / "figures"))
@@ -253,7 +260,10 @@ class StudyRun:
             )
         if self.image:  # the policy over the latents of the confounded frames
             latent_path = self.root / "latents" / env / f"train-n{n_demos}-seed{seed}-{self.vae_tag}.parquet"
-            latent_pool = self.encode_task.submit(env, "confounded", n_demos, seed, pool, self.vae_record, str(latent_path))
+            # The same games as ``pool`` (same seeds), their states also in the VAE's view where it has its own;
+            # the BC references keep the plain pool, so their files and caches are the same either way.
+            view_pool = pool if self.view is None else self.demos("train", n_demos, seed, view=self.view)
+            latent_pool = self.encode_task.submit(env, "confounded", n_demos, seed, view_pool, self.vae_record, str(latent_path))
             return self.policy_task.submit(env, n_demos, seed, latent_pool, bc=self.graph_bc,
                                            model_path=str(models / f"latent-graph-policy-n{n_demos}-seed{seed}-{model_tag}.pt"), latent=True)
         return self.policy_task.submit(env, n_demos, seed, pool, bc=self.graph_bc, model_path=str(models / f"graph-policy-n{n_demos}-seed{seed}-{model_tag}.pt"))
@@ -402,8 +412,9 @@ def publish(env, curve, levels, reach, target, figures, command, representation=
     if representation is not None:
         how = "by the score alone (no true graph over latents)"
         r = representation
+        seen = "" if "view" not in r else f" of the {frames_label(parse_view(r['view']))} frames (the BC references see the imitator's 32x32 area frames)"
         latents = (
-            f"State variables: {r['latent_dim']} VAE latents (reconstruction MSE {r['recon_mse']:.4f}, "
+            f"State variables: {r['latent_dim']} VAE latents{seen} (reconstruction MSE {r['recon_mse']:.4f}, "
             f"mean-image MSE {r['pixel_variance']:.4f}). The previous action is best predicted by z{r['digit_dim']} "
             f"(I = {r['digit_mi']:.2f} nats, accuracy {r['digit_accuracy']:.0%}, chance {r['chance']:.0%}); "
             "Figures: reconstructions and latent traversals below.\n\n"

@@ -33,10 +33,13 @@ def protocol_text(protocol: str) -> str:
 
 
 def demos_path(
-    root: str | Path, env: str, start: str, role: str, seed: int, n_samples: int, sha: str, demonstrator: str = "greedy"
+    root: str | Path, env: str, start: str, role: str, seed: int, n_samples: int, sha: str, demonstrator: str = "greedy",
+    view: str | None = None,
 ) -> str:
-    """Where ``generate_demos`` writes one demonstration set (the diagnosis flow's naming)."""
-    return str(Path(root) / "demos" / safe_name(env) / start / f"{role}-seed{seed}-n{n_samples}-{sha[:10]}{recorded_suffix(demonstrator, env)}.parquet")
+    """Where ``generate_demos`` writes one demonstration set (the diagnosis flow's naming); a file that also
+    stores a frame view (Atari, ``view``) is named for it."""
+    named = "" if view is None else f"-view{view}"
+    return str(Path(root) / "demos" / safe_name(env) / start / f"{role}-seed{seed}-n{n_samples}-{sha[:10]}{recorded_suffix(demonstrator, env)}{named}.parquet")
 
 
 def artifact_key(*parts: str) -> str:

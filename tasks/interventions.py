@@ -13,6 +13,7 @@ from causalcore.data.demonstrations import load_demos
 from causalcore.data.experts import load_expert
 from causalcore.data.tables import write_rows
 from causalcore.envs.environments import get_spec, state_dims, true_graph
+from causalcore.envs.frame_views import frames_label
 from causalcore.envs.rollout import run_episodes
 from causalcore.imitation.bc import BCConfig, train_bc
 from causalcore.imitation.serialize import load_policy, save_policy
@@ -28,6 +29,7 @@ from causalcore.studies.defaults import StudyBudget
 from causalcore.studies.diagnosis import n_action_outputs
 from causalcore.studies.refit import refit_demos
 from tasks.cache import CACHED, cached
+from tasks.vae import vae_view
 
 
 @task(name="train-graph-policy", task_run_name="graph-policy-{env}-n{n_demos}-seed{seed}", **cached("model_path"))
@@ -129,7 +131,8 @@ def intervention_rows(
         from causalcore.envs.atari import MAX_EPISODE_STEPS
         from causalcore.representation.vae_serialize import load_vae
 
-        latents = LatentAtari(env, load_vae(vae["vae_path"]), max_steps=budget.max_steps or MAX_EPISODE_STEPS)
+        latents = LatentAtari(env, load_vae(vae["vae_path"]), max_steps=budget.max_steps or MAX_EPISODE_STEPS,
+                              view=vae_view(vae))
     ctx = study.StudyContext(
         env=env, seed=seed, n_demos=n_demos, start=start, n_eval_episodes=n_eval_episodes, prior=prior, latents=latents
     )
@@ -146,8 +149,11 @@ def intervention_rows(
     rows = methods.method_rows(method, ctx, inputs)
     # Beside the schema: how the demonstrations were recorded, and which q(G) a disc run used ("" for uniform).
     learned = "" if discovery is None else discovery_label(policy["variant"], policy["likelihood_weight"], policy["sparsity"])
-    rows = [{**row, "demonstrator": demonstrator, "protocol": get_spec(env).protocol, "discovery": learned} for row in rows]
-    write_rows("interventions", rows, row_path, extra={"demonstrator": pa.string(), "protocol": pa.string(), "discovery": pa.string()})
+    # ``representation``: what the policy's variables are made of ("" for the environment's own state variables).
+    seen = "" if vae is None else f"vae latents of {frames_label(vae_view(vae))} frames"
+    rows = [{**row, "demonstrator": demonstrator, "protocol": get_spec(env).protocol, "discovery": learned, "representation": seen} for row in rows]
+    write_rows("interventions", rows, row_path,
+               extra={"demonstrator": pa.string(), "protocol": pa.string(), "discovery": pa.string(), "representation": pa.string()})
     return rows
 
 

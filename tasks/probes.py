@@ -11,6 +11,7 @@ from causalcore.data.demonstrations import load_demos
 from causalcore.data.tables import read_parquet, write_rows
 from causalcore.envs.atari import n_actions
 from causalcore.envs.atari_ram import object_coordinates
+from causalcore.envs.frame_views import IMITATOR_VIEW, frames_label
 from causalcore.plots.figures import save_figure
 from causalcore.plots.probes import probe_figure
 from causalcore.representation.probes import describe_vae, probe_rows, probe_summary
@@ -18,6 +19,7 @@ from causalcore.representation.vae import encode
 from causalcore.representation.vae_serialize import load_vae
 from causalcore.representation.vae_training import VAEConfig
 from tasks.cache import cached
+from tasks.vae import view_states
 
 
 @task(name="probe-vae", task_run_name="probe-{env}-{setting}-n{n_frames}", **cached("out_path"))
@@ -32,10 +34,14 @@ def probe_vae(
     ram = load_ram(frames_path, max_rows=n_frames)
     prev = frames.prev_action[:, 0]
     draw = dict(prev_action=prev, n_actions=n_actions(env)) if setting == "confounded" else {}
-    latents = encode(load_vae(vae["vae_path"]), frames.obs, **draw)  # [n, D]
+    view = (config.size, config.downsample)
+    states = view_states(frames_path, view, n_frames, frames)  # [n, 2, S, S] as the VAE sees them
+    latents = encode(load_vae(vae["vae_path"]), states, **draw)  # [n, D]
+    # The imitator's own frames keep their old label ("32x32"); another view says its downsampling too.
+    resolution = "x".join(map(str, states.shape[-2:])) if view == IMITATOR_VIEW else frames_label(view)
     rows = probe_rows(
         latents, object_coordinates(env, ram), prev, frames.episode, env=env, representation=describe_vae(config.to_dict()),
-        resolution="x".join(map(str, frames.obs.shape[-2:])), setting=setting, seed=config.seed,
+        resolution=resolution, setting=setting, seed=config.seed,
     )  # fmt: skip
     write_rows("probes", rows, out_path)
     stored = read_parquet(out_path).to_pandas()  # figures from the table on disk, not from memory

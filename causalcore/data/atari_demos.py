@@ -5,6 +5,9 @@ Both settings share the file: the confounded state is drawn from it per batch
 Beside each state, column ``ram`` holds the emulator's 128 bytes of RAM at the
 step whose frame is the state's newest (``ale.getRAM()``): the ground truth of
 the representation probes (``causalcore.envs.atari_ram``), read by ``load_ram``.
+Files written with a ``view`` (``causalcore.envs.frame_views``, 64x64 max-pooled
+say) hold, in column ``view``, the state's newest frame in that view, taken from
+the same 84x84 frame as the imitator's; ``load_view`` pairs them into states.
 """
 
 from __future__ import annotations
@@ -34,15 +37,22 @@ from causalcore.envs.atari import (
 )
 from causalcore.envs.atari_ram import RAM_SIZE
 from causalcore.envs.atari_rollout import EpisodeTrace, _drive, _Slot
+from causalcore.envs.frame_views import pair_states, view_name
 
 RAM_TYPE = pa.list_(pa.uint8(), RAM_SIZE)
 
 
-def frame_demo_schema():
-    """The demonstration schema for frames: uint8 obs [2, 32, 32], one discrete previous action, uint8 ram [128]."""
+def frame_demo_schema(view: tuple[int, str] | None = None):
+    """The demonstration schema for frames: uint8 obs [2, 32, 32], one discrete previous action, uint8 ram [128];
+    with a ``view`` other than the imitator's, uint8 view [S * S] (frame t in that view) and its name in the metadata."""
     schema = demo_schema(STATE_SHAPE, np.uint8, 1, True).append(pa.field("ram", RAM_TYPE))
     note = b"state t = (frame[t-1], frame[t]), state 0 = (frame[0], frame[0]); no digit drawn; ram at frame[t]"
-    return schema.with_metadata({**schema.metadata, b"frames": note})
+    meta = {**schema.metadata, b"frames": note}
+    name = None if view is None else view_name(*view)
+    if name is not None:
+        schema = schema.append(pa.field("view", pa.list_(pa.uint8(), view[0] * view[0])))
+        meta[b"view"] = name.encode()
+    return schema.with_metadata(meta)
 
 
 def _episode_table(trace: EpisodeTrace, rows: int, schema: pa.Schema) -> pa.Table:
@@ -56,7 +66,39 @@ def _episode_table(trace: EpisodeTrace, rows: int, schema: pa.Schema) -> pa.Tabl
         reward=trace.reward[:t],
     )
     ram = pa.FixedSizeListArray.from_arrays(pa.array(trace.ram[:t].reshape(-1), type=pa.uint8()), RAM_SIZE)  # [t, 128]
-    return demos.to_arrow().append_column(schema.field("ram"), ram).replace_schema_metadata(schema.metadata)
+    table = demos.to_arrow().append_column(schema.field("ram"), ram)
+    if "view" in schema.names:
+        size = trace.view.shape[-1]
+        view = pa.FixedSizeListArray.from_arrays(pa.array(trace.view[:t].reshape(-1), type=pa.uint8()), size * size)  # [t, S*S]
+        table = table.append_column(schema.field("view"), view)
+    return table.replace_schema_metadata(schema.metadata)
+
+
+def load_view(path: str | Path, size: int, downsample: str, max_rows: int | None = None) -> np.ndarray:
+    """The states of an Atari demonstration file in the view it was written with: uint8 [n, 2, S, S], in row order.
+
+    State t is (frame[t-1], frame[t]) of its game, the first state its frame twice, as the imitator's.
+    """
+    name = view_name(size, downsample)
+    meta = read_parquet_metadata(path)
+    stored = (meta.metadata or {}).get(b"view", b"").decode()
+    if name is None or stored != name:
+        raise ResultsError(f"{path}: its states are stored in view {stored or 'none (the 32x32 imitator frames only)'}, "
+                           f"not {name or '32area'}; write the demonstrations with that view")  # fmt: skip
+    n = meta.num_rows if max_rows is None else max_rows
+    if n > meta.num_rows:
+        raise ValueError(f"{path}: asked for {n} rows, only {meta.num_rows} exist")
+    frames = np.empty((n, size, size), np.uint8)
+    step = np.empty(n, np.int64)
+    read = 0
+    for batch in iter_demo_batches(path, columns=["view", "step"]):
+        take = min(batch.num_rows, n - read)
+        frames[read : read + take] = batch.column(0).flatten().to_numpy(zero_copy_only=False)[: take * size * size].reshape(take, size, size)
+        step[read : read + take] = batch.column(1).to_numpy()[:take]
+        read += take
+        if read >= n:
+            break
+    return pair_states(frames, step)  # [n, 2, S, S]
 
 
 def load_ram(path: str | Path, max_rows: int | None = None) -> np.ndarray:
@@ -90,6 +132,7 @@ def write_atari_demos(
     max_parallel: int = 16,
     samples_per_game: int = 1000,
     progress: Callable[[int], None] | None = None,
+    view: tuple[int, str] | None = None,
 ) -> Path:
     """Write ``n_samples`` expert samples from whole games to Parquet, episode by episode.
 
@@ -100,13 +143,15 @@ def write_atari_demos(
     One emulator runs per ``samples_per_game`` requested samples (at most
     ``max_parallel``), and a new game starts only while the games written and
     running may still fall short of ``n_samples`` (little is played in vain).
+    ``view`` (size, downsample): each state's frames in that view too (column ``view``, ``load_view``).
     """
     check_image_env(env)
     check_start(start)
     if n_samples <= 0:
         raise ValueError(f"the number of demonstrations must be positive, got {n_samples}")
     path = Path(path)
-    schema = frame_demo_schema()
+    schema = frame_demo_schema(view)
+    view = view if "view" in schema.names else None
     written = 0
     launched = 0
     lengths: list[int] = []
@@ -135,7 +180,7 @@ def write_atari_demos(
 
             n_slots = max(1, min(max_parallel, -(-n_samples // samples_per_game)))
             act_fn = lambda obs: act(obs.expert_frames)  # noqa: E731
-            _drive(env, act_fn, n_slots, seeds.demo_seed(seed), next_episode, finish, max_steps=max_steps, record=True)
+            _drive(env, act_fn, n_slots, seeds.demo_seed(seed), next_episode, finish, max_steps=max_steps, record=True, view=view)
         if written < n_samples:
             raise RuntimeError(f"{env}: collected {written} of {n_samples} demonstrations")
     return path

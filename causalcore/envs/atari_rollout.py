@@ -2,7 +2,9 @@
 
 Each step hands the policy both views of every running game (``AtariObs``):
 the expert's 84x84x4 stack and the imitator's un-drawn 32x32 frame pair with
-the previous action. Episode ``j`` of a run with seed ``s`` resets with
+the previous action, and, when asked, another view of the same frames
+(``causalcore.envs.frame_views``: 64x64 max-pooled, say) for a representation
+that sees more than the imitator. Episode ``j`` of a run with seed ``s`` resets with
 ``episode_seed(s, j)`` (``causalcore.envs.rollout``): every policy evaluated
 with the same seed meets the same no-op starts.
 """
@@ -25,6 +27,7 @@ from causalcore.envs.atari import (
     make_eval_env,
 )
 from causalcore.envs.environments import get_spec
+from causalcore.envs.frame_views import check_view, frame_view
 from causalcore.envs.rollout import Episodes, episode_seed
 
 
@@ -35,6 +38,7 @@ class AtariObs(NamedTuple):
     frames: np.ndarray  # uint8 [B, 2, 32, 32], (previous, current), un-drawn
     prev_action: np.ndarray  # int64 [B]
     episode: np.ndarray | None = None  # int64 [B], each game's index in its run (a policy per game: pi_mix)
+    view: np.ndarray | None = None  # uint8 [B, 2, S, S], (previous, current) in the run's frame view, un-drawn (None: not asked)
 
 
 AtariActFn = Callable[[AtariObs], np.ndarray]
@@ -52,7 +56,13 @@ class _Slot:
     ret: float = 0.0
     length: int = 0
     ram: np.ndarray | None = None  # uint8 [128], the emulator's RAM when ``current`` was shown (recording only)
-    trace: tuple[list, list, list, list, list] | None = None  # frames, prev actions, actions, rewards, RAM
+    trace: tuple[list, list, list, list, list, list] | None = None  # frames, prev actions, actions, rewards, RAM, views
+    view: tuple[int, str] | None = None  # (size, downsample) of the extra view kept beside the imitator's frames
+    view_previous: np.ndarray | None = None  # [S, S]
+    view_current: np.ndarray | None = None  # [S, S]
+
+    def _view_of(self, obs: np.ndarray) -> np.ndarray | None:
+        return None if self.view is None else frame_view(obs[None, :, :, 0], *self.view)[0]  # [S, S]
 
     def reset(self, episode: int, seed: int, reset_action: int, record: bool) -> None:
         obs, _ = self.env.reset(seed=episode_seed(seed, episode))
@@ -61,7 +71,8 @@ class _Slot:
         self.stack[-1] = obs[..., 0]
         self.current = downsample(obs)
         self.previous = self.current  # no earlier frame: the first frame twice
-        self.trace = ([], [], [], [], []) if record else None
+        self.view_current = self.view_previous = self._view_of(obs)
+        self.trace = ([], [], [], [], [], []) if record else None
         self.ram = self._read_ram() if record else None
 
     def _read_ram(self) -> np.ndarray:
@@ -74,6 +85,7 @@ class _Slot:
             self.trace[1].append(self.prev_action)
             self.trace[2].append(action)
             self.trace[4].append(self.ram)
+            self.trace[5].append(self.view_current)
         obs, reward, terminated, truncated, _ = self.env.step(action)
         self.ret += float(reward)
         self.length += 1
@@ -82,13 +94,14 @@ class _Slot:
         self.stack[:-1] = self.stack[1:]  # [4, 84, 84], oldest frame out (numpy handles the overlap)
         self.stack[-1] = obs[..., 0]
         self.previous, self.current = self.current, downsample(obs)
+        self.view_previous, self.view_current = self.view_current, self._view_of(obs)
         self.prev_action = action
         if self.trace is not None:
             self.ram = self._read_ram()  # after the frame skip: the RAM of the last emulator frame of ``current``
         return bool(terminated or truncated)
 
     def recorded(self) -> EpisodeTrace:
-        frames, prevs, actions, rewards, ram = self.trace
+        frames, prevs, actions, rewards, ram, views = self.trace
         return EpisodeTrace(
             self.episode,
             np.stack(frames),  # [T, 32, 32]
@@ -96,6 +109,7 @@ class _Slot:
             np.asarray(actions, dtype=np.int64),
             np.asarray(rewards, dtype=np.float32),
             np.stack(ram),  # [T, 128]
+            None if self.view is None else np.stack(views),  # [T, S, S]
         )
 
 
@@ -109,6 +123,7 @@ class EpisodeTrace:
     action: np.ndarray  # int64 [T]
     reward: np.ndarray  # float32 [T]
     ram: np.ndarray  # uint8 [T, 128], the emulator's RAM at frame t (``causalcore.envs.atari_ram`` reads it)
+    view: np.ndarray | None = None  # uint8 [T, S, S], frame t in the run's extra view (None: none asked)
 
 
 NextEpisode = Callable[[list[_Slot]], "int | None"]  # running games -> index of the next game, or None
@@ -128,17 +143,22 @@ def _drive(
     max_steps: int,
     record: bool,
     expert_view: bool = True,
+    view: tuple[int, str] | None = None,
 ) -> None:
     """Step up to ``n_slots`` emulators together, one ``act`` call per step for all of them.
 
     A free emulator starts the game ``next_episode(running)`` names (None: stay
     idle); ``finish`` is told of every finished game and returns True to stop.
-    Without ``expert_view`` the 84x84x4 stacks are not handed to ``act`` (None).
+    Without ``expert_view`` the 84x84x4 stacks are not handed to ``act`` (None). ``view``
+    (size, downsample): ``AtariObs.view`` holds the frames in that view too, and so do the traces.
     """
     if max_steps <= 0:
         raise ValueError(f"max_steps must be positive, got {max_steps}")
+    if view is not None:
+        check_view(*view)
+        view = (int(view[0]), str(view[1]))
     reset_action = int(get_spec(env).reset_action)
-    slots = [_Slot(make_eval_env(env)) for _ in range(n_slots)]
+    slots = [_Slot(make_eval_env(env), view=view) for _ in range(n_slots)]
     active: list[_Slot] = []
     try:
         for slot in slots:
@@ -154,6 +174,7 @@ def _drive(
                 frames=np.stack([np.stack([s.previous, s.current]) for s in active]),  # [B, 2, 32, 32]
                 prev_action=np.array([s.prev_action for s in active], dtype=np.int64),  # [B]
                 episode=np.array([s.episode for s in active], dtype=np.int64),  # [B]
+                view=None if view is None else np.stack([np.stack([s.view_previous, s.view_current]) for s in active]),  # [B, 2, S, S]
             )
             actions = np.asarray(act(obs)).reshape(-1)  # [B]
             if len(actions) != len(active):
@@ -183,12 +204,14 @@ def run_atari_episodes(
     max_parallel: int = 64,
     expert_view: bool = True,
     progress: Callable[[int], None] | None = None,
+    view: tuple[int, str] | None = None,
 ) -> Episodes:
     """Run ``n_episodes`` full games, up to ``max_parallel`` at a time, one ``act`` call per step.
 
     Episode j resets with seed ``episode_seed(seed, j)``: every policy evaluated
     with the same seed meets the same no-op starts (common random numbers).
     A game still running after ``max_steps`` steps ends there (its partial return counts).
+    ``view`` (size, downsample): ``act`` also gets the frames in that view (``AtariObs.view``).
     """
     if n_episodes <= 0:
         raise ValueError(f"n_episodes must be positive, got {n_episodes}")
@@ -210,7 +233,7 @@ def run_atari_episodes(
         return False
 
     n_slots = min(max_parallel, n_episodes)
-    _drive(env, act, n_slots, seed, next_episode, finish, max_steps=max_steps, record=False, expert_view=expert_view)
+    _drive(env, act, n_slots, seed, next_episode, finish, max_steps=max_steps, record=False, expert_view=expert_view, view=view)
     return Episodes(returns, lengths)
 
 

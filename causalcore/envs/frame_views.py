@@ -6,7 +6,9 @@ averaging, ``causalcore.envs.atari.downsample``). Averaging dims Pong's ball
 contrast at 32x32; max-pooling keeps each small bright sprite at its full
 brightness in the pixel it falls in. ``frame_view`` makes either, at 32 or
 64 pixels, from the 84x84 frames; ``pair_states`` pairs them into states
-(frame[t-1], frame[t]) as the imitator's are.
+(frame[t-1], frame[t]) as the imitator's are. The demonstrations and the
+rollouts can carry a view beside the imitator's frames (``view_name`` names
+it in their files), so a VAE may see more than the imitator does.
 """
 
 from __future__ import annotations
@@ -19,6 +21,31 @@ from causalcore.envs.atari import EXPERT_SIZE
 
 VIEW_SIZES = (32, 64)
 DOWNSAMPLES = ("area", "max")
+
+
+IMITATOR_VIEW = (32, "area")  # the imitator's own frames (causalcore.envs.atari.downsample)
+
+
+def view_name(size: int, downsample: str) -> str | None:
+    """The name of a view in file names and tables ("64max"); None for the imitator's own frames."""
+    check_view(size, downsample)
+    return None if (size, downsample) == IMITATOR_VIEW else f"{size}{downsample}"
+
+
+def parse_view(name: str) -> tuple[int, str]:
+    """``view_name``'s inverse: "64max" -> (64, "max")."""
+    for size in VIEW_SIZES:
+        for down in DOWNSAMPLES:
+            if name == f"{size}{down}":
+                return size, down
+    raise ValueError(f"unknown frame view {name!r}; expected a size in {VIEW_SIZES} and a downsampling in {DOWNSAMPLES}, as '64max'")
+
+
+def frames_label(view: tuple[int, str]) -> str:
+    """A view in words for tables: (64, "max") -> "64x64 max"."""
+    size, downsample = view
+    check_view(size, downsample)
+    return f"{size}x{size} {downsample}"
 
 
 def check_view(size: int, downsample: str) -> None:

@@ -29,31 +29,36 @@ import pandas as pd
 import torch
 
 from causalcore.data.demonstrations import Demonstrations
-from causalcore.envs.atari import MAX_EPISODE_STEPS, check_image_env, imitator_states
+from causalcore.envs.atari import MAX_EPISODE_STEPS, check_image_env
 from causalcore.envs.atari_rollout import AtariObs, run_atari_episodes
 from causalcore.envs.environments import check_setting
+from causalcore.envs.frame_views import IMITATOR_VIEW, check_view, frames_label
 from causalcore.envs.rollout import episode_seed
 from causalcore.imitation.graph_conditional import GraphConditionalMLP
-from causalcore.representation.vae import FrameVAE, encode
+from causalcore.representation.vae import FrameVAE, draw_digit, encode
 from causalcore.search.disagreement import committee, disagreement_scores
 from causalcore.search.graphs import GraphDistribution, as_graphs, to_bits
 
 
 def latent_demos(
-    demos: Demonstrations, vae: FrameVAE, *, setting: str, n_actions: int, batch_size: int = 1024
+    demos: Demonstrations, vae: FrameVAE, *, setting: str, n_actions: int, batch_size: int = 1024, states: np.ndarray | None = None
 ) -> Demonstrations:
     """Frame demonstrations as latent ones: obs = the VAE's latent means [n, D] float32.
 
     ``setting`` "confounded" draws each state's previous action before
     encoding (the view the imitator has); episode, step, action,
     prev_action and reward are kept as they are. The policy's input is then
-    ``latent_states(...)``: the latents alone, in both settings.
+    ``latent_states(...)``: the latents alone, in both settings. ``states``: the same states in the
+    VAE's own view (``causalcore.data.atari_demos.load_view``), encoded instead of ``demos.obs``.
     """
     check_setting(setting)
     if demos.obs.dtype != np.uint8:
         raise ValueError(f"latent_demos encodes uint8 frame demonstrations, got obs of dtype {demos.obs.dtype}")
+    states = demos.obs if states is None else states
+    if len(states) != len(demos):
+        raise ValueError(f"got {len(states)} states in the VAE's view for {len(demos)} demonstrations")
     prev = demos.prev_action[:, 0] if setting == "confounded" else None
-    latents = encode(vae, demos.obs, batch_size, prev_action=prev, n_actions=n_actions)  # [n, D]
+    latents = encode(vae, states, batch_size, prev_action=prev, n_actions=n_actions)  # [n, D]
     return Demonstrations(
         episode=demos.episode, step=demos.step, obs=latents, prev_action=demos.prev_action,
         action=demos.action, reward=demos.reward,
@@ -76,15 +81,16 @@ class LatentGraphPolicy:
 
     ``graph``: None (all ones), one graph [D], or one per game of the run
     [E, D], picked by ``AtariObs.episode`` (pi_mix: a graph per episode).
-    Confounded: the digit drawn is the imitator's own previous action.
+    Confounded: the digit drawn is the imitator's own previous action. ``view``: the VAE encodes
+    ``AtariObs.view`` (the run's frame view) instead of the imitator's 32x32 frames.
     """
 
-    def __init__(self, vae: FrameVAE, model: GraphConditionalMLP, graph=None, *, setting: str = "confounded"):
+    def __init__(self, vae: FrameVAE, model: GraphConditionalMLP, graph=None, *, setting: str = "confounded", view: bool = False):
         if model.n_vars != vae.latent_dim:
             raise ValueError(f"the policy takes {model.n_vars} state variables, the VAE gives {vae.latent_dim} latents")
         if not model.discrete:
             raise ValueError("an Atari policy has discrete actions")
-        self.vae, self.model, self.setting = vae, model, check_setting(setting)
+        self.vae, self.model, self.setting, self.view = vae, model, check_setting(setting), view
         g = np.ones(model.n_vars, np.float32) if graph is None else np.asarray(graph, dtype=np.float32)
         if g.ndim not in (1, 2) or g.shape[-1] != model.n_vars:
             raise ValueError(f"expected a graph [{model.n_vars}] or one per episode [E, {model.n_vars}], got {list(g.shape)}")
@@ -93,7 +99,14 @@ class LatentGraphPolicy:
     @torch.no_grad()
     def latents(self, obs: AtariObs) -> torch.Tensor:
         """The latent means of the imitator's states: [B, D]."""
-        x = imitator_states(torch.from_numpy(obs.frames), torch.from_numpy(obs.prev_action), self.setting, self.model.n_outputs)
+        frames = obs.view if self.view else obs.frames  # [B, 2, S, S]
+        if frames is None:
+            raise ValueError("this policy's VAE sees a frame view the run did not provide (run the games with view=...)")
+        if frames.shape[1:] != self.vae.state_shape:
+            raise ValueError(f"the VAE takes states {list(self.vae.state_shape)}, the run gives {list(frames.shape[1:])}")
+        x = torch.from_numpy(frames)
+        if self.setting == "confounded":
+            x = draw_digit(x, torch.from_numpy(obs.prev_action), self.model.n_outputs)
         return self.vae.encode(x)[0]  # [B, D]; the means, no sampling
 
     @torch.no_grad()
@@ -169,19 +182,24 @@ class LatentAtari:
     setting: str = "confounded"
     max_steps: int = MAX_EPISODE_STEPS
     max_parallel: int = 64
+    view: tuple[int, str] = IMITATOR_VIEW  # the frames the VAE sees (``causalcore.envs.frame_views``)
 
     def __post_init__(self) -> None:
         check_image_env(self.env)
         check_setting(self.setting)
+        check_view(*self.view)
+        if self.view[0] != self.vae.size:
+            raise ValueError(f"the VAE takes {self.vae.size}x{self.vae.size} frames, the view {frames_label(self.view)} gives {self.view[0]}")
         if self.max_steps <= 0:
             raise ValueError(f"max_steps must be positive, got {self.max_steps}")
 
     def policy(self, model: GraphConditionalMLP, graph=None) -> LatentGraphPolicy:
-        return LatentGraphPolicy(self.vae, model, graph, setting=self.setting)
+        return LatentGraphPolicy(self.vae, model, graph, setting=self.setting, view=self.view != IMITATOR_VIEW)
 
     def run(self, act, n_episodes: int, seed: int, *, expert_view: bool = False):
+        view = None if self.view == IMITATOR_VIEW else self.view
         return run_atari_episodes(
-            self.env, act, n_episodes, seed, max_steps=self.max_steps, max_parallel=self.max_parallel, expert_view=expert_view
+            self.env, act, n_episodes, seed, max_steps=self.max_steps, max_parallel=self.max_parallel, expert_view=expert_view, view=view
         )
 
     def episode_return(self, model: GraphConditionalMLP, seed: int) -> Callable[[np.ndarray], float]:

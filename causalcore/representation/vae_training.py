@@ -105,12 +105,10 @@ class VAEConfig:
         centres = (torch.arange(self.size) + 0.5) / self.size  # each column's centre, as a fraction of the width
         return torch.where((centres >= lo) & (centres < hi), self.focus_weight, 1.0)
 
-    def check_imitator_frames(self) -> None:
-        """The study's VAE encodes the demonstrations' and the rollouts' frames (the imitator's 32x32 area
-        frames) and its figures draw what it reconstructs as two frames: the options that change either stay in the bench."""
-        if (self.size, self.downsample) != (32, "area"):
-            raise ValueError(f"the intervention study's VAE sees the imitator's 32x32 area frames, not {self.size}x{self.size} {self.downsample}: "
-                             "the demonstrations store no other view (bench/repr_levers.py screens the others)")  # fmt: skip
+    def check_study_frames(self) -> None:
+        """The study's VAE encodes the demonstrations' and the rollouts' states, in its own view if it has one
+        (``causalcore.envs.frame_views``), and its figures draw what it reconstructs as two frames: the options
+        that change the frames themselves stay in the bench."""
         if self.frame_diff or self.background:
             raise ValueError("the intervention study's VAE reconstructs the two frames as they are: frame_diff and background "
                              "are screened with bench/repr_levers.py only (its figures show two plain frames)")  # fmt: skip

@@ -238,14 +238,12 @@ def test_a_default_config_names_the_same_vae_as_before_the_options_existed():
     assert chosen == {**before, "downsample": "max", "decoder": "broadcast"} and VAEConfig(**chosen).decoder == "broadcast"
 
 
-def test_the_study_refuses_a_view_its_demonstrations_do_not_store():
-    VAEConfig(decoder="hybrid", coord_conv=True, beta_warmup=10).check_imitator_frames()  # network options work on the stored frames
-    for view in (dict(downsample="max"), dict(size=64)):
-        with pytest.raises(ValueError, match="sees the imitator's 32x32 area frames"):
-            VAEConfig(**view).check_imitator_frames()
+def test_the_study_takes_any_stored_view_but_refuses_options_that_change_the_frames():
+    for options in (dict(decoder="hybrid", coord_conv=True, beta_warmup=10), dict(downsample="max"), dict(size=64, downsample="max")):
+        VAEConfig(**options).check_study_frames()  # network options, and the views its demonstrations can store
     for target in (dict(frame_diff=True), dict(background=True)):
         with pytest.raises(ValueError, match="reconstructs the two frames as they are"):
-            VAEConfig(**target).check_imitator_frames()
+            VAEConfig(**target).check_study_frames()
 
 
 def test_beta_warms_up_linearly_from_zero():
