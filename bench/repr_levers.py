@@ -103,7 +103,7 @@ def screen(args) -> None:
                     size=args.size, downsample=args.downsample, decoder=args.decoder, coord_conv=args.coord,
                     frame_diff=args.diff, broadcast_channels=args.bc, beta_warmup=args.warmup,
                     background=args.background, focus_columns=_columns(args.focus_columns),
-                    focus_weight=args.focus_weight)  # fmt: skip
+                    focus_weight=args.focus_weight, contrast=args.contrast)  # fmt: skip
     states = pair_states(
         frame_view(data["big"][:n], cfg.size, cfg.downsample), data["step"][:n]
     )  # [n, 2, S, S], un-drawn
@@ -214,6 +214,7 @@ def main() -> None:
     s.add_argument("--decoder", default="deconv", choices=["deconv", "broadcast", "hybrid"])
     s.add_argument("--warmup", type=int, default=0, help="steps over which beta rises from 0")
     s.add_argument("--background", action="store_true", help="pixels as their distance from the background grey")
+    s.add_argument("--contrast", type=float, default=1.0, help="with --background: the distance from the background grey times this, clipped at 1")
     s.add_argument("--coord", action="store_true")
     s.add_argument("--beta", type=float, default=1.0)
     s.add_argument("--latents", type=int, default=30)

@@ -111,6 +111,7 @@ class FrameVAE(nn.Module):
         frame_diff: bool = False,
         broadcast_channels: int = 32,
         background: bool = False,
+        contrast: float = 1.0,
     ):
         super().__init__()
         if latent_dim <= 0:
@@ -122,6 +123,9 @@ class FrameVAE(nn.Module):
         self.latent_dim, self.channels, self.hidden = latent_dim, tuple(channels), hidden
         self.size, self.decoder_kind, self.coord_conv, self.frame_diff = size, decoder, bool(coord_conv), bool(frame_diff)
         self.broadcast_channels, self.background = broadcast_channels, bool(background)
+        if contrast != 1.0 and not self.background:
+            raise ValueError("contrast scales the distance from the background grey: it needs background=True")
+        self.contrast = float(contrast)
         if self.background:  # the game's background grey, set from the training frames (``set_background``)
             self.register_buffer("background_level", torch.zeros(()))
         self.out_channels = N_FRAMES + int(self.frame_diff)
@@ -163,11 +167,13 @@ class FrameVAE(nn.Module):
         """uint8 states [B, 2, S, S] -> what the decoder reconstructs, in [0, 1]: [B, out, S, S] (the difference channel last).
 
         With ``background`` each pixel is its distance from the background grey, so that the
-        background is 0 and a missed sprite pixel costs the Bernoulli many nats, not a fraction of one.
+        background is 0 and a missed sprite pixel costs the Bernoulli many nats, not a fraction of one;
+        ``contrast`` multiplies that distance (clipped at 1), so that a dim sprite (Pong's paddles, 60 grey
+        levels from the background) weighs as much as a bright one (the ball, 149).
         """
         x = frames.to(torch.float32) / 255.0  # [B, 2, S, S]
         if self.background:
-            x = (x - self.background_level / 255.0).abs()
+            x = (self.contrast * (x - self.background_level / 255.0).abs()).clamp(max=1.0)
         return torch.cat([x, (x[:, 1:] - x[:, :1]).abs()], dim=1) if self.frame_diff else x
 
     def encode(self, frames: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -189,7 +195,7 @@ class FrameVAE(nn.Module):
     def config(self) -> dict:
         return dict(kind=self.kind, latent_dim=self.latent_dim, channels=list(self.channels), hidden=self.hidden, size=self.size,
                     decoder=self.decoder_kind, coord_conv=self.coord_conv, frame_diff=self.frame_diff,
-                    broadcast_channels=self.broadcast_channels, background=self.background)  # fmt: skip
+                    broadcast_channels=self.broadcast_channels, background=self.background, contrast=self.contrast)  # fmt: skip
 
     @classmethod
     def from_config(cls, config: dict) -> FrameVAE:
@@ -197,7 +203,7 @@ class FrameVAE(nn.Module):
         return cls(config["latent_dim"], channels=tuple(config["channels"]), hidden=config["hidden"], size=config.get("size", FRAME_SIZE),
                    decoder=config.get("decoder", "deconv"), coord_conv=config.get("coord_conv", False),
                    frame_diff=config.get("frame_diff", False), broadcast_channels=config.get("broadcast_channels", 32),
-                   background=config.get("background", False))  # fmt: skip
+                   background=config.get("background", False), contrast=config.get("contrast", 1.0))  # fmt: skip
 
 
 def draw_digit(states, prev_action, n_actions: int):

@@ -33,7 +33,8 @@ class VAEConfig:
     (x, y input channels), ``frame_diff`` (a |difference| channel, input and target).
     ``beta_warmup``: the KL weight rises linearly from 0 to ``beta`` over these first steps (an
     auto-encoder first, so that small objects are found before the KL term can prune them).
-    ``background``: pixels as their distance from the frames' most common grey (the background at 0).
+    ``background``: pixels as their distance from the frames' most common grey (the background at 0),
+    times ``contrast`` (clipped at 1).
     ``focus_columns`` (lo, hi), fractions of the frame's width, and ``focus_weight``: the pixels of those
     columns weigh ``focus_weight`` times in the likelihood (a sprite confined to a column, Pong's paddles).
     """
@@ -56,6 +57,7 @@ class VAEConfig:
     background: bool = False
     focus_columns: tuple[float, float] | None = None
     focus_weight: float = 1.0
+    contrast: float = 1.0
 
     def __post_init__(self) -> None:
         for name in ("latent_dim", "steps", "batch_size", "hidden", "broadcast_channels"):
@@ -74,6 +76,8 @@ class VAEConfig:
         check_view(self.size, self.downsample)
         if not (self.focus_weight > 0 and math.isfinite(self.focus_weight)):
             raise ValueError(f"VAEConfig.focus_weight must be positive and finite, got {self.focus_weight}")
+        if not (self.contrast >= 1 and math.isfinite(self.contrast)) or (self.contrast != 1 and not self.background):
+            raise ValueError(f"VAEConfig.contrast must be finite, at least 1, and other than 1 only with background=True, got {self.contrast}")
         if self.focus_columns is not None:
             lo, hi = (float(c) for c in self.focus_columns)
             if not 0 <= lo < hi <= 1:
@@ -86,7 +90,7 @@ class VAEConfig:
         """The untrained network this config describes (PyTorch's default initialization)."""
         return FrameVAE(self.latent_dim, channels=self.channels, hidden=self.hidden, size=self.size, decoder=self.decoder,
                         coord_conv=self.coord_conv, frame_diff=self.frame_diff, broadcast_channels=self.broadcast_channels,
-                        background=self.background)  # fmt: skip
+                        background=self.background, contrast=self.contrast)  # fmt: skip
 
     def to_dict(self) -> dict:
         """Plain values; the options after ``hidden`` only where they differ from their default, so a
@@ -115,7 +119,7 @@ class VAEConfig:
 
 
 OPTIONS = dict(size=32, downsample="area", decoder="deconv", coord_conv=False, frame_diff=False, broadcast_channels=32, beta_warmup=0, background=False,
-               focus_columns=None, focus_weight=1.0)
+               focus_columns=None, focus_weight=1.0, contrast=1.0)
 
 
 def elbo_terms(

@@ -313,3 +313,16 @@ def test_sample_weights_draw_the_states_in_proportion():
     for bad in (np.zeros(4), np.array([1.0, -1.0, 1.0, 1.0]), np.ones(3)):
         with pytest.raises(ValueError, match="sample_weights"):
             _draw_probabilities(bad, 4)
+
+
+def test_contrast_scales_the_distance_from_the_background_and_clips_at_one(tmp_path):
+    states = np.full((4, 2, 32, 32), 87, np.uint8)
+    states[:, 1, 3, 3], states[:, 1, 5, 5] = 236, 147  # Pong's ball and paddle greys
+    model = train_vae(states, VAEConfig(steps=1, background=True, contrast=4.0, **TINY)).model
+    target = model.targets(torch.from_numpy(states[:1]))[0]
+    assert target[1, 5, 5].item() == pytest.approx(4 * 60 / 255) and target[1, 3, 3].item() == 1.0 and target[1, 10, 10].item() == 0.0
+    save_vae(model, tmp_path / "c.pt")
+    assert load_vae(tmp_path / "c.pt").contrast == 4.0
+    with pytest.raises(ValueError, match="contrast"):
+        VAEConfig(contrast=4.0)  # without background there is no distance to scale
+    assert "contrast" not in VAEConfig(background=True).to_dict()
