@@ -169,7 +169,9 @@ class FrameVAE(nn.Module):
         With ``background`` each pixel is its distance from the background grey, so that the
         background is 0 and a missed sprite pixel costs the Bernoulli many nats, not a fraction of one;
         ``contrast`` multiplies that distance (clipped at 1), so that a dim sprite (Pong's paddles, 60 grey
-        levels from the background) weighs as much as a bright one (the ball, 149).
+        levels from the background) weighs as much as a bright one (the ball, 149). The clip can erase
+        the digit: on Pong (grey 87) white is 168 levels away and black 87, both clipped to 1 from a
+        contrast of 255 / 87 = 2.93 on, so the drawn action is no longer in what the VAE sees.
         """
         x = frames.to(torch.float32) / 255.0  # [B, 2, S, S]
         if self.background:
