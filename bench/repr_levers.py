@@ -15,6 +15,7 @@ Run (one at a time, the machine is shared):
   OMP_NUM_THREADS=2 nice -n 5 .venv/bin/python bench/repr_levers.py screen --data /tmp/repr/pong-n20000.npz \
       --downsample max --decoder broadcast --bc 16 --beta 0.1 --steps 1200 --results /tmp/repr/screen.parquet
   OMP_NUM_THREADS=1 nice -n 5 .venv/bin/python bench/repr_levers.py ram-ceiling --data /tmp/repr/pong-n20000.npz
+  OMP_NUM_THREADS=1 nice -n 5 .venv/bin/python bench/repr_levers.py pixel-ceiling --data /tmp/repr/pong-n20000.npz
 """
 
 from __future__ import annotations
@@ -192,6 +193,25 @@ def ram_ceiling(data_path: str) -> None:
     print(", ".join(f"{n} {a:.3f}" for n, a in zip(names, spread.accuracy, strict=True)))
 
 
+def pixel_ceiling(data_path: str) -> None:
+    """What a linear readout of the view itself gives for the player paddle: per row of the paddle's columns
+    (fractions 0.84-0.92 of the width), the summed distance from the background grey, fitted to the RAM y."""
+    from causalcore.envs.atari_ram import object_coordinates
+    from causalcore.envs.frame_views import frame_view
+    from causalcore.representation.probes import held_out_split, r2_score, ridge_fit
+
+    data = np.load(data_path)
+    player = object_coordinates("pong", data["ram"])["player_y"][0]
+    train, test = held_out_split(data["episode"])
+    for size, down in ((32, "area"), (32, "max"), (64, "max")):
+        view = frame_view(data["big"], size, down).astype(np.float64)  # [n, S, S]
+        band = np.abs(view[:, :, int(size * 0.84) : int(size * 0.92)] - 87).sum(axis=2)  # [n, S]: per row
+        fit = ridge_fit(band[train], player[train])
+        print(f"{size}x{size} {down}: player y from the paddle columns' {size} rows, held-out R² {r2_score(player[test], fit.predict(band[test])):.3f}")
+    print("held-out player y quantiles 10/25/50/75/90%:", np.percentile(player[test], [10, 25, 50, 75, 90]).tolist(),
+          f"at the limit 190: {(player[test] >= 190).mean():.2f}")
+
+
 def cfg_name(cfg) -> str:
     from causalcore.representation.probes import describe_vae
 
@@ -232,9 +252,13 @@ def main() -> None:
     s.add_argument("--save", default="")
     r = sub.add_parser("ram-ceiling")
     r.add_argument("--data", required=True)
+    p = sub.add_parser("pixel-ceiling")
+    p.add_argument("--data", required=True)
     args = parser.parse_args()
     if args.cmd == "ram-ceiling":
         ram_ceiling(args.data)
+    elif args.cmd == "pixel-ceiling":
+        pixel_ceiling(args.data)
     elif args.cmd == "collect":
         collect(args.out, args.n, args.seed)
     else:
