@@ -37,3 +37,13 @@ def test_bad_views_are_refused():
         frame_view(one_bright_pixel(0, 0), 32, "nearest")
     with pytest.raises(ValueError, match=r"uint8 frames \[n, 84, 84\]"):
         frame_view(np.zeros((1, 32, 32), np.uint8), 32, "max")
+
+
+def test_a_view_is_named_in_files_and_tables_and_the_imitator_s_own_is_not():
+    from causalcore.envs.frame_views import frames_label, parse_view, view_name
+
+    assert view_name(32, "area") is None and view_name(64, "max") == "64max" and view_name(32, "max") == "32max"
+    assert all(parse_view(view_name(s, d)) == (s, d) for s, d in ((64, "max"), (64, "area"), (32, "max")))
+    assert frames_label((64, "max")) == "64x64 max"
+    with pytest.raises(ValueError, match="unknown frame view"):
+        parse_view("84max")
