@@ -238,14 +238,12 @@ def test_a_default_config_names_the_same_vae_as_before_the_options_existed():
     assert chosen == {**before, "downsample": "max", "decoder": "broadcast"} and VAEConfig(**chosen).decoder == "broadcast"
 
 
-def test_the_study_refuses_a_view_its_demonstrations_do_not_store():
-    VAEConfig(decoder="hybrid", coord_conv=True, beta_warmup=10).check_imitator_frames()  # network options work on the stored frames
-    for view in (dict(downsample="max"), dict(size=64)):
-        with pytest.raises(ValueError, match="sees the imitator's 32x32 area frames"):
-            VAEConfig(**view).check_imitator_frames()
+def test_the_study_takes_any_stored_view_but_refuses_options_that_change_the_frames():
+    for options in (dict(decoder="hybrid", coord_conv=True, beta_warmup=10), dict(downsample="max"), dict(size=64, downsample="max")):
+        VAEConfig(**options).check_study_frames()  # network options, and the views its demonstrations can store
     for target in (dict(frame_diff=True), dict(background=True)):
         with pytest.raises(ValueError, match="reconstructs the two frames as they are"):
-            VAEConfig(**target).check_imitator_frames()
+            VAEConfig(**target).check_study_frames()
 
 
 def test_beta_warms_up_linearly_from_zero():
@@ -282,3 +280,49 @@ def test_background_subtraction_puts_the_commonest_grey_at_zero_and_is_saved():
     assert target[1, 3, 3].item() == pytest.approx(149 / 255) and target[0, 0, 0].item() == pytest.approx(67 / 255)
     assert target[1, 10, 10].item() == 0.0
     assert "background_level" in model.state_dict() and "background_level" not in VAEConfig(**TINY).model().state_dict()
+
+
+def test_the_focus_columns_weigh_their_pixels_nats_and_only_theirs():
+    """focus_columns (0.86, 0.91) at 32 pixels: column 28 alone (centre 28.5 / 32 = 0.891; 27 at 0.859, 29 at 0.922)."""
+    from causalcore.representation.vae_training import elbo_terms
+
+    config = VAEConfig(focus_columns=(0.86, 0.91), focus_weight=5.0, **{**TINY, "latent_dim": 3})
+    weights = config.pixel_weights()
+    assert weights.tolist() == [5.0 if c == 28 else 1.0 for c in range(32)]
+    assert VAEConfig(focus_columns=(0.86, 0.91)).pixel_weights() is None  # weight 1: the plain likelihood
+    assert VAEConfig(focus_columns=(0.86, 0.91)).to_dict()["focus_columns"] == [0.86, 0.91]
+    model = config.model()
+    frames = torch.from_numpy(moving_squares(4, seed=2))
+    plain, _ = elbo_terms(model, frames, None)
+    weighted, _ = elbo_terms(model, frames, None, weights)
+    mean, _ = model.encode(frames)
+    bce = torch.nn.functional.binary_cross_entropy_with_logits(model.decode_logits(mean), model.targets(frames), reduction="none")
+    np.testing.assert_allclose(weighted.detach(), (plain + 4.0 * bce[..., 28].sum(dim=(1, 2))).detach(), rtol=1e-5)
+    for bad in (dict(focus_columns=(0.5, 0.4)), dict(focus_columns=(0.2, 1.2)), dict(focus_weight=0.0)):
+        with pytest.raises(ValueError, match="focus"):
+            VAEConfig(**bad)
+
+
+def test_sample_weights_draw_the_states_in_proportion():
+    from causalcore.representation.vae_training import _draw_probabilities, draw_batch
+
+    probs = _draw_probabilities(np.array([0.0, 1.0, 3.0, 0.0]), 4)
+    drawn = draw_batch(4, 40_000, probs, torch.Generator().manual_seed(0))
+    counts = np.bincount(drawn.numpy(), minlength=4)
+    assert counts[0] == counts[3] == 0 and abs(counts[2] / counts[1] - 3.0) < 0.1
+    for bad in (np.zeros(4), np.array([1.0, -1.0, 1.0, 1.0]), np.ones(3)):
+        with pytest.raises(ValueError, match="sample_weights"):
+            _draw_probabilities(bad, 4)
+
+
+def test_contrast_scales_the_distance_from_the_background_and_clips_at_one(tmp_path):
+    states = np.full((4, 2, 32, 32), 87, np.uint8)
+    states[:, 1, 3, 3], states[:, 1, 5, 5] = 236, 147  # Pong's ball and paddle greys
+    model = train_vae(states, VAEConfig(steps=1, background=True, contrast=4.0, **TINY)).model
+    target = model.targets(torch.from_numpy(states[:1]))[0]
+    assert target[1, 5, 5].item() == pytest.approx(4 * 60 / 255) and target[1, 3, 3].item() == 1.0 and target[1, 10, 10].item() == 0.0
+    save_vae(model, tmp_path / "c.pt")
+    assert load_vae(tmp_path / "c.pt").contrast == 4.0
+    with pytest.raises(ValueError, match="contrast"):
+        VAEConfig(contrast=4.0)  # without background there is no distance to scale
+    assert "contrast" not in VAEConfig(background=True).to_dict()
