@@ -89,6 +89,8 @@ SCHEMAS: dict[str, pa.Schema] = {
             ("true_graph", pa.float64()),
             ("refit_reward_mean", pa.float64()),  # graph answers: a fresh BC on each seed's final graph
             ("refit_reward_se", pa.float64()),
+            ("bc_original_paired", pa.float64()),  # the BC references over the line's own final seeds
+            ("bc_confounded_paired", pa.float64()),
         ]
     ),
     # One row per fit of variational causal discovery (causalcore.search.graph_mass.graph_mass): how q(G)

@@ -14,6 +14,11 @@ demonstrations of the intervention study) and, failing that, ``diagnosis/``
 for BC and the expert's reward; ``refits/`` for the refit's reward beside a
 graph answer (a fresh BC on each seed's final graph, ``causalcore.studies.refit``).
 The ``reward`` columns are the shared graph-conditional network's.
+
+The BC lines are over every seed their tables hold; a partial run can leave them
+more seeds than a method has. So each method's line also carries BC original and
+BC confounded over that method's own final seeds (``bc_*_paired``, missing unless
+every one of those seeds has its BC row): the comparison a reader makes is paired.
 """
 
 from __future__ import annotations
@@ -120,7 +125,7 @@ def comparison_table(
         elif m.source == "bc":
             rows.append(_bc_row(env, m, bc, bc_source, n_demos))
         else:
-            rows.append(_intervention_row(env, m, interventions, n_demos, refits))
+            rows.append(_intervention_row(env, m, interventions, n_demos, refits, bc))
     return pd.DataFrame(rows, columns=list(COLUMNS))
 
 
@@ -148,7 +153,9 @@ def _bc_row(env: str, m: ComparisonRow, bc: pd.DataFrame, source: str, n_demos: 
     return row
 
 
-def _intervention_row(env: str, m: ComparisonRow, interventions: pd.DataFrame, n_demos: int | None, refits: pd.DataFrame | None) -> dict:
+def _intervention_row(
+    env: str, m: ComparisonRow, interventions: pd.DataFrame, n_demos: int | None, refits: pd.DataFrame | None, bc: pd.DataFrame
+) -> dict:
     rows = _select_prior(interventions[interventions.method == m.method], m.prior)
     if not len(rows):
         return _missing(env, m, n_demos)
@@ -161,6 +168,7 @@ def _intervention_row(env: str, m: ComparisonRow, interventions: pd.DataFrame, n
         budget=float(budget.max()) if m.budget_unit else None, reward_mean=mean, reward_se=_nan_to_none(se),
         n_episodes=_over_seeds(final, "n_episodes")[0], n_queries=_over_seeds(final, "n_queries")[0],
     )
+    row.update(_paired_bc(final, bc))
     if "n_steps" in final and final.n_steps.notna().any():
         row["n_steps"] = float(final.groupby("seed").n_steps.mean().mean())
     if m.graph:
@@ -178,6 +186,17 @@ def _intervention_row(env: str, m: ComparisonRow, interventions: pd.DataFrame, n
         if refits is not None and len(refits):
             row.update(_refit_reward(final, refits))
     return row
+
+
+def _paired_bc(final: pd.DataFrame, bc: pd.DataFrame) -> dict:
+    """BC original and confounded over exactly the final rows' seeds; a setting missing on any of them stays missing."""
+    seeds = set(final.seed)
+    out = {}
+    for setting in ("original", "confounded"):
+        rows = bc[(bc.setting == setting) & bc.seed.isin(seeds)] if len(bc) else bc
+        if len(rows) and set(rows.seed) == seeds:
+            out[f"bc_{setting}_paired"] = _over_seeds(rows, "reward")[0]
+    return out
 
 
 def _refit_reward(final: pd.DataFrame, refits: pd.DataFrame) -> dict:
@@ -240,22 +259,25 @@ def format_reward(mean, se) -> str:
 def markdown_table(table: pd.DataFrame) -> str:
     """The comparison as a markdown table; missing runs read ``missing``, not-applicable cells ``—``.
 
-    "reward" is the shared graph-conditional network's; "refit reward" a fresh BC on each seed's final graph.
+    "reward" is the shared graph-conditional network's; "refit reward" a fresh BC on each seed's final graph;
+    "same seeds" the BC references over the line's own seeds (the BC lines are over all theirs).
     """
-    header = ("| method | seeds | reward (mean ± s.e.) | refit reward | final budget | env episodes | env steps | expert queries "
-              "| graph | true graph |")
-    lines = [header, "|---|---:|---:|---:|---:|---:|---:|---:|---|---:|"]
+    header = ("| method | seeds | reward (mean ± s.e.) | refit reward | BC original / confounded, same seeds | final budget | env episodes "
+              "| env steps | expert queries | graph | true graph |")
+    lines = [header, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|"]
     for r in table.itertuples():
         if r.status == MISSING:
-            lines.append(f"| {r.method} | 0 | missing | — | — | — | — | — | — | — |")
+            lines.append(f"| {r.method} | 0 | missing | — | — | — | — | — | — | — | — |")
             continue
         refit = "—" if pd.isna(r.refit_reward_mean) else format_reward(r.refit_reward_mean, r.refit_reward_se)
         budget = "—" if pd.isna(r.budget) else f"{_count(r.budget)} {r.budget_unit}"
         graph = "—" if pd.isna(r.graph) or r.graph is None else f"`{r.graph}` ({_hamming_text(r.graph_hamming)})"
         true = "—" if pd.isna(r.true_graph) else f"{r.true_graph:.0%}"
         seeds = "—" if pd.isna(r.n_seeds) else f"{int(r.n_seeds)}"
+        paired = "—" if pd.isna(r.bc_original_paired) and pd.isna(r.bc_confounded_paired) else (
+            f"{format_reward(r.bc_original_paired, None)} / {format_reward(r.bc_confounded_paired, None)}")
         lines.append(
-            f"| {r.method} | {seeds} | {format_reward(r.reward_mean, r.reward_se)} | {refit} | {budget} | {_count(r.n_episodes)} | "
+            f"| {r.method} | {seeds} | {format_reward(r.reward_mean, r.reward_se)} | {refit} | {paired} | {budget} | {_count(r.n_episodes)} | "
             f"{_count(r.n_steps)} | {_count(r.n_queries)} | {graph} | {true} |"
         )
     return "\n".join(lines)

@@ -95,7 +95,7 @@ def test_markdown_and_rows_round_trip_nulls():
     empty = pd.DataFrame(columns=SCHEMAS["diagnosis"].names)
     table = comparison_table("mountaincar", _interventions(), _bc(), empty)
     text = markdown_table(table)
-    assert "| policy execution (unif) | 3 | -130.0 ± 11.5 | — | 5 episodes | 5 | — | 0 | `110` (hamming 0) | 67% |" in text
+    assert "| policy execution (unif) | 3 | -130.0 ± 11.5 | — | — | 5 episodes | 5 | — | 0 | `110` (hamming 0) | 67% |" in text
     assert "| expert query (unif) | 0 | missing |" in text
     rows = comparison_rows(table)
     assert rows[-1]["reward_mean"] is None and rows[-1]["status"] == "missing"
@@ -122,7 +122,7 @@ def test_a_graph_answer_shows_the_refit_of_each_seeds_own_final_graph():
     assert t.loc["true graph (target)", "refit_reward_mean"] == -105.0  # seed 0's 110
     assert pd.isna(t.loc["dropout", "refit_reward_mean"])  # seed 0's 111 was not refitted: missing, not a number
     assert pd.isna(t.loc["DAgger", "refit_reward_mean"])  # a policy answer has no graph to refit
-    assert "| policy execution (unif) | 3 | -130.0 ± 11.5 | -126.7 ± 16.9 | 5 episodes |" in markdown_table(t.reset_index())
+    assert "| policy execution (unif) | 3 | -130.0 ± 11.5 | -126.7 ± 16.9 | — | 5 episodes |" in markdown_table(t.reset_index())
 
 
 def test_latent_graphs_have_no_hamming_distance():
@@ -135,3 +135,31 @@ def test_latent_graphs_have_no_hamming_distance():
     pe = t.loc["policy execution (unif)"]
     assert pe.graph == "0110" and pd.isna(pe.graph_hamming) and pd.isna(pe.true_graph)
     assert "`0110` (no true graph)" in markdown_table(t.reset_index())
+
+
+def test_a_method_over_fewer_seeds_is_set_beside_the_bc_references_of_its_own_seeds():
+    """A partial run: BC rows for seeds 0-3, expert query for seeds 0-1 only. Beside the method the table gives BC
+    over seeds 0 and 1 (paired), while the BC lines keep all four seeds and say so."""
+    bc = []
+    for setting, rewards in [("original", [100.0, 200.0, 900.0, 1000.0]), ("confounded", [50.0, 70.0, 400.0, 600.0])]:
+        for seed, r in enumerate(rewards):
+            bc.append(dict(env="hopper", setting=setting, n_demos=100, seed=seed, train_loss=0.1, test_loss=0.2, reward=r,
+                           reward_std=5.0, expert_reward=2000.0, n_eval_episodes=10, start="standard"))
+    rows = pd.DataFrame([dict(_row("expert-query", s, 10, 500, r, "110", 0), env="hopper") for s, r in [(0, 150.0), (1, 170.0)]]
+                        + [dict(_row("dropout", s, 0, 0, r, "111", 1), env="hopper") for s, r in [(0, 1.0), (1, 2.0), (2, 3.0)]])
+    empty = pd.DataFrame(columns=SCHEMAS["diagnosis"].names)
+    t = comparison_table("hopper", rows, pd.DataFrame(bc), empty).set_index("method")
+    eq = t.loc["expert query (unif)"]
+    assert eq.n_seeds == 2 and eq.bc_original_paired == 150.0 and eq.bc_confounded_paired == 60.0
+    assert t.loc["dropout", "bc_original_paired"] == 400.0  # seeds 0-2: (100 + 200 + 900) / 3
+    assert t.loc["BC original", "n_seeds"] == 4 and t.loc["BC original", "reward_mean"] == 550.0
+    assert pd.isna(t.loc["policy execution (unif)", "bc_original_paired"])  # no rows: missing
+    assert "| expert query (unif) | 2 | 160.0 ± 10.0 | — | 150.0 / 60.0 | 500 queries |" in markdown_table(t.reset_index())
+
+
+def test_paired_bc_is_missing_where_a_seed_of_the_method_has_no_bc_row():
+    rows = _interventions()
+    bc = _bc()  # seeds 0 and 1; policy execution ran seeds 0-2
+    t = comparison_table("mountaincar", rows, bc, pd.DataFrame(columns=SCHEMAS["diagnosis"].names)).set_index("method")
+    assert pd.isna(t.loc["policy execution (unif)", "bc_original_paired"])
+    assert t.loc["DAgger", "bc_original_paired"] == -122.0  # seeds 0 and 1
