@@ -174,14 +174,26 @@ def most_disputed(
     rng: np.random.Generator,
     *,
     max_graphs: int = 256,
+    eligible: np.ndarray | None = None,
 ) -> np.ndarray:
     """Indices of the ``m`` states with the highest D(S) under pi_mix over ``dist``, most disputed first.
 
     The selection step of Algorithms 1 and 2: ``committee`` -> ``disagreement_scores``
     -> ``select_queries``. A prefix of the result is the answer for a smaller ``m``.
+    ``eligible`` ([B] bool, e.g. ``DemonstrationSupport.contains``): only those states may be chosen;
+    the indices still point into ``states``.
     """
     graphs, weights = committee(dist, rng, max_graphs)
-    return select_queries(disagreement_scores(model, states, graphs, weights), m)
+    if eligible is None:
+        return select_queries(disagreement_scores(model, states, graphs, weights), m)
+    eligible = np.asarray(eligible, dtype=bool)
+    if eligible.shape != (len(states),):
+        raise ValueError(f"expected one eligibility flag per state ({len(states)}), got shape {eligible.shape}")
+    candidates = np.flatnonzero(eligible)  # [C]
+    if not len(candidates):
+        raise ValueError("no state is eligible for a query")
+    scores = disagreement_scores(model, np.asarray(states)[candidates], graphs, weights)  # [C]
+    return candidates[select_queries(scores, m)]
 
 
 def collect_pi_mix_states(
@@ -193,6 +205,7 @@ def collect_pi_mix_states(
     rng: np.random.Generator,
     *,
     max_parallel: int = 64,
+    action_noise: float = 0.0,
 ) -> np.ndarray:
     """States visited by pi_mix: one graph G ~ ``graph_dist`` per episode, pi_G for the whole episode.
 
@@ -200,16 +213,57 @@ def collect_pi_mix_states(
     use ``rollout.run_episodes`` seeding (episode j resets with
     ``episode_seed(seed, j)``); episodes sharing a graph share one batched
     policy. Returns the visited states as the policy sees them: [T_total, N].
+
+    ``action_noise`` p: at each step, with probability p, the action executed is drawn uniformly from
+    the action space instead (:class:`RandomActionIntervention`, draws from ``rng``). On Hopper's
+    pi_mix the imitators' own previous actions stay close to the expert's while the state is still
+    near the demonstrations, so the labels there cannot tell the previous action from a cause;
+    a random action at t-1 barely moves the state at t and unties the two.
     """
     if n_episodes <= 0:
         raise ValueError(f"n_episodes must be positive, got {n_episodes}")
+    if not 0.0 <= action_noise <= 1.0:
+        raise ValueError(f"action_noise is a probability, got {action_noise}")
     graphs = graph_dist.sample(n_episodes, rng)  # [n_episodes, N]
-    policies: dict[str, GraphPolicy] = {}
+    space = None
+    if action_noise > 0:
+        env = make_env()
+        space = env.action_space
+        env.close()
+    policies: dict[str, Callable] = {}
     acts = []
     for g in graphs:
         key = to_bits(g)
         if key not in policies:
-            policies[key] = GraphPolicy(model, g)
+            policy = GraphPolicy(model, g)
+            policies[key] = policy if space is None else RandomActionIntervention(policy, space, action_noise, rng)
         acts.append(policies[key])
     episodes = run_episodes(make_env, acts, n_episodes, seed, record=True, max_parallel=max_parallel)
     return np.concatenate([np.asarray(o, dtype=np.float32).reshape(len(o), -1) for o in episodes.obs])
+
+
+class RandomActionIntervention:
+    """A batched policy whose action is replaced, with probability ``p`` per state, by a uniform draw from ``space``.
+
+    Discrete spaces draw an action index, boxes a point between their (finite) bounds; draws use ``rng``.
+    """
+
+    def __init__(self, policy: Callable[[np.ndarray], np.ndarray], space, p: float, rng: np.random.Generator):
+        import gymnasium as gym
+
+        self.discrete = isinstance(space, gym.spaces.Discrete)
+        if not self.discrete and not (isinstance(space, gym.spaces.Box) and np.isfinite(space.low).all() and np.isfinite(space.high).all()):
+            raise ValueError(f"random-action interventions need a discrete or bounded box action space, got {space}")
+        self.policy, self.space, self.p, self.rng = policy, space, float(p), rng
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        actions = np.array(self.policy(obs))  # a copy: [B] or [B, k]
+        swap = self.rng.random(len(actions)) < self.p  # [B]
+        n = int(swap.sum())
+        if n:
+            if self.discrete:
+                actions[swap] = self.rng.integers(0, self.space.n, n)
+            else:
+                low, high = self.space.low, self.space.high
+                actions[swap] = self.rng.uniform(low, high, (n, *low.shape)).astype(actions.dtype)
+        return actions
