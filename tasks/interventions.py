@@ -137,7 +137,7 @@ def intervention_rows(
     discovery = load_discovery(policy["discovery_path"]) if prior == "disc" else None
     q = None if discovery is None else discovery.distribution
     spec = methods.method(method)
-    demos = load_demos(train_path, max_rows=n_demos) if spec.needs_demos else None
+    demos = load_demos(train_path, max_rows=n_demos) if spec.wants_demos(budget) else None
     inputs = methods.MethodInputs(
         model=model, budget=budget, bc=bc, q=q, nll_scale=1.0 if discovery is None else discovery.nll_scale(),
         expert_act=load_expert(env, experts_dir).act if spec.needs_expert else None,

@@ -95,7 +95,7 @@ def recorded_intervention_rows(
     inputs = methods.MethodInputs(
         model=load_policy(policy["model_path"]), budget=budget, bc=bc,
         expert_act=load_model_file(expert_path, env).act if spec.needs_expert else None,
-        demos=demos.part(False, n_demos) if spec.needs_demos else None, n_actions=n_action_outputs(demos, env),
+        demos=demos.part(False, n_demos) if spec.wants_demos(budget) else None, n_actions=n_action_outputs(demos, env),
     )
     rows = [{**row, "demonstrator": "recorded", "discovery": "", "demos": demos_sha[:12], "demos_file": demos_path, "variables": names.spec(),
              "kept": kept_text(names, row["graph"]), "n_eval_episodes": n_eval_episodes, "expert_file": expert_path or ""}

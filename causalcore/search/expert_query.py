@@ -15,7 +15,7 @@ action loss on those labels (``causalcore.search.graph_losses``):
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -34,6 +34,30 @@ from causalcore.search.linear_model import (
     SearchHistory,
     linear_graph_search,
 )
+
+
+@dataclass(frozen=True)
+class ExpertQueryConfig:
+    """Which states the expert is asked about (the defaults are the thesis's Algorithms 1 and 2).
+
+    ``action_noise``: the probability that pi_mix executes a uniformly random action at a step instead of
+    pi_G's (``disagreement.collect_pi_mix_states``), a soft intervention on the previous action.
+    ``support_radius``: only states within this standardized distance of the demonstrations' original
+    variables are candidates for a query (``causalcore.search.support``); None: every visited state.
+    """
+
+    action_noise: float = 0.0
+    support_radius: float | None = None
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.action_noise <= 1.0:
+            raise ValueError(f"ExpertQueryConfig.action_noise is a probability, got {self.action_noise!r}")
+        if self.support_radius is not None and not (self.support_radius > 0 and np.isfinite(self.support_radius)):
+            raise ValueError(f"ExpertQueryConfig.support_radius must be positive (or None), got {self.support_radius!r}")
+
+    def to_dict(self) -> dict:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
 
 # --- Algorithm 1: expert query, exact argmin ------------------------------------------
 

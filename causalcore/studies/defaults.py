@@ -15,6 +15,7 @@ from causalcore.envs.environments import get_spec
 from causalcore.imitation.bc import BCConfig
 from causalcore.imitation.gail_config import GAILConfig
 from causalcore.search.discovery import DiscoveryConfig
+from causalcore.search.expert_query import ExpertQueryConfig
 from causalcore.search.policy_execution import PolicyExecutionConfig
 
 ATARI_GAMES = ("pong", "enduro", "upndown")
@@ -24,7 +25,8 @@ ATARI_GAMES = ("pong", "enduro", "upndown")
 class StudyBudget:
     """The intervention study's budgets: policy execution's episodes, expert query's label counts and
     exploration episodes, DAgger's labels and rounds; ``max_steps`` caps Atari games.
-    ``policy_execution`` says how policy execution spends its episodes (None: the thesis's Algorithm 3)."""
+    ``policy_execution`` says how policy execution spends its episodes (None: the thesis's Algorithm 3);
+    ``expert_query`` which states expert query may ask about (None: the thesis's Algorithms 1 and 2)."""
 
     episodes: int
     query_counts: tuple[int, ...]
@@ -33,6 +35,7 @@ class StudyBudget:
     dagger_rounds: int | None = None
     max_steps: int | None = None
     policy_execution: PolicyExecutionConfig | None = None
+    expert_query: ExpertQueryConfig | None = None
 
     def capped(self, budget: int | None) -> StudyBudget:
         """``budget`` caps episodes (policy execution) and queries (the others)."""
@@ -46,6 +49,7 @@ class StudyBudget:
         out = {name: getattr(self, name) for name in ("episodes", "query_counts", "mix_episodes", "dagger_queries", "dagger_rounds", "max_steps")}
         out["query_counts"] = list(self.query_counts)
         out["policy_execution"] = None if self.policy_execution is None else self.policy_execution.to_dict()
+        out["expert_query"] = None if self.expert_query is None else self.expert_query.to_dict()
         return {k: v for k, v in out.items() if v is not None}
 
 
@@ -125,8 +129,14 @@ HOPPER_GYM = EnvDefaults(
 # takes 4,000 samples, where BC original came nearest the expert with the smallest spread (docs/protocols.md).
 # Its searches were measured end to end with the thesis's Algorithm 3 (issue 16); the planted bandit behind
 # Thompson sampling was calibrated on Hopper-v5's returns, so that lever stays with hopper-fs4 until measured here.
+# Expert query asks only about states near the demonstrations, and pi_mix executes a random action at 30% of
+# its steps: the greedy expert's demonstrations lie on one narrow gait, pi_mix leaves it within ~50 steps, and
+# beyond a standardized distance of about 1 no graph's policy predicts the expert better than the empty
+# graph's (bench/hopper_expert_query.py); the most disputed states are the farthest. 20 exploration episodes
+# leave about 800 candidate states within that radius (10 left 370-410, short of the 500 queries asked).
 HOPPER_THESIS = replace(HOPPER_GYM, demonstrator="greedy", diagnosis_sizes=(2000, 4000, 8000), n_demos=4000,
-                        budget=replace(HOPPER_GYM.budget, policy_execution=None))
+                        budget=replace(HOPPER_GYM.budget, policy_execution=None, mix_episodes=20,
+                                       expert_query=ExpertQueryConfig(action_noise=0.3, support_radius=1.0)))
 DEFAULTS: dict[str, EnvDefaults] = {
     "mountaincar": EnvDefaults(
         bc=BCConfig(steps=500),

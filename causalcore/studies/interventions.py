@@ -38,6 +38,7 @@ from causalcore.search.policy_execution import (
     evaluate_graphs,
     make_episode_return,
 )
+from causalcore.search.support import DemonstrationSupport
 
 if TYPE_CHECKING:
     from causalcore.representation.latents import LatentAtari
@@ -98,21 +99,33 @@ class StudyContext:
         m: int,
         expert_act: Callable[[np.ndarray], np.ndarray],
         rng: np.random.Generator,
+        *,
+        action_noise: float = 0.0,
+        support: DemonstrationSupport | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """The (at most) ``m`` most disputed states pi_mix visits, most disputed first, and the expert's labels.
 
         Vector states: the expert sees the original variables. Atari: it sees its own
-        84x84x4 view of the very same steps.
+        84x84x4 view of the very same steps. ``action_noise``: pi_mix's random-action interventions
+        (``collect_pi_mix_states``); ``support``: only states whose original variables it contains
+        are candidates (``causalcore.search.support``).
         """
         seed = seeds.disputed_seed(self.seed)
         if self.latents is not None:
+            if action_noise or support is not None:
+                raise ValueError("random-action interventions and the support filter are for vector states, not Atari latents")
             from causalcore.representation.latents import expert_labels
 
             found = self.latents.disputed_states(model, mix, n_mix_episodes, m, seed, rng)
             return found.latents, expert_labels(expert_act, found.expert_frames)
-        states = collect_pi_mix_states(self.make_env(), model, mix, n_mix_episodes, seed, rng)
-        order = most_disputed(model, states, min(m, len(states)), mix, rng)
+        states = collect_pi_mix_states(self.make_env(), model, mix, n_mix_episodes, seed, rng, action_noise=action_noise)
         n_original = model.n_inputs - state_dims(self.env, self.setting)[1]
+        eligible = None if support is None else support.contains(states[:, :n_original])
+        if eligible is not None and not eligible.any():
+            raise ValueError(f"none of the states of {n_mix_episodes} pi_mix episodes lies within {support.radius} of the "
+                             "demonstrations: raise the support radius or the exploration episodes")
+        n_candidates = len(states) if eligible is None else int(eligible.sum())
+        order = most_disputed(model, states, min(m, n_candidates), mix, rng, eligible=eligible)
         return states[order], expert_on_original_states(expert_act, n_original)(states[order])
 
     @property

@@ -26,6 +26,7 @@ if TYPE_CHECKING:
     from causalcore.data.demonstrations import Demonstrations
     from causalcore.imitation.bc import BCConfig
     from causalcore.imitation.graph_conditional import GraphConditionalMLP
+    from causalcore.search.expert_query import ExpertQueryConfig
     from causalcore.search.graphs import GraphDistribution
     from causalcore.search.linear_model import GaussianPrior
     from causalcore.search.policy_execution import PolicyExecutionConfig
@@ -80,8 +81,14 @@ def expert_query_rows(
     prior: GaussianPrior | None = None,
     q: GraphDistribution | None = None,
     nll_scale: float = 1.0,
+    config: ExpertQueryConfig | None = None,
+    demo_states: np.ndarray | None = None,
 ) -> list[dict]:
     """Algorithm 1 (exact, small N) or 2 (linear model): one row per query budget.
+
+    ``config`` (default: the thesis's) says which states are candidates: pi_mix's random-action
+    interventions, and with ``support_radius`` only states near ``demo_states`` (the demonstrations'
+    original variables; ``causalcore.search.support``).
 
     States come from ``n_mix_episodes`` episodes of pi_mix (a uniform graph
     per episode; these count as environment episodes), the most disputed are
@@ -96,16 +103,28 @@ def expert_query_rows(
     """
     import numpy as np
 
-    from causalcore.search.expert_query import expert_query_exact_incremental, expert_query_linear
+    from causalcore.search.expert_query import (
+        ExpertQueryConfig,
+        expert_query_exact_incremental,
+        expert_query_linear,
+    )
     from causalcore.search.graphs import all_graphs, to_bits
     from causalcore.search.linear_model import LOSS_TEMPERATURE
+    from causalcore.search.support import DemonstrationSupport
     from causalcore.studies.interventions import EXACT_MAX_VARS, LABEL_NOISE, _mix, _prior
 
     if not query_counts:
         raise ValueError("expert query needs at least one query budget")
+    config = config or ExpertQueryConfig()
+    support = None
+    if config.support_radius is not None:
+        if demo_states is None:
+            raise ValueError("expert query's support filter needs the demonstrations' original states (demo_states)")
+        support = DemonstrationSupport(demo_states, config.support_radius)
     rng = np.random.default_rng(ctx.seed)
     mix = _mix(ctx, model.n_vars, q)
-    states, labels = ctx.disputed_labels(model, mix, n_mix_episodes, max(int(c) for c in query_counts), expert_act, rng)
+    states, labels = ctx.disputed_labels(model, mix, n_mix_episodes, max(int(c) for c in query_counts), expert_act, rng,
+                                         action_noise=config.action_noise, support=support)
     counts = sorted({min(int(c), len(states)) for c in query_counts})
     noise = LABEL_NOISE if model.discrete else 0.0
     if model.n_vars <= EXACT_MAX_VARS:
@@ -230,8 +249,13 @@ class InterventionMethod:
     over_latents: bool = False  # runs over Atari VAE latents
     needs_expert: bool = False
     needs_demos: bool = False
+    demos_when: Callable[[StudyBudget], bool] | None = None  # needs the demonstrations under these budgets only
     table_methods: tuple[str, ...] = ()  # the ``method`` values of its rows; default (name,)
     comparison: tuple[ComparisonRow, ...] = ()
+
+    def wants_demos(self, budget: StudyBudget) -> bool:
+        """Whether its rows read the demonstrations under ``budget``."""
+        return self.needs_demos or (self.demos_when is not None and self.demos_when(budget))
 
     @property
     def written_as(self) -> tuple[str, ...]:
@@ -281,8 +305,10 @@ REGISTRY: tuple[InterventionMethod, ...] = (
         name="expert-query", help="Algorithms 1 and 2: the expert labels the most disputed states",
         rows=lambda ctx, i: expert_query_rows(
             ctx, i.model, i.expert_act, i.budget.query_counts, n_mix_episodes=i.budget.mix_episodes, q=i.q, nll_scale=i.nll_scale,
+            config=i.budget.expert_query, demo_states=None if i.demos is None else i.demos.states("original"),
         ),
         budget="queries", answers_graph=True, over_latents=True, needs_expert=True,
+        demos_when=lambda b: b.expert_query is not None and b.expert_query.support_radius is not None,
         comparison=_graph_rows("expert query", "expert-query", "queries"),
     ),
 )
@@ -309,7 +335,7 @@ def method_rows(name: str, ctx: StudyContext, inputs: MethodInputs) -> list[dict
         raise ValueError(f"{name} runs by its own task (tasks.gail), not through method_rows")
     if m.needs_expert and inputs.expert_act is None:
         raise ValueError(f"{name} needs the expert (MethodInputs.expert_act)")
-    if m.needs_demos and inputs.demos is None:
+    if m.wants_demos(inputs.budget) and inputs.demos is None:
         raise ValueError(f"{name} needs the demonstrations (MethodInputs.demos)")
     return m.rows(ctx, inputs)
 
