@@ -157,3 +157,23 @@ def test_expert_query_config_checks_and_where_it_is_the_default():
     mountaincar = study_defaults("mountaincar")["budget"]
     assert mountaincar.expert_query is None and "expert_query" not in mountaincar.to_dict()  # its cache keys unchanged
     assert not method("expert-query").wants_demos(mountaincar)
+
+
+def test_the_study_queries_only_supported_states_and_needs_the_demonstrations_for_it():
+    from causalcore.imitation.bc import BCConfig, train_bc
+    from causalcore.studies.interventions import StudyContext
+    from causalcore.studies.methods import expert_query_rows
+
+    rng = np.random.default_rng(0)
+    demo_x = np.stack([rng.uniform(-0.6, -0.4, 300), rng.uniform(-0.01, 0.01, 300), rng.integers(0, 3, 300)], axis=1).astype(np.float32)
+    model = train_bc(demo_x, rng.integers(0, 3, 300), discrete=True, n_actions=3, config=BCConfig(graphs="uniform", steps=20), seed=0).model
+    ctx = StudyContext(env="mountaincar", seed=0, n_demos=300, n_eval_episodes=1)
+    support = DemonstrationSupport(demo_x[:, :2], radius=1.0)
+    push_right = lambda s: np.full(len(s), 2)  # noqa: E731
+    states, labels = ctx.disputed_labels(model, Uniform(3), 2, 50, push_right, np.random.default_rng(0), action_noise=0.5, support=support)
+    assert 0 < len(states) <= 50 and support.contains(states[:, :2]).all() and (labels == 2).all()
+    with pytest.raises(ValueError, match="demo_states"):
+        expert_query_rows(ctx, model, push_right, [5], n_mix_episodes=1, config=ExpertQueryConfig(support_radius=1.0))
+    far = DemonstrationSupport(demo_x[:, :2] + 100.0, radius=0.1)
+    with pytest.raises(ValueError, match="none of the states"):
+        ctx.disputed_labels(model, Uniform(3), 1, 5, push_right, np.random.default_rng(0), support=far)
