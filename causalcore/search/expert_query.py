@@ -10,6 +10,11 @@ action loss on those labels (``causalcore.search.graph_losses``):
 - :func:`expert_query_linear` (Algorithm 2): the same loss, scored by the
   linear graph model with sampling (``causalcore.search.linear_model``) when
   2^N is too many to enumerate.
+
+:class:`ExpertQueryConfig` says which states may be queried. The thesis takes the most
+disputed of all states pi_mix visits; where pi_mix soon leaves the demonstrations (Hopper),
+those are the states where every graph's policy is an extrapolation, and the loss then
+ranks how tame a graph's extrapolation is, not whether its variables are the expert's causes.
 """
 
 from __future__ import annotations
