@@ -40,6 +40,8 @@ from causalcore.search.linear_model import (
     linear_graph_search,
 )
 
+QUERY_ANSWERS = ("argmin", "densest")
+
 
 @dataclass(frozen=True)
 class ExpertQueryConfig:
@@ -49,12 +51,17 @@ class ExpertQueryConfig:
     pi_G's (``disagreement.collect_pi_mix_states``), a soft intervention on the previous action.
     ``support_radius``: only states within this standardized distance of the demonstrations' original
     variables are candidates for a query (``causalcore.search.support``); None: every visited state.
+    ``answer`` (Algorithm 1): "argmin", the thesis's; "densest", the graph with the most variables whose
+    loss is within one standard error of the argmin's (:func:`densest_within_noise`).
     """
 
     action_noise: float = 0.0
     support_radius: float | None = None
+    answer: str = "argmin"
 
     def __post_init__(self) -> None:
+        if self.answer not in QUERY_ANSWERS:
+            raise ValueError(f"ExpertQueryConfig.answer must be one of {', '.join(QUERY_ANSWERS)}, got {self.answer!r}")
         if not 0.0 <= self.action_noise <= 1.0:
             raise ValueError(f"ExpertQueryConfig.action_noise is a probability, got {self.action_noise!r}")
         if self.support_radius is not None and not (self.support_radius > 0 and np.isfinite(self.support_radius)):
@@ -83,6 +90,7 @@ class GraphScores:
     n_queries: int
     log_prior: np.ndarray | None = None  # [K]
     nll_scale: float = 1.0
+    chosen: int | None = None  # the answer's row where a rule other than the minimum chose it (answer "densest")
 
     @property
     def energies(self) -> np.ndarray:
@@ -93,6 +101,8 @@ class GraphScores:
 
     @property
     def best_index(self) -> int:
+        if self.chosen is not None:
+            return self.chosen
         return int(np.argmin(self.energies))  # ties: the first, i.e. the lowest row
 
     @property
@@ -171,6 +181,7 @@ def expert_query_exact_incremental(
     log_prior=None,
     nll_scale: float = 1.0,
     label_noise: float = 0.0,
+    answer: str = "argmin",
 ) -> list[GraphScores]:
     """Algorithm 1 as the queries come in: the argmin after each batch of labels.
 
@@ -187,8 +198,13 @@ def expert_query_exact_incremental(
     ``nll_scale``: the negative log-likelihood of one label per unit of loss
     (1 for discrete actions; k / (2 sigma^2) for a Gaussian policy over k
     action dimensions, whose loss is the mean squared error). ``label_noise``:
-    as in :func:`expert_query_exact`.
+    as in :func:`expert_query_exact`. ``answer="densest"`` (no prior): after each
+    count, :func:`densest_within_noise` of that prefix of labels.
     """
+    if answer not in QUERY_ANSWERS:
+        raise ValueError(f"answer must be one of {', '.join(QUERY_ANSWERS)}, got {answer!r}")
+    if answer != "argmin" and log_prior is not None:
+        raise ValueError("with a prior the answer is the MAP graph; answer 'densest' is for the uniform prior")
     states, actions = _check_labels(model, states, expert_actions)
     if not (nll_scale > 0 and np.isfinite(nll_scale)):
         raise ValueError(f"nll_scale must be positive and finite, got {nll_scale}")
@@ -211,9 +227,36 @@ def expert_query_exact_incremental(
     losses = per_sample_graph_losses(model, states, actions, cand, max_rows=max_rows, label_noise=label_noise)  # [K, Q]
     prefix = np.cumsum(losses.astype(np.float64), axis=1)  # [K, Q]
     return [
-        GraphScores(graphs=cand, losses=prefix[:, c - 1] / c, n_queries=c, log_prior=log_prior, nll_scale=float(nll_scale))
+        GraphScores(graphs=cand, losses=prefix[:, c - 1] / c, n_queries=c, log_prior=log_prior, nll_scale=float(nll_scale),
+                    chosen=densest_within_noise(losses[:, :c], cand) if answer == "densest" else None)
         for c in counts
     ]
+
+
+def densest_within_noise(per_sample_losses, graphs) -> int:
+    """The row of the graph with the most variables among those the labels cannot tell from the argmin.
+
+    ``per_sample_losses`` [K, n] (every candidate on the same n labels), ``graphs`` [K, N]. A graph is
+    within noise when its mean loss exceeds the argmin's by at most one standard error of the paired
+    per-label difference (zero with one label). Ties: the lowest mean loss, then the lowest row.
+    Why: on Hopper's queried states (near one narrow gait) most causes are redundant, so many subsets
+    of them fit the labels about as well and the argmin drops causes by chance; a nuisance the labels
+    expose (the copied previous action) costs far more than that noise. Dropping a cause is not the
+    search's aim, and a graph short of causes fails off the gait.
+    """
+    losses = np.asarray(per_sample_losses, dtype=np.float64)  # [K, n]
+    g = np.asarray(graphs)
+    if losses.ndim != 2 or losses.shape[0] != len(g) or losses.shape[1] == 0:
+        raise ValueError(f"expected per-sample losses [K={len(g)}, n >= 1], got shape {losses.shape}")
+    mean = losses.mean(axis=1)  # [K]
+    best = int(np.argmin(mean))
+    n = losses.shape[1]
+    diff = losses - losses[best]  # [K, n]
+    se = diff.std(axis=1, ddof=1) / np.sqrt(n) if n > 1 else np.zeros(len(g))  # [K]
+    within = np.flatnonzero(mean - mean[best] <= se)  # the argmin itself included
+    size = g[within].sum(axis=1)  # [W]
+    order = np.lexsort((within, mean[within], -size))  # most variables, then lowest loss, then lowest row
+    return int(within[order[0]])
 
 
 # --- Algorithm 2: expert query with the linear model -----------------------------------

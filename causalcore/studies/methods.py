@@ -129,9 +129,12 @@ def expert_query_rows(
     noise = LABEL_NOISE if model.discrete else 0.0
     if model.n_vars <= EXACT_MAX_VARS:
         log_prior = None if ctx.prior == "uniform" else mix.log_prob(all_graphs(model.n_vars))
-        steps = expert_query_exact_incremental(model, states, labels, counts, log_prior=log_prior, nll_scale=nll_scale, label_noise=noise)
+        steps = expert_query_exact_incremental(model, states, labels, counts, log_prior=log_prior, nll_scale=nll_scale, label_noise=noise,
+                                               answer=config.answer)
         answers = [s.best_graph for s in steps]
     else:  # Algorithm 2 (over 30 latents: 2^30 graphs cannot be enumerated)
+        if config.answer != "argmin":
+            raise ValueError(f"answer {config.answer!r} is Algorithm 1's (up to {EXACT_MAX_VARS} variables); Algorithm 2 answers with its mode")
         answers = [
             expert_query_linear(model, states[:n], labels[:n], budget=200, rng=np.random.default_rng(ctx.seed),
                                 prior=_prior(ctx, prior, q, LOSS_TEMPERATURE), label_noise=noise).best_graph

@@ -177,3 +177,31 @@ def test_the_study_queries_only_supported_states_and_needs_the_demonstrations_fo
     far = DemonstrationSupport(demo_x[:, :2] + 100.0, radius=0.1)
     with pytest.raises(ValueError, match="none of the states"):
         ctx.disputed_labels(model, Uniform(3), 1, 5, push_right, np.random.default_rng(0), support=far)
+
+
+def test_densest_within_noise_by_hand():
+    from causalcore.search.expert_query import densest_within_noise
+
+    graphs = np.array([[0, 0], [1, 0], [0, 1], [1, 1]], dtype=np.int8)
+    losses = np.array([[1.0, 1.0, 1.0, 1.0], [0.1, 0.3, 0.1, 0.3], [0.5, 0.5, 0.5, 0.5], [0.3, 0.1, 0.3, 0.2]])
+    # 11 against the argmin 10: differences 0.2, -0.2, 0.2, -0.1, mean 0.025, s.e. sqrt(0.1275 / 3) / 2 = 0.103: within.
+    assert densest_within_noise(losses, graphs) == 3
+    # Differences 0.3, 0.1, 0.3, 0.1: mean 0.2 against a s.e. of 0.0577: the labels tell 11 apart, the argmin stays.
+    losses[3] = 0.4
+    assert densest_within_noise(losses, graphs) == 1
+    assert densest_within_noise(losses[:, :1], graphs) == 1  # one label: no spread, only ties are within
+    with pytest.raises(ValueError, match="per-sample losses"):
+        densest_within_noise(losses[:3], graphs)
+
+
+def test_expert_query_answer_densest_on_the_planted_problem():
+    from causalcore.search.expert_query import expert_query_exact_incremental
+
+    model = PlantedImitator()
+    steps = expert_query_exact_incremental(model, NEAR, expert(NEAR), [1, 3], answer="densest")
+    # On the first label (0.2, 0.3, -1; expert 0.5) only 110 is exact: 111 copies -1, 100 and 010 say 0.2 and 0.3.
+    assert [s.best_bits for s in steps] == ["110", "110"] and steps[-1].best_loss == 0.0
+    with pytest.raises(ValueError, match="MAP"):
+        expert_query_exact_incremental(model, NEAR, expert(NEAR), [3], answer="densest", log_prior=np.zeros(8))
+    with pytest.raises(ValueError, match="answer"):
+        ExpertQueryConfig(answer="mode")
