@@ -132,8 +132,8 @@ HOPPER_GYM = EnvDefaults(
 # Expert query asks only about states near the demonstrations, and pi_mix executes a random action at 30% of
 # its steps: the greedy expert's demonstrations lie on one narrow gait, pi_mix leaves it within ~50 steps, and
 # beyond a standardized distance of about 1 no graph's policy predicts the expert better than the empty
-# graph's (bench/hopper_expert_query.py); the most disputed states are the farthest. 20 exploration episodes
-# leave about 800 candidate states within that radius (10 left 370-410, short of the 500 queries asked).
+# graph's (bench/hopper_expert_query.py); the most disputed states are the farthest. 10 exploration episodes
+# left 300-410 candidate states within that radius on seeds 0-3, short of 500 queries; 20 left at least 500.
 HOPPER_THESIS = replace(HOPPER_GYM, demonstrator="greedy", diagnosis_sizes=(2000, 4000, 8000), n_demos=4000,
                         budget=replace(HOPPER_GYM.budget, policy_execution=None, mix_episodes=20,
                                        expert_query=ExpertQueryConfig(action_noise=0.3, support_radius=1.0)))
