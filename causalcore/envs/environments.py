@@ -246,7 +246,9 @@ def reset_action_vector(spec: EnvSpec, space: gym.Space) -> np.ndarray:
 class PreviousActionWrapper(gym.Wrapper):
     """Append the previous action to a vector observation (the ``confounded`` state).
 
-    At reset the previous action is ``reset_action``; after ``step(a)`` it is ``a``.
+    At reset the previous action is ``reset_action``; after ``step(a)`` it is ``a`` as the environment executed
+    it: a continuous action clamped to the action box (MuJoCo clamps its controls to their ctrlrange; an
+    imitator's regression can leave the box), so the state stays inside its declared space.
     """
 
     def __init__(self, env: gym.Env, reset_action: np.ndarray):
@@ -256,6 +258,7 @@ class PreviousActionWrapper(gym.Wrapper):
             raise ValueError(f"confounded vector setting needs a 1-D Box state, got {obs_space}")
         self._reset_action = np.asarray(reset_action, dtype=np.float32)
         low, high = _action_bounds(env.action_space)
+        self._clamp = (low, high) if isinstance(env.action_space, gym.spaces.Box) else None
         self.observation_space = gym.spaces.Box(
             low=np.concatenate([obs_space.low.astype(np.float32), low]),
             high=np.concatenate([obs_space.high.astype(np.float32), high]),
@@ -269,6 +272,8 @@ class PreviousActionWrapper(gym.Wrapper):
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
         prev = np.asarray(action, dtype=np.float32).reshape(-1)
+        if self._clamp is not None:
+            prev = np.clip(prev, *self._clamp)
         return self._augment(obs, prev), reward, terminated, truncated, info
 
     @staticmethod

@@ -35,6 +35,25 @@ def test_continuous_previous_action_is_the_vector():
     np.testing.assert_array_equal(obs[11:], action)
 
 
+def test_previous_action_is_the_action_the_environment_executed():
+    """An imitator's regression can leave the action box; MuJoCo clamps the controls (ctrlrange), so the previous
+    action in the state is the clamped one, and the observation stays inside its declared space."""
+    action = np.array([1.7, -3.2, 0.4], dtype=np.float32)
+    clipped = np.clip(action, -1.0, 1.0)
+    executed = []
+    for a in (action, clipped):
+        env = make_env("hopper", "original")
+        env.reset(seed=0)
+        executed.append(env.step(a)[0])
+    np.testing.assert_array_equal(executed[0], executed[1])  # what Hopper did with the action: the same as with its clamp
+    env = make_env("hopper", "confounded")
+    env.reset(seed=0)
+    obs, *_ = env.step(action)
+    np.testing.assert_array_equal(obs[11:], clipped)
+    np.testing.assert_array_equal(obs[:11], executed[0].astype(np.float32))
+    assert env.observation_space.contains(obs)
+
+
 def test_wide_start_covers_the_documented_ranges():
     env = make_env("mountaincar", "original", start="wide")
     starts = np.array([env.reset(seed=s)[0] for s in range(300)])
