@@ -3,7 +3,6 @@ the refit on a chosen graph, R_random."""
 
 from __future__ import annotations
 
-from dataclasses import replace
 from pathlib import Path
 
 import pyarrow as pa
@@ -14,7 +13,7 @@ from causalcore.data.experts import load_expert
 from causalcore.data.tables import write_rows
 from causalcore.envs.environments import get_spec, state_dims, true_graph
 from causalcore.envs.rollout import run_episodes
-from causalcore.imitation.bc import BCConfig, train_bc
+from causalcore.imitation.bc import BCConfig, graph_conditional, train_bc
 from causalcore.imitation.serialize import load_policy, save_policy
 from causalcore.representation.latents import LatentAtari, latent_states
 from causalcore.search.discovery import DiscoveryConfig, discovery_label
@@ -32,7 +31,7 @@ from tasks.cache import CACHED, cached
 
 @task(name="train-graph-policy", task_run_name="graph-policy-{env}-n{n_demos}-seed{seed}", **cached("model_path"))
 def train_graph_policy(env: str, n_demos: int, seed: int, train_path: str, *, bc: BCConfig, model_path: str, latent: bool = False) -> dict:
-    """f([X * G, G]) on the confounded demonstrations, one uniform graph per sample (eq. 4.1).
+    """f([X * G, G]) on the confounded demonstrations, one graph per sample (eq. 4.1): uniform, or ``bc``'s own ``graphs``.
 
     ``latent``: the demonstrations are VAE latents of the confounded frames (``tasks.vae.encode_demos``),
     the digit already inside them: the policy sees the latents alone.
@@ -40,7 +39,7 @@ def train_graph_policy(env: str, n_demos: int, seed: int, train_path: str, *, bc
     demos = load_demos(train_path, max_rows=n_demos)
     result = train_bc(
         latent_states(demos) if latent else demos.states("confounded"), demos.action, discrete=demos.discrete, n_actions=n_action_outputs(demos, env),
-        config=replace(bc, graphs="uniform"), seed=seed, episodes=demos.episode,
+        config=graph_conditional(bc), seed=seed, episodes=demos.episode,
     )
     Path(model_path).parent.mkdir(parents=True, exist_ok=True)
     save_policy(result.model, model_path)

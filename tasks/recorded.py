@@ -8,7 +8,6 @@ new study, never a stale hit.
 
 from __future__ import annotations
 
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +18,7 @@ from causalcore.data.experts import load_model_file
 from causalcore.data.recorded import RecordedDemos, RecordedError, read_recorded
 from causalcore.data.tables import write_rows
 from causalcore.data.variables import Variables, parse_variables
-from causalcore.imitation.bc import BCConfig, train_bc
+from causalcore.imitation.bc import BCConfig, graph_conditional, train_bc
 from causalcore.imitation.serialize import load_policy, save_policy
 from causalcore.studies import methods
 from causalcore.studies.defaults import StudyBudget
@@ -74,7 +73,7 @@ def train_recorded_graph_policy(
     train = demos.part(False, n_demos)
     names = parse_variables(variables, demos.obs.shape[1])
     result = train_bc(
-        train.obs, train.action, discrete=demos.discrete, n_actions=n_action_outputs(demos, env), config=replace(bc, graphs="uniform"),
+        train.obs, train.action, discrete=demos.discrete, n_actions=n_action_outputs(demos, env), config=graph_conditional(bc),
         seed=seed, groups=None if names.identity() else names.groups(), episodes=train.episode,
     )
     Path(model_path).parent.mkdir(parents=True, exist_ok=True)

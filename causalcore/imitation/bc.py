@@ -1,7 +1,11 @@
 """Behavioural cloning: one minibatch loop for the vector MLP (a graph drawn per sample, eq. 4.1) and the Atari CNN.
 
 ``graphs="all-ones"`` is plain behavioural cloning; ``graphs="uniform"``
-trains the graph-conditional policy of chapter 4 on every graph at once.
+trains the graph-conditional policy of chapter 4 on every graph at once;
+``graphs="bernoulli"`` trains it on graphs that keep each variable with
+probability ``keep`` (near-full graphs, the all-ones graph and the true
+graph of a few nuisances among many causes, drawn far more often than
+under uniform halves).
 Training runs in minibatches (:func:`fit_minibatches`, which variational
 causal discovery's warm-up shares), seeded by a ``torch.Generator`` (never
 the global seed), so the same seed and config give the same network on the
@@ -14,7 +18,7 @@ import math
 import re
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 import torch
@@ -34,7 +38,7 @@ from causalcore.imitation.graph_conditional import GraphConditionalMLP, imitator
 from causalcore.imitation.init import seeded_init_
 from causalcore.imitation.losses import _targets, action_loss, dataset_loss
 
-GRAPH_SAMPLING = ("all-ones", "uniform")
+GRAPH_SAMPLING = ("all-ones", "uniform", "bernoulli")
 PRECISIONS = ("float32", "bfloat16")
 EVAL_EVERY, PATIENCE = 100, 5  # early stopping's defaults, where validation is set
 FIXED_BUDGET = "fixed budget"  # the stopping rule without early stopping: every step of ``steps_for``
@@ -52,6 +56,7 @@ class BCConfig:
     steps: int = 2000
     epochs: float | None = None
     graphs: str = "all-ones"
+    keep: float | None = None  # graphs="bernoulli": the probability that a drawn graph keeps each variable
     precision: str = "float32"  # the Atari CNN's forward pass: "bfloat16" autocasts it (weights and Adam stay float32)
     # Early stopping (causalcore.imitation.early_stopping): the share of the training samples held out, by whole
     # episodes, to stop on; the validation loss every ``eval_every`` steps; stop after ``patience`` of them without
@@ -72,6 +77,10 @@ class BCConfig:
             raise ValueError(f"BCConfig.epochs must be positive (or None for a fixed number of steps), got {self.epochs}")
         if self.graphs not in GRAPH_SAMPLING:
             raise ValueError(f"BCConfig.graphs must be one of {GRAPH_SAMPLING}, got {self.graphs!r}")
+        if self.graphs == "bernoulli" and not (self.keep is not None and 0 < self.keep < 1):
+            raise ValueError(f"BCConfig.graphs='bernoulli' needs keep, the probability of keeping each variable, in (0, 1), got {self.keep}")
+        if self.graphs != "bernoulli" and self.keep is not None:
+            raise ValueError(f"BCConfig.keep is the keep probability of graphs='bernoulli', got keep={self.keep} with graphs={self.graphs!r}")
         if self.precision not in PRECISIONS:
             raise ValueError(f"BCConfig.precision must be one of {PRECISIONS}, got {self.precision!r}")
 
@@ -90,16 +99,22 @@ class BCConfig:
         return f"early stopping: validation {self.validation:g} of the episodes, every {self.eval_every} steps, patience {self.patience}, best weights"
 
     def to_dict(self) -> dict:
-        """As cache keys and result hashes see it: ``epochs``, ``precision`` and early stopping only where set, so
-        the configs that leave them key as before."""
+        """As cache keys and result hashes see it: ``epochs``, ``precision``, ``keep`` and early stopping only where
+        set, so the configs that leave them key as before."""
         out = asdict(self)
-        for name, unset in (("epochs", None), ("precision", "float32")):
+        for name, unset in (("epochs", None), ("precision", "float32"), ("keep", None)):
             if out[name] == unset:
                 del out[name]
         if self.validation is None:
             for name in ("validation", "eval_every", "patience"):
                 del out[name]
         return out
+
+
+def graph_conditional(config: BCConfig) -> BCConfig:
+    """The config that trains the graph-conditional policy (every graph at once): ``config``'s own graph
+    distribution where it names one, else uniform graphs (eq. 4.1)."""
+    return config if config.graphs != "all-ones" else replace(config, graphs="uniform")
 
 
 def stopping_overrides(stopping: str) -> dict:
@@ -196,6 +211,24 @@ def fit_minibatches(
     return last
 
 
+def training_graphs(config: BCConfig, n: int, n_vars: int, generator: torch.Generator) -> torch.Tensor:
+    """One graph per sample of a minibatch, float [n, N] (the all-ones graph [N] for plain BC), drawn from ``generator``."""
+    if config.graphs == "uniform":
+        return torch.randint(0, 2, (n, n_vars), generator=generator).float()
+    if config.graphs == "bernoulli":
+        return (torch.rand((n, n_vars), generator=generator) < config.keep).float()
+    return torch.ones(n_vars)
+
+
+def validation_graphs(config: BCConfig, n: int, n_vars: int, rng: np.random.Generator) -> torch.Tensor:
+    """Early stopping's graphs, one per validation sample, drawn once from the split's ``rng`` (as ``training_graphs`` draws)."""
+    if config.graphs == "uniform":
+        return torch.as_tensor(rng.integers(0, 2, (n, n_vars)), dtype=torch.float32)
+    if config.graphs == "bernoulli":
+        return torch.as_tensor(rng.random((n, n_vars)) < config.keep, dtype=torch.float32)
+    return torch.ones(n_vars)
+
+
 def train_bc(
     states: np.ndarray,
     actions: np.ndarray,
@@ -217,7 +250,7 @@ def train_bc(
 
     With ``config.validation``, the network is fitted (and standardized) on the samples the split leaves,
     and stops on the rest. With ``graphs="uniform"`` the validation loss is eq. 4.1's objective, the mean
-    over uniform graphs, estimated with one graph per validation sample drawn once from the split's
+    over uniform graphs (with "bernoulli", over its graphs), estimated with one graph per validation sample drawn once from the split's
     generator: every evaluation scores the same (sample, graph) pairs, so losses differ by the weights alone.
     """
     if len(states) == 0:
@@ -235,13 +268,12 @@ def train_bc(
     model = imitator_for(x, n_actions, discrete=discrete, hidden=config.hidden, n_layers=config.n_layers, generator=generator, groups=groups)
     n_vars = model.n_vars
     optimizer = torch.optim.Adam(model.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay)
-    ones = torch.ones(n_vars)
     batch = min(config.batch_size, n)
     if split is not None:
-        val_graphs = torch.as_tensor(rng.integers(0, 2, (len(x_val), n_vars)), dtype=torch.float32) if config.graphs == "uniform" else ones  # [V, N]
+        val_graphs = validation_graphs(config, len(x_val), n_vars, rng)  # [V, N]
 
     def loss(idx: torch.Tensor) -> torch.Tensor:
-        graph = torch.randint(0, 2, (len(idx), n_vars), generator=generator).float() if config.graphs == "uniform" else ones  # [B, N]
+        graph = training_graphs(config, len(idx), n_vars, generator)  # [B, N]
         return action_loss(model(x[idx], graph), y[idx], discrete)
 
     @torch.no_grad()

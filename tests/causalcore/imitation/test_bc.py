@@ -192,3 +192,73 @@ def test_early_stopping_config_is_checked_and_keys_only_where_set():
     assert (keyed["validation"], keyed["eval_every"], keyed["patience"]) == (0.1, 50, 5)
     assert BCConfig(**keyed) == BCConfig(validation=0.1, eval_every=50)
     assert BCConfig().stopping == "fixed budget" and "patience 5" in BCConfig(validation=0.1).stopping
+
+
+def _replayed_graph_bc(x: np.ndarray, y: np.ndarray, config: BCConfig, seed: int, draw_graphs) -> GraphConditionalMLP:
+    """The BC loop written out by hand: the model from the seeded generator, then per step the sample
+    indices and ``draw_graphs(B, N, generator)`` from the same generator, MSE, one Adam step."""
+    from causalcore.imitation.graph_conditional import imitator_for
+
+    xt, yt = torch.as_tensor(x), torch.as_tensor(y)
+    generator = torch.Generator().manual_seed(seed)
+    model = imitator_for(xt, y.shape[1], discrete=False, hidden=config.hidden, n_layers=config.n_layers, generator=generator)
+    optimizer = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
+    for _ in range(config.steps):
+        idx = torch.randint(0, len(x), (config.batch_size,), generator=generator)
+        graph = draw_graphs(config.batch_size, x.shape[1], generator)
+        loss = torch.nn.functional.mse_loss(model(xt[idx], graph), yt[idx])
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+    return model
+
+
+@pytest.mark.parametrize("graphs, keep, draw", [
+    ("uniform", None, lambda b, n, g: torch.randint(0, 2, (b, n), generator=g).float()),  # eq. 4.1's draws, as before "bernoulli" existed
+    ("bernoulli", 0.8, lambda b, n, g: (torch.rand((b, n), generator=g) < 0.8).float()),
+])
+def test_graph_conditional_bc_draws_its_graphs_as_written_out_by_hand(graphs, keep, draw):
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(200, 5)).astype(np.float32)
+    y = np.stack([x[:, 0] * x[:, 1], np.sin(x[:, 2])], axis=1).astype(np.float32)
+    config = BCConfig(hidden=16, n_layers=3, steps=30, batch_size=16, graphs=graphs, keep=keep)
+    trained = train_bc(x, y, discrete=False, n_actions=2, config=config, seed=3).model
+    by_hand = _replayed_graph_bc(x, y, config, 3, draw)
+    for p, q in zip(trained.parameters(), by_hand.parameters(), strict=True):
+        assert torch.equal(p, q)
+
+
+def test_bernoulli_graphs_keep_each_variable_with_their_probability():
+    from causalcore.imitation.bc import training_graphs, validation_graphs
+
+    n, n_vars, keep = 20_000, 14, 0.8
+    config = BCConfig(graphs="bernoulli", keep=keep)
+    for graphs in (training_graphs(config, n, n_vars, torch.Generator().manual_seed(0)),
+                   validation_graphs(config, n, n_vars, np.random.default_rng(0))):
+        assert graphs.shape == (n, n_vars) and set(graphs.unique().tolist()) <= {0.0, 1.0}
+        se = np.sqrt(keep * (1 - keep) / n)  # of one variable's keep rate
+        assert np.all(np.abs(graphs.mean(0).numpy() - keep) < 4.5 * se), graphs.mean(0)
+        # Independent bits: the all-ones graph (and a true graph of 11 causes, 3 nuisances) at their product's rate.
+        assert abs(float((graphs.sum(1) == n_vars).float().mean()) - keep**n_vars) < 4.5 * np.sqrt(keep**n_vars / n)
+        truth = torch.tensor([1.0] * 11 + [0.0] * 3)
+        p_truth = keep**11 * (1 - keep) ** 3
+        assert abs(float((graphs == truth).all(1).float().mean()) - p_truth) < 4.5 * np.sqrt(p_truth / n) + 1e-4
+
+
+def test_graph_sampling_config_is_checked_and_keys_keep_only_where_set():
+    from causalcore.imitation.bc import graph_conditional
+
+    for bad, message in (
+        (dict(graphs="bernoulli"), "needs keep"), (dict(graphs="bernoulli", keep=1.0), "needs keep"), (dict(graphs="bernoulli", keep=0.0), "needs keep"),
+        (dict(keep=0.8), "keep probability of graphs='bernoulli'"), (dict(graphs="uniform", keep=0.5), "keep probability of graphs='bernoulli'"),
+        (dict(graphs="halves"), "graphs must be one of"),
+    ):
+        with pytest.raises(ValueError, match=message) as error:
+            BCConfig(**bad)
+        assert "\n" not in str(error.value)
+    assert "keep" not in BCConfig(graphs="uniform").to_dict()  # the keys of every config without it stay as they were
+    keyed = BCConfig(graphs="bernoulli", keep=0.9).to_dict()
+    assert keyed["keep"] == 0.9 and BCConfig(**keyed) == BCConfig(graphs="bernoulli", keep=0.9)
+    # The graph-conditional policy: uniform graphs (eq. 4.1) unless the config names its own distribution.
+    assert graph_conditional(BCConfig(steps=7)) == BCConfig(steps=7, graphs="uniform")
+    assert graph_conditional(BCConfig(graphs="bernoulli", keep=0.9)) == BCConfig(graphs="bernoulli", keep=0.9)
