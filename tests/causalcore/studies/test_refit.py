@@ -34,27 +34,37 @@ def lagged_action_episodes(rng: np.random.Generator, n_episodes: int, length: in
 
 TRUTH = np.array([1, 1, 1, 1, 0, 0])
 BC = BCConfig(hidden=64, n_layers=3, steps=1000, batch_size=64)
-TOLERANCE = 1.25  # the imitator acting with the true graph: held-out MSE at most 1.25 x BC's on the causes alone
+TOLERANCE = 1.25  # the refit acting with the true graph: held-out MSE at most 1.25 x BC's on the causes alone
+SHARED_TOLERANCE = 2.0  # the shared network acting with the true graph: at most 2 x BC's
+# The shared network of eq. 4.1 given 4x BC's steps (as the study gives it more): on uniform graphs, and on graphs that
+# keep each variable with probability 0.9 (BCConfig graphs="bernoulli"), so that the near-full graphs are well covered.
+SHARED = {"uniform": BCConfig(**{**BC.to_dict(), "graphs": "uniform", "steps": 4000}),
+          "keep 0.9": BCConfig(**{**BC.to_dict(), "graphs": "bernoulli", "keep": 0.9, "steps": 4000})}
 
 
-def test_planted_lagged_action_the_refit_matches_bc_on_the_true_inputs_and_the_shared_network_does_not():
+def test_planted_lagged_action_the_shared_network_on_near_full_graphs_and_the_refit_match_bc_on_the_true_inputs():
     """Held-out action MSE (fresh episodes), mean over 2 seeds, acting with the true graph.
 
-    BC fitted on the causes alone sets the bar. The shared graph-conditional network of eq. 4.1 (uniform
-    graphs, given 4x BC's steps, as the study gives it more) misses it: measured 3.7x and 4.6x BC's MSE
-    on seeds 0 and 1 (mean 0.0262 against 0.0065). The refit on the true graph is BC on those causes.
+    BC fitted on the causes alone sets the bar. The shared graph-conditional network on uniform graphs misses
+    it: measured 3.7x and 4.6x BC's MSE on seeds 0 and 1 (mean 0.0262 against 0.0065, 4.0x). Trained on graphs
+    that keep each variable with probability 0.9 it comes within SHARED_TOLERANCE: measured 1.12x and 1.40x
+    (mean 1.22x; on seeds 2-4, 1.59x, 1.49x, 1.62x: not within the refit's 1.25 on every seed). The refit on
+    the true graph is BC on those causes.
     """
-    bc, shared, refit = [], [], []
+    bc, refit = [], []
+    shared = {name: [] for name in SHARED}
     for seed in range(2):
         x, states, actions = lagged_action_episodes(np.random.default_rng(seed), 20, 50)  # 1,000 samples
         x_test, states_test, actions_test = lagged_action_episodes(np.random.default_rng(1000 + seed), 40, 50)
         bc.append(dataset_loss(train_bc(x, actions, discrete=False, n_actions=2, config=BC, seed=seed).model, x_test, actions_test))
-        network = train_bc(states, actions, discrete=False, n_actions=2, config=BCConfig(**{**BC.to_dict(), "graphs": "uniform", "steps": 4000}), seed=seed)
-        shared.append(dataset_loss(network.model, states_test, actions_test, TRUTH))
+        for name, config in SHARED.items():
+            network = train_bc(states, actions, discrete=False, n_actions=2, config=config, seed=seed)
+            shared[name].append(dataset_loss(network.model, states_test, actions_test, TRUTH))
         model = refit_on_graph(states, actions, TRUTH, discrete=False, n_actions=2, bc=BC, seed=seed).model
         refit.append(dataset_loss(model, graph_columns(states_test, TRUTH), actions_test))
     assert np.mean(bc) < 0.05 * actions.var()  # the causes determine the action: BC learns it
-    assert np.mean(shared) > 2 * TOLERANCE * np.mean(bc), (shared, bc)  # the planted problem is there
+    assert np.mean(shared["uniform"]) > SHARED_TOLERANCE * np.mean(bc), (shared, bc)  # the planted problem is there
+    assert np.mean(shared["keep 0.9"]) <= SHARED_TOLERANCE * np.mean(bc), (shared, bc)
     assert np.mean(refit) <= TOLERANCE * np.mean(bc), (refit, bc)
 
 

@@ -1,0 +1,176 @@
+"""Hopper's shared graph-conditional network against plain BC, lever by lever (issue 16, item 1).
+
+usage: OMP_NUM_THREADS=1 nice -n 5 python bench/hopper_shared_levers.py RESULTS_ROOT OUT_DIR SEEDS LEVERS [EVAL_EPISODES]
+       python bench/hopper_shared_levers.py --from-study RESULTS_ROOT OUT_DIR SEEDS
+
+    SEEDS: "0,1,2"; LEVERS: comma-separated names of ``LEVERS`` below ("bc" is plain BC, original and confounded).
+    --from-study: the "bc" and "uniform" files of SEEDS from a finished ``ccil intervene --env hopper`` under
+    RESULTS_ROOT instead (its references and true-graph/dropout rows, 10 evaluation episodes; the held-out MSE of
+    its stored graph-conditional networks computed here), so that a screen need not refit what the study has.
+
+On the intervention study's own pools (``RESULTS_ROOT``/demos, as ``ccil intervene --env hopper`` names them:
+the first ``n_demos`` samples of each seed's pool; any larger pool of the seed holds them) and its held-out
+test pool, each lever's network is trained (the study's ``graph_bc`` with the lever's overrides) and measured
+acting with the true graph (the 11 state variables) and with all ones: held-out action MSE, and the mean return
+over EVAL_EPISODES (default 10) evaluation episodes at the study's evaluation seed (those the BC references and
+the true-graph rows use). One JSON file per (lever, seed) under OUT_DIR (the network beside it, .pt), skipped where it exists, so a run
+resumes; then the table of every file under OUT_DIR is printed, per seed, BC original and confounded beside.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from causalcore.data.demonstrations import load_demos
+from causalcore.envs.environments import make_env, true_graph
+from causalcore.envs.rollout import run_episodes
+from causalcore.imitation.bc import graph_conditional, train_bc
+from causalcore.imitation.graph_conditional import GraphPolicy
+from causalcore.imitation.losses import dataset_loss
+from causalcore.imitation.serialize import save_policy
+from causalcore.studies.defaults import bc_config, study_defaults
+from causalcore.studies.diagnosis import eval_seed
+
+ENV = "hopper"  # the default protocol: hopper-fs1 (frame skip 1, 2,000-step episodes, greedy expert)
+
+# Overrides of the study's graph-conditional config (bc_config(ENV) with study_defaults(ENV)["graph_bc"]).
+LEVERS: dict[str, dict] = {
+    "uniform": {},  # today's: uniform graphs, 20,000 steps, hidden 256
+    "keep0.5": dict(graphs="bernoulli", keep=0.5),  # uniform halves through the new sampler (a different stream)
+    "keep0.8": dict(graphs="bernoulli", keep=0.8),
+    "keep0.9": dict(graphs="bernoulli", keep=0.9),
+    "keep0.95": dict(graphs="bernoulli", keep=0.95),
+    "uniform-40k": dict(steps=40_000),
+    "uniform-h512": dict(hidden=512),
+    "keep0.8-40k": dict(graphs="bernoulli", keep=0.8, steps=40_000),
+    "keep0.9-40k": dict(graphs="bernoulli", keep=0.9, steps=40_000),
+    "keep0.9-h512": dict(graphs="bernoulli", keep=0.9, hidden=512),
+}
+
+
+def pool_path(root: Path, n_demos: int, seed: int) -> Path:
+    """The seed's training pool with at least ``n_demos`` samples (the study's own, or a larger one of the same seed)."""
+    for folder in (root / "demos" / ENV / "standard", root / "demos" / "hopper-fs1" / "standard"):
+        for path in sorted(folder.glob(f"train-seed{seed}-n*-fs1-h2000.parquet")):
+            if int(path.name.split("-n")[1].split("-")[0]) >= n_demos:
+                return path
+    raise FileNotFoundError(f"no fs1 training pool of seed {seed} with {n_demos} samples under {root}/demos")
+
+
+def test_path(root: Path) -> Path:
+    return next((root / "demos" / ENV / "standard").glob("test-seed10000-n5000-*-fs1-h2000.parquet"))
+
+
+def returns(model, setting: str, graph, seed: int, n_episodes: int) -> float:
+    return float(run_episodes(lambda: make_env(ENV, setting), GraphPolicy(model, graph), n_episodes, eval_seed(seed)).returns.mean())
+
+
+def measure(root: Path, lever: str, seed: int, n_episodes: int, model_path: Path) -> dict:
+    n_demos = study_defaults(ENV)["n_demos"]
+    demos = load_demos(pool_path(root, n_demos, seed), max_rows=n_demos)
+    test = load_demos(test_path(root))
+    k = demos.action.shape[1]
+    start = time.perf_counter()
+    if lever == "bc":  # plain BC, the references' config, each setting on its own inputs
+        out = {}
+        for setting in ("original", "confounded"):
+            model = train_bc(demos.states(setting), demos.action, discrete=False, n_actions=k, config=bc_config(ENV), seed=seed, episodes=demos.episode).model
+            out[f"mse_{setting}"] = dataset_loss(model, test.states(setting), test.action)
+            out[f"return_{setting}"] = returns(model, setting, None, seed, n_episodes)
+        return {**out, "seconds": time.perf_counter() - start}
+    config = graph_conditional(replace(bc_config(ENV, study_defaults(ENV)["graph_bc"]), **LEVERS[lever]))
+    model = train_bc(demos.states("confounded"), demos.action, discrete=False, n_actions=k, config=config, seed=seed, episodes=demos.episode).model
+    fitted = time.perf_counter() - start
+    save_policy(model, model_path)
+    truth, ones = true_graph(ENV, "confounded"), np.ones(len(true_graph(ENV, "confounded")), dtype=np.int8)
+    states = test.states("confounded")
+    return dict(
+        config=config.to_dict(), fit_seconds=fitted,
+        mse_true=dataset_loss(model, states, test.action, truth), mse_ones=dataset_loss(model, states, test.action, ones),
+        return_true=returns(model, "confounded", truth, seed, n_episodes), return_ones=returns(model, "confounded", ones, seed, n_episodes),
+        seconds=time.perf_counter() - start,
+    )
+
+
+def table(out_dir: Path) -> None:
+    rows = {p.stem: json.loads(p.read_text()) for p in sorted(out_dir.glob("*.json"))}
+    bc = {int(name.split("seed")[1]): r for name, r in rows.items() if name.startswith("bc-seed")}
+    print("lever          seed  mse_true  mse_ones  ret_true  ret_ones | bc_orig mse  bc_conf mse  ret_orig  ret_conf | true/orig")
+    levers = sorted({name.rsplit("-seed", 1)[0] for name in rows} - {"bc"}, key=lambda n: list(LEVERS).index(n) if n in LEVERS else 99)
+    for lever in levers:
+        ratios = []
+        for name, r in rows.items():
+            if name.rsplit("-seed", 1)[0] != lever:
+                continue
+            seed = int(name.rsplit("-seed", 1)[1])
+            b = bc.get(seed)
+            ref = f"{b['mse_original']:.2e}  {b['mse_confounded']:.2e}  {b['return_original']:8.0f}  {b['return_confounded']:8.0f}" if b else " " * 44
+            ratio = r["return_true"] / b["return_original"] if b else float("nan")
+            ratios.append(ratio)
+            print(f"{lever:14s} {seed:4d}  {r['mse_true']:.2e}  {r['mse_ones']:.2e}  {r['return_true']:8.0f}  {r['return_ones']:8.0f} | {ref} | {ratio:.2f}")
+        trues = [r["return_true"] for n, r in rows.items() if n.rsplit("-seed", 1)[0] == lever]
+        ones = [r["return_ones"] for n, r in rows.items() if n.rsplit("-seed", 1)[0] == lever]
+        print(f"{lever:14s} mean over {len(trues)}: return true {np.mean(trues):.0f}, all ones {np.mean(ones):.0f}; "
+              f"true / BC original: mean ratio {np.nanmean(ratios):.2f}, ratio of means "
+              f"{np.mean(trues) / np.mean([bc[int(n.rsplit('-seed', 1)[1])]['return_original'] for n in rows if n.rsplit('-seed', 1)[0] == lever and int(n.rsplit('-seed', 1)[1]) in bc] or [np.nan]):.2f}")
+    if bc:
+        print(f"BC over {len(bc)} seeds: original {np.mean([b['return_original'] for b in bc.values()]):.0f}, "
+              f"confounded {np.mean([b['return_confounded'] for b in bc.values()]):.0f}")
+
+
+def from_study(root: str, out_dir: str, seeds: str) -> None:
+    """The "bc" and "uniform" files of ``seeds`` from a finished study's rows and models (see the usage)."""
+    import pandas as pd
+
+    from causalcore.imitation.serialize import load_policy
+
+    root_path, out = Path(root), Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    test = load_demos(test_path(root_path))
+    truth = true_graph(ENV, "confounded")
+    for seed in map(int, seeds.split(",")):
+        refs = {}
+        for setting in ("original", "confounded"):
+            [path] = (root_path / "references" / ENV).glob(f"{setting}-n{study_defaults(ENV)['n_demos']}-seed{seed}-*.parquet")
+            refs[setting] = pd.read_parquet(path).iloc[0]
+        (out / f"bc-seed{seed}.json").write_text(json.dumps(
+            {f"{k}_{s}": float(refs[s][c]) for s in refs for k, c in (("mse", "test_loss"), ("return", "reward"))} | {"source": "study references"}, indent=1))
+        rows = {m: pd.read_parquet(next((root_path / "interventions" / ENV).glob(f"{m}-uniform-n*-seed{seed}-*.parquet"))).iloc[0]
+                for m in ("true-graph", "dropout")}
+        [model_path] = (root_path / "models" / ENV).glob(f"graph-policy-n*-seed{seed}-*.pt")
+        model = load_policy(model_path)
+        states = test.states("confounded")
+        (out / f"uniform-seed{seed}.json").write_text(json.dumps(dict(
+            mse_true=dataset_loss(model, states, test.action, truth), mse_ones=dataset_loss(model, states, test.action, np.ones_like(truth)),
+            return_true=float(rows["true-graph"].reward), return_ones=float(rows["dropout"].reward), source=f"study rows and {model_path.name}"), indent=1))
+    table(out)
+
+
+def main(root: str, out_dir: str, seeds: str, levers: str, n_episodes: str = "10") -> None:
+    torch.set_num_threads(1)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    for lever in levers.split(","):
+        if lever != "bc" and lever not in LEVERS:
+            raise SystemExit(f"unknown lever {lever!r}; one of bc, {', '.join(LEVERS)}")
+        for seed in map(int, seeds.split(",")):
+            path = out / f"{lever}-seed{seed}.json"
+            if path.exists():
+                continue
+            result = measure(Path(root), lever, seed, int(n_episodes), path.with_suffix(".pt"))
+            tmp = path.with_suffix(".tmp")
+            tmp.write_text(json.dumps(result, indent=1))
+            tmp.rename(path)
+            print(f"{lever} seed {seed}: " + ", ".join(f"{k} {v:.4g}" for k, v in result.items() if isinstance(v, float)), flush=True)
+    table(out)
+
+
+if __name__ == "__main__":
+    from_study(*sys.argv[2:]) if sys.argv[1] == "--from-study" else main(*sys.argv[1:])
