@@ -125,6 +125,18 @@ HOPPER_GYM = EnvDefaults(
 # takes 4,000 samples, where BC original came nearest the expert with the smallest spread (docs/protocols.md).
 # Its searches were measured end to end with the thesis's Algorithm 3 (issue 16); the planted bandit behind
 # Thompson sampling was calibrated on Hopper-v5's returns, so that lever stays with hopper-fs4 until measured here.
+# Its shared graph-conditional network stays on uniform graphs (graph_bc steps 20,000, hidden 256): no lever screened
+# came near the target, acting with the true graph at 0.9 of BC original (bench/hopper_shared_levers.py, the study's
+# pools, seeds 0-2, 10 evaluation episodes; held-out action MSE, true graph / all ones, the mean return, and in
+# brackets the true graph's return over BC original's, the mean of the per-seed ratios):
+#   plain BC (study rows):     original 1.2e-4, return 5844; confounded 8.9e-5, return 4994
+#   uniform (study rows):      1.05e-3 / 5.7e-4, returns 1287 / 1346 (0.21 of BC original)
+#   bernoulli, keep 0.9:       8.6e-4 / 6.4e-5, returns 1365 / 2157 (0.24)
+#   bernoulli, keep 0.8:       6.4e-4 / 1.2e-4, returns 1712 / 1877 (0.29)
+#   keep 0.8, 40,000 steps:    4.3e-4 / 1.0e-4, returns 984 / 1235 (seed 0 alone; 0.22 of its BC original)
+# Keep 0.9 brings the all-ones graph's error to BC confounded's, not its return; more steps lower the true graph's
+# error, not its return. The refit (causalcore.studies.refit) is what reaches BC on the chosen graph. "Study rows":
+# the references, true-graph and dropout rows of a default `ccil intervene --env hopper` (the bench's --from-study).
 HOPPER_THESIS = replace(HOPPER_GYM, demonstrator="greedy", diagnosis_sizes=(2000, 4000, 8000), n_demos=4000,
                         budget=replace(HOPPER_GYM.budget, policy_execution=None))
 DEFAULTS: dict[str, EnvDefaults] = {
