@@ -250,8 +250,9 @@ def train_bc(
 
     With ``config.validation``, the network is fitted (and standardized) on the samples the split leaves,
     and stops on the rest. With ``graphs="uniform"`` the validation loss is eq. 4.1's objective, the mean
-    over uniform graphs (with "bernoulli", over its graphs), estimated with one graph per validation sample drawn once from the split's
-    generator: every evaluation scores the same (sample, graph) pairs, so losses differ by the weights alone.
+    over uniform graphs (with "bernoulli", over its graphs), estimated with one graph per validation sample
+    drawn once from the split's generator: every evaluation scores the same (sample, graph) pairs, so losses
+    differ by the weights alone.
     """
     if len(states) == 0:
         raise ValueError("behavioural cloning needs at least one demonstration")
