@@ -100,29 +100,28 @@ def measure(root: Path, lever: str, seed: int, n_episodes: int, model_path: Path
 
 
 def table(out_dir: Path) -> None:
-    rows = {p.stem: json.loads(p.read_text()) for p in sorted(out_dir.glob("*.json"))}
-    bc = {int(name.split("seed")[1]): r for name, r in rows.items() if name.startswith("bc-seed")}
+    """Per lever and seed: the network's held-out MSE and return (true graph, all ones), BC's beside it, and the
+    true graph's return over BC original's; then each lever's means (of the seeds that have BC's file too)."""
+    by_lever: dict[str, dict[int, dict]] = {}
+    for path in sorted(out_dir.glob("*.json")):
+        lever, seed = path.stem.rsplit("-seed", 1)
+        by_lever.setdefault(lever, {})[int(seed)] = json.loads(path.read_text())
+    bc = by_lever.pop("bc", {})
     print("lever          seed  mse_true  mse_ones  ret_true  ret_ones | bc_orig mse  bc_conf mse  ret_orig  ret_conf | true/orig")
-    levers = sorted({name.rsplit("-seed", 1)[0] for name in rows} - {"bc"}, key=lambda n: list(LEVERS).index(n) if n in LEVERS else 99)
-    for lever in levers:
-        ratios = []
-        for name, r in rows.items():
-            if name.rsplit("-seed", 1)[0] != lever:
-                continue
-            seed = int(name.rsplit("-seed", 1)[1])
+    for lever in sorted(by_lever, key=lambda n: list(LEVERS).index(n) if n in LEVERS else len(LEVERS)):
+        paired = sorted(seed for seed in by_lever[lever] if seed in bc)
+        for seed, r in sorted(by_lever[lever].items()):
             b = bc.get(seed)
             ref = f"{b['mse_original']:.2e}  {b['mse_confounded']:.2e}  {b['return_original']:8.0f}  {b['return_confounded']:8.0f}" if b else " " * 44
-            ratio = r["return_true"] / b["return_original"] if b else float("nan")
-            ratios.append(ratio)
-            print(f"{lever:14s} {seed:4d}  {r['mse_true']:.2e}  {r['mse_ones']:.2e}  {r['return_true']:8.0f}  {r['return_ones']:8.0f} | {ref} | {ratio:.2f}")
-        trues = [r["return_true"] for n, r in rows.items() if n.rsplit("-seed", 1)[0] == lever]
-        ones = [r["return_ones"] for n, r in rows.items() if n.rsplit("-seed", 1)[0] == lever]
-        print(f"{lever:14s} mean over {len(trues)}: return true {np.mean(trues):.0f}, all ones {np.mean(ones):.0f}; "
-              f"true / BC original: mean ratio {np.nanmean(ratios):.2f}, ratio of means "
-              f"{np.mean(trues) / np.mean([bc[int(n.rsplit('-seed', 1)[1])]['return_original'] for n in rows if n.rsplit('-seed', 1)[0] == lever and int(n.rsplit('-seed', 1)[1]) in bc] or [np.nan]):.2f}")
-    if bc:
-        print(f"BC over {len(bc)} seeds: original {np.mean([b['return_original'] for b in bc.values()]):.0f}, "
-              f"confounded {np.mean([b['return_confounded'] for b in bc.values()]):.0f}")
+            ratio = f"{r['return_true'] / b['return_original']:.2f}" if b else ""
+            print(f"{lever:14s} {seed:4d}  {r['mse_true']:.2e}  {r['mse_ones']:.2e}  {r['return_true']:8.0f}  {r['return_ones']:8.0f} | {ref} | {ratio}")
+        if paired:
+            rs, bs = [by_lever[lever][s] for s in paired], [bc[s] for s in paired]
+            mean = lambda rows, key: float(np.mean([row[key] for row in rows]))  # noqa: E731
+            print(f"{lever:14s} mean over seeds {paired}: mse {mean(rs, 'mse_true'):.2e} / {mean(rs, 'mse_ones'):.2e}, "
+                  f"return {mean(rs, 'return_true'):.0f} / {mean(rs, 'return_ones'):.0f} (BC original {mean(bs, 'return_original'):.0f}, "
+                  f"confounded {mean(bs, 'return_confounded'):.0f}); true / BC original per seed, mean "
+                  f"{np.mean([r['return_true'] / b['return_original'] for r, b in zip(rs, bs, strict=True)]):.2f}")
 
 
 def from_study(root: str, out_dir: str, seeds: str) -> None:
