@@ -35,7 +35,7 @@ from causalcore.envs.environments import get_spec, true_graph
 from causalcore.envs.frame_views import frames_label, parse_view, view_name
 from causalcore.plots.figures import discovery_figure, intervention_figure, save_figure
 from causalcore.representation.probes import summary_text
-from causalcore.representation.vae_training import VAEConfig
+from causalcore.representation.vae_training import VAEConfig, parse_vae_settings, vae_settings_text
 from causalcore.search.discovery import DiscoveryConfig
 from causalcore.search.graphs import to_bits
 from causalcore.studies.curves import budget_to_reach, curves
@@ -364,6 +364,8 @@ def reproduce_command(*, env, methods, seeds, budget, n_demos, prior, start, n_e
     """The ``ccil intervene`` command of this run, or the flow call where the CLI has no flag for a setting."""
     discovery = dict(discovery or {})
     flags = {"--likelihood-weight": discovery.pop("likelihood_weight", None), "--discovery-variant": discovery.pop("variant", None)}
+    if vae and cli_vae_text(vae) is not None:  # settings --vae can pass
+        flags["--vae"], vae = cli_vae_text(vae), None
     if gail or vae or discovery:  # overrides the CLI cannot pass
         return (f"python -c \"from flows.intervention import intervention_flow; intervention_flow(env={env!r}, methods={list(methods)!r}, "
                 f"seeds={seeds}, budget={budget!r}, n_demos={n_demos}, prior={prior!r}, start={start!r}, n_eval_episodes={n_eval_episodes}, "
@@ -375,6 +377,15 @@ def reproduce_command(*, env, methods, seeds, budget, n_demos, prior, start, n_e
     extra = "".join(f" {flag} {value}" for flag, value in flags.items() if value is not None)
     return (f"ccil intervene --env {env} --method {','.join(methods)} --seeds {seeds} --n-demos {n_demos} --prior {prior} "
             f"--start {start} --eval-episodes {n_eval_episodes} --demonstrator {demonstrator}{extra} --out {out}")
+
+
+def cli_vae_text(vae: dict) -> str | None:
+    """``--vae``'s text for these VAE overrides, or None where the flag cannot say them (a tuple field)."""
+    text = vae_settings_text(vae)
+    try:
+        return text if parse_vae_settings(text) == vae else None
+    except ValueError:
+        return None
 
 
 def refit_text(curve_row, refit: pd.DataFrame | None, final_budget: dict) -> str:

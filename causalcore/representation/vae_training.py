@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 import torch
@@ -120,6 +120,41 @@ class VAEConfig:
 
 OPTIONS = dict(size=32, downsample="area", decoder="deconv", coord_conv=False, frame_diff=False, broadcast_channels=32, beta_warmup=0, background=False,
                focus_columns=None, focus_weight=1.0, contrast=1.0)
+# The fields a settings text may set (``parse_vae_settings``): the single numbers, words and switches.
+_SETTING_TYPES = {f.name: f.type for f in fields(VAEConfig) if f.type in ("int", "float", "str", "bool")}
+_TRUE, _FALSE = ("true", "1", "yes"), ("false", "0", "no")
+
+
+def parse_vae_settings(text: str) -> dict:
+    """"size=64,downsample=max,beta=0.1" -> VAEConfig overrides, each field's value of its own type, checked
+    by the config itself; ``latent_dim`` has its own flag, and tuple fields are set in the flow's ``vae=``."""
+    out: dict = {}
+    for item in (part.strip() for part in text.split(",") if part.strip()):
+        name, sep, value = item.partition("=")
+        name, value = name.strip(), value.strip()
+        if not sep or not value:
+            raise ValueError(f"VAE setting {item!r}: write FIELD=VALUE, e.g. size=64,downsample=max")
+        if name == "latent_dim":
+            raise ValueError("the number of latents is --latent-dim, not a VAE setting")
+        kind = _SETTING_TYPES.get(name)
+        if kind is None:
+            raise ValueError(f"unknown VAE setting {name!r}; one of {', '.join(sorted(set(_SETTING_TYPES) - {'latent_dim'}))}")
+        try:
+            if kind == "bool":
+                if value.lower() not in _TRUE + _FALSE:
+                    raise ValueError
+                out[name] = value.lower() in _TRUE
+            else:
+                out[name] = {"int": int, "float": float, "str": str}[kind](value)
+        except ValueError:
+            raise ValueError(f"VAE setting {name}: {value!r} is not a{'n' if kind == 'int' else ''} {kind}") from None
+    VAEConfig(**out)  # the config's own checks, before any flow starts
+    return out
+
+
+def vae_settings_text(settings: dict) -> str:
+    """The text ``parse_vae_settings`` reads back as ``settings`` (a reproducing command's --vae)."""
+    return ",".join(f"{k}={str(v).lower() if isinstance(v, bool) else v}" for k, v in settings.items())
 
 
 def elbo_terms(

@@ -49,6 +49,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "independent Bernoullis show the collapse the thesis reports)")
     p.add_argument("--latent-dim", type=positive_int, default=None,
                    help="Atari: VAE latents that serve as the state variables (default 30; the thesis used 30 or 50)")
+    p.add_argument("--vae", default=None, metavar="FIELD=VALUE,...",
+                   help="Atari: the VAE's settings over the game's defaults (VAEConfig's numbers, words and switches), "
+                        "e.g. size=64,downsample=max,decoder=broadcast: the VAE sees 64x64 max-pooled frames (docs/representation.md)")
     p.add_argument("--eval-episodes", type=positive_int, default=20)
     p.set_defaults(handler=run_intervene)
 
@@ -63,6 +66,18 @@ def parse_methods(text: str, image: bool = False) -> list[str]:
     if unknown or not methods:
         raise UsageError(f"unknown method {', '.join(unknown) or text!r}; expected {', '.join(METHODS)} or all (all but {', '.join(sorted(set(METHODS) - set(DEFAULT_METHODS)))})")
     return methods
+
+
+def vae_settings(text: str) -> dict:
+    """``--vae``: VAEConfig overrides, each checked by the config and by what the study's VAE can be."""
+    from causalcore.representation.vae_training import VAEConfig, parse_vae_settings
+
+    try:
+        settings = parse_vae_settings(text)
+        VAEConfig(**settings).check_study_frames()
+    except ValueError as exc:
+        raise UsageError(f"--vae: {exc}") from None
+    return settings
 
 
 def run_intervene(args) -> int:
@@ -86,8 +101,10 @@ def run_intervene(args) -> int:
         raise UsageError("with --method gail alone, give the step budget once: --budget or --gail-steps")
     gail_steps = (args.budget or args.gail_steps) if gail_only else args.gail_steps
     budget = None if gail_only else args.budget
-    if not image and args.latent_dim is not None:
-        raise UsageError(f"--latent-dim applies to Atari games (pong, enduro, upndown), not {spec.name}")
+    if not image and (args.latent_dim is not None or args.vae is not None):
+        flag = "--latent-dim" if args.latent_dim is not None else "--vae"
+        raise UsageError(f"{flag} applies to Atari games (pong, enduro, upndown), not {spec.name}")
+    vae = vae_settings(args.vae) if args.vae is not None else None
     if args.likelihood_weight is not None and args.prior != "disc":
         raise UsageError("--likelihood-weight weighs eq. 4.2's likelihood: it needs --prior disc")
     if args.discovery_variant is not None and args.prior != "disc":
@@ -103,7 +120,7 @@ def run_intervene(args) -> int:
             env=spec.name, methods=methods, seeds=args.seeds, budget=budget, n_demos=args.n_demos, prior=args.prior,
             start=args.start, n_eval_episodes=args.eval_episodes, out=str(root), experts=str(experts_dir(args.experts)),
             gail_steps=gail_steps, demonstrator=args.demonstrator, **({"latent_dim": args.latent_dim} if image and args.latent_dim else {}),
-            **({"discovery": discovery} if discovery else {}),
+            **({"discovery": discovery} if discovery else {}), **({"vae": vae} if vae else {}),
         )
     print_intervention_run(result, time.perf_counter() - started)
     return 0
@@ -121,6 +138,7 @@ def run_recorded_intervene(args) -> int:
     from flows.runners import check_task_runner, make_task_runner
 
     others = {"--prior": args.prior != "uniform", "--gail-steps": args.gail_steps is not None, "--latent-dim": args.latent_dim is not None,
+              "--vae": args.vae is not None,
               "--likelihood-weight": args.likelihood_weight is not None, "--discovery-variant": args.discovery_variant is not None}
     if any(others.values()):
         raise UsageError(f"{', '.join(k for k, v in others.items() if v)}: not available on recorded demonstrations (--demos)")

@@ -66,6 +66,11 @@ def test_atari_interventions_need_an_expert(one_line_error, tmp_path, env):
         (["--env", "pong", "--method", "policy-execution", "--prior", "disc"], "not available over Atari latents"),
         (["--env", "pong", "--method", "dropout", "--start", "wide"], "use --start standard"),
         (["--env", "mountaincar", "--latent-dim", "30"], "--latent-dim applies to Atari games"),
+        (["--env", "mountaincar", "--vae", "size=64"], "--vae applies to Atari games"),
+        (["--env", "pong", "--vae", "size=48"], "--vae: a frame view is 32 or 64 pixels square, got 48"),
+        (["--env", "pong", "--vae", "latent_dim=50"], "--vae: the number of latents is --latent-dim"),
+        (["--env", "pong", "--vae", "decoder=broadcast,beta=much"], "--vae: VAE setting beta: 'much' is not a float"),
+        (["--env", "pong", "--vae", "frame_diff=true"], "--vae: the intervention study's VAE reconstructs the two frames as they are"),
         (["--env", "mountaincar", "--demonstrator", "sampled"], "needs an expert with a Gaussian policy"),
     ],
 )
@@ -243,7 +248,18 @@ def test_the_interventions_report_command_parses_back_to_the_run():
     args = build_parser().parse_args(shlex.split(command)[1:])
     assert (args.command, args.method, args.seeds, args.budget, args.n_demos, args.prior) == ("intervene", "dropout,dagger", 3, 7, 100, "disc")
     assert (args.start, args.eval_episodes, args.likelihood_weight, args.demonstrator, args.out) == ("wide", 4, 5.0, "greedy", "/data/r")
+    # The VAE's settings as --vae, read back to the same overrides.
+    from causalcore.representation.vae_training import parse_vae_settings
+
+    vae = {"size": 64, "downsample": "max", "decoder": "broadcast", "beta": 0.1, "coord_conv": True}
+    command = reproduce_command(env="pong", methods=["dropout"], seeds=2, budget=None, n_demos=100, prior="uniform", start="standard",
+                                n_eval_episodes=3, out="/r", gail_steps=None, gail=None, discovery=None, latent_dim=50, vae=vae, demonstrator="greedy")
+    args = build_parser().parse_args(shlex.split(command)[1:])
+    assert parse_vae_settings(args.vae) == vae and args.latent_dim == 50
     # A setting the CLI has no flag for: the flow call instead.
+    assert reproduce_command(env="pong", methods=["dropout"], seeds=2, budget=None, n_demos=100, prior="uniform", start="standard", n_eval_episodes=3,
+                             out="/r", gail_steps=None, gail=None, discovery=None, latent_dim=30, vae={"focus_columns": (0.8, 0.9)},
+                             demonstrator="greedy").startswith("python -c")
     assert reproduce_command(**{**dict(env="hopper", methods=["gail"], seeds=1, budget=None, n_demos=10, prior="uniform", start="standard",
                                        n_eval_episodes=1, out="/r", gail_steps=100, discovery=None, latent_dim=None, vae=None,
                                        demonstrator="sampled"), "gail": {"lr": 1e-3}}).startswith("python -c")
