@@ -175,8 +175,6 @@ def publish(
 
 def reproduce_command(env: str, config: DiagnosisConfig, root: Path, demonstrator: str = "greedy") -> str:
     """The ``ccil diagnose`` command of this run, or the flow call where the CLI has no flag for a setting."""
-    from causalcore.studies.defaults import bc_config
-
     sizes = ",".join(str(n) for n in config.sizes)
     bc = config.bc
     flagged = ("steps", "epochs", "validation", "eval_every", "patience")  # what `ccil diagnose`'s --bc-* flags set

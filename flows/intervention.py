@@ -364,8 +364,9 @@ def reproduce_command(*, env, methods, seeds, budget, n_demos, prior, start, n_e
     """The ``ccil intervene`` command of this run, or the flow call where the CLI has no flag for a setting."""
     discovery = dict(discovery or {})
     flags = {"--likelihood-weight": discovery.pop("likelihood_weight", None), "--discovery-variant": discovery.pop("variant", None)}
-    if vae and cli_vae_text(vae) is not None:  # settings --vae can pass
-        flags["--vae"], vae = cli_vae_text(vae), None
+    vae_text = cli_vae_text(vae) if vae else None
+    if vae_text is not None:  # settings --vae can pass
+        flags["--vae"], vae = vae_text, None
     if gail or vae or discovery:  # overrides the CLI cannot pass
         return (f"python -c \"from flows.intervention import intervention_flow; intervention_flow(env={env!r}, methods={list(methods)!r}, "
                 f"seeds={seeds}, budget={budget!r}, n_demos={n_demos}, prior={prior!r}, start={start!r}, n_eval_episodes={n_eval_episodes}, "
