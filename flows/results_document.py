@@ -275,7 +275,8 @@ def interventions_section(doc: Document) -> list[str]:
             rows = [[r.method, r.prior, f"{r.budget:.0f}", str(int(r.n_seeds)), mean_se(r.reward_mean, r.reward_se, ".1f"), true_graph_text(r.true_graph)]
                     for r in curves(part, random=float("nan"), expert=float("nan")).itertuples()]
             lines += ["Reward per method and budget (episodes for policy execution, expert queries otherwise); "
-                      "true graph: the share of seeds whose answer is the expert's own graph.", ""]
+                      "true graph: the share of seeds whose answer is the expert's own graph. A budget that only some seeds "
+                      "reached (an expert query that ran out of candidate states) is left out.", ""]
             lines += table(["method", "prior", "budget", "seeds", "reward", "true graph"], rows, "llrrrr")
             if discovery is not None:
                 fits = discovery[(discovery.env == env) & (discovery.demonstrator == demonstrator) & (discovery.n_demos == n_demos)]

@@ -160,12 +160,15 @@ def _intervention_row(
     if not len(rows):
         return _missing(env, m, n_demos)
     budget = _budget(rows, m.budget_unit)
-    final = rows[budget == budget.max()]
+    # Each seed's final answer: expert query with a support filter can run out of candidate states short of
+    # its largest budget, so the seeds' last budgets may differ (the budget shown is their mean).
+    last = (budget == budget.groupby(rows.seed).transform("max")).to_numpy()
+    final = rows[last]
     mean, se = _over_seeds(final, "reward")
     row = _missing(env, m, n_demos)
     row.update(
         status="ok", source="interventions", n_seeds=int(final.seed.nunique()),
-        budget=float(budget.max()) if m.budget_unit else None, reward_mean=mean, reward_se=_nan_to_none(se),
+        budget=float(budget[last].mean()) if m.budget_unit else None, reward_mean=mean, reward_se=_nan_to_none(se),
         n_episodes=_over_seeds(final, "n_episodes")[0], n_queries=_over_seeds(final, "n_queries")[0],
     )
     row.update(_paired_bc(final, bc))

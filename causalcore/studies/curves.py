@@ -37,6 +37,12 @@ def curves(rows, random: float, expert: float):
     # round (n_episodes) and place the point at the seeds' mean number of queries.
     dagger = df.method == "dagger"
     df["point"] = np.where(dagger, df.n_episodes, df.budget)
+    # A point averages every seed of its method: where a search ran out of candidate states short of a
+    # budget (expert query's support filter), the budgets only some seeds reached are left out.
+    n_method_seeds = df.groupby(["env", "method", "prior"]).seed.transform("nunique")
+    n_point_seeds = df.groupby(["env", "method", "prior", "point"]).seed.transform("nunique")
+    partial = (n_point_seeds < n_method_seeds) & ~dagger
+    df = df[~partial]
     grouped = df.groupby(["env", "method", "prior", "point"])
     out = pd.DataFrame(
         {

@@ -163,3 +163,15 @@ def test_paired_bc_is_missing_where_a_seed_of_the_method_has_no_bc_row():
     t = comparison_table("mountaincar", rows, bc, pd.DataFrame(columns=SCHEMAS["diagnosis"].names)).set_index("method")
     assert pd.isna(t.loc["policy execution (unif)", "bc_original_paired"])
     assert t.loc["DAgger", "bc_original_paired"] == -122.0  # seeds 0 and 1
+
+
+def test_expert_query_that_ran_out_of_candidate_states_counts_each_seeds_final_answer():
+    # The support filter left seed 0 with 535 candidate states and seed 1 with 731: their last rows
+    # (asked for 1,000) stop there. The final budget is each seed's own last row, not seed 1's alone.
+    rows = [_row("expert-query", 0, 20, 500, -150, "111", 1), _row("expert-query", 0, 20, 535, -120, "110", 0),
+            _row("expert-query", 1, 20, 500, -160, "111", 1), _row("expert-query", 1, 20, 731, -140, "110", 0)]
+    empty = pd.DataFrame(columns=SCHEMAS["diagnosis"].names)
+    eq = comparison_table("mountaincar", pd.DataFrame(rows), _bc(), empty).set_index("method").loc["expert query (unif)"]
+    assert eq.n_seeds == 2 and math.isclose(eq.reward_mean, -130.0)
+    assert math.isclose(eq.budget, (535 + 731) / 2) and math.isclose(eq.n_queries, (535 + 731) / 2)
+    assert eq.graph == "110" and eq.true_graph == 1.0

@@ -99,3 +99,16 @@ def test_paired_by_prior_keeps_the_seeds_both_priors_ran():
     assert sorted(paired[paired.prior == "uniform"].seed) == [3, 4, 5]
     assert sorted(paired[paired.prior == "disc"].seed) == [3, 4, 5]
     assert paired_by_prior(rows[rows.prior == "uniform"]).empty
+
+
+def test_curve_points_average_every_seed_of_the_method():
+    # Expert query with a support filter: both seeds answer at 10 and 500 queries; seed 0 then ran out of
+    # candidate states at 535 and seed 1 at 731. Points reached by one seed alone are left out.
+    rows = pd.DataFrame([
+        dict(env="hopper", method="expert-query", prior="uniform", seed=s, n_demos=10, n_episodes=20, n_queries=q,
+             reward=r, graph="1", graph_hamming=0)
+        for s, q, r in [(0, 10, 100.0), (1, 10, 200.0), (0, 500, 300.0), (1, 500, 500.0), (0, 535, 900.0), (1, 731, 50.0)]
+    ])
+    curve = curves(rows, random=0.0, expert=1000.0).set_index("budget")
+    assert list(curve.index) == [10.0, 500.0]
+    assert (curve.n_seeds == 2).all() and curve.loc[500.0, "reward_mean"] == 400.0
