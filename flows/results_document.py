@@ -278,6 +278,7 @@ def interventions_section(doc: Document) -> list[str]:
                       "true graph: the share of seeds whose answer is the expert's own graph. A budget that only some seeds "
                       "reached (an expert query that ran out of candidate states) is left out.", ""]
             lines += table(["method", "prior", "budget", "seeds", "reward", "true graph"], rows, "llrrrr")
+            lines += stored_intervention_figures(doc, env, f"{demonstrator}{'_' + protocol if protocol else ''}_n{int(n_demos)}", part, levels)
             if discovery is not None:
                 fits = discovery[(discovery.env == env) & (discovery.demonstrator == demonstrator) & (discovery.n_demos == n_demos)]
                 for (variant, weight, sparsity), fit in sorted(fits.groupby(["variant", "likelihood_weight", "sparsity"])):
@@ -290,11 +291,30 @@ def interventions_section(doc: Document) -> list[str]:
     return lines + absent_envs("ccil intervene --env {env}", df.env)
 
 
+def stored_intervention_figures(doc: Document, env: str, study: str, rows: pd.DataFrame, levels: dict[str, float]) -> list[str]:
+    """Reward against episodes and against queries, drawn here from the rows the table above shows (as the
+    flow draws them: each search's curve, the methods without a budget and the reference levels as lines)."""
+    from causalcore.plots.figures import intervention_figure, save_figure
+    from causalcore.studies.curves import curves
+    from causalcore.studies.methods import REGISTRY
+
+    flat = {t for m in REGISTRY if m.budget == "none" for t in m.written_as}
+    lines = []
+    for prior, part in sorted(rows.groupby("prior")):
+        curve = curves(part, random=float("nan"), expert=float("nan"))
+        for axis, spent in (("n_episodes", "episodes"), ("n_queries", "queries")):
+            searched = {t for m in REGISTRY if m.budget == spent for t in m.written_as}
+            if not curve.method.isin(searched).any():
+                continue
+            name = f"interventions_{safe_name(env)}_{study}_{axis}_{safe_name(prior)}.png"
+            fig = intervention_figure(curve[curve.method.isin(searched | flat)], levels, axis, title=env)
+            save_figure(fig, doc.root / "figures" / name)
+            lines += doc.figure(name, f"{env}, {prior} prior: reward against {spent}, the rows of the table above")
+    return lines
+
+
 def intervention_figures(doc: Document, env: str, rows: pd.DataFrame) -> list[str]:
     lines = []
-    for prior in sorted({p.partition(":")[0] for p in rows.prior}):
-        for axis, spent in (("n_episodes", "episodes"), ("n_queries", "queries")):
-            lines += doc.figure(f"interventions_{safe_name(env)}_{axis}_{prior}.png", f"{env}, {prior} prior: reward against {spent}, from the newest run")
     for n_demos in sorted(rows.n_demos.unique()):
         lines += doc.figure(f"discovery_{safe_name(env)}_n{n_demos}.png", f"{env}: q(G) over the graphs, {n_demos} samples")
     for (demonstrator, n_demos), part in sorted(rows.groupby(["demonstrator", "n_demos"])):

@@ -93,6 +93,10 @@ def test_the_document_holds_every_stored_study_computed_from_its_rows(study, tmp
     assert f"expert -104.2, BC original {refs['original']:.1f}, BC confounded {refs['confounded']:.1f}" in text
     assert "ccil intervene --env mountaincar --method dropout,policy-execution --seeds 3 --n-demos 80 --prior uniform --start standard --eval-episodes 5" in text
     assert "ccil compare --env mountaincar --out results" in text
+    # Its figure is drawn from those rows (the study has no query budget: no query figure).
+    drawn = tmp_path / "docs" / "figures" / "interventions_mountaincar_greedy_n80_n_episodes_uniform.png"
+    assert f"](docs/figures/{drawn.name})" in text and drawn.read_bytes().startswith(PNG[:8])
+    assert "n_queries_uniform.png" not in text
 
     # Table 4.1, with the thesis beside it, and the command with the stored sample count and k.
     for r in mi:
@@ -128,6 +132,10 @@ def test_regenerating_from_the_same_rows_gives_the_identical_file(study, tmp_pat
     first = doc.read_bytes()
     assert main(["results", "markdown", "--out", str(root), "--to", str(doc)]) == 0
     assert doc.read_bytes() == first
+    figure = tmp_path / "docs" / "figures" / "interventions_mountaincar_greedy_n80_n_episodes_uniform.png"
+    drawn = figure.read_bytes()
+    assert main(["results", "markdown", "--out", str(root), "--to", str(doc)]) == 0
+    assert figure.read_bytes() == drawn
 
 
 def test_an_empty_root_names_the_command_of_every_study(tmp_path):
