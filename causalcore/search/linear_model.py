@@ -33,7 +33,11 @@ bandit with Hopper's measured returns (``causalcore.search.bandits``, 100 runs o
 answer was acceptable in 19 runs against 12 for T = 0.5 sampling; on a linear one with sigma = 600
 per episode and 200 per variable, 15 against 11, where least squares on 50 uniformly drawn graphs
 gets 14 and a perfectly balanced design 22 (each bit's sign right with probability 0.88): at that
-noise 50 episodes cannot tell 14 bits apart (``bench/bench_policy_execution.py``).
+noise 50 episodes cannot tell 14 bits apart (``bench/bench_policy_execution.py``). Top-two sampling
+(``sampler="top-two"``) on log returns (``PolicyExecutionConfig.log_return``) answers acceptably in 27
+of those 100 runs (113 of 400 against Thompson's 79), at the same share of the best graph's return
+(0.75); after 100, 200, 300 episodes 49, 80, 90 against Thompson's 44, 78, 93. No search that keeps
+a bit by the sign of its estimate can reach 90 at 50 episodes there (``causalcore.search.bandits``).
 
 Algorithm 2 regresses the log-loss by default, at ``LOSS_TEMPERATURE`` =
 0.25 (see ``expert_query.expert_query_linear``): its evaluations cost no episodes and
@@ -327,7 +331,11 @@ class SearchHistory:
         return [s.to_record() for s in self.steps]
 
 
-SAMPLERS = ("boltzmann", "thompson")
+SAMPLERS = ("boltzmann", "thompson", "top-two")
+# Top-two Thompson sampling (Russo 2016, best-arm identification): the leader, the graph of the first draw,
+# is played with this probability; otherwise w is drawn again until it ranks another graph best.
+TOP_TWO_LEADER = 0.5
+TOP_TWO_TRIES = 100  # draws looking for a challenger; when every one ranks the leader best, the leader is played
 ANSWERS = ("mean", "draw")
 
 
@@ -337,6 +345,16 @@ def temperature_at(step: int, budget: int, start: float, end: float | None) -> f
     if end is None or budget <= 1:
         return start
     return float(start * (end / start) ** (step / (budget - 1)))
+
+
+def top_two_challenger(post: LinearPosterior, leader: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """The first of ``TOP_TWO_TRIES`` posterior draws that ranks a graph other than ``leader`` best (the
+    leader when none does): top-two sampling's second candidate."""
+    for _ in range(TOP_TWO_TRIES):
+        g = (post.sample(1, rng)[0] > 0).astype(np.int8)
+        if (g != leader).any():
+            return g
+    return leader
 
 
 def _checked_search(n_vars: int, budget: int, *, temperature: float, ridge: float, prior: GaussianPrior | None, samples_per_fit: int,
@@ -358,7 +376,7 @@ def _checked_search(n_vars: int, budget: int, *, temperature: float, ridge: floa
     prior = GaussianPrior.ridge(n_vars, ridge) if prior is None else prior
     if prior.n_vars != n_vars:
         raise ValueError(f"the prior is over {prior.n_vars} variables, the search over {n_vars}")
-    if sampler == "thompson" and np.linalg.eigvalsh(prior.matrix()).min() <= 0:
+    if sampler in ("thompson", "top-two") and np.linalg.eigvalsh(prior.matrix()).min() <= 0:
         raise ValueError("Thompson sampling needs a proper prior on w (a positive ridge or prior precision)")
     return prior
 
@@ -401,6 +419,11 @@ def linear_graph_search(
       the noise variance estimated from the residuals) and take the graph it
       ranks best, G_i = 1 iff w_i > 0. It explores a variable as long as the
       data leave the sign of its effect in doubt, however noisy the values.
+    - ``"top-two"``: Thompson sampling's draw (the leader) half the time
+      (``TOP_TWO_LEADER``), otherwise the best graph of a new draw that ranks
+      another graph best (:func:`top_two_challenger`): it keeps measuring the
+      runner-up, which is what identifying the best graph needs, rather than
+      replaying the leader, which is what maximizing the returns along the way needs.
 
     The answer after each evaluation (``SearchStep.best_graph``): ``"mean"``,
     the mode under the posterior mean (G_i = 1 iff w_i > 0, the thesis's
@@ -416,9 +439,11 @@ def linear_graph_search(
     steps: list[SearchStep] = []
     while len(steps) < budget:
         n = -(-min(samples_per_fit * repeats, budget - len(steps)) // repeats)  # graphs this round
-        if sampler == "thompson":
-            draws = posterior(np.array(seen_graphs).reshape(-1, n_vars), seen_scores, prior, standardize=standardize).sample(n, rng)
-            drawn = (draws > 0).astype(np.int8)  # [n, N]
+        if sampler in ("thompson", "top-two"):
+            post = posterior(np.array(seen_graphs).reshape(-1, n_vars), seen_scores, prior, standardize=standardize)
+            drawn = (post.sample(n, rng) > 0).astype(np.int8)  # [n, N]
+            if sampler == "top-two":
+                drawn = np.stack([g if rng.random() < TOP_TWO_LEADER else top_two_challenger(post, g, rng) for g in drawn])
         else:
             drawn = NaiveBayes(w, temperature_at(len(steps), budget, temperature, temperature_end)).sample(n, rng)  # [n, N]
         graphs = np.repeat(drawn, repeats, axis=0)[: budget - len(steps)]  # [n * repeats, N]

@@ -43,7 +43,11 @@ class PolicyExecutionConfig:
     (each episode counts); ``answer="draw"`` answers with the last graph drawn instead of the
     posterior mean's mode. Thompson sampling has no temperature: ``temperature`` then only sets the
     disc prior's mean (``GaussianPrior.from_distribution``), whose draws keep variable i with about
-    q_i (0.71 for q_i = 0.7, 0.90 for 0.9 at T = 0.5 and ridge 1).
+    q_i (0.71 for q_i = 0.7, 0.90 for 0.9 at T = 0.5 and ridge 1). ``sampler="top-two"`` is top-two
+    Thompson sampling (``linear_graph_search``): half the episodes go to a runner-up graph.
+    ``log_return`` regresses log(max(R, 1)) instead of R: a cause multiplies Hopper's return
+    (``causalcore.search.bandits``), so its effect is additive in the log. It needs positive returns
+    (a return below 1 counts as 1) and is keyed in ``to_dict`` only when set.
     """
 
     sampler: str = "boltzmann"
@@ -52,6 +56,7 @@ class PolicyExecutionConfig:
     episodes_per_graph: int = 1
     answer: str = "mean"
     ridge: float = DEFAULT_RIDGE
+    log_return: bool = False
 
     def __post_init__(self) -> None:
         if self.sampler not in SAMPLERS:
@@ -66,9 +71,23 @@ class PolicyExecutionConfig:
             raise ValueError(f"PolicyExecutionConfig.episodes_per_graph must be a positive integer, got {self.episodes_per_graph!r}")
         if not (isinstance(self.ridge, int | float) and self.ridge > 0):
             raise ValueError(f"PolicyExecutionConfig.ridge must be positive, got {self.ridge!r}")
+        if not isinstance(self.log_return, bool):
+            raise ValueError(f"PolicyExecutionConfig.log_return is True or False, got {self.log_return!r}")
 
     def to_dict(self) -> dict:
-        return {f.name: getattr(self, f.name) for f in fields(self)}
+        """Every field, except those added later (``KEYED_WHEN_SET``) at their default: the result files
+        hashed from the older configs keep their names."""
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.name not in KEYED_WHEN_SET or getattr(self, f.name) != f.default}
+
+
+KEYED_WHEN_SET = ("log_return",)
+
+LOG_RETURN_FLOOR = 1.0  # log_return takes log(max(R, 1)): a return at or below 0 has no log
+
+
+def log_return(returns: np.ndarray) -> np.ndarray:
+    """log(max(R, ``LOG_RETURN_FLOOR``)), elementwise: the target ``PolicyExecutionConfig.log_return`` regresses."""
+    return np.log(np.maximum(np.asarray(returns, dtype=np.float64), LOG_RETURN_FLOOR))
 
 
 def policy_execution_search(
@@ -112,6 +131,7 @@ def policy_execution_search(
         temperature_end=config.temperature_end,
         repeats=config.episodes_per_graph,
         answer=config.answer,
+        transform=log_return if config.log_return else None,
         progress=progress,
     )
 

@@ -15,8 +15,13 @@ from causalcore.search.linear_model import (
     linear_graph_search,
     posterior,
     temperature_at,
+    top_two_challenger,
 )
-from causalcore.search.policy_execution import PolicyExecutionConfig, policy_execution_search
+from causalcore.search.policy_execution import (
+    PolicyExecutionConfig,
+    log_return,
+    policy_execution_search,
+)
 
 
 def test_posterior_by_hand():
@@ -117,6 +122,59 @@ def test_thompson_draws_follow_the_posterior():
     assert len(drawn) == 1 and drawn[0].shape == (n, 3)
     np.testing.assert_allclose(drawn[0].mean(axis=0), expected, atol=0.025)  # 3.5 standard errors
     assert fit_linear(np.zeros((0, 3)), [], GaussianPrior(mu, lam)).w.tolist() == mu.tolist()
+
+
+def test_top_two_plays_the_runner_up_half_the_time():
+    # One variable, before any data: Thompson's draw (the leader) keeps it with q = P(w > 0) = F_4(mu / scale)
+    # (as above: mu = 1, lambda = 1, t = sqrt(2), q = 0.8875); top-two plays the leader with probability 1/2
+    # and otherwise the other graph, so it keeps the variable with q / 2 + (1 - q) / 2 = 1/2 whatever q is.
+    t = 1.0 / np.sqrt(0.5)
+    u = t / np.sqrt(1 + t**2 / 4)
+    q = 0.5 + (3 / 8) * u * (1 - t**2 / (12 * (1 + t**2 / 4)))
+    kept = {}
+    for sampler in ("thompson", "top-two"):
+        drawn: list[np.ndarray] = []
+
+        def evaluate(graphs, drawn=drawn):
+            drawn.append(graphs)
+            return np.zeros(len(graphs))
+
+        linear_graph_search(evaluate, 1, 1500, np.random.default_rng(0), sampler=sampler, prior=GaussianPrior([1.0], [1.0]), samples_per_fit=1500)
+        kept[sampler] = float(drawn[0].mean())
+    assert abs(kept["thompson"] - q) < 0.03 and abs(kept["top-two"] - 0.5) < 0.05  # 3.7 and 3.9 standard errors
+    # A posterior every draw of which ranks the leader best (w ~ 100 +- 0.001) has no challenger: the leader.
+    sure = posterior(np.zeros((0, 2)), [], GaussianPrior([100.0, -100.0], [1e6, 1e6]))
+    leader = np.array([1, 0], dtype=np.int8)
+    np.testing.assert_array_equal(top_two_challenger(sure, leader, np.random.default_rng(0)), leader)
+    loose = posterior(np.zeros((0, 2)), [], GaussianPrior.ridge(2))
+    assert (top_two_challenger(loose, leader, np.random.default_rng(0)) != leader).any()
+
+
+def test_log_return_regresses_the_log_of_the_returns():
+    np.testing.assert_allclose(log_return(np.array([-5.0, 0.5, np.e, 100.0])), [0.0, 0.0, 1.0, np.log(100.0)])
+
+    def bandit(seed):
+        rng = np.random.default_rng(seed)
+        return lambda g: float(30.0 * np.exp(0.9 * g[0] - 0.4 * g[1]) * rng.gamma(3.0, 1 / 3.0))
+
+    config = PolicyExecutionConfig(sampler="thompson", log_return=True)
+    h = policy_execution_search(bandit(3), 2, 12, np.random.default_rng(0), config=config)
+    # The refit after the last episode is fit_linear on log R (standardized, ridge 1), computed here independently.
+    expected = fit_linear(h.graphs, np.log(h.values), GaussianPrior.ridge(2, config.ridge))
+    np.testing.assert_allclose(h.w, expected.w)
+    raw = policy_execution_search(bandit(3), 2, 12, np.random.default_rng(0), config=PolicyExecutionConfig(sampler="thompson"))
+    np.testing.assert_allclose(raw.w, fit_linear(raw.graphs, raw.values, GaussianPrior.ridge(2)).w)
+    assert not np.allclose(h.w, fit_linear(h.graphs, h.values, GaussianPrior.ridge(2)).w)
+
+
+def test_new_levers_key_the_config_only_when_set():
+    # The result files are named by a hash of to_dict (causalcore.studies.defaults.StudyBudget): a config
+    # without the new levers must give the dict it gave before they existed, so that its cached rows stay.
+    before = dict(sampler="thompson", temperature=0.5, temperature_end=None, episodes_per_graph=1, answer="mean", ridge=1.0)
+    assert PolicyExecutionConfig(sampler="thompson").to_dict() == before
+    assert PolicyExecutionConfig(sampler="top-two", log_return=True).to_dict() == {**before, "sampler": "top-two", "log_return": True}
+    with pytest.raises(ValueError, match="log_return"):
+        PolicyExecutionConfig(log_return=1)
 
 
 def test_answer_from_the_mean_or_the_last_draw():
