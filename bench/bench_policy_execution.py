@@ -9,7 +9,8 @@ R(G) = 500 + 200 per cause - 300 per nuisance + N(0, 600^2). Prints per budget: 
 are acceptable (all three nuisances dropped, every cause that matters kept; ``linear``: all
 causes) and how many are the best graph; then the episodes needed (the smallest budget with at
 least 18 of 20 acceptable, scaled to RUNS) and, at the first budget, the answer's expected return
-as a share of the best graph's. Takes a minute or two.
+as a share of the best graph's. Takes a minute or two. ``bench/bench_planted_bound.py`` has what
+an oracle and the information bound allow on the same bandit.
 """
 
 from __future__ import annotations
@@ -43,6 +44,9 @@ LEVERS: dict[str, tuple[PolicyExecutionConfig, list[float] | None]] = {
     "thompson, 2 episodes/graph": (PolicyExecutionConfig(sampler="thompson", episodes_per_graph=2), None),
     "thompson, ridge 0.3": (PolicyExecutionConfig(sampler="thompson", ridge=0.3), None),
     "thompson, ridge 3": (PolicyExecutionConfig(sampler="thompson", ridge=3.0), None),
+    "thompson, log return": (PolicyExecutionConfig(sampler="thompson", log_return=True), None),
+    "top-two thompson": (PolicyExecutionConfig(sampler="top-two"), None),
+    "top-two thompson, log return": (PolicyExecutionConfig(sampler="top-two", log_return=True), None),
     "algorithm 3, keep-by-default prior (all 0.7)": (PolicyExecutionConfig(), KEEP),
     "thompson, keep-by-default prior (all 0.7)": (PolicyExecutionConfig(sampler="thompson"), KEEP),
     "T 2 -> 0.1, keep-by-default prior (all 0.7)": (PolicyExecutionConfig(temperature=2.0, temperature_end=0.1), KEEP),

@@ -25,6 +25,20 @@ coefficient of variation 1 / sqrt(shape); shape 3 is the measured 0.6): most of 
 the good graphs, the cap is the horizon, the lows are falls. What it leaves out: near the top
 of today's network some single causes, removed, *raise* the return (non-monotone), which no
 model linear in the bits can represent; a search on that network answers with such a graph.
+
+How far 50 episodes can go (``bench/bench_planted_bound.py``, 100 runs per budget): the log of an
+episode's return is log mean(G) + log E, sd(log E) = sqrt(trigamma(3)) = 0.63 below the cap. No
+design of n binary settings measures a bit's effect on the log return with a standard error below
+2 sd / sqrt(n) (a bit on in half the episodes, the others balanced against it; gamma maximum
+likelihood: 2 / sqrt(3 n)), 0.178 (0.163) at 50 episodes: the smallest cause that ``acceptable``
+requires, 0.15, is then under one standard error, a search that keeps a bit by the sign of its
+estimate keeps it in at most 80% (82%) of runs, and all ten causes that matter with independent
+estimates in 60% (65%) (:meth:`FallingBandit.sign_rule_bound`); 90% needs about 165 (140) episodes. An
+oracle that knows which bits are nuisances and the family log R = b + <e, c> (1 - eta * any
+nuisance), fitting it by least squares on the log return, answers acceptably in 43, 74, 87, 96 of
+100 runs after 50, 100, 200, 300 balanced random graphs, 49, 80, 89, 96 with balanced causes and
+one nuisance in a quarter of the episodes: 18 of 20 at 50 episodes is out of reach of any search
+that answers by the sign of its estimates.
 """
 
 from __future__ import annotations
@@ -33,6 +47,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.special import polygamma
+from scipy.stats import norm
 
 from causalcore.search.graphs import all_graphs
 
@@ -94,6 +110,24 @@ class FallingBandit:
         g = np.asarray(graph)
         n_c = len(self._effects)
         return bool((g[n_c:] == 0).all() and (g[:n_c][self._effects >= self.matters] == 1).all())
+
+    @property
+    def log_noise_sd(self) -> float:
+        """sd(log E) = sqrt(trigamma(shape)): the spread of an uncapped episode's log return around log mean(G)."""
+        return float(np.sqrt(polygamma(1, self.shape)))
+
+    def sign_rule_bound(self, n_episodes: int, *, gamma_likelihood: bool = False) -> tuple[float, float]:
+        """(P(the smallest cause that matters is kept), P(every cause that matters is kept)) after ``n_episodes``
+        for a search that keeps a bit iff its estimated effect on the log return is positive, under the best
+        design: each estimate normal, unbiased, independent, with the least standard error n binary
+        settings allow, 2 sd(log E) / sqrt(n) (``gamma_likelihood``: 2 / sqrt(shape n), the Fisher bound of
+        the gamma noise); the cap only lowers the information. Nuisances come free here: it is a bound."""
+        if n_episodes <= 0:
+            raise ValueError(f"n_episodes must be positive, got {n_episodes}")
+        sd = 1 / np.sqrt(self.shape) if gamma_likelihood else self.log_noise_sd
+        se = 2 * sd / np.sqrt(n_episodes)
+        kept = norm.cdf(self._effects[self._effects >= self.matters] / se)  # [causes that matter]
+        return float(kept.min()), float(kept.prod())
 
     def episode_return(self, seed: int) -> Callable[[np.ndarray], float]:
         """``policy_execution_search``'s ``episode_return``: one episode per call, from ``seed``'s own stream."""

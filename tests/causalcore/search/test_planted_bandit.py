@@ -7,6 +7,8 @@ noise. The search must drop all three nuisances and keep every cause that matter
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -47,6 +49,25 @@ def test_falling_bandit_by_hand():
         FallingBandit(effects=(0.5, -0.1))
 
 
+def test_sign_rule_bound_by_hand():
+    # sd(log E) for E ~ Gamma(3, 1/3): trigamma(3) = pi^2/6 - 1 - 1/4; checked against 200,000 draws as well.
+    b = FallingBandit()
+    sd = math.sqrt(math.pi**2 / 6 - 1.25)
+    assert abs(b.log_noise_sd - sd) < 1e-12
+    draws = np.log(np.random.default_rng(0).gamma(3.0, 1 / 3.0, 200_000))
+    assert abs(draws.std() - sd) < 0.005
+    # 50 episodes: se = 2 sd / sqrt(50) = 0.1777; the causes that matter (effect >= 0.1) are all but variable 3.
+    se = 2 * sd / math.sqrt(50)
+    phi = [0.5 * (1 + math.erf(e / se / math.sqrt(2))) for e in HOPPER_LOG_EFFECTS if e >= 0.1]
+    smallest, every = b.sign_rule_bound(50)
+    assert abs(smallest - 0.5 * (1 + math.erf(0.15 / se / math.sqrt(2)))) < 1e-12 and abs(smallest - 0.8006) < 1e-4
+    assert abs(every - math.prod(phi)) < 1e-12 and abs(every - 0.598) < 1e-3
+    # The gamma likelihood's Fisher bound: se = 2 / sqrt(3 * 50).
+    assert abs(b.sign_rule_bound(50, gamma_likelihood=True)[0] - 0.5 * (1 + math.erf(0.15 * math.sqrt(150) / 2 / math.sqrt(2)))) < 1e-12
+    with pytest.raises(ValueError, match="n_episodes"):
+        b.sign_rule_bound(0)
+
+
 def acceptable_runs(config: PolicyExecutionConfig | None, runs: int, budget: int) -> tuple[int, float]:
     """(acceptable answers, mean expected return of the answers as a share of the best graph's) over ``runs`` seeds."""
     b = FallingBandit()
@@ -62,7 +83,14 @@ def acceptable_runs(config: PolicyExecutionConfig | None, runs: int, budget: int
 HOPPER = env_defaults("hopper-fs4").budget.policy_execution
 
 
-@pytest.mark.xfail(strict=True, reason="issue 16's target, not met: 19 of 100 runs at 50 episodes (Algorithm 3: 12); 18 of 20 needs about 300")
+# Out of reach at 50 episodes for any search that keeps a bit by the sign of its estimate (bench/bench_planted_bound.py,
+# the bandits module's docstring): the smallest cause that matters, 0.15 in log return, has a standard error of at least
+# 0.178 there (0.163 with the gamma likelihood), so at most 60 (65) of 100 runs keep all ten causes that matter; an oracle
+# that knows which bits are nuisances and the family of the mean answers acceptably in 43 (balanced random graphs) and 49
+# (one nuisance in a quarter of the episodes) of 100. Measured searches, of 100 runs after 50, 100, 200, 300 episodes:
+# Algorithm 3 12, 38, 67, 82; Thompson (Hopper's default) 19, 44, 78, 93; top-two Thompson on log returns 27, 49, 80, 90.
+@pytest.mark.xfail(strict=True, reason="issue 16's target is out of reach at 50 episodes: a search keeping bits by the sign of their estimates "
+                   "gets at most 60 of 100 (bound), an oracle knowing the nuisances 43-49, Thompson 19 (93 at 300 episodes)")
 def test_hopper_search_finds_the_answer_in_18_of_20_runs_within_50_episodes():
     hits, _ = acceptable_runs(HOPPER, 20, 50)
     assert hits >= 18, f"acceptable in {hits} of 20 runs"
@@ -77,3 +105,13 @@ def test_hopper_search_beats_algorithm_3_on_the_planted_bandit():
     thesis_hits, thesis_share = acceptable_runs(None, 100, 50)
     assert share >= 0.70 > thesis_share, f"share of the best return: {share:.2f} against Algorithm 3's {thesis_share:.2f}"
     assert hits >= 16 > thesis_hits, f"acceptable answers: {hits} against Algorithm 3's {thesis_hits} of 100"
+
+
+@pytest.mark.slow
+def test_top_two_on_log_returns_beats_thompson_on_the_planted_bandit():
+    # 100 seeded runs of 50 episodes: top-two Thompson sampling on log returns answers acceptably 27 times against
+    # Thompson's 19 (400 runs: 113 against 79), at about the same share of the best graph's return (0.75 and 0.75).
+    hits, share = acceptable_runs(PolicyExecutionConfig(sampler="top-two", log_return=True), 100, 50)
+    thompson_hits, thompson_share = acceptable_runs(HOPPER, 100, 50)
+    assert hits >= 25 > thompson_hits + 5, f"acceptable answers: {hits} against Thompson's {thompson_hits} of 100"
+    assert share >= thompson_share - 0.02, f"share of the best return: {share:.2f} against Thompson's {thompson_share:.2f}"
