@@ -28,9 +28,9 @@ model linear in the bits can represent; a search on that network answers with su
 
 How far 50 episodes can go (``bench/bench_planted_bound.py``, 100 runs per budget): the log of an
 episode's return is log mean(G) + log E, sd(log E) = sqrt(trigamma(3)) = 0.63 below the cap. No
-design of n binary settings measures a bit's effect on the log return with a standard error below
-2 sd / sqrt(n) (a bit on in half the episodes, the others balanced against it; gamma maximum
-likelihood: 2 / sqrt(3 n)), 0.178 (0.163) at 50 episodes: the smallest cause that ``acceptable``
+design of n binary settings gives an unbiased estimate of a bit's effect on the log return a
+standard error below 2 sd / sqrt(n) (a bit on in half the episodes, the others balanced against
+it; gamma maximum likelihood: 2 / sqrt(3 n)), 0.178 (0.163) at 50 episodes: the smallest cause that ``acceptable``
 requires, 0.15, is then under one standard error, a search that keeps a bit by the sign of its
 estimate keeps it in at most 80% (82%) of runs, and all ten causes that matter with independent
 estimates in 60% (65%) (:meth:`FallingBandit.sign_rule_bound`); 90% needs about 165 (140) episodes. An

@@ -85,7 +85,7 @@ KEYED_WHEN_SET = ("log_return",)
 LOG_RETURN_FLOOR = 1.0  # log_return takes log(max(R, 1)): a return at or below 0 has no log
 
 
-def log_return(returns: np.ndarray) -> np.ndarray:
+def log_return_target(returns: np.ndarray) -> np.ndarray:
     """log(max(R, ``LOG_RETURN_FLOOR``)), elementwise: the target ``PolicyExecutionConfig.log_return`` regresses."""
     return np.log(np.maximum(np.asarray(returns, dtype=np.float64), LOG_RETURN_FLOOR))
 
@@ -131,7 +131,7 @@ def policy_execution_search(
         temperature_end=config.temperature_end,
         repeats=config.episodes_per_graph,
         answer=config.answer,
-        transform=log_return if config.log_return else None,
+        transform=log_return_target if config.log_return else None,
         progress=progress,
     )
 

@@ -19,7 +19,7 @@ from causalcore.search.linear_model import (
 )
 from causalcore.search.policy_execution import (
     PolicyExecutionConfig,
-    log_return,
+    log_return_target,
     policy_execution_search,
 )
 
@@ -151,7 +151,7 @@ def test_top_two_plays_the_runner_up_half_the_time():
 
 
 def test_log_return_regresses_the_log_of_the_returns():
-    np.testing.assert_allclose(log_return(np.array([-5.0, 0.5, np.e, 100.0])), [0.0, 0.0, 1.0, np.log(100.0)])
+    np.testing.assert_allclose(log_return_target(np.array([-5.0, 0.5, np.e, 100.0])), [0.0, 0.0, 1.0, np.log(100.0)])
 
     def bandit(seed):
         rng = np.random.default_rng(seed)
