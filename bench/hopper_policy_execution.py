@@ -1,10 +1,11 @@
-"""Policy execution on real Hopper episodes: Algorithm 3 against Hopper's default search, on the study's network.
+"""Policy execution on real Hopper episodes: Algorithm 3, Hopper's default search and the candidate, on the study's network.
 
 usage: python bench/hopper_policy_execution.py DEMOS.parquet [SEED] [N_DEMOS] [RUNS] [BUDGET] [N_EVAL]
 
 Trains the study's graph-conditional network on the first N_DEMOS rows (default 2000) of a seed's
 pool (as ``bench/hopper_graph_returns.py``), then runs RUNS searches (default 5, search seeds 0..RUNS-1,
-each on its own intervention episodes) of BUDGET episodes (default 50) with each search and
+each on its own intervention episodes) of BUDGET episodes (default 50) with each search (the candidate:
+top-two Thompson sampling on log returns, the best on the planted bandit) and
 evaluates every final answer on N_EVAL episodes (default 10, the study's evaluation seed). Prints
 each answer, whether it drops all three previous-action bits, and its reward.
 """
@@ -24,6 +25,7 @@ from causalcore.envs.environments import make_env
 from causalcore.imitation.bc import train_bc
 from causalcore.search.graphs import to_bits
 from causalcore.search.policy_execution import (
+    PolicyExecutionConfig,
     evaluate_graphs,
     make_episode_return,
     policy_execution_search,
@@ -40,7 +42,8 @@ def main(path: str, seed: int = 0, n_demos: int = 2000, runs: int = 5, budget: i
     bc = replace(bc_config(ENV, study_defaults(ENV)["graph_bc"]), graphs="uniform")
     model = train_bc(demos.states("confounded"), demos.action, discrete=False, n_actions=demos.action.shape[1], config=bc, seed=seed).model
     env = lambda: make_env(ENV, "confounded")  # noqa: E731
-    for name, config in (("algorithm 3", None), ("hopper default", env_defaults(ENV).budget.policy_execution)):
+    candidate = PolicyExecutionConfig(sampler="top-two", log_return=True)
+    for name, config in (("algorithm 3", None), ("hopper default", env_defaults(ENV).budget.policy_execution), ("candidate", candidate)):
         start = time.perf_counter()
         answers = [
             policy_execution_search(make_episode_return(env, model, seeds.intervention_seed(seed) + 100 * r), model.n_vars, budget,
