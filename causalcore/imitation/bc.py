@@ -39,6 +39,7 @@ from causalcore.imitation.init import seeded_init_
 from causalcore.imitation.losses import _targets, action_loss, dataset_loss
 
 GRAPH_SAMPLING = ("all-ones", "uniform", "bernoulli")
+LR_SCHEDULES = ("constant", "cosine")
 PRECISIONS = ("float32", "bfloat16")
 EVAL_EVERY, PATIENCE = 100, 5  # early stopping's defaults, where validation is set
 FIXED_BUDGET = "fixed budget"  # the stopping rule without early stopping: every step of ``steps_for``
@@ -51,6 +52,9 @@ class BCConfig:
     hidden: int = 64
     n_layers: int = 4
     learning_rate: float = 1e-3
+    # "cosine": Adam's rate decays from learning_rate to 0 over the budget (``steps_for``), so that the final
+    # weights are not those of a constant rate's last noisy minibatches; "constant": learning_rate throughout.
+    lr_schedule: str = "constant"
     weight_decay: float = 0.0
     batch_size: int = 64
     steps: int = 2000
@@ -81,6 +85,8 @@ class BCConfig:
             raise ValueError(f"BCConfig.graphs='bernoulli' needs keep, the probability of keeping each variable, in (0, 1), got {self.keep}")
         if self.graphs != "bernoulli" and self.keep is not None:
             raise ValueError(f"BCConfig.keep is the keep probability of graphs='bernoulli', got keep={self.keep} with graphs={self.graphs!r}")
+        if self.lr_schedule not in LR_SCHEDULES:
+            raise ValueError(f"BCConfig.lr_schedule must be one of {LR_SCHEDULES}, got {self.lr_schedule!r}")
         if self.precision not in PRECISIONS:
             raise ValueError(f"BCConfig.precision must be one of {PRECISIONS}, got {self.precision!r}")
 
@@ -99,10 +105,10 @@ class BCConfig:
         return f"early stopping: validation {self.validation:g} of the episodes, every {self.eval_every} steps, patience {self.patience}, best weights"
 
     def to_dict(self) -> dict:
-        """As cache keys and result hashes see it: ``epochs``, ``precision``, ``keep`` and early stopping only where
-        set, so the configs that leave them key as before."""
+        """As cache keys and result hashes see it: ``epochs``, ``precision``, ``keep``, ``lr_schedule`` and early
+        stopping only where set, so the configs that leave them key as before."""
         out = asdict(self)
-        for name, unset in (("epochs", None), ("precision", "float32"), ("keep", None)):
+        for name, unset in (("epochs", None), ("precision", "float32"), ("keep", None), ("lr_schedule", "constant")):
             if out[name] == unset:
                 del out[name]
         if self.validation is None:
@@ -161,14 +167,28 @@ def _stopper(config: BCConfig, model: nn.Module, validation_loss: Callable[[], f
     return EarlyStopping(model=model, validation_loss=validation_loss, eval_every=config.eval_every, patience=config.patience, max_steps=max_steps)
 
 
+def learning_rate_at(config: BCConfig, step: int, steps: int) -> float:
+    """The rate of optimizer step ``step`` (0-based) of a budget of ``steps``: cosine from learning_rate to 0, or constant."""
+    if config.lr_schedule == "constant":
+        return config.learning_rate
+    return config.learning_rate * 0.5 * (1.0 + math.cos(math.pi * step / steps))
+
+
 def _fit(
     optimizer: torch.optim.Optimizer, n: int, *, steps: int, batch: int, generator: torch.Generator,
-    loss: Callable[[torch.Tensor], torch.Tensor], stopper: EarlyStopping | None,
+    loss: Callable[[torch.Tensor], torch.Tensor], stopper: EarlyStopping | None, config: BCConfig,
 ) -> tuple[float, dict]:
-    """Run the loop (to its end, or until ``stopper`` stops it, then restore its best weights); the seconds it took
-    and the result fields that say how training ended."""
+    """Run the loop (to its end, or until ``stopper`` stops it, then restore its best weights) at ``config``'s
+    learning-rate schedule; the seconds it took and the result fields that say how training ended."""
+    on_step = None
+    if config.lr_schedule != "constant":  # the constant rate's loop stays as it was, step for step
+
+        def on_step(step: int, _loss: torch.Tensor) -> None:  # after step ``step``: the next step's rate
+            for group in optimizer.param_groups:
+                group["lr"] = learning_rate_at(config, step + 1, steps)
+
     start = time.perf_counter()
-    fit_minibatches(optimizer, n, steps=steps, batch_size=batch, generator=generator, loss=loss,
+    fit_minibatches(optimizer, n, steps=steps, batch_size=batch, generator=generator, loss=loss, on_step=on_step,
                     should_stop=None if stopper is None else stopper.after_step)
     elapsed = time.perf_counter() - start
     if stopper is None:
@@ -284,7 +304,7 @@ def train_bc(
     steps = config.steps_for(n)
     model.train()
     elapsed, stopped = _fit(optimizer, n, steps=steps, batch=batch, generator=generator, loss=loss,
-                            stopper=_stopper(config, model, validation_loss, steps))
+                            stopper=_stopper(config, model, validation_loss, steps), config=config)
     model.eval()
     if split is not None:  # the loss on the samples it was fitted to
         states, actions = np.asarray(states)[split.train], np.asarray(actions)[split.train]
@@ -362,7 +382,7 @@ def train_atari_bc(
     steps = config.steps_for(n)
     model.train()
     stopper = _stopper(config, model, lambda: atari_dataset_loss(model, demos, setting, rows=split.validation), steps)
-    elapsed, stopped = _fit(optimizer, n, steps=steps, batch=batch, generator=generator, loss=loss, stopper=stopper)
+    elapsed, stopped = _fit(optimizer, n, steps=steps, batch=batch, generator=generator, loss=loss, stopper=stopper, config=config)
     model.eval()
     model = model.to(memory_format=torch.contiguous_format)  # saved and evaluated as any other imitator
     train_loss = atari_dataset_loss(model, demos, setting, rows=None if split is None else split.train)

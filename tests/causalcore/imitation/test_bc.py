@@ -262,3 +262,38 @@ def test_graph_sampling_config_is_checked_and_keys_keep_only_where_set():
     # The graph-conditional policy: uniform graphs (eq. 4.1) unless the config names its own distribution.
     assert graph_conditional(BCConfig(steps=7)) == BCConfig(steps=7, graphs="uniform")
     assert graph_conditional(BCConfig(graphs="bernoulli", keep=0.9)) == BCConfig(graphs="bernoulli", keep=0.9)
+
+
+def test_a_cosine_schedule_decays_adams_rate_to_zero_over_the_budget(monkeypatch):
+    # The rate of each optimizer step, read off Adam as it steps: lr * (1 + cos(pi t / T)) / 2 for t = 0..T-1,
+    # by hand for T = 4: 1, (1 + 1/sqrt 2) / 2, 1/2, (1 - 1/sqrt 2) / 2 of lr; a constant rate stays lr.
+    seen: list[float] = []
+    step = torch.optim.Adam.step
+
+    def recording_step(self, *args, **kwargs):
+        seen.append(self.param_groups[0]["lr"])
+        return step(self, *args, **kwargs)
+
+    monkeypatch.setattr(torch.optim.Adam, "step", recording_step)
+    rng = np.random.default_rng(0)
+    x, y = rng.normal(size=(32, 3)).astype(np.float32), rng.normal(size=(32, 2)).astype(np.float32)
+    fit = dict(discrete=False, n_actions=2, seed=0)
+    cosine = BCConfig(hidden=8, steps=4, batch_size=8, learning_rate=0.01, lr_schedule="cosine")
+    decayed = train_bc(x, y, config=cosine, **fit)
+    r = 1 / np.sqrt(2)
+    assert np.allclose(seen, [0.01, 0.01 * (1 + r) / 2, 0.005, 0.01 * (1 - r) / 2], rtol=1e-12, atol=0)
+    seen.clear()
+    constant = train_bc(x, y, config=BCConfig(hidden=8, steps=4, batch_size=8, learning_rate=0.01), **fit)
+    assert seen == [0.01] * 4
+    # Same seed, same minibatches and first step: the weights part only where the rates did.
+    assert not torch.equal(decayed.model.net[0].weight, constant.model.net[0].weight)
+
+
+def test_the_lr_schedule_is_checked_and_keyed_only_where_set():
+    with pytest.raises(ValueError, match="lr_schedule must be one of") as error:
+        BCConfig(lr_schedule="linear-ish")
+    assert "\n" not in str(error.value)
+    # The keys of a constant-rate config are those it had before the field existed (cached results stay theirs).
+    assert list(BCConfig(hidden=256, steps=5000).to_dict()) == ["hidden", "n_layers", "learning_rate", "weight_decay", "batch_size", "steps", "graphs"]
+    keyed = BCConfig(lr_schedule="cosine").to_dict()
+    assert keyed["lr_schedule"] == "cosine" and BCConfig(**keyed) == BCConfig(lr_schedule="cosine")
