@@ -3,7 +3,8 @@
 usage: OMP_NUM_THREADS=1 nice -n 5 python bench/hopper_shared_levers.py RESULTS_ROOT OUT_DIR SEEDS LEVERS [EVAL_EPISODES]
        python bench/hopper_shared_levers.py --from-study RESULTS_ROOT OUT_DIR SEEDS
 
-    SEEDS: "0,1,2"; LEVERS: comma-separated names of ``LEVERS`` below ("bc" is plain BC, original and confounded).
+    SEEDS: "0,1,2"; LEVERS: comma-separated names of ``LEVERS`` below, or of ``BC_LEVERS`` (plain BC, original and
+    confounded: "bc" the references' config, "bc-cosine" with its rate decayed; the ratios stay over "bc"'s).
     --from-study: the "bc" and "uniform" files of SEEDS from a finished ``ccil intervene --env hopper`` under
     RESULTS_ROOT instead (its references and true-graph/dropout rows, 10 evaluation episodes; the held-out MSE of
     its stored graph-conditional networks computed here), so that a screen need not refit what the study has.
@@ -52,7 +53,12 @@ LEVERS: dict[str, dict] = {
     "keep0.8-40k": dict(graphs="bernoulli", keep=0.8, steps=40_000),
     "keep0.9-40k": dict(graphs="bernoulli", keep=0.9, steps=40_000),
     "keep0.9-h512": dict(graphs="bernoulli", keep=0.9, hidden=512),
+    "uniform-cosine": dict(lr_schedule="cosine"),
+    "keep0.8-cosine": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine"),
+    "keep0.9-cosine": dict(graphs="bernoulli", keep=0.9, lr_schedule="cosine"),
 }
+# Overrides of plain BC's config (bc_config(ENV)) for the "bc" references under a training lever: "bc-cosine".
+BC_LEVERS: dict[str, dict] = {"bc": {}, "bc-cosine": dict(lr_schedule="cosine")}
 
 
 def pool_path(root: Path, n_demos: int, seed: int) -> Path:
@@ -78,10 +84,11 @@ def measure(root: Path, lever: str, seed: int, n_episodes: int, model_path: Path
     test = load_demos(test_path(root))
     k = demos.action.shape[1]
     start = time.perf_counter()
-    if lever == "bc":  # plain BC, the references' config, each setting on its own inputs
+    if lever in BC_LEVERS:  # plain BC, the references' config (with the lever's overrides), each setting on its own inputs
         out = {}
         for setting in ("original", "confounded"):
-            model = train_bc(demos.states(setting), demos.action, discrete=False, n_actions=k, config=bc_config(ENV), seed=seed, episodes=demos.episode).model
+            model = train_bc(demos.states(setting), demos.action, discrete=False, n_actions=k, config=bc_config(ENV, BC_LEVERS[lever]), seed=seed,
+                             episodes=demos.episode).model
             out[f"mse_{setting}"] = dataset_loss(model, test.states(setting), test.action)
             out[f"return_{setting}"] = returns(model, setting, None, seed, n_episodes)
         return {**out, "seconds": time.perf_counter() - start}
@@ -107,6 +114,11 @@ def table(out_dir: Path) -> None:
         lever, seed = path.stem.rsplit("-seed", 1)
         by_lever.setdefault(lever, {})[int(seed)] = json.loads(path.read_text())
     bc = by_lever.pop("bc", {})
+    for variant in [name for name in BC_LEVERS if name != "bc" and name in by_lever]:  # plain BC under a training lever
+        for seed, r in sorted(by_lever.pop(variant).items()):
+            ratio = f" | original / bc's {r['return_original'] / bc[seed]['return_original']:.2f}" if seed in bc else ""
+            print(f"{variant:14s} {seed:4d}  original {r['mse_original']:.2e}, return {r['return_original']:.0f}; "
+                  f"confounded {r['mse_confounded']:.2e}, return {r['return_confounded']:.0f}{ratio}")
     print("lever          seed  mse_true  mse_ones  ret_true  ret_ones | bc_orig mse  bc_conf mse  ret_orig  ret_conf | true/orig")
     for lever in sorted(by_lever, key=lambda n: list(LEVERS).index(n) if n in LEVERS else len(LEVERS)):
         paired = sorted(seed for seed in by_lever[lever] if seed in bc)
@@ -157,8 +169,9 @@ def main(root: str, out_dir: str, seeds: str, levers: str, n_episodes: str = "10
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     for lever in levers.split(","):
-        if lever != "bc" and lever not in LEVERS:
-            raise SystemExit(f"unknown lever {lever!r}; one of bc, {', '.join(LEVERS)}")
+        if lever not in BC_LEVERS and lever not in LEVERS:
+            print(f"unknown lever {lever!r}; one of {', '.join([*BC_LEVERS, *LEVERS])}", file=sys.stderr)
+            raise SystemExit(2)
         for seed in map(int, seeds.split(",")):
             path = out / f"{lever}-seed{seed}.json"
             if path.exists():
