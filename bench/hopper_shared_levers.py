@@ -3,8 +3,9 @@
 usage: OMP_NUM_THREADS=1 nice -n 5 python bench/hopper_shared_levers.py RESULTS_ROOT OUT_DIR SEEDS LEVERS [EVAL_EPISODES]
        python bench/hopper_shared_levers.py --from-study RESULTS_ROOT OUT_DIR SEEDS
 
-    SEEDS: "0,1,2"; LEVERS: comma-separated names of ``LEVERS`` below, or of ``BC_LEVERS`` (plain BC, original and
-    confounded: "bc" the references' config, "bc-cosine" with its rate decayed; the ratios stay over "bc"'s).
+    SEEDS: "0,1,2"; LEVERS: comma-separated names of ``LEVERS`` below, of ``ENSEMBLES`` (several networks of one
+    lever, their actions averaged), or of ``BC_LEVERS`` (plain BC, original and confounded: "bc" the references'
+    config, "bc-cosine" with its rate decayed; the ratios stay over "bc"'s).
     --from-study: the "bc" and "uniform" files of SEEDS from a finished ``ccil intervene --env hopper`` under
     RESULTS_ROOT instead (its references and true-graph/dropout rows, 10 evaluation episodes; the held-out MSE of
     its stored graph-conditional networks computed here), so that a screen need not refit what the study has.
@@ -35,7 +36,7 @@ from causalcore.envs.rollout import run_episodes
 from causalcore.imitation.bc import graph_conditional, train_bc
 from causalcore.imitation.graph_conditional import GraphPolicy
 from causalcore.imitation.losses import dataset_loss
-from causalcore.imitation.serialize import save_policy
+from causalcore.imitation.serialize import load_policy, save_policy
 from causalcore.studies.defaults import bc_config, study_defaults
 from causalcore.studies.diagnosis import eval_seed
 
@@ -56,9 +57,26 @@ LEVERS: dict[str, dict] = {
     "uniform-cosine": dict(lr_schedule="cosine"),
     "keep0.8-cosine": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine"),
     "keep0.9-cosine": dict(graphs="bernoulli", keep=0.9, lr_schedule="cosine"),
+    "keep0.8-cosine-40k": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine", steps=40_000),
+    "keep0.8-cosine-h512": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine", hidden=512),
 }
+# Ensembles: (the lever, members) whose actions are averaged, member i trained at seed + 1000 i on the same pool
+# (member 0 is the lever's own network, read from its .pt under OUT_DIR where that exists).
+ENSEMBLES: dict[str, tuple[str, int]] = {"keep0.8-cosine-x3": ("keep0.8-cosine", 3)}
 # Overrides of plain BC's config (bc_config(ENV)) for the "bc" references under a training lever: "bc-cosine".
 BC_LEVERS: dict[str, dict] = {"bc": {}, "bc-cosine": dict(lr_schedule="cosine")}
+
+
+class MeanAction(torch.nn.Module):
+    """An ensemble of graph-conditional networks acting as one: the mean of their actions."""
+
+    def __init__(self, members: list[torch.nn.Module]):
+        super().__init__()
+        self.members = torch.nn.ModuleList(members)
+        self.n_vars, self.discrete = members[0].n_vars, members[0].discrete
+
+    def forward(self, x: torch.Tensor, graph: torch.Tensor) -> torch.Tensor:
+        return torch.stack([member(x, graph) for member in self.members]).mean(0)
 
 
 def pool_path(root: Path, n_demos: int, seed: int) -> Path:
@@ -92,14 +110,25 @@ def measure(root: Path, lever: str, seed: int, n_episodes: int, model_path: Path
             out[f"mse_{setting}"] = dataset_loss(model, test.states(setting), test.action)
             out[f"return_{setting}"] = returns(model, setting, None, seed, n_episodes)
         return {**out, "seconds": time.perf_counter() - start}
-    config = graph_conditional(replace(bc_config(ENV, study_defaults(ENV)["graph_bc"]), **LEVERS[lever]))
-    model = train_bc(demos.states("confounded"), demos.action, discrete=False, n_actions=k, config=config, seed=seed, episodes=demos.episode).model
+    base, n_members = ENSEMBLES.get(lever, (lever, 1))
+    config = graph_conditional(replace(bc_config(ENV, study_defaults(ENV)["graph_bc"]), **LEVERS[base]))
+
+    def fitted_network(member: int) -> torch.nn.Module:
+        own = model_path.with_name(f"{base}-seed{seed}.pt")
+        if member == 0 and n_members > 1 and own.exists():
+            return load_policy(own)
+        network = train_bc(demos.states("confounded"), demos.action, discrete=False, n_actions=k, config=config, seed=seed + 1000 * member,
+                           episodes=demos.episode).model
+        save_policy(network, model_path if n_members == 1 else model_path.with_name(f"{lever}-seed{seed}-member{member}.pt"))
+        return network
+
+    members = [fitted_network(member) for member in range(n_members)]
+    model = members[0] if n_members == 1 else MeanAction(members)
     fitted = time.perf_counter() - start
-    save_policy(model, model_path)
     truth, ones = true_graph(ENV, "confounded"), np.ones(len(true_graph(ENV, "confounded")), dtype=np.int8)
     states = test.states("confounded")
     return dict(
-        config=config.to_dict(), fit_seconds=fitted,
+        config=config.to_dict(), **({"members": n_members} if n_members > 1 else {}), fit_seconds=fitted,
         mse_true=dataset_loss(model, states, test.action, truth), mse_ones=dataset_loss(model, states, test.action, ones),
         return_true=returns(model, "confounded", truth, seed, n_episodes), return_ones=returns(model, "confounded", ones, seed, n_episodes),
         seconds=time.perf_counter() - start,
@@ -120,7 +149,7 @@ def table(out_dir: Path) -> None:
             print(f"{variant:14s} {seed:4d}  original {r['mse_original']:.2e}, return {r['return_original']:.0f}; "
                   f"confounded {r['mse_confounded']:.2e}, return {r['return_confounded']:.0f}{ratio}")
     print("lever          seed  mse_true  mse_ones  ret_true  ret_ones | bc_orig mse  bc_conf mse  ret_orig  ret_conf | true/orig")
-    for lever in sorted(by_lever, key=lambda n: list(LEVERS).index(n) if n in LEVERS else len(LEVERS)):
+    for lever in sorted(by_lever, key=lambda n: list(LEVERS).index(n) if n in LEVERS else len(LEVERS) + list(ENSEMBLES).index(n) if n in ENSEMBLES else 99):
         paired = sorted(seed for seed in by_lever[lever] if seed in bc)
         for seed, r in sorted(by_lever[lever].items()):
             b = bc.get(seed)
@@ -139,8 +168,6 @@ def table(out_dir: Path) -> None:
 def from_study(root: str, out_dir: str, seeds: str) -> None:
     """The "bc" and "uniform" files of ``seeds`` from a finished study's rows and models (see the usage)."""
     import pandas as pd
-
-    from causalcore.imitation.serialize import load_policy
 
     root_path, out = Path(root), Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -169,8 +196,8 @@ def main(root: str, out_dir: str, seeds: str, levers: str, n_episodes: str = "10
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     for lever in levers.split(","):
-        if lever not in BC_LEVERS and lever not in LEVERS:
-            print(f"unknown lever {lever!r}; one of {', '.join([*BC_LEVERS, *LEVERS])}", file=sys.stderr)
+        if lever not in BC_LEVERS and lever not in LEVERS and lever not in ENSEMBLES:
+            print(f"unknown lever {lever!r}; one of {', '.join([*BC_LEVERS, *LEVERS, *ENSEMBLES])}", file=sys.stderr)
             raise SystemExit(2)
         for seed in map(int, seeds.split(",")):
             path = out / f"{lever}-seed{seed}.json"
