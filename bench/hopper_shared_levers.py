@@ -55,6 +55,7 @@ LEVERS: dict[str, dict] = {
     "keep0.9-40k": dict(graphs="bernoulli", keep=0.9, steps=40_000),
     "keep0.9-h512": dict(graphs="bernoulli", keep=0.9, hidden=512),
     "uniform-cosine": dict(lr_schedule="cosine"),
+    "keep0.7-cosine": dict(graphs="bernoulli", keep=0.7, lr_schedule="cosine"),
     "keep0.8-cosine": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine"),
     "keep0.9-cosine": dict(graphs="bernoulli", keep=0.9, lr_schedule="cosine"),
     "keep0.8-cosine-40k": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine", steps=40_000),
@@ -143,8 +144,9 @@ def table(out_dir: Path) -> None:
         lever, seed = path.stem.rsplit("-seed", 1)
         by_lever.setdefault(lever, {})[int(seed)] = json.loads(path.read_text())
     bc = by_lever.pop("bc", {})
-    for variant in [name for name in BC_LEVERS if name != "bc" and name in by_lever]:  # plain BC under a training lever
-        for seed, r in sorted(by_lever.pop(variant).items()):
+    variants = {name: by_lever.pop(name) for name in BC_LEVERS if name != "bc" and name in by_lever}  # plain BC under a training lever
+    for variant, rows in variants.items():
+        for seed, r in sorted(rows.items()):
             ratio = f" | original / bc's {r['return_original'] / bc[seed]['return_original']:.2f}" if seed in bc else ""
             print(f"{variant:14s} {seed:4d}  original {r['mse_original']:.2e}, return {r['return_original']:.0f}; "
                   f"confounded {r['mse_confounded']:.2e}, return {r['return_confounded']:.0f}{ratio}")
@@ -163,6 +165,11 @@ def table(out_dir: Path) -> None:
                   f"return {mean(rs, 'return_true'):.0f} / {mean(rs, 'return_ones'):.0f} (BC original {mean(bs, 'return_original'):.0f}, "
                   f"confounded {mean(bs, 'return_confounded'):.0f}); true / BC original per seed, mean "
                   f"{np.mean([r['return_true'] / b['return_original'] for r, b in zip(rs, bs, strict=True)]):.2f}")
+            for variant, rows in variants.items():  # the same ratio over BC's original under a training lever
+                if all(seed in rows for seed in paired):
+                    print(f"{'':14s} true / {variant} original per seed: "
+                          + ", ".join(f"{by_lever[lever][s]['return_true'] / rows[s]['return_original']:.2f}" for s in paired)
+                          + f"; mean {np.mean([by_lever[lever][s]['return_true'] / rows[s]['return_original'] for s in paired]):.2f}")
 
 
 def from_study(root: str, out_dir: str, seeds: str) -> None:
