@@ -135,7 +135,7 @@ HOPPER_GYM = EnvDefaults(
 # graph's (bench/hopper_expert_query.py); the most disputed states are the farthest. 10 exploration episodes
 # left 300-410 candidate states within that radius on seeds 0-3, short of 500 queries; 20 left at least 500.
 # Its shared graph-conditional network stays on uniform graphs (graph_bc steps 20,000, hidden 256): no lever screened
-# came near the target, acting with the true graph at 0.9 of BC original (bench/hopper_shared_levers.py, the study's
+# reached the target, acting with the true graph at 0.9 of BC original (bench/hopper_shared_levers.py, the study's
 # pools, seeds 0-2, 10 evaluation episodes; held-out action MSE, true graph / all ones, the mean return, and in
 # brackets the true graph's return over BC original's, the mean of the per-seed ratios):
 #   plain BC (study rows):     original 1.2e-4, return 5844; confounded 8.9e-5, return 4994
@@ -143,6 +143,20 @@ HOPPER_GYM = EnvDefaults(
 #   bernoulli, keep 0.9:       8.6e-4 / 6.4e-5, returns 1365 / 2157 (0.24)
 #   bernoulli, keep 0.8:       6.4e-4 / 1.2e-4, returns 1712 / 1877 (0.29)
 #   keep 0.8, 40,000 steps:    4.3e-4 / 1.0e-4, returns 984 / 1235 (seed 0 alone; 0.22 of its BC original)
+# and with Adam's rate decayed by a cosine to 0 over the budget (BCConfig lr_schedule="cosine"; in braces the true
+# graph's return over BC's original under the same schedule):
+#   plain BC, cosine:          original 7.7e-5, return 6518; confounded 2.3e-5, return 5248
+#   keep 0.8, cosine:          3.0e-4 / 3.8e-5, returns 2754 / 2704 (0.50: 0.72, 0.27, 0.50 by seed) {0.42}
+#   keep 0.9, cosine:          5.0e-4 / 2.9e-5, returns 2326 / 2909 (0.41) {0.36}
+#   keep 0.7, cosine:          3.8e-4 / 8.5e-5, returns 1638 / 1171 (seed 0 alone; 0.36) {0.25}
+#   keep 0.8, cosine, 40,000:  2.1e-4 / 3.3e-5, returns 2137 / 2482 (0.38: 0.56, 0.29, 0.31) {0.33}
+#   keep 0.8, cosine, hidden 512: 2.7e-4 / 5.0e-5, returns 1588 / 1415 (seed 0 alone; 0.35) {0.24}
+#   keep 0.8, cosine, the mean action of 3 networks (seeds s + 1000 i): 3.0e-4 / 4.4e-5, returns 2364 / 1813 (seed 0 alone; 0.52) {0.36}
+# The schedule halves the true graph's error and raises its return 1.6x; plain BC gains on seed 0 (4547 to 6552) and
+# holds on seeds 1-2. Both graphs' returns reach about half of their BC's. The true graph's error stays above BC
+# original's, and lowering it further does not raise the return: twice the steps brought it to 2.1e-4 (1.6e-4 on seed
+# 1, BC's 1.3e-4) and the return fell; on seed 0 three averaged networks or twice the width lowered it by a fifth
+# to a quarter (averaging removes little: most of it is not seed noise), the return falling too.
 # Keep 0.9 brings the all-ones graph's error to BC confounded's, not its return; more steps lower the true graph's
 # error, not its return. The refit (causalcore.studies.refit) is what reaches BC on the chosen graph. "Study rows":
 # the references, true-graph and dropout rows of a default `ccil intervene --env hopper` (the bench's --from-study).
