@@ -160,8 +160,8 @@ HOPPER_GYM = EnvDefaults(
 # Keep 0.9 brings the all-ones graph's error to BC confounded's, not its return; more steps lower the true graph's
 # error, not its return. Held-out error does not rank these imitators: the study's network of seed 0, fine-tuned on
 # the true graph alone for 3,000 steps, reaches BC original's held-out MSE (1.43e-4 against 1.35e-4) and still falls
-# within 600-920 steps where BC hops 1,200-1,500; on its own states its error is BC's up to step 100 and 10-100x
-# BC's by step 200 (bench/hopper_on_policy_error.py). The refit (causalcore.studies.refit) is what reaches BC on the chosen graph. "Study rows":
+# within 608-922 steps where BC hops 1,190-1,509; on its own states its error is near BC's up to step 100 and 4-160x
+# BC's at step 200, episode by episode (bench/hopper_on_policy_error.py, 5 episodes). The refit (causalcore.studies.refit) is what reaches BC on the chosen graph. "Study rows":
 # the references, true-graph and dropout rows of a default `ccil intervene --env hopper` (the bench's --from-study).
 HOPPER_THESIS = replace(HOPPER_GYM, demonstrator="greedy", diagnosis_sizes=(2000, 4000, 8000), n_demos=4000,
                         budget=replace(HOPPER_GYM.budget, policy_execution=None, mix_episodes=20,
