@@ -104,7 +104,9 @@ def screen(args) -> None:
                     size=args.size, downsample=args.downsample, decoder=args.decoder, coord_conv=args.coord,
                     frame_diff=args.diff, broadcast_channels=args.bc, beta_warmup=args.warmup,
                     background=args.background, focus_columns=_columns(args.focus_columns),
-                    focus_weight=args.focus_weight, contrast=args.contrast)  # fmt: skip
+                    focus_weight=args.focus_weight, contrast=args.contrast,
+                    encoder=args.encoder, keypoints=args.keypoints, appearance_beta=args.appearance_beta,
+                    keypoint_motion=args.keypoint_motion)  # fmt: skip
     states = pair_states(
         frame_view(data["big"][:n], cfg.size, cfg.downsample), data["step"][:n]
     )  # [n, 2, S, S], un-drawn
@@ -231,7 +233,11 @@ def main() -> None:
     s.add_argument("--size", type=int, default=32)
     s.add_argument("--downsample", default="area", choices=["area", "max"])
     s.add_argument("--diff", action="store_true")
-    s.add_argument("--decoder", default="deconv", choices=["deconv", "broadcast", "hybrid"])
+    s.add_argument("--decoder", default="deconv", choices=["deconv", "broadcast", "hybrid", "heatmap"])
+    s.add_argument("--encoder", default="conv", choices=["conv", "keypoints"])
+    s.add_argument("--keypoints", type=int, default=4, help="with --encoder keypoints: points per frame (4 latents each)")
+    s.add_argument("--keypoint-motion", action="store_true", help="with --encoder keypoints: the points' network also reads |frame difference|")
+    s.add_argument("--appearance-beta", type=float, default=None, help="with --encoder keypoints: the appearance latents' KL weight")
     s.add_argument("--warmup", type=int, default=0, help="steps over which beta rises from 0")
     s.add_argument("--background", action="store_true", help="pixels as their distance from the background grey")
     s.add_argument("--contrast", type=float, default=1.0, help="with --background: the distance from the background grey times this, clipped at 1")

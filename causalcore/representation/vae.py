@@ -19,7 +19,8 @@ is also the better model.
 
 Options (``VAEConfig``; the default is the network described here): 64x64
 frames, a spatial-broadcast or hybrid decoder, CoordConv, a frame-difference
-channel, background subtraction. They are screened side by side on Pong in
+channel, background subtraction, a keypoint encoder (spatial soft-argmax points as
+latents) with its heatmap decoder. They are screened side by side on Pong in
 ``bench/repr_levers.py`` (docs/representation.md).
 
 The network is DCGAN-shaped: three 4x4 stride-2 convolutions (32 -> 16 -> 8
@@ -46,7 +47,11 @@ MODEL_KIND = "frame-vae"
 LOGVAR_LIMIT = 10.0  # log sigma^2 clamped to +-10: exp() stays finite early in training
 
 
-DECODERS = ("deconv", "broadcast", "hybrid")
+DECODERS = ("deconv", "broadcast", "hybrid", "heatmap")
+ENCODERS = ("conv", "keypoints")
+KEYPOINT_GRID = 32  # the keypoint network's feature maps: 32x32 (a 64x64 view is halved once first)
+KEYPOINT_LOGVAR = math.log(1e-3)  # the keypoint latents' learned log-variance starts at sigma 0.03 (half a pixel of 32)
+HEATMAP_WIDTH = 0.1  # the rendered keypoints' initial Gaussian width, on the [-1, 1] scale (1.6 pixels of 32)
 DIGIT_SIZE = 32  # the digit is drawn at 32x32 scale; a 64x64 view gets it twice as large
 
 
@@ -85,6 +90,86 @@ class BroadcastDecoder(nn.Module):
         return self.net(torch.cat([tiled, _coordinates(len(z), self.size)], dim=1))
 
 
+def spatial_soft_argmax(logits: torch.Tensor) -> torch.Tensor:
+    """Per channel, the expected (x, y) under the softmax over its pixels: [B, C, H, W] -> [B, C, 2], each in [-1, 1].
+
+    The deep spatial autoencoder's bottleneck (Finn et al. 2016): a feature map that peaks on an object
+    gives that object's position as a number, linear in it by construction (pixel centres at
+    linspace(-1, 1), as in :func:`_coordinates`).
+    """
+    b, c, h, w = logits.shape
+    p = torch.softmax(logits.flatten(2), dim=-1).view(b, c, h, w)  # [B, C, H, W], each channel sums to 1
+    x = (p.sum(dim=2) * torch.linspace(-1.0, 1.0, w)).sum(dim=-1)  # [B, C]: the column marginal's mean
+    y = (p.sum(dim=3) * torch.linspace(-1.0, 1.0, h)).sum(dim=-1)  # [B, C]: the row marginal's mean
+    return torch.stack([x, y], dim=-1)
+
+
+class KeypointNet(nn.Module):
+    """Each frame alone -> ``keypoints`` (x, y) points: convolutions to 32x32 feature maps, one spatial soft-argmax per map.
+
+    The same network reads both frames of a state, so point k of the older frame is where point k
+    of the newer one was (the ball then, the ball now). ``motion``: each frame is read beside the state's
+    |difference| (the same for both), where what sits still (walls, score, digit) is dark, so that a map
+    can peak on what moves rather than on the brightest static edge.
+    """
+
+    def __init__(self, size: int, keypoints: int, channels: int, motion: bool = False):
+        super().__init__()
+        self.motion = bool(motion)
+        inputs = 1 + int(self.motion)
+        first = nn.Conv2d(inputs, channels, 4, stride=2, padding=1) if size == 2 * KEYPOINT_GRID else nn.Conv2d(inputs, channels, 3, padding=1)
+        self.net = nn.Sequential(
+            first, nn.ReLU(),  # [B*2, c, 32, 32]
+            nn.Conv2d(channels, channels, 3, padding=1), nn.ReLU(),  # [B*2, c, 32, 32]
+            nn.Conv2d(channels, channels, 3, padding=1), nn.ReLU(),  # [B*2, c, 32, 32]
+            nn.Conv2d(channels, keypoints, 1),  # [B*2, K, 32, 32] logits of where each point is
+        )  # fmt: skip
+
+    def forward(self, frames: torch.Tensor) -> torch.Tensor:
+        """frames [B, 2, S, S] in [0, 1] -> points [B, 2 * K * 2]: frame, then point, then (x, y)."""
+        b, f, s, _ = frames.shape
+        x = frames.reshape(b * f, 1, s, s)  # [B*2, 1, S, S]
+        if self.motion:
+            diff = (frames[:, 1:] - frames[:, :1]).abs().repeat_interleave(f, dim=0)  # [B*2, 1, S, S]
+            x = torch.cat([x, diff], dim=1)
+        points = spatial_soft_argmax(self.net(x))  # [B*2, K, 2]
+        return points.reshape(b, -1)
+
+
+class HeatmapDecoder(nn.Module):
+    """Each frame drawn from Gaussian maps rendered at its own keypoints, beside the appearance latents
+    tiled over the image and the pixel coordinates (KeyNet, Transporter): a point is cheapest to use as
+    the place where its object is drawn. Widths per point and axis are learned (a paddle is tall, the ball small).
+    """
+
+    def __init__(self, size: int, keypoints: int, appearance_dim: int, channels: int):
+        super().__init__()
+        self.size, self.keypoints = size, keypoints
+        self.log_width = nn.Parameter(torch.full((keypoints, 2), math.log(HEATMAP_WIDTH)))  # [K, (x, y)]
+        self.net = nn.Sequential(
+            nn.Conv2d(keypoints + appearance_dim + 2, channels, 1), nn.ReLU(),  # [B*2, c, S, S]
+            nn.Conv2d(channels, channels, 3, padding=1), nn.ReLU(),  # [B*2, c, S, S]
+            nn.Conv2d(channels, channels, 3, padding=1), nn.ReLU(),  # [B*2, c, S, S]
+            nn.Conv2d(channels, 1, 1),  # [B*2, 1, S, S] logits of one frame
+        )  # fmt: skip
+
+    def heatmaps(self, points: torch.Tensor) -> torch.Tensor:
+        """points [n, K, 2] (x, y in [-1, 1]) -> [n, K, S, S] Gaussians exp(-dx^2 / 2wx^2 - dy^2 / 2wy^2)."""
+        ramp = torch.linspace(-1.0, 1.0, self.size)
+        width = self.log_width.exp()  # [K, 2]
+        gx = torch.exp(-0.5 * ((ramp - points[..., 0:1]) / width[:, 0:1]) ** 2)  # [n, K, S] over columns
+        gy = torch.exp(-0.5 * ((ramp - points[..., 1:2]) / width[:, 1:2]) ** 2)  # [n, K, S] over rows
+        return gy[..., :, None] * gx[..., None, :]  # [n, K, S(y), S(x)]
+
+    def forward(self, z: torch.Tensor) -> torch.Tensor:
+        b = len(z)
+        points = z[:, : N_FRAMES * self.keypoints * 2].reshape(b * N_FRAMES, self.keypoints, 2)  # [B*2, K, 2]
+        appearance = z[:, N_FRAMES * self.keypoints * 2 :].repeat_interleave(N_FRAMES, dim=0)  # [B*2, A], each frame's copy
+        tiled = appearance[:, :, None, None].expand(-1, -1, self.size, self.size)  # [B*2, A, S, S]
+        inputs = torch.cat([self.heatmaps(points), tiled, _coordinates(b * N_FRAMES, self.size)], dim=1)
+        return self.net(inputs).reshape(b, N_FRAMES, self.size, self.size)  # [B, 2, S, S]
+
+
 class FrameVAE(nn.Module):
     """q(z | s) = N(mu(s), diag sigma^2(s)) and p(s | z) = Bernoulli(sigmoid(decoder(z))) per pixel.
 
@@ -94,7 +179,14 @@ class FrameVAE(nn.Module):
     ``coord_conv``: x and y channels appended to the encoder's input (CoordConv).
     ``decoder``: "deconv" (the mirror image of the encoder), "broadcast" (:class:`BroadcastDecoder`),
     or "hybrid": the sum of both decoders' logits (the deconvolutions draw what sits still, the
-    digit and the score; the broadcast draws what moves).
+    digit and the score; the broadcast draws what moves), or "heatmap" (:class:`HeatmapDecoder`,
+    with ``encoder="keypoints"`` only).
+    ``encoder``: "conv" (the convolutions to 4x4 and a hidden layer, every latent from them) or
+    "keypoints": the first ``4 * keypoints`` latents are ``keypoints`` (x, y) points per frame
+    (:class:`KeypointNet`, linear in an object's position by construction), their means the points and
+    their log-variances learned parameters (so the KL term and the interfaces stay those of a VAE);
+    the other ``latent_dim - 4 * keypoints`` latents ("appearance") come from the convolutional encoder.
+    ``keypoint_motion``: the keypoint network also reads the frames' |difference| (input only).
     """
 
     kind = MODEL_KIND
@@ -112,8 +204,22 @@ class FrameVAE(nn.Module):
         broadcast_channels: int = 32,
         background: bool = False,
         contrast: float = 1.0,
+        encoder: str = "conv",
+        keypoints: int = 4,
+        keypoint_motion: bool = False,
     ):
         super().__init__()
+        if encoder not in ENCODERS:
+            raise ValueError(f"encoder must be one of {ENCODERS}, got {encoder!r}")
+        self.encoder_kind, self.keypoints = encoder, int(keypoints) if encoder == "keypoints" else 0
+        if encoder == "keypoints":
+            if frame_diff:
+                raise ValueError("the keypoint encoder reads each frame alone: frame_diff is for the convolutional encoder")
+            if self.keypoints <= 0 or latent_dim <= N_FRAMES * 2 * self.keypoints:
+                raise ValueError(f"the keypoint encoder needs keypoints > 0 and latent_dim above {N_FRAMES * 2} per keypoint "
+                                 f"(at least one appearance latent), got keypoints={keypoints}, latent_dim={latent_dim}")  # fmt: skip
+        if decoder == "heatmap" and encoder != "keypoints":
+            raise ValueError('the heatmap decoder draws keypoints: it needs encoder="keypoints"')
         if latent_dim <= 0:
             raise ValueError(f"latent_dim must be positive, got {latent_dim}")
         if size not in (32, 64):
@@ -140,8 +246,13 @@ class FrameVAE(nn.Module):
             *layers,  # [B, c_last, 4, 4]
             nn.Flatten(),  # [B, 16 * c_last]
             nn.Linear(16 * widths[-1], hidden), nn.ReLU(),  # [B, hidden]
-            nn.Linear(hidden, 2 * latent_dim),  # [B, 2D]: mean and log-variance
+            nn.Linear(hidden, 2 * self.appearance_dim),  # [B, 2D]: mean and log-variance (D: the appearance latents)
         )  # fmt: skip
+        if self.keypoints:
+            self.keypoint_net = KeypointNet(size, self.keypoints, self.channels[0], keypoint_motion)
+            self.keypoint_logvar = nn.Parameter(torch.full((self.n_point_latents,), KEYPOINT_LOGVAR))
+        if decoder == "heatmap":
+            self.heatmap = HeatmapDecoder(size, self.keypoints, self.appearance_dim, broadcast_channels)
         if decoder in ("deconv", "hybrid"):
             ups: list[nn.Module] = []
             for width, below in zip(widths[::-1], widths[::-1][1:] + [self.out_channels], strict=True):
@@ -154,6 +265,16 @@ class FrameVAE(nn.Module):
             )  # fmt: skip
         if decoder in ("broadcast", "hybrid"):
             self.broadcast = BroadcastDecoder(latent_dim, size, broadcast_channels, self.out_channels)
+
+    @property
+    def n_point_latents(self) -> int:
+        """The keypoint latents, first in z: frame (older, newer), then point, then (x, y); 0 for the conv encoder."""
+        return N_FRAMES * self.keypoints * 2
+
+    @property
+    def appearance_dim(self) -> int:
+        """The latents the convolutional encoder gives (all of them for the conv encoder)."""
+        return self.latent_dim - self.n_point_latents
 
     @property
     def state_shape(self) -> tuple[int, int, int]:
@@ -184,6 +305,10 @@ class FrameVAE(nn.Module):
         if self.coord_conv:
             x = torch.cat([x, _coordinates(len(x), self.size)], dim=1)
         mean, logvar = self.encoder(x).chunk(2, dim=-1)  # [B, D] each
+        if self.keypoints:
+            points = self.keypoint_net(x[:, :N_FRAMES])  # [B, 4K]
+            mean = torch.cat([points, mean], dim=1)
+            logvar = torch.cat([self.keypoint_logvar.expand(len(points), -1), logvar], dim=1)
         return mean, logvar.clamp(-LOGVAR_LIMIT, LOGVAR_LIMIT)
 
     def decode_logits(self, z: torch.Tensor) -> torch.Tensor:
@@ -192,12 +317,16 @@ class FrameVAE(nn.Module):
             return self.decoder(z)
         if self.decoder_kind == "broadcast":
             return self.broadcast(z)
+        if self.decoder_kind == "heatmap":
+            return self.heatmap(z)
         return self.decoder(z) + self.broadcast(z)
 
     def config(self) -> dict:
-        return dict(kind=self.kind, latent_dim=self.latent_dim, channels=list(self.channels), hidden=self.hidden, size=self.size,
-                    decoder=self.decoder_kind, coord_conv=self.coord_conv, frame_diff=self.frame_diff,
-                    broadcast_channels=self.broadcast_channels, background=self.background, contrast=self.contrast)  # fmt: skip
+        """The keypoint encoder's keys only where it is used: a conv VAE's file is what it always was."""
+        out = dict(kind=self.kind, latent_dim=self.latent_dim, channels=list(self.channels), hidden=self.hidden, size=self.size,
+                   decoder=self.decoder_kind, coord_conv=self.coord_conv, frame_diff=self.frame_diff,
+                   broadcast_channels=self.broadcast_channels, background=self.background, contrast=self.contrast)  # fmt: skip
+        return out | (dict(encoder=self.encoder_kind, keypoints=self.keypoints, keypoint_motion=self.keypoint_net.motion) if self.keypoints else {})
 
     @classmethod
     def from_config(cls, config: dict) -> FrameVAE:
@@ -205,7 +334,9 @@ class FrameVAE(nn.Module):
         return cls(config["latent_dim"], channels=tuple(config["channels"]), hidden=config["hidden"], size=config.get("size", FRAME_SIZE),
                    decoder=config.get("decoder", "deconv"), coord_conv=config.get("coord_conv", False),
                    frame_diff=config.get("frame_diff", False), broadcast_channels=config.get("broadcast_channels", 32),
-                   background=config.get("background", False), contrast=config.get("contrast", 1.0))  # fmt: skip
+                   background=config.get("background", False), contrast=config.get("contrast", 1.0),
+                   encoder=config.get("encoder", "conv"), keypoints=config.get("keypoints", 4),
+                   keypoint_motion=config.get("keypoint_motion", False))  # fmt: skip
 
 
 def draw_digit(states, prev_action, n_actions: int):

@@ -14,6 +14,7 @@ from causalcore.envs.frame_views import check_view
 from causalcore.imitation.init import seeded_init_
 from causalcore.representation.vae import (
     DECODERS,
+    ENCODERS,
     FrameVAE,
     _frames_tensor,
     _prev_tensor,
@@ -37,6 +38,13 @@ class VAEConfig:
     times ``contrast`` (clipped at 1).
     ``focus_columns`` (lo, hi), fractions of the frame's width, and ``focus_weight``: the pixels of those
     columns weigh ``focus_weight`` times in the likelihood (a sprite confined to a column, Pong's paddles).
+    ``encoder``: "conv", or "keypoints" (``keypoints`` spatial soft-argmax points per frame as the first
+    ``4 * keypoints`` latents, the rest appearance latents; ``causalcore.representation.vae.FrameVAE``), whose
+    own decoder is "heatmap" (Gaussians drawn at the points) though any decoder reads its latents.
+    ``appearance_beta`` (keypoint encoder only): the appearance latents' own KL weight, ``beta`` then weighing the
+    points' (a tighter squeeze on the latents that can hold the digit, the points left free); None: ``beta`` for all.
+    ``keypoint_motion``: the keypoint network reads each frame beside the frames' |difference| (its input only: what
+    is reconstructed stays the two frames).
     """
 
     latent_dim: int = 30
@@ -58,9 +66,13 @@ class VAEConfig:
     focus_columns: tuple[float, float] | None = None
     focus_weight: float = 1.0
     contrast: float = 1.0
+    encoder: str = "conv"
+    keypoints: int = 4
+    appearance_beta: float | None = None
+    keypoint_motion: bool = False
 
     def __post_init__(self) -> None:
-        for name in ("latent_dim", "steps", "batch_size", "hidden", "broadcast_channels"):
+        for name in ("latent_dim", "steps", "batch_size", "hidden", "broadcast_channels", "keypoints"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"VAEConfig.{name} must be positive, got {getattr(self, name)}")
         if not (self.lr > 0 and math.isfinite(self.lr)):
@@ -85,12 +97,30 @@ class VAEConfig:
             object.__setattr__(self, "focus_columns", (lo, hi))
         if self.decoder not in DECODERS:
             raise ValueError(f"VAEConfig.decoder must be one of {DECODERS}, got {self.decoder!r}")
+        if self.encoder not in ENCODERS:
+            raise ValueError(f"VAEConfig.encoder must be one of {ENCODERS}, got {self.encoder!r}")
+        if self.decoder == "heatmap" and self.encoder != "keypoints":
+            raise ValueError('VAEConfig.decoder "heatmap" draws keypoints: it needs encoder="keypoints"')
+        if (self.keypoints != OPTIONS["keypoints"] or self.keypoint_motion) and self.encoder != "keypoints":
+            raise ValueError('VAEConfig.keypoints and keypoint_motion are the keypoint encoder\'s: they need encoder="keypoints"')
+        if self.appearance_beta is not None:
+            if self.encoder != "keypoints":
+                raise ValueError('VAEConfig.appearance_beta weighs the keypoint encoder\'s appearance latents: it needs encoder="keypoints"')
+            if not (self.appearance_beta >= 0 and math.isfinite(self.appearance_beta)):
+                raise ValueError(f"VAEConfig.appearance_beta must be non-negative and finite, got {self.appearance_beta}")
+        if self.encoder == "keypoints":
+            if self.frame_diff:
+                raise ValueError("VAEConfig: the keypoint encoder reads each frame alone; frame_diff is for encoder=\"conv\"")
+            if self.latent_dim <= 4 * self.keypoints:
+                raise ValueError(f"VAEConfig.latent_dim must exceed 4 * keypoints (2 frames, x and y; at least one appearance "
+                                 f"latent), got latent_dim={self.latent_dim}, keypoints={self.keypoints}")  # fmt: skip
 
     def model(self) -> FrameVAE:
         """The untrained network this config describes (PyTorch's default initialization)."""
         return FrameVAE(self.latent_dim, channels=self.channels, hidden=self.hidden, size=self.size, decoder=self.decoder,
                         coord_conv=self.coord_conv, frame_diff=self.frame_diff, broadcast_channels=self.broadcast_channels,
-                        background=self.background, contrast=self.contrast)  # fmt: skip
+                        background=self.background, contrast=self.contrast, encoder=self.encoder, keypoints=self.keypoints,
+                        keypoint_motion=self.keypoint_motion)  # fmt: skip
 
     def to_dict(self) -> dict:
         """Plain values; the options after ``hidden`` only where they differ from their default, so a
@@ -100,6 +130,13 @@ class VAEConfig:
         if self.focus_columns is not None:
             d["focus_columns"] = list(self.focus_columns)
         return {k: v for k, v in d.items() if not (k in OPTIONS and v == OPTIONS[k])}
+
+    def latent_betas(self) -> torch.Tensor | None:
+        """Each latent's KL weight, [D]: ``beta`` for the keypoint latents, ``appearance_beta`` for the rest (None: ``beta`` for all)."""
+        if self.appearance_beta is None:
+            return None
+        points = 4 * self.keypoints
+        return torch.cat([torch.full((points,), self.beta), torch.full((self.latent_dim - points,), self.appearance_beta)])
 
     def pixel_weights(self) -> torch.Tensor | None:
         """The likelihood's weight of each pixel column, [S] (None: every pixel weighs 1)."""
@@ -119,9 +156,10 @@ class VAEConfig:
 
 
 OPTIONS = dict(size=32, downsample="area", decoder="deconv", coord_conv=False, frame_diff=False, broadcast_channels=32, beta_warmup=0, background=False,
-               focus_columns=None, focus_weight=1.0, contrast=1.0)
+               focus_columns=None, focus_weight=1.0, contrast=1.0, encoder="conv", keypoints=4, appearance_beta=None,
+               keypoint_motion=False)
 # The fields a settings text may set (``parse_vae_settings``): the single numbers, words and switches.
-_SETTING_TYPES = {f.name: f.type for f in fields(VAEConfig) if f.type in ("int", "float", "str", "bool")}
+_SETTING_TYPES = {f.name: f.type.removesuffix(" | None") for f in fields(VAEConfig) if f.type in ("int", "float", "str", "bool", "float | None")}
 _TRUE, _FALSE = ("true", "1", "yes"), ("false", "0", "no")
 
 
@@ -158,12 +196,17 @@ def vae_settings_text(settings: dict) -> str:
 
 
 def elbo_terms(
-    model: FrameVAE, frames: torch.Tensor, generator: torch.Generator | None, column_weights: torch.Tensor | None = None
+    model: FrameVAE,
+    frames: torch.Tensor,
+    generator: torch.Generator | None,
+    column_weights: torch.Tensor | None = None,
+    latent_weights: torch.Tensor | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Per-sample reconstruction nats -log p(s | z), z ~ q(z | s), and KL(q(z | s) || N(0, I)): [B], [B].
 
     ``generator`` draws the reparameterization noise; None uses the mean (no noise).
     ``column_weights`` [S] weighs each pixel column's nats (``VAEConfig.pixel_weights``).
+    ``latent_weights`` [D]: the KL is the sum of each latent's KL times its weight (``VAEConfig.latent_betas``).
     """
     mean, logvar = model.encode(frames)  # [B, D] each
     if generator is None:
@@ -175,7 +218,8 @@ def elbo_terms(
     if column_weights is not None:
         bce = bce * column_weights  # broadcast over the last (x) axis
     recon = bce.flatten(1).sum(dim=1)  # [B]
-    kl = 0.5 * (mean.pow(2) + logvar.exp() - 1.0 - logvar).sum(dim=1)  # [B]
+    kl_each = 0.5 * (mean.pow(2) + logvar.exp() - 1.0 - logvar)  # [B, D]
+    kl = (kl_each if latent_weights is None else kl_each * latent_weights).sum(dim=1)  # [B]
     return recon, kl
 
 
@@ -224,6 +268,7 @@ def train_vae(
     batch = min(config.batch_size, n)
     draw_probs = _draw_probabilities(sample_weights, n)
     column_weights = config.pixel_weights()
+    latent_betas = config.latent_betas()  # None: one beta for every latent
     losses = np.zeros(config.steps)
     model.train()
     start = time.perf_counter()
@@ -232,9 +277,13 @@ def train_vae(
         x = source[idx]  # [B, 2, S, S] uint8 (a gathered copy of B states only)
         if prev is not None:
             x = draw_digit(x, prev[idx], n_actions)
-        recon, kl = elbo_terms(model, x, generator, column_weights)  # [B], [B]
-        beta = config.beta * min(1.0, (step + 1) / config.beta_warmup) if config.beta_warmup else config.beta
-        loss = (recon + beta * kl).mean()
+        recon, kl = elbo_terms(model, x, generator, column_weights, latent_betas)  # [B], [B] (kl already weighed by latent_betas)
+        if latent_betas is None:
+            beta = config.beta * min(1.0, (step + 1) / config.beta_warmup) if config.beta_warmup else config.beta
+            loss = (recon + beta * kl).mean()
+        else:
+            warm = min(1.0, (step + 1) / config.beta_warmup) if config.beta_warmup else 1.0
+            loss = (recon + warm * kl).mean()
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()
