@@ -106,7 +106,7 @@ def screen(args) -> None:
                     background=args.background, focus_columns=_columns(args.focus_columns),
                     focus_weight=args.focus_weight, contrast=args.contrast,
                     encoder=args.encoder, keypoints=args.keypoints, appearance_beta=args.appearance_beta,
-                    keypoint_motion=args.keypoint_motion)  # fmt: skip
+                    keypoint_motion=args.keypoint_motion, heatmap_width=args.heatmap_width)  # fmt: skip
     states = pair_states(
         frame_view(data["big"][:n], cfg.size, cfg.downsample), data["step"][:n]
     )  # [n, 2, S, S], un-drawn
@@ -237,6 +237,7 @@ def main() -> None:
     s.add_argument("--encoder", default="conv", choices=["conv", "keypoints"])
     s.add_argument("--keypoints", type=int, default=4, help="with --encoder keypoints: points per frame (4 latents each)")
     s.add_argument("--keypoint-motion", action="store_true", help="with --encoder keypoints: the points' network also reads |frame difference|")
+    s.add_argument("--heatmap-width", type=float, default=0.1, help="with --decoder heatmap: the Gaussians' initial width ([-1, 1] scale)")
     s.add_argument("--appearance-beta", type=float, default=None, help="with --encoder keypoints: the appearance latents' KL weight")
     s.add_argument("--warmup", type=int, default=0, help="steps over which beta rises from 0")
     s.add_argument("--background", action="store_true", help="pixels as their distance from the background grey")

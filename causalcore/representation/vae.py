@@ -51,7 +51,7 @@ DECODERS = ("deconv", "broadcast", "hybrid", "heatmap")
 ENCODERS = ("conv", "keypoints")
 KEYPOINT_GRID = 32  # the keypoint network's feature maps: 32x32 (a 64x64 view is halved once first)
 KEYPOINT_LOGVAR = math.log(1e-3)  # the keypoint latents' learned log-variance starts at sigma 0.03 (half a pixel of 32)
-HEATMAP_WIDTH = 0.1  # the rendered keypoints' initial Gaussian width, on the [-1, 1] scale (1.6 pixels of 32)
+HEATMAP_WIDTH = 0.1  # the rendered keypoints' default initial Gaussian width, on the [-1, 1] scale (1.6 pixels of 32)
 DIGIT_SIZE = 32  # the digit is drawn at 32x32 scale; a 64x64 view gets it twice as large
 
 
@@ -142,10 +142,10 @@ class HeatmapDecoder(nn.Module):
     the place where its object is drawn. Widths per point and axis are learned (a paddle is tall, the ball small).
     """
 
-    def __init__(self, size: int, keypoints: int, appearance_dim: int, channels: int):
+    def __init__(self, size: int, keypoints: int, appearance_dim: int, channels: int, width: float = HEATMAP_WIDTH):
         super().__init__()
-        self.size, self.keypoints = size, keypoints
-        self.log_width = nn.Parameter(torch.full((keypoints, 2), math.log(HEATMAP_WIDTH)))  # [K, (x, y)]
+        self.size, self.keypoints, self.initial_width = size, keypoints, float(width)
+        self.log_width = nn.Parameter(torch.full((keypoints, 2), math.log(width)))  # [K, (x, y)]
         self.net = nn.Sequential(
             nn.Conv2d(keypoints + appearance_dim + 2, channels, 1), nn.ReLU(),  # [B*2, c, S, S]
             nn.Conv2d(channels, channels, 3, padding=1), nn.ReLU(),  # [B*2, c, S, S]
@@ -187,6 +187,7 @@ class FrameVAE(nn.Module):
     their log-variances learned parameters (so the KL term and the interfaces stay those of a VAE);
     the other ``latent_dim - 4 * keypoints`` latents ("appearance") come from the convolutional encoder.
     ``keypoint_motion``: the keypoint network also reads the frames' |difference| (input only).
+    ``heatmap_width``: the heatmap decoder's initial Gaussian width (learned from there).
     """
 
     kind = MODEL_KIND
@@ -207,6 +208,7 @@ class FrameVAE(nn.Module):
         encoder: str = "conv",
         keypoints: int = 4,
         keypoint_motion: bool = False,
+        heatmap_width: float = HEATMAP_WIDTH,
     ):
         super().__init__()
         if encoder not in ENCODERS:
@@ -252,7 +254,7 @@ class FrameVAE(nn.Module):
             self.keypoint_net = KeypointNet(size, self.keypoints, self.channels[0], keypoint_motion)
             self.keypoint_logvar = nn.Parameter(torch.full((self.n_point_latents,), KEYPOINT_LOGVAR))
         if decoder == "heatmap":
-            self.heatmap = HeatmapDecoder(size, self.keypoints, self.appearance_dim, broadcast_channels)
+            self.heatmap = HeatmapDecoder(size, self.keypoints, self.appearance_dim, broadcast_channels, heatmap_width)
         if decoder in ("deconv", "hybrid"):
             ups: list[nn.Module] = []
             for width, below in zip(widths[::-1], widths[::-1][1:] + [self.out_channels], strict=True):
@@ -326,7 +328,9 @@ class FrameVAE(nn.Module):
         out = dict(kind=self.kind, latent_dim=self.latent_dim, channels=list(self.channels), hidden=self.hidden, size=self.size,
                    decoder=self.decoder_kind, coord_conv=self.coord_conv, frame_diff=self.frame_diff,
                    broadcast_channels=self.broadcast_channels, background=self.background, contrast=self.contrast)  # fmt: skip
-        return out | (dict(encoder=self.encoder_kind, keypoints=self.keypoints, keypoint_motion=self.keypoint_net.motion) if self.keypoints else {})
+        if self.keypoints:
+            out |= dict(encoder=self.encoder_kind, keypoints=self.keypoints, keypoint_motion=self.keypoint_net.motion)
+        return out | (dict(heatmap_width=self.heatmap.initial_width) if self.decoder_kind == "heatmap" else {})
 
     @classmethod
     def from_config(cls, config: dict) -> FrameVAE:
@@ -336,7 +340,7 @@ class FrameVAE(nn.Module):
                    frame_diff=config.get("frame_diff", False), broadcast_channels=config.get("broadcast_channels", 32),
                    background=config.get("background", False), contrast=config.get("contrast", 1.0),
                    encoder=config.get("encoder", "conv"), keypoints=config.get("keypoints", 4),
-                   keypoint_motion=config.get("keypoint_motion", False))  # fmt: skip
+                   keypoint_motion=config.get("keypoint_motion", False), heatmap_width=config.get("heatmap_width", HEATMAP_WIDTH))  # fmt: skip
 
 
 def draw_digit(states, prev_action, n_actions: int):

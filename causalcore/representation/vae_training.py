@@ -44,7 +44,8 @@ class VAEConfig:
     ``appearance_beta`` (keypoint encoder only): the appearance latents' own KL weight, ``beta`` then weighing the
     points' (a tighter squeeze on the latents that can hold the digit, the points left free); None: ``beta`` for all.
     ``keypoint_motion``: the keypoint network reads each frame beside the frames' |difference| (its input only: what
-    is reconstructed stays the two frames).
+    is reconstructed stays the two frames). ``heatmap_width``: the heatmap decoder's initial Gaussian width on the
+    frame's [-1, 1] scale (learned from there; wide, a point far from its object still feels its pull).
     """
 
     latent_dim: int = 30
@@ -70,6 +71,7 @@ class VAEConfig:
     keypoints: int = 4
     appearance_beta: float | None = None
     keypoint_motion: bool = False
+    heatmap_width: float = 0.1
 
     def __post_init__(self) -> None:
         for name in ("latent_dim", "steps", "batch_size", "hidden", "broadcast_channels", "keypoints"):
@@ -108,6 +110,10 @@ class VAEConfig:
                 raise ValueError('VAEConfig.appearance_beta weighs the keypoint encoder\'s appearance latents: it needs encoder="keypoints"')
             if not (self.appearance_beta >= 0 and math.isfinite(self.appearance_beta)):
                 raise ValueError(f"VAEConfig.appearance_beta must be non-negative and finite, got {self.appearance_beta}")
+        if self.heatmap_width != OPTIONS["heatmap_width"] and self.decoder != "heatmap":
+            raise ValueError('VAEConfig.heatmap_width is the heatmap decoder\'s: it needs decoder="heatmap"')
+        if not (0 < self.heatmap_width <= 2):
+            raise ValueError(f"VAEConfig.heatmap_width must lie in (0, 2] (the frame spans [-1, 1]), got {self.heatmap_width}")
         if self.encoder == "keypoints":
             if self.frame_diff:
                 raise ValueError("VAEConfig: the keypoint encoder reads each frame alone; frame_diff is for encoder=\"conv\"")
@@ -120,7 +126,7 @@ class VAEConfig:
         return FrameVAE(self.latent_dim, channels=self.channels, hidden=self.hidden, size=self.size, decoder=self.decoder,
                         coord_conv=self.coord_conv, frame_diff=self.frame_diff, broadcast_channels=self.broadcast_channels,
                         background=self.background, contrast=self.contrast, encoder=self.encoder, keypoints=self.keypoints,
-                        keypoint_motion=self.keypoint_motion)  # fmt: skip
+                        keypoint_motion=self.keypoint_motion, heatmap_width=self.heatmap_width)  # fmt: skip
 
     def to_dict(self) -> dict:
         """Plain values; the options after ``hidden`` only where they differ from their default, so a
@@ -157,7 +163,7 @@ class VAEConfig:
 
 OPTIONS = dict(size=32, downsample="area", decoder="deconv", coord_conv=False, frame_diff=False, broadcast_channels=32, beta_warmup=0, background=False,
                focus_columns=None, focus_weight=1.0, contrast=1.0, encoder="conv", keypoints=4, appearance_beta=None,
-               keypoint_motion=False)
+               keypoint_motion=False, heatmap_width=0.1)
 # The fields a settings text may set (``parse_vae_settings``): the single numbers, words and switches.
 _SETTING_TYPES = {f.name: f.type.removesuffix(" | None") for f in fields(VAEConfig) if f.type in ("int", "float", "str", "bool", "float | None")}
 _TRUE, _FALSE = ("true", "1", "yes"), ("false", "0", "no")

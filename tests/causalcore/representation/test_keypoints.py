@@ -88,6 +88,8 @@ def test_the_keypoint_options_leave_a_conv_vae_as_it_was():
     (dict(encoder="keypoints", latent_dim=16), "must exceed"),
     (dict(encoder="keypoints", frame_diff=True), "frame_diff"),
     (dict(encoder="pixels"), "encoder must be one of"),
+    (dict(encoder="keypoints", heatmap_width=0.3), "needs decoder"),
+    (dict(encoder="keypoints", decoder="heatmap", heatmap_width=0.0), "heatmap_width must lie"),
 ])  # fmt: skip
 def test_bad_keypoint_settings_are_one_line_errors(settings, match):
     with pytest.raises(ValueError, match=match):

@@ -283,3 +283,37 @@ def test_the_vae_holds_the_square_linearly_and_the_digit_in_a_few_latents():
     swap = [r for r in rows if r["target"] == DIGIT_SWAP and r["latent"] == ALL_LATENTS][0]
     assert action["r2"] >= 0.8, action  # the digit is encoded (chance is about a quarter) ...
     assert swap["top3_share"] >= 0.8 and swap["r2"] <= 0.2, swap  # ... in three latents, the others barely move with it
+
+
+# The keypoint encoder at a test's budget: one spatial soft-argmax point per frame for the square, three
+# appearance latents for the digit, Gaussian heatmaps drawn at the points (causalcore.representation.vae).
+SPRITE_KEYPOINT_VAE = dict(latent_dim=7, keypoints=1, encoder="keypoints", decoder="heatmap", channels=(16, 32, 32), hidden=64,
+                           broadcast_channels=16, batch_size=16, steps=1200, beta=0.3, seed=0)  # fmt: skip
+
+
+@pytest.mark.slow  # 274 s on this project's shared 2-core machine at load 12
+@pytest.mark.usefixtures("one_torch_thread")
+def test_the_keypoint_vae_holds_the_square_linearly_and_the_digit_in_its_appearance_latents():
+    """Seed 0 as pinned here: square R² 0.955 and 0.949, digit accuracy 1.00 (chance 0.21), the swap's top three
+    (the three appearance latents) 0.993, every point latent 0.01. At 600 steps the square was already 0.98 and
+    0.98 and the digit in the appearance latents (swap 0.976), but only 0.69 readable."""
+    from causalcore.envs.digits import draw_actions
+    from causalcore.representation.probes import DIGIT_SWAP
+    from causalcore.representation.vae import encode
+    from causalcore.representation.vae_training import VAEConfig, train_vae
+
+    frames, x, y, prev, episode = sprite_world(n_episodes=8)
+    model = train_vae(frames, VAEConfig(**SPRITE_KEYPOINT_VAE)).model
+    held = np.flatnonzero(held_out_split(episode)[1])
+    by_digit = np.stack([encode(model, draw_actions(frames[held], np.full(len(held), a), N_ACTIONS)) for a in range(N_ACTIONS)])
+    on = np.ones(len(x), bool)
+    rows = probe_rows(encode(model, frames), {"square_x": (x, on), "square_y": (y, on)}, prev, episode, env="sprites",
+                      representation="vae", resolution="32x32", setting="confounded", seed=0, latents_by_digit=by_digit)  # fmt: skip
+    r2 = {r["target"]: r["r2"] for r in rows if r["metric"] == "r2"}
+    assert r2["square_x"] >= 0.9 and r2["square_y"] >= 0.9, r2
+    action = [r for r in rows if r["target"] == PREV_ACTION and r["latent"] == ALL_LATENTS][0]
+    swap = [r for r in rows if r["target"] == DIGIT_SWAP and r["latent"] == ALL_LATENTS][0]
+    shares = np.array([r["r2"] for r in rows if r["target"] == DIGIT_SWAP and r["latent"] != ALL_LATENTS])
+    assert action["r2"] >= 0.8, action
+    assert swap["top3_share"] >= 0.8 and swap["r2"] <= 0.2, swap
+    assert np.argsort(shares)[-3:].min() >= 4, shares  # the three that move with the digit are appearance latents, not points
