@@ -16,6 +16,7 @@ Run (one at a time, the machine is shared):
       --downsample max --decoder broadcast --bc 16 --beta 0.1 --steps 1200 --results /tmp/repr/screen.parquet
   OMP_NUM_THREADS=1 nice -n 5 .venv/bin/python bench/repr_levers.py ram-ceiling --data /tmp/repr/pong-n20000.npz
   OMP_NUM_THREADS=1 nice -n 5 .venv/bin/python bench/repr_levers.py pixel-ceiling --data /tmp/repr/pong-n20000.npz
+  OMP_NUM_THREADS=1 nice -n 5 .venv/bin/python bench/repr_levers.py per-latent --data /tmp/repr/pong-n20000.npz --model vae.pt
 """
 
 from __future__ import annotations
@@ -214,6 +215,39 @@ def pixel_ceiling(data_path: str) -> None:
           f"at the limit 190: {(player[test] >= 190).mean():.2f}")
 
 
+def per_latent(data_path: str, model_path: str) -> None:
+    """A saved screen VAE (``screen --save``), latent by latent on a third of the held-out states: its standard
+    deviation, its own linear R² for each object, and its digit-swap share; for the keypoint encoder, the points'
+    learned noise sigma (and the heatmaps' widths)."""
+    from causalcore.envs.atari_ram import object_coordinates
+    from causalcore.envs.frame_views import frame_view, pair_states
+    from causalcore.representation.probes import digit_swap, held_out_split, r2_score, ridge_fit
+    from causalcore.representation.vae import encode
+    from causalcore.representation.vae_serialize import load_vae
+
+    model = load_vae(model_path)
+    data = np.load(data_path)
+    down = torch.load(model_path, weights_only=True)["meta"].get("config", {}).get("downsample", "area")
+    states = pair_states(frame_view(data["big"], model.size, down), data["step"])
+    prev = data["prev_action"].astype(np.int64)
+    train, test = (np.flatnonzero(m)[::3] for m in held_out_split(data["episode"]))
+    z_tr, z_te = (encode(model, states[i], prev_action=prev[i], n_actions=6) for i in (train, test))
+    swap = digit_swap(np.stack([encode(model, states[test[::4]], prev_action=np.full(len(test[::4]), a), n_actions=6) for a in range(6)]))
+    coords = object_coordinates("pong", data["ram"])
+    print("latent   std " + " ".join(f"{k:>9}" for k in coords) + "  swap share")
+    for d in range(model.latent_dim):
+        r2 = []
+        for value, present in coords.values():
+            a, b = present[train], present[test]
+            fit = ridge_fit(z_tr[a][:, [d]], value[train][a])
+            r2.append(r2_score(value[test][b], fit.predict(z_te[b][:, [d]])))
+        print(f"{d:6d} {z_te[:, d].std():5.3f} " + " ".join(f"{r:9.2f}" for r in r2) + f"  {swap.share[d]:.2f}")
+    if getattr(model, "keypoints", 0):
+        print("point noise sigma:", " ".join(f"{v:.3f}" for v in model.keypoint_logvar.detach().exp().sqrt().tolist()))
+        if model.decoder_kind == "heatmap":
+            print("heatmap widths (x, y):", " ".join(f"{x:.3f}/{y:.3f}" for x, y in model.heatmap.log_width.detach().exp().tolist()))
+
+
 def cfg_name(cfg) -> str:
     from causalcore.representation.probes import describe_vae
 
@@ -261,11 +295,16 @@ def main() -> None:
     r.add_argument("--data", required=True)
     p = sub.add_parser("pixel-ceiling")
     p.add_argument("--data", required=True)
+    q = sub.add_parser("per-latent")
+    q.add_argument("--data", required=True)
+    q.add_argument("--model", required=True, help="a VAE file written by screen --save")
     args = parser.parse_args()
     if args.cmd == "ram-ceiling":
         ram_ceiling(args.data)
     elif args.cmd == "pixel-ceiling":
         pixel_ceiling(args.data)
+    elif args.cmd == "per-latent":
+        per_latent(args.data, args.model)
     elif args.cmd == "collect":
         collect(args.out, args.n, args.seed)
     else:
