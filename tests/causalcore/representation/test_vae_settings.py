@@ -24,3 +24,13 @@ def test_settings_are_read_as_their_fields_types_and_written_back():
 def test_bad_settings_are_one_line_errors(text, match):
     with pytest.raises(ValueError, match=match):
         parse_vae_settings(text)
+
+
+def test_the_keypoint_settings_are_read_and_checked():
+    settings = parse_vae_settings("encoder=keypoints,keypoints=3,decoder=heatmap,heatmap_width=0.3,keypoint_motion=yes,appearance_beta=2")
+    assert settings == {"encoder": "keypoints", "keypoints": 3, "decoder": "heatmap", "heatmap_width": 0.3, "keypoint_motion": True,
+                        "appearance_beta": 2.0}  # fmt: skip
+    assert type(settings["appearance_beta"]) is float and parse_vae_settings(vae_settings_text(settings)) == settings
+    VAEConfig(**settings).check_study_frames()  # the study takes them
+    with pytest.raises(ValueError, match="must exceed"):
+        parse_vae_settings("encoder=keypoints,keypoints=8")  # 32 point latents, the default 30 latents in all
