@@ -123,3 +123,13 @@ def test_appearance_beta_weighs_each_latents_kl_by_hand():
     with pytest.raises(ValueError, match="needs encoder"):
         VAEConfig(appearance_beta=1.0)
     assert VAEConfig().latent_betas() is None and "appearance_beta" not in VAEConfig().to_dict()
+
+
+def test_a_64x64_view_is_halved_once_before_its_points():
+    model = FrameVAE(20, channels=(8, 8, 8), hidden=16, size=64, decoder="heatmap", encoder="keypoints", keypoints=4, broadcast_channels=4)
+    frames = torch.zeros(2, 2, 64, 64, dtype=torch.uint8)
+    with torch.no_grad():
+        mean, _ = model.encode(frames)
+        maps = model.keypoint_net.net(torch.zeros(4, 1, 64, 64))
+        logits = model.decode_logits(mean)
+    assert mean.shape == (2, 20) and maps.shape == (4, 4, 32, 32) and logits.shape == (2, 2, 64, 64)
