@@ -276,7 +276,8 @@ def interventions_section(doc: Document) -> list[str]:
                     for r in curves(part, random=float("nan"), expert=float("nan")).itertuples()]
             lines += ["Reward per method and budget (episodes for policy execution, expert queries otherwise); "
                       "true graph: the share of seeds whose answer is the expert's own graph. A budget that only some seeds "
-                      "reached (an expert query that ran out of candidate states) is left out.", ""]
+                      "reached (an expert query that ran out of candidate states, DAgger rounds after its query budget "
+                      "ran out) is left out.", ""]
             lines += table(["method", "prior", "budget", "seeds", "reward", "true graph"], rows, "llrrrr")
             lines += stored_intervention_figures(doc, env, f"{demonstrator}{'_' + protocol if protocol else ''}_n{int(n_demos)}", part, levels)
             if discovery is not None:

@@ -38,11 +38,11 @@ def curves(rows, random: float, expert: float):
     dagger = df.method == "dagger"
     df["point"] = np.where(dagger, df.n_episodes, df.budget)
     # A point averages every seed of its method: where a search ran out of candidate states short of a
-    # budget (expert query's support filter), the budgets only some seeds reached are left out.
+    # budget (expert query's support filter), or DAgger's query budget ended its rounds early on some seeds,
+    # the budgets only some seeds reached are left out.
     n_method_seeds = df.groupby(["env", "method", "prior"]).seed.transform("nunique")
     n_point_seeds = df.groupby(["env", "method", "prior", "point"]).seed.transform("nunique")
-    partial = (n_point_seeds < n_method_seeds) & ~dagger
-    df = df[~partial]
+    df = df[n_point_seeds == n_method_seeds]
     grouped = df.groupby(["env", "method", "prior", "point"])
     out = pd.DataFrame(
         {

@@ -112,3 +112,14 @@ def test_curve_points_average_every_seed_of_the_method():
     curve = curves(rows, random=0.0, expert=1000.0).set_index("budget")
     assert list(curve.index) == [10.0, 500.0]
     assert (curve.n_seeds == 2).all() and curve.loc[500.0, "reward_mean"] == 400.0
+
+
+def test_dagger_rounds_that_only_some_seeds_reached_are_left_out():
+    # The query budget ended seed 1's rounds after round 1; seed 0 ran a round 2.
+    rows = pd.DataFrame([
+        dict(env="hopper", method="dagger", prior="uniform", seed=s, n_demos=10, n_episodes=r, n_queries=q, reward=rew,
+             graph="", graph_hamming=-1)
+        for s, r, q, rew in [(0, 0, 0, 10.0), (1, 0, 0, 20.0), (0, 1, 150, 30.0), (1, 1, 110, 50.0), (0, 2, 200, 90.0)]
+    ])
+    curve = curves(rows, random=0.0, expert=100.0).set_index("budget")
+    assert list(curve.index) == [0.0, 130.0] and curve.loc[130.0, "reward_mean"] == 40.0
