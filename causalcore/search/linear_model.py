@@ -357,6 +357,15 @@ def top_two_challenger(post: LinearPosterior, leader: np.ndarray, rng: np.random
     return leader
 
 
+def posterior_draws(post: LinearPosterior, n: int, rng: np.random.Generator, *, top_two: bool) -> np.ndarray:
+    """``n`` graphs [n, N] int8 from the posterior on w: each the graph a draw ranks best (Thompson sampling), or with
+    ``top_two`` that leader only with probability ``TOP_TWO_LEADER`` and else a challenger (:func:`top_two_challenger`)."""
+    drawn = (post.sample(n, rng) > 0).astype(np.int8)  # [n, N]
+    if top_two:
+        drawn = np.stack([g if rng.random() < TOP_TWO_LEADER else top_two_challenger(post, g, rng) for g in drawn])
+    return drawn
+
+
 def _checked_search(n_vars: int, budget: int, *, temperature: float, ridge: float, prior: GaussianPrior | None, samples_per_fit: int,
                     sampler: str, temperature_end: float | None, repeats: int, answer: str) -> GaussianPrior:
     """:func:`linear_graph_search`'s arguments checked, one line per fault; returns the prior on w it uses."""
@@ -441,9 +450,7 @@ def linear_graph_search(
         n = -(-min(samples_per_fit * repeats, budget - len(steps)) // repeats)  # graphs this round
         if sampler in ("thompson", "top-two"):
             post = posterior(np.array(seen_graphs).reshape(-1, n_vars), seen_scores, prior, standardize=standardize)
-            drawn = (post.sample(n, rng) > 0).astype(np.int8)  # [n, N]
-            if sampler == "top-two":
-                drawn = np.stack([g if rng.random() < TOP_TWO_LEADER else top_two_challenger(post, g, rng) for g in drawn])
+            drawn = posterior_draws(post, n, rng, top_two=sampler == "top-two")
         else:
             drawn = NaiveBayes(w, temperature_at(len(steps), budget, temperature, temperature_end)).sample(n, rng)  # [n, N]
         graphs = np.repeat(drawn, repeats, axis=0)[: budget - len(steps)]  # [n * repeats, N]
@@ -456,14 +463,8 @@ def linear_graph_search(
             seen_scores.append(sign * float(target))
             fit = fit_linear(np.stack(seen_graphs), seen_scores, prior, standardize=standardize)
             w = fit.w
-            step = SearchStep(
-                iteration=len(steps) + 1,
-                graph=graph.copy(),
-                value=float(value),
-                w=w.copy(),
-                b=fit.b,
-                best_graph=graph.copy() if answer == "draw" else NaiveBayes(w, temperature).mode(),
-            )
+            best = graph.copy() if answer == "draw" else NaiveBayes(w, temperature).mode()
+            step = SearchStep(iteration=len(steps) + 1, graph=graph.copy(), value=float(value), w=w.copy(), b=fit.b, best_graph=best)
             steps.append(step)
             if progress is not None:
                 progress(step)

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 import torch
 
-from causalcore.representation.vae import FrameVAE, HeatmapDecoder, encode, spatial_soft_argmax
+from causalcore.representation.keypoints import spatial_soft_argmax
+from causalcore.representation.vae import FrameVAE, HeatmapDecoder, encode
 from causalcore.representation.vae_training import VAEConfig, train_vae
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
