@@ -147,6 +147,7 @@ HOPPER_GYM = EnvDefaults(
 # graph's return over BC's original under the same schedule):
 #   plain BC, cosine:          original 7.7e-5, return 6518; confounded 2.3e-5, return 5248
 #   keep 0.8, cosine:          3.0e-4 / 3.8e-5, returns 2754 / 2704 (0.50: 0.72, 0.27, 0.50 by seed) {0.42}
+#     over seeds 0-9:          3.2e-4 / 4.5e-5, returns 2068 / 2459 (0.35; uniform over the same seeds 0.20, 1214 / 972)
 #   keep 0.9, cosine:          5.0e-4 / 2.9e-5, returns 2326 / 2909 (0.41) {0.36}
 #   keep 0.7, cosine:          3.8e-4 / 8.5e-5, returns 1638 / 1171 (seed 0 alone; 0.36) {0.25}
 #   keep 0.8, cosine, 40,000:  2.1e-4 / 3.3e-5, returns 2137 / 2482 (0.38: 0.56, 0.29, 0.31) {0.33}
