@@ -265,24 +265,31 @@ def test_the_vae_holds_the_square_linearly_and_the_digit_in_a_few_latents():
     """Seed 0 as pinned here passes (square R² 0.94 and 0.94, digit accuracy 0.84, the swap's top three
     0.96); at this budget the representation is not yet robust: seed 1 gave 0.75, 0.85 and 0.50. The
     default VAE (deconvolutions, beta 1) finds no square at all (R² near 0)."""
-    from causalcore.envs.digits import draw_actions
     from causalcore.representation.probes import DIGIT_SWAP
-    from causalcore.representation.vae import encode
-    from causalcore.representation.vae_training import VAEConfig, train_vae
 
-    frames, x, y, prev, episode = sprite_world(n_episodes=8)
-    model = train_vae(frames, VAEConfig(**SPRITE_VAE)).model  # the frames carry their digit already
-    held = np.flatnonzero(held_out_split(episode)[1])
-    by_digit = np.stack([encode(model, draw_actions(frames[held], np.full(len(held), a), N_ACTIONS)) for a in range(N_ACTIONS)])
-    on = np.ones(len(x), bool)
-    rows = probe_rows(encode(model, frames), {"square_x": (x, on), "square_y": (y, on)}, prev, episode, env="sprites",
-                      representation="vae", resolution="32x32", setting="confounded", seed=0, latents_by_digit=by_digit)  # fmt: skip
+    rows = fitted_sprite_probes(SPRITE_VAE)
     r2 = {r["target"]: r["r2"] for r in rows if r["metric"] == "r2"}
     assert r2["square_x"] >= 0.9 and r2["square_y"] >= 0.9, r2
     action = [r for r in rows if r["target"] == PREV_ACTION and r["latent"] == ALL_LATENTS][0]
     swap = [r for r in rows if r["target"] == DIGIT_SWAP and r["latent"] == ALL_LATENTS][0]
     assert action["r2"] >= 0.8, action  # the digit is encoded (chance is about a quarter) ...
     assert swap["top3_share"] >= 0.8 and swap["r2"] <= 0.2, swap  # ... in three latents, the others barely move with it
+
+
+def fitted_sprite_probes(settings: dict) -> list[dict]:
+    """A VAE of ``settings`` fitted on the sprite world (its frames carry their digit already), and its probe rows:
+    the square's position, the previous action, and the digit swapped on the held-out states."""
+    from causalcore.envs.digits import draw_actions
+    from causalcore.representation.vae import encode
+    from causalcore.representation.vae_training import VAEConfig, train_vae
+
+    frames, x, y, prev, episode = sprite_world(n_episodes=8)
+    model = train_vae(frames, VAEConfig(**settings)).model
+    held = np.flatnonzero(held_out_split(episode)[1])
+    by_digit = np.stack([encode(model, draw_actions(frames[held], np.full(len(held), a), N_ACTIONS)) for a in range(N_ACTIONS)])
+    on = np.ones(len(x), bool)
+    return probe_rows(encode(model, frames), {"square_x": (x, on), "square_y": (y, on)}, prev, episode, env="sprites",
+                      representation="vae", resolution="32x32", setting="confounded", seed=0, latents_by_digit=by_digit)  # fmt: skip
 
 
 # The keypoint encoder at a test's budget: one spatial soft-argmax point per frame for the square, three
@@ -297,18 +304,9 @@ def test_the_keypoint_vae_holds_the_square_linearly_and_the_digit_in_its_appeara
     """Seed 0 as pinned here: square R² 0.955 and 0.949, digit accuracy 1.00 (chance 0.21), the swap's top three
     (the three appearance latents) 0.993, every point latent 0.01. At 600 steps the square was already 0.98 and
     0.98 and the digit in the appearance latents (swap 0.976), but only 0.69 readable."""
-    from causalcore.envs.digits import draw_actions
     from causalcore.representation.probes import DIGIT_SWAP
-    from causalcore.representation.vae import encode
-    from causalcore.representation.vae_training import VAEConfig, train_vae
 
-    frames, x, y, prev, episode = sprite_world(n_episodes=8)
-    model = train_vae(frames, VAEConfig(**SPRITE_KEYPOINT_VAE)).model
-    held = np.flatnonzero(held_out_split(episode)[1])
-    by_digit = np.stack([encode(model, draw_actions(frames[held], np.full(len(held), a), N_ACTIONS)) for a in range(N_ACTIONS)])
-    on = np.ones(len(x), bool)
-    rows = probe_rows(encode(model, frames), {"square_x": (x, on), "square_y": (y, on)}, prev, episode, env="sprites",
-                      representation="vae", resolution="32x32", setting="confounded", seed=0, latents_by_digit=by_digit)  # fmt: skip
+    rows = fitted_sprite_probes(SPRITE_KEYPOINT_VAE)
     r2 = {r["target"]: r["r2"] for r in rows if r["metric"] == "r2"}
     assert r2["square_x"] >= 0.9 and r2["square_y"] >= 0.9, r2
     action = [r for r in rows if r["target"] == PREV_ACTION and r["latent"] == ALL_LATENTS][0]
