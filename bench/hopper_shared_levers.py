@@ -60,6 +60,16 @@ LEVERS: dict[str, dict] = {
     "keep0.9-cosine": dict(graphs="bernoulli", keep=0.9, lr_schedule="cosine"),
     "keep0.8-cosine-40k": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine", steps=40_000),
     "keep0.8-cosine-h512": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine", hidden=512),
+    # The graph scaling and shifting every hidden layer (GraphConditionalMLP conditioning="film"), and Polyak
+    # averaging of the weights (BCConfig ema), alone and with keep 0.8 and the cosine schedule.
+    "film": dict(conditioning="film"),
+    "film-keep0.8": dict(graphs="bernoulli", keep=0.8, conditioning="film"),
+    "film-keep0.8-cosine": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine", conditioning="film"),
+    "ema": dict(ema=0.999),
+    "keep0.8-ema": dict(graphs="bernoulli", keep=0.8, ema=0.999),
+    "keep0.8-cosine-ema": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine", ema=0.999),
+    "film-keep0.8-ema": dict(graphs="bernoulli", keep=0.8, conditioning="film", ema=0.999),
+    "film-keep0.8-cosine-ema": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine", conditioning="film", ema=0.999),
 }
 # Ensembles: (the lever, members) whose actions are averaged, member i trained at seed + 1000 i on the same pool
 # (member 0 is the lever's own network, read from its .pt under OUT_DIR where that exists).

@@ -34,7 +34,7 @@ from causalcore.imitation.early_stopping import (
     split_rng,
     validation_split,
 )
-from causalcore.imitation.graph_conditional import GraphConditionalMLP, imitator_for
+from causalcore.imitation.graph_conditional import CONDITIONINGS, GraphConditionalMLP, imitator_for
 from causalcore.imitation.init import seeded_init_
 from causalcore.imitation.losses import _targets, action_loss, dataset_loss
 
@@ -61,6 +61,13 @@ class BCConfig:
     epochs: float | None = None
     graphs: str = "all-ones"
     keep: float | None = None  # graphs="bernoulli": the probability that a drawn graph keeps each variable
+    # The vector MLP's graph conditioning (causalcore.imitation.graph_conditional): "concat", the graph an input
+    # (eq. 4.1), or "film", the graph also scaling and shifting every hidden layer.
+    conditioning: str = "concat"
+    # Polyak averaging: with ``ema`` set, the model holds the exponential moving average of its weights over the
+    # optimizer steps, a <- ema * a + (1 - ema) * w after each step, a starting at the initial weights (no bias
+    # correction: after n steps the initial weights weigh ema ** n). None: the last step's weights.
+    ema: float | None = None
     precision: str = "float32"  # the Atari CNN's forward pass: "bfloat16" autocasts it (weights and Adam stay float32)
     # Early stopping (causalcore.imitation.early_stopping): the share of the training samples held out, by whole
     # episodes, to stop on; the validation loss every ``eval_every`` steps; stop after ``patience`` of them without
@@ -87,6 +94,12 @@ class BCConfig:
             raise ValueError(f"BCConfig.keep is the keep probability of graphs='bernoulli', got keep={self.keep} with graphs={self.graphs!r}")
         if self.lr_schedule not in LR_SCHEDULES:
             raise ValueError(f"BCConfig.lr_schedule must be one of {LR_SCHEDULES}, got {self.lr_schedule!r}")
+        if self.conditioning not in CONDITIONINGS:
+            raise ValueError(f"BCConfig.conditioning must be one of {CONDITIONINGS}, got {self.conditioning!r}")
+        if self.ema is not None and not 0 < self.ema < 1:
+            raise ValueError(f"BCConfig.ema must be a decay in (0, 1) (or None: no weight averaging), got {self.ema}")
+        if self.ema is not None and self.validation is not None:
+            raise ValueError("BCConfig.ema averages the weights of a fixed budget: it cannot be combined with early stopping (validation)")
         if self.precision not in PRECISIONS:
             raise ValueError(f"BCConfig.precision must be one of {PRECISIONS}, got {self.precision!r}")
 
@@ -105,10 +118,11 @@ class BCConfig:
         return f"early stopping: validation {self.validation:g} of the episodes, every {self.eval_every} steps, patience {self.patience}, best weights"
 
     def to_dict(self) -> dict:
-        """As cache keys and result hashes see it: ``epochs``, ``precision``, ``keep``, ``lr_schedule`` and early
-        stopping only where set, so the configs that leave them key as before."""
+        """As cache keys and result hashes see it: ``epochs``, ``precision``, ``keep``, ``lr_schedule``, ``conditioning``,
+        ``ema`` and early stopping only where set, so the configs that leave them key as before."""
         out = asdict(self)
-        for name, unset in (("epochs", None), ("precision", "float32"), ("keep", None), ("lr_schedule", "constant")):
+        for name, unset in (("epochs", None), ("precision", "float32"), ("keep", None), ("lr_schedule", "constant"), ("conditioning", "concat"),
+                            ("ema", None)):
             if out[name] == unset:
                 del out[name]
         if self.validation is None:
@@ -174,23 +188,45 @@ def learning_rate_at(config: BCConfig, step: int, steps: int) -> float:
     return config.learning_rate * 0.5 * (1.0 + math.cos(math.pi * step / steps))
 
 
+@torch.no_grad()
+def ema_update_(average: list[torch.Tensor], weights: list[torch.Tensor], decay: float) -> None:
+    """Polyak averaging, in place: a <- decay * a + (1 - decay) * w for each tensor pair."""
+    for a, w in zip(average, weights, strict=True):
+        a.mul_(decay).add_(w.detach(), alpha=1.0 - decay)
+
+
 def _fit(
     optimizer: torch.optim.Optimizer, n: int, *, steps: int, batch: int, generator: torch.Generator,
-    loss: Callable[[torch.Tensor], torch.Tensor], stopper: EarlyStopping | None, config: BCConfig,
+    loss: Callable[[torch.Tensor], torch.Tensor], stopper: EarlyStopping | None, config: BCConfig, model: nn.Module,
 ) -> tuple[float, dict]:
     """Run the loop (to its end, or until ``stopper`` stops it, then restore its best weights) at ``config``'s
-    learning-rate schedule; the seconds it took and the result fields that say how training ended."""
-    on_step = None
+    learning-rate schedule (with ``config.ema``, the model then holds its averaged weights); the seconds it took
+    and the result fields that say how training ended."""
+    hooks: list[Callable[[int, torch.Tensor], None]] = []
     if config.lr_schedule != "constant":  # the constant rate's loop stays as it was, step for step
 
-        def on_step(step: int, _loss: torch.Tensor) -> None:  # after step ``step``: the next step's rate
+        def next_rate(step: int, _loss: torch.Tensor) -> None:  # after step ``step``: the next step's rate
             for group in optimizer.param_groups:
                 group["lr"] = learning_rate_at(config, step + 1, steps)
 
+        hooks.append(next_rate)
+    weights = list(model.parameters())
+    average = [w.detach().clone() for w in weights] if config.ema is not None else None
+    if average is not None:
+        hooks.append(lambda _step, _loss: ema_update_(average, weights, config.ema))
+
+    def on_step(step: int, step_loss: torch.Tensor) -> None:
+        for hook in hooks:
+            hook(step, step_loss)
+
     start = time.perf_counter()
-    fit_minibatches(optimizer, n, steps=steps, batch_size=batch, generator=generator, loss=loss, on_step=on_step,
+    fit_minibatches(optimizer, n, steps=steps, batch_size=batch, generator=generator, loss=loss, on_step=on_step if hooks else None,
                     should_stop=None if stopper is None else stopper.after_step)
     elapsed = time.perf_counter() - start
+    if average is not None:
+        with torch.no_grad():
+            for w, a in zip(weights, average, strict=True):
+                w.copy_(a)
     if stopper is None:
         return elapsed, dict(steps_trained=steps, best_step=steps)
     stopper.restore_best()
@@ -286,7 +322,8 @@ def train_bc(
         x, y = x[split.train], y[split.train]
     n = x.shape[0]
     generator = torch.Generator().manual_seed(seed)
-    model = imitator_for(x, n_actions, discrete=discrete, hidden=config.hidden, n_layers=config.n_layers, generator=generator, groups=groups)
+    model = imitator_for(x, n_actions, discrete=discrete, hidden=config.hidden, n_layers=config.n_layers, generator=generator, groups=groups,
+                         conditioning=config.conditioning)
     n_vars = model.n_vars
     optimizer = torch.optim.Adam(model.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay)
     batch = min(config.batch_size, n)
@@ -304,7 +341,7 @@ def train_bc(
     steps = config.steps_for(n)
     model.train()
     elapsed, stopped = _fit(optimizer, n, steps=steps, batch=batch, generator=generator, loss=loss,
-                            stopper=_stopper(config, model, validation_loss, steps), config=config)
+                            stopper=_stopper(config, model, validation_loss, steps), config=config, model=model)
     model.eval()
     if split is not None:  # the loss on the samples it was fitted to
         states, actions = np.asarray(states)[split.train], np.asarray(actions)[split.train]
@@ -354,6 +391,8 @@ def train_atari_bc(
     _check_frames(demos)
     if config.graphs != "all-ones":
         raise ValueError(f"image behavioural cloning is plain BC (graphs 'all-ones'), got {config.graphs!r}")
+    if config.conditioning != "concat":
+        raise ValueError(f"conditioning is the vector MLP's graph input; the Atari CNN has none, got {config.conditioning!r}")
     if len(demos) == 0:
         raise ValueError("behavioural cloning needs at least one demonstration")
     frames = _shared_tensor(demos.obs)  # [n, 2, 32, 32] uint8, no copy
@@ -382,7 +421,7 @@ def train_atari_bc(
     steps = config.steps_for(n)
     model.train()
     stopper = _stopper(config, model, lambda: atari_dataset_loss(model, demos, setting, rows=split.validation), steps)
-    elapsed, stopped = _fit(optimizer, n, steps=steps, batch=batch, generator=generator, loss=loss, stopper=stopper, config=config)
+    elapsed, stopped = _fit(optimizer, n, steps=steps, batch=batch, generator=generator, loss=loss, stopper=stopper, config=config, model=model)
     model.eval()
     model = model.to(memory_format=torch.contiguous_format)  # saved and evaluated as any other imitator
     train_loss = atari_dataset_loss(model, demos, setting, rows=None if split is None else split.train)

@@ -8,6 +8,12 @@ A variable may span several input dimensions (``groups``: a user's named
 variables, one graph bit masking each of its dimensions); by default each
 dimension is its own variable.
 
+``conditioning="film"`` (default "concat", eq. 4.1 as is) lets the graph also modulate every hidden layer
+(feature-wise linear modulation): h <- relu(W h + b) * (1 + gamma_l(G)) + beta_l(G), gamma and beta from a
+small MLP of G whose output layer starts at zero (so an untrained modulation is the plain network), so that one
+network may use a different function of the state per graph instead of one shared function that compromises
+across graphs.
+
 Discrete actions: logits of a softmax policy, trained with cross-entropy.
 Continuous actions: a deterministic action, trained with mean squared error.
 """
@@ -20,9 +26,14 @@ from torch import nn
 
 from causalcore.imitation.init import seeded_init_
 
+CONDITIONINGS = ("concat", "film")
+FILM_HIDDEN = 64  # the width of the graph's modulation MLP (conditioning="film")
+
 
 class GraphConditionalMLP(nn.Module):
-    """An MLP of ``n_layers`` linear layers on [X * G, G] (the thesis's 4-layer MLP)."""
+    """An MLP of ``n_layers`` linear layers on [X * G, G] (the thesis's 4-layer MLP); with ``conditioning="film"``
+    each of its ``n_layers - 1`` hidden layers also scaled and shifted per unit by a function of G (``film``:
+    G -> ``film_hidden`` -> 2 * hidden * (n_layers - 1), gammas then betas, layer by layer)."""
 
     def __init__(
         self,
@@ -35,10 +46,15 @@ class GraphConditionalMLP(nn.Module):
         obs_mean: np.ndarray | None = None,
         obs_std: np.ndarray | None = None,
         groups: tuple[int, ...] | list[int] | None = None,
+        conditioning: str = "concat",
+        film_hidden: int = FILM_HIDDEN,
     ):
         super().__init__()
         if n_layers < 2:
             raise ValueError(f"n_layers must be at least 2, got {n_layers}")
+        if conditioning not in CONDITIONINGS:
+            raise ValueError(f"conditioning must be one of {CONDITIONINGS}, got {conditioning!r}")
+        self.conditioning, self.film_hidden = conditioning, film_hidden
         self.n_vars, self.n_outputs, self.discrete = n_vars, n_outputs, discrete
         # groups[d]: the variable (graph bit) that input dimension d belongs to.
         self.groups = tuple(range(n_vars)) if groups is None else tuple(int(g) for g in groups)
@@ -53,19 +69,35 @@ class GraphConditionalMLP(nn.Module):
             layers += [nn.Linear(fan_in, fan_out), nn.ReLU()]
         layers.append(nn.Linear(sizes[-1], n_outputs))
         self.net = nn.Sequential(*layers)
+        self.hidden, self.n_hidden = hidden, n_layers - 1
+        if conditioning == "film":
+            self.film = nn.Sequential(nn.Linear(n_vars, film_hidden), nn.ReLU(), nn.Linear(film_hidden, 2 * hidden * self.n_hidden))
+            self.reset_film_()
         mean = torch.zeros(self.n_inputs) if obs_mean is None else torch.as_tensor(obs_mean, dtype=torch.float32)
         std = torch.ones(self.n_inputs) if obs_std is None else torch.as_tensor(obs_std, dtype=torch.float32)
         self.register_buffer("obs_mean", mean)
         self.register_buffer("obs_std", std.clamp_min(1e-6))
 
+    @torch.no_grad()
+    def reset_film_(self) -> None:
+        """The modulation's output layer at zero: gamma = beta = 0, the plain network on [X * G, G] (after any init)."""
+        if self.conditioning == "film":
+            self.film[-1].weight.zero_()
+            self.film[-1].bias.zero_()
+
     def forward(self, x: torch.Tensor, graph: torch.Tensor) -> torch.Tensor:
         """x: [B, D] raw states; graph: [B, N] or [N] in {0, 1} -> [B, n_outputs] (D = N unless grouped)."""
         z = (x - self.obs_mean) / self.obs_std  # [B, D]
-        if not self._grouped:
-            graph = graph.to(z.dtype).expand_as(z)  # [B, N]
-            return self.net(torch.cat([z * graph, graph], dim=-1))
         graph = graph.to(z.dtype).expand(z.shape[0], self.n_vars)  # [B, N]
-        return self.net(torch.cat([z * graph[:, self._dim_variable], graph], dim=-1))  # mask [B, D]
+        mask = graph[:, self._dim_variable] if self._grouped else graph  # [B, D]
+        inputs = torch.cat([z * mask, graph], dim=-1)  # [B, D + N]
+        if self.conditioning == "concat":
+            return self.net(inputs)
+        film = self.film(graph).view(-1, 2, self.n_hidden, self.hidden)  # [B, 2, L, H]: gammas, betas
+        h = inputs
+        for layer in range(self.n_hidden):  # net: (Linear, ReLU) * L, then the output Linear
+            h = self.net[2 * layer + 1](self.net[2 * layer](h)) * (1.0 + film[:, 0, layer]) + film[:, 1, layer]  # [B, H]
+        return self.net[-1](h)
 
     def forward_graphs(self, x: torch.Tensor, graphs: torch.Tensor) -> torch.Tensor:
         """Every graph on every state in one pass: x [B, D], graphs [K, N] -> [K, B, n_outputs]."""
@@ -78,16 +110,19 @@ class GraphConditionalMLP(nn.Module):
         hidden = self.net[0].out_features
         n_layers = sum(isinstance(m, nn.Linear) for m in self.net)
         config = dict(n_vars=self.n_vars, n_outputs=self.n_outputs, discrete=self.discrete, hidden=hidden, n_layers=n_layers)
+        if self.conditioning != "concat":  # files of concat networks keep the config they had
+            config |= dict(conditioning=self.conditioning, film_hidden=self.film_hidden)
         return {**config, "groups": list(self.groups)} if self._grouped else config
 
 
 def imitator_for(
     x: torch.Tensor, n_outputs: int, *, discrete: bool, hidden: int, n_layers: int, generator: torch.Generator,
-    groups: tuple[int, ...] | None = None,
+    groups: tuple[int, ...] | None = None, conditioning: str = "concat",
 ) -> GraphConditionalMLP:
     """A fresh f([X * G, G]) for states ``x`` [n, D]: inputs standardized by their statistics,
     weights drawn from ``generator`` (behavioural cloning and causal discovery share it);
-    ``groups``: the variable of each dimension (default: one variable per dimension)."""
+    ``groups``: the variable of each dimension (default: one variable per dimension); ``conditioning``: "concat" or
+    "film" (its modulation drawn from ``generator`` after the network's weights, its output layer then zeroed)."""
     model = GraphConditionalMLP(
         x.shape[1] if groups is None else len(set(groups)),
         n_outputs,
@@ -97,8 +132,10 @@ def imitator_for(
         obs_mean=x.mean(0).numpy(),
         obs_std=x.std(0).numpy() if len(x) > 1 else None,
         groups=groups,
+        conditioning=conditioning,
     )
     seeded_init_(model, generator)
+    model.reset_film_()
     return model
 
 
