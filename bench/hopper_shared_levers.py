@@ -70,6 +70,9 @@ LEVERS: dict[str, dict] = {
     "keep0.8-cosine-ema": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine", ema=0.999),
     "film-keep0.8-ema": dict(graphs="bernoulli", keep=0.8, conditioning="film", ema=0.999),
     "film-keep0.8-cosine-ema": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine", conditioning="film", ema=0.999),
+    # A first-layer term bilinear in the masked state and the graph (conditioning="bilinear").
+    "bilinear": dict(conditioning="bilinear"),
+    "bilinear-keep0.8-cosine": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine", conditioning="bilinear"),
 }
 # Ensembles: (the lever, members) whose actions are averaged, member i trained at seed + 1000 i on the same pool
 # (member 0 is the lever's own network, read from its .pt under OUT_DIR where that exists).

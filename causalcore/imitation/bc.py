@@ -62,7 +62,8 @@ class BCConfig:
     graphs: str = "all-ones"
     keep: float | None = None  # graphs="bernoulli": the probability that a drawn graph keeps each variable
     # The vector MLP's graph conditioning (causalcore.imitation.graph_conditional): "concat", the graph an input
-    # (eq. 4.1), or "film", the graph also scaling and shifting every hidden layer.
+    # (eq. 4.1); "film", the graph also scaling and shifting every hidden layer; "bilinear", a first-layer term in
+    # (x_i g_i) g_j, so that each kept variable's weights depend on which others are kept.
     conditioning: str = "concat"
     # Polyak averaging: with ``ema`` set, the model holds the exponential moving average of its weights over the
     # optimizer steps, a <- ema * a + (1 - ema) * w after each step, a starting at the initial weights (no bias

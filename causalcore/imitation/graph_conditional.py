@@ -12,7 +12,10 @@ dimension is its own variable.
 (feature-wise linear modulation): h <- relu(W h + b) * (1 + gamma_l(G)) + beta_l(G), gamma and beta from a
 small MLP of G whose output layer starts at zero (so an untrained modulation is the plain network), so that one
 network may use a different function of the state per graph instead of one shared function that compromises
-across graphs.
+across graphs. ``conditioning="bilinear"`` instead adds to the first layer a term bilinear in the masked state
+and the graph, sum_ij A_kij (x_i g_i) g_j for unit k, A starting at zero: the weight of each kept variable may
+then depend on which other variables are kept (a variable must carry more when a correlated one is masked),
+where the concatenated graph can only shift each unit's bias.
 
 Discrete actions: logits of a softmax policy, trained with cross-entropy.
 Continuous actions: a deterministic action, trained with mean squared error.
@@ -26,7 +29,7 @@ from torch import nn
 
 from causalcore.imitation.init import seeded_init_
 
-CONDITIONINGS = ("concat", "film")
+CONDITIONINGS = ("concat", "film", "bilinear")
 FILM_HIDDEN = 64  # the width of the graph's modulation MLP (conditioning="film")
 
 
@@ -72,18 +75,22 @@ class GraphConditionalMLP(nn.Module):
         self.hidden, self.n_hidden = hidden, n_layers - 1
         if conditioning == "film":
             self.film = nn.Sequential(nn.Linear(n_vars, film_hidden), nn.ReLU(), nn.Linear(film_hidden, 2 * hidden * self.n_hidden))
-            self.reset_film_()
+        if conditioning == "bilinear":  # A [H, D * N]: unit k's weight on kept dimension i when variable j is kept
+            self.bilinear = nn.Linear(self.n_inputs * n_vars, hidden, bias=False)
+        self.reset_conditioning_()
         mean = torch.zeros(self.n_inputs) if obs_mean is None else torch.as_tensor(obs_mean, dtype=torch.float32)
         std = torch.ones(self.n_inputs) if obs_std is None else torch.as_tensor(obs_std, dtype=torch.float32)
         self.register_buffer("obs_mean", mean)
         self.register_buffer("obs_std", std.clamp_min(1e-6))
 
     @torch.no_grad()
-    def reset_film_(self) -> None:
-        """The modulation's output layer at zero: gamma = beta = 0, the plain network on [X * G, G] (after any init)."""
+    def reset_conditioning_(self) -> None:
+        """FiLM's output layer (gamma = beta = 0) or the bilinear term at zero: the plain network on [X * G, G] (after any init)."""
         if self.conditioning == "film":
             self.film[-1].weight.zero_()
             self.film[-1].bias.zero_()
+        if self.conditioning == "bilinear":
+            self.bilinear.weight.zero_()
 
     def forward(self, x: torch.Tensor, graph: torch.Tensor) -> torch.Tensor:
         """x: [B, D] raw states; graph: [B, N] or [N] in {0, 1} -> [B, n_outputs] (D = N unless grouped)."""
@@ -93,6 +100,9 @@ class GraphConditionalMLP(nn.Module):
         inputs = torch.cat([z * mask, graph], dim=-1)  # [B, D + N]
         if self.conditioning == "concat":
             return self.net(inputs)
+        if self.conditioning == "bilinear":
+            pairs = ((z * mask).unsqueeze(2) * graph.unsqueeze(1)).flatten(1)  # [B, D * N]: x_i g_i g_j
+            return self.net[1:](self.net[0](inputs) + self.bilinear(pairs))
         film = self.film(graph).view(-1, 2, self.n_hidden, self.hidden)  # [B, 2, L, H]: gammas, betas
         h = inputs
         for layer in range(self.n_hidden):  # net: (Linear, ReLU) * L, then the output Linear
@@ -110,8 +120,10 @@ class GraphConditionalMLP(nn.Module):
         hidden = self.net[0].out_features
         n_layers = sum(isinstance(m, nn.Linear) for m in self.net)
         config = dict(n_vars=self.n_vars, n_outputs=self.n_outputs, discrete=self.discrete, hidden=hidden, n_layers=n_layers)
-        if self.conditioning != "concat":  # files of concat networks keep the config they had
+        if self.conditioning == "film":  # files of concat networks keep the config they had
             config |= dict(conditioning=self.conditioning, film_hidden=self.film_hidden)
+        elif self.conditioning == "bilinear":
+            config |= dict(conditioning=self.conditioning)
         return {**config, "groups": list(self.groups)} if self._grouped else config
 
 
@@ -121,8 +133,9 @@ def imitator_for(
 ) -> GraphConditionalMLP:
     """A fresh f([X * G, G]) for states ``x`` [n, D]: inputs standardized by their statistics,
     weights drawn from ``generator`` (behavioural cloning and causal discovery share it);
-    ``groups``: the variable of each dimension (default: one variable per dimension); ``conditioning``: "concat" or
-    "film" (its modulation drawn from ``generator`` after the network's weights, its output layer then zeroed)."""
+    ``groups``: the variable of each dimension (default: one variable per dimension); ``conditioning``: "concat",
+    "film" or "bilinear" (their weights drawn from ``generator`` after the network's, FiLM's output layer and the
+    bilinear term then zeroed)."""
     model = GraphConditionalMLP(
         x.shape[1] if groups is None else len(set(groups)),
         n_outputs,
@@ -135,7 +148,7 @@ def imitator_for(
         conditioning=conditioning,
     )
     seeded_init_(model, generator)
-    model.reset_film_()
+    model.reset_conditioning_()
     return model
 
 

@@ -116,3 +116,29 @@ def test_bc_with_ema_holds_the_average_of_its_weight_trajectory():
     for p0, p1, p2, pa in zip(w0.parameters(), w1.parameters(), w2.parameters(), averaged.parameters(), strict=True):
         assert not torch.equal(p1, p2)
         assert torch.allclose(pa, d * d * p0 + d * (1 - d) * p1 + (1 - d) * p2, atol=1e-6)
+
+
+def test_the_bilinear_term_by_hand_zero_at_first_and_round_trips(tmp_path):
+    rng = np.random.default_rng(3)
+    x = rng.normal(size=(9, 4)).astype(np.float32)
+    graphs = (rng.random((9, 4)) < 0.6).astype(np.float32)
+    gen = torch.Generator().manual_seed(1)
+    model = imitator_for(torch.as_tensor(x), 2, discrete=False, hidden=6, n_layers=3, generator=gen, conditioning="bilinear")
+    assert model.bilinear.weight.shape == (6, 16) and model.bilinear.weight.abs().sum() == 0
+    with torch.no_grad():
+        assert np.allclose(model(torch.as_tensor(x), torch.as_tensor(graphs)).numpy(), masked_mlp_by_hand(model, x, graphs), atol=1e-5)
+        model.bilinear.weight.copy_(torch.as_tensor(rng.normal(size=(6, 16)), dtype=torch.float32))
+        out = model(torch.as_tensor(x), torch.as_tensor(graphs)).numpy()
+    # By hand: unit k's first-layer pre-activation gains sum_ij A[k, i, j] (z_i g_i) g_j, A = weight viewed [H, D, N].
+    z = (x - model.obs_mean.numpy()) / model.obs_std.numpy()
+    a = model.bilinear.weight.detach().numpy().reshape(6, 4, 4)
+    linears = [m for m in model.net if isinstance(m, torch.nn.Linear)]
+    h = np.concatenate([z * graphs, graphs], axis=1) @ linears[0].weight.detach().numpy().T + linears[0].bias.detach().numpy()
+    h = np.maximum(h + np.einsum("bi,kij,bj->bk", z * graphs, a, graphs), 0.0)
+    h = np.maximum(h @ linears[1].weight.detach().numpy().T + linears[1].bias.detach().numpy(), 0.0)
+    assert np.allclose(out, h @ linears[2].weight.detach().numpy().T + linears[2].bias.detach().numpy(), atol=1e-5)
+    save_policy(model, tmp_path / "bilinear.pt")
+    loaded = load_policy(tmp_path / "bilinear.pt")
+    assert loaded.config()["conditioning"] == "bilinear"
+    with torch.no_grad():
+        assert torch.equal(loaded(torch.as_tensor(x), torch.as_tensor(graphs)), model(torch.as_tensor(x), torch.as_tensor(graphs)))
