@@ -73,6 +73,9 @@ LEVERS: dict[str, dict] = {
     # A first-layer term bilinear in the masked state and the graph (conditioning="bilinear").
     "bilinear": dict(conditioning="bilinear"),
     "bilinear-keep0.8-cosine": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine", conditioning="bilinear"),
+    # The first layer's weights on the masked state any function of the graph (conditioning="hyper").
+    "hyper": dict(conditioning="hyper"),
+    "hyper-keep0.8-cosine": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine", conditioning="hyper"),
 }
 # Ensembles: (the lever, members) whose actions are averaged, member i trained at seed + 1000 i on the same pool
 # (member 0 is the lever's own network, read from its .pt under OUT_DIR where that exists).

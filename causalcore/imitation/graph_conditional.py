@@ -15,7 +15,9 @@ network may use a different function of the state per graph instead of one share
 across graphs. ``conditioning="bilinear"`` instead adds to the first layer a term bilinear in the masked state
 and the graph, sum_ij A_kij (x_i g_i) g_j for unit k, A starting at zero: the weight of each kept variable may
 then depend on which other variables are kept (a variable must carry more when a correlated one is masked),
-where the concatenated graph can only shift each unit's bias.
+where the concatenated graph can only shift each unit's bias. ``conditioning="hyper"`` makes that dependence any
+function of G: the first layer's weights on the masked state are W + dW(G), dW from a small MLP of G (``film_hidden``
+wide) whose output layer starts at zero.
 
 Discrete actions: logits of a softmax policy, trained with cross-entropy.
 Continuous actions: a deterministic action, trained with mean squared error.
@@ -29,8 +31,8 @@ from torch import nn
 
 from causalcore.imitation.init import seeded_init_
 
-CONDITIONINGS = ("concat", "film", "bilinear")
-FILM_HIDDEN = 64  # the width of the graph's modulation MLP (conditioning="film")
+CONDITIONINGS = ("concat", "film", "bilinear", "hyper")
+FILM_HIDDEN = 64  # the width of the graph's modulation MLP (conditioning="film" and "hyper")
 
 
 class GraphConditionalMLP(nn.Module):
@@ -77,6 +79,8 @@ class GraphConditionalMLP(nn.Module):
             self.film = nn.Sequential(nn.Linear(n_vars, film_hidden), nn.ReLU(), nn.Linear(film_hidden, 2 * hidden * self.n_hidden))
         if conditioning == "bilinear":  # A [H, D * N]: unit k's weight on kept dimension i when variable j is kept
             self.bilinear = nn.Linear(self.n_inputs * n_vars, hidden, bias=False)
+        if conditioning == "hyper":  # G -> dW [H, D], the first layer's weights on the masked state
+            self.hyper = nn.Sequential(nn.Linear(n_vars, film_hidden), nn.ReLU(), nn.Linear(film_hidden, hidden * self.n_inputs))
         self.reset_conditioning_()
         mean = torch.zeros(self.n_inputs) if obs_mean is None else torch.as_tensor(obs_mean, dtype=torch.float32)
         std = torch.ones(self.n_inputs) if obs_std is None else torch.as_tensor(obs_std, dtype=torch.float32)
@@ -85,12 +89,16 @@ class GraphConditionalMLP(nn.Module):
 
     @torch.no_grad()
     def reset_conditioning_(self) -> None:
-        """FiLM's output layer (gamma = beta = 0) or the bilinear term at zero: the plain network on [X * G, G] (after any init)."""
+        """FiLM's output layer (gamma = beta = 0), the bilinear term or the hypernetwork's output layer (dW = 0) at zero:
+        the plain network on [X * G, G] (after any init)."""
         if self.conditioning == "film":
             self.film[-1].weight.zero_()
             self.film[-1].bias.zero_()
         if self.conditioning == "bilinear":
             self.bilinear.weight.zero_()
+        if self.conditioning == "hyper":
+            self.hyper[-1].weight.zero_()
+            self.hyper[-1].bias.zero_()
 
     def forward(self, x: torch.Tensor, graph: torch.Tensor) -> torch.Tensor:
         """x: [B, D] raw states; graph: [B, N] or [N] in {0, 1} -> [B, n_outputs] (D = N unless grouped)."""
@@ -103,6 +111,9 @@ class GraphConditionalMLP(nn.Module):
         if self.conditioning == "bilinear":
             pairs = ((z * mask).unsqueeze(2) * graph.unsqueeze(1)).flatten(1)  # [B, D * N]: x_i g_i g_j
             return self.net[1:](self.net[0](inputs) + self.bilinear(pairs))
+        if self.conditioning == "hyper":
+            delta = self.hyper(graph).view(-1, self.hidden, self.n_inputs)  # [B, H, D]
+            return self.net[1:](self.net[0](inputs) + torch.einsum("bhd,bd->bh", delta, z * mask))
         film = self.film(graph).view(-1, 2, self.n_hidden, self.hidden)  # [B, 2, L, H]: gammas, betas
         h = inputs
         for layer in range(self.n_hidden):  # net: (Linear, ReLU) * L, then the output Linear
@@ -120,7 +131,7 @@ class GraphConditionalMLP(nn.Module):
         hidden = self.net[0].out_features
         n_layers = sum(isinstance(m, nn.Linear) for m in self.net)
         config = dict(n_vars=self.n_vars, n_outputs=self.n_outputs, discrete=self.discrete, hidden=hidden, n_layers=n_layers)
-        if self.conditioning == "film":  # files of concat networks keep the config they had
+        if self.conditioning in ("film", "hyper"):  # files of concat networks keep the config they had
             config |= dict(conditioning=self.conditioning, film_hidden=self.film_hidden)
         elif self.conditioning == "bilinear":
             config |= dict(conditioning=self.conditioning)
@@ -134,8 +145,8 @@ def imitator_for(
     """A fresh f([X * G, G]) for states ``x`` [n, D]: inputs standardized by their statistics,
     weights drawn from ``generator`` (behavioural cloning and causal discovery share it);
     ``groups``: the variable of each dimension (default: one variable per dimension); ``conditioning``: "concat",
-    "film" or "bilinear" (their weights drawn from ``generator`` after the network's, FiLM's output layer and the
-    bilinear term then zeroed)."""
+    "film", "bilinear" or "hyper" (their weights drawn from ``generator`` after the network's, then FiLM's and the
+    hypernetwork's output layers and the bilinear term zeroed)."""
     model = GraphConditionalMLP(
         x.shape[1] if groups is None else len(set(groups)),
         n_outputs,

@@ -142,3 +142,30 @@ def test_the_bilinear_term_by_hand_zero_at_first_and_round_trips(tmp_path):
     assert loaded.config()["conditioning"] == "bilinear"
     with torch.no_grad():
         assert torch.equal(loaded(torch.as_tensor(x), torch.as_tensor(graphs)), model(torch.as_tensor(x), torch.as_tensor(graphs)))
+
+
+def test_the_hypernetworks_first_layer_by_hand_zero_at_first_and_round_trips(tmp_path):
+    rng = np.random.default_rng(4)
+    x = rng.normal(size=(6, 3)).astype(np.float32)
+    graphs = (rng.random((6, 3)) < 0.6).astype(np.float32)
+    model = imitator_for(torch.as_tensor(x), 2, discrete=False, hidden=5, n_layers=2, generator=torch.Generator().manual_seed(2), conditioning="hyper")
+    with torch.no_grad():
+        assert np.allclose(model(torch.as_tensor(x), torch.as_tensor(graphs)).numpy(), masked_mlp_by_hand(model, x, graphs), atol=1e-5)
+        for p in model.hyper.parameters():
+            p.copy_(torch.as_tensor(rng.normal(size=p.shape), dtype=torch.float32))
+        out = model(torch.as_tensor(x), torch.as_tensor(graphs)).numpy()
+    # By hand: per sample, the first layer's weights on z * g are W[:, :3] + dW(g), dW = (W2 relu(W1 g + b1) + b2) viewed [H, D].
+    w1, b1, w2, b2 = (t.detach().numpy() for t in (model.hyper[0].weight, model.hyper[0].bias, model.hyper[2].weight, model.hyper[2].bias))
+    z = (x - model.obs_mean.numpy()) / model.obs_std.numpy()
+    first, last = model.net[0], model.net[2]
+    for b in range(6):
+        delta = (w2 @ np.maximum(w1 @ graphs[b] + b1, 0.0) + b2).reshape(5, 3)
+        weights = first.weight.detach().numpy().copy()
+        weights[:, :3] += delta
+        h = np.maximum(weights @ np.concatenate([z[b] * graphs[b], graphs[b]]) + first.bias.detach().numpy(), 0.0)
+        assert np.allclose(out[b], last.weight.detach().numpy() @ h + last.bias.detach().numpy(), atol=1e-5)
+    save_policy(model, tmp_path / "hyper.pt")
+    loaded = load_policy(tmp_path / "hyper.pt")
+    assert loaded.config()["conditioning"] == "hyper"
+    with torch.no_grad():
+        assert torch.equal(loaded(torch.as_tensor(x), torch.as_tensor(graphs)), model(torch.as_tensor(x), torch.as_tensor(graphs)))
