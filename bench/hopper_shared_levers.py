@@ -77,11 +77,32 @@ LEVERS: dict[str, dict] = {
     "hyper": dict(conditioning="hyper"),
     "hyper-keep0.8-cosine": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine", conditioning="hyper"),
 }
+# Diagnostics, not candidates (they know the true graph): the shared network's config trained on the graphs named
+# here instead of its own distribution ("truth": the true graph alone; "ones+truth": each sample one of the two,
+# half and half), to tell the many graphs' share of the gap from that of the training budget (20,000 steps).
+DIAGNOSTIC_GRAPHS: dict[str, str] = {"truth-only": "truth", "ones+truth": "ones+truth"}
+for _name in DIAGNOSTIC_GRAPHS:
+    LEVERS[_name] = {}
+
+
+def diagnostic_graphs(kind: str):
+    """A stand-in for bc.training_graphs drawing only the graphs of ``kind`` (DIAGNOSTIC_GRAPHS)."""
+    truth = torch.as_tensor(true_graph(ENV, "confounded"), dtype=torch.float32)
+
+    def draw(config, n: int, n_vars: int, generator: torch.Generator) -> torch.Tensor:
+        if kind == "truth":
+            return truth.expand(n, n_vars).clone()
+        pick = torch.randint(0, 2, (n, 1), generator=generator).float()  # 1: all ones, 0: the true graph
+        return pick + (1 - pick) * truth
+
+    return draw
+
+
 # Ensembles: (the lever, members) whose actions are averaged, member i trained at seed + 1000 i on the same pool
 # (member 0 is the lever's own network, read from its .pt under OUT_DIR where that exists).
 ENSEMBLES: dict[str, tuple[str, int]] = {"keep0.8-cosine-x3": ("keep0.8-cosine", 3)}
 # Overrides of plain BC's config (bc_config(ENV)) for the "bc" references under a training lever: "bc-cosine".
-BC_LEVERS: dict[str, dict] = {"bc": {}, "bc-cosine": dict(lr_schedule="cosine")}
+BC_LEVERS: dict[str, dict] = {"bc": {}, "bc-cosine": dict(lr_schedule="cosine"), "bc-20k": dict(steps=20_000)}
 
 
 class MeanAction(torch.nn.Module):
@@ -134,8 +155,16 @@ def measure(root: Path, lever: str, seed: int, n_episodes: int, model_path: Path
         own = model_path.with_name(f"{base}-seed{seed}.pt")
         if member == 0 and n_members > 1 and own.exists():
             return load_policy(own)
-        network = train_bc(demos.states("confounded"), demos.action, discrete=False, n_actions=k, config=config, seed=seed + 1000 * member,
-                           episodes=demos.episode).model
+        import causalcore.imitation.bc as bc_module
+
+        drawn = bc_module.training_graphs
+        if base in DIAGNOSTIC_GRAPHS:
+            bc_module.training_graphs = diagnostic_graphs(DIAGNOSTIC_GRAPHS[base])
+        try:
+            network = train_bc(demos.states("confounded"), demos.action, discrete=False, n_actions=k, config=config, seed=seed + 1000 * member,
+                               episodes=demos.episode).model
+        finally:
+            bc_module.training_graphs = drawn
         save_policy(network, model_path if n_members == 1 else model_path.with_name(f"{lever}-seed{seed}-member{member}.pt"))
         return network
 
@@ -145,7 +174,8 @@ def measure(root: Path, lever: str, seed: int, n_episodes: int, model_path: Path
     truth, ones = true_graph(ENV, "confounded"), np.ones(len(true_graph(ENV, "confounded")), dtype=np.int8)
     states = test.states("confounded")
     return dict(
-        config=config.to_dict(), **({"members": n_members} if n_members > 1 else {}), fit_seconds=fitted,
+        config=config.to_dict(), **({"members": n_members} if n_members > 1 else {}),
+        **({"graphs_drawn": DIAGNOSTIC_GRAPHS[base]} if base in DIAGNOSTIC_GRAPHS else {}), fit_seconds=fitted,
         mse_true=dataset_loss(model, states, test.action, truth), mse_ones=dataset_loss(model, states, test.action, ones),
         return_true=returns(model, "confounded", truth, seed, n_episodes), return_ones=returns(model, "confounded", ones, seed, n_episodes),
         seconds=time.perf_counter() - start,
