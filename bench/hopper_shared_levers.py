@@ -76,6 +76,9 @@ LEVERS: dict[str, dict] = {
     # The first layer's weights on the masked state any function of the graph (conditioning="hyper").
     "hyper": dict(conditioning="hyper"),
     "hyper-keep0.8-cosine": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine", conditioning="hyper"),
+    # Every graph its own first-layer bias, drawn at random (conditioning="embedding").
+    "embedding-keep0.8-cosine": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine", conditioning="embedding"),
+    "embedding": dict(conditioning="embedding"),
 }
 # Diagnostics, not candidates (they know the true graph): the shared network's config trained on the graphs named
 # here instead of its own distribution ("truth": the true graph alone; "ones+truth": each sample one of the two,

@@ -17,7 +17,9 @@ and the graph, sum_ij A_kij (x_i g_i) g_j for unit k, A starting at zero: the we
 then depend on which other variables are kept (a variable must carry more when a correlated one is masked),
 where the concatenated graph can only shift each unit's bias. ``conditioning="hyper"`` makes that dependence any
 function of G: the first layer's weights on the masked state are W + dW(G), dW from a small MLP of G (``film_hidden``
-wide) whose output layer starts at zero.
+wide) whose output layer starts at zero. ``conditioning="embedding"`` gives every one of the 2^N graphs (N at most
+``MAX_EMBEDDED_VARS``) its own learned first-layer bias, drawn at random (``EMBEDDING_SCALE``), so that each graph
+starts with its own pattern of active units and graphs one bit apart are no nearer each other than any two.
 
 Discrete actions: logits of a softmax policy, trained with cross-entropy.
 Continuous actions: a deterministic action, trained with mean squared error.
@@ -31,8 +33,10 @@ from torch import nn
 
 from causalcore.imitation.init import seeded_init_
 
-CONDITIONINGS = ("concat", "film", "bilinear", "hyper")
+CONDITIONINGS = ("concat", "film", "bilinear", "hyper", "embedding")
 FILM_HIDDEN = 64  # the width of the graph's modulation MLP (conditioning="film" and "hyper")
+MAX_EMBEDDED_VARS = 16  # conditioning="embedding": a table of 2^N rows
+EMBEDDING_SCALE = 0.5  # the standard deviation of a graph's initial first-layer bias (about the first layer's pre-activations')
 
 
 class GraphConditionalMLP(nn.Module):
@@ -79,6 +83,11 @@ class GraphConditionalMLP(nn.Module):
             self.film = nn.Sequential(nn.Linear(n_vars, film_hidden), nn.ReLU(), nn.Linear(film_hidden, 2 * hidden * self.n_hidden))
         if conditioning == "bilinear":  # A [H, D * N]: unit k's weight on kept dimension i when variable j is kept
             self.bilinear = nn.Linear(self.n_inputs * n_vars, hidden, bias=False)
+        if conditioning == "embedding":  # one first-layer bias per graph, row sum_j g_j 2^j
+            if n_vars > MAX_EMBEDDED_VARS:
+                raise ValueError(f"conditioning='embedding' holds a row per graph, 2^N rows: at most {MAX_EMBEDDED_VARS} variables, got {n_vars}")
+            self.graph_bias = nn.Embedding(2**n_vars, hidden)
+            self.register_buffer("_powers", 2 ** torch.arange(n_vars), persistent=False)
         if conditioning == "hyper":  # G -> dW [H, D], the first layer's weights on the masked state
             self.hyper = nn.Sequential(nn.Linear(n_vars, film_hidden), nn.ReLU(), nn.Linear(film_hidden, hidden * self.n_inputs))
         self.reset_conditioning_()
@@ -111,6 +120,9 @@ class GraphConditionalMLP(nn.Module):
         if self.conditioning == "bilinear":
             pairs = ((z * mask).unsqueeze(2) * graph.unsqueeze(1)).flatten(1)  # [B, D * N]: x_i g_i g_j
             return self.net[1:](self.net[0](inputs) + self.bilinear(pairs))
+        if self.conditioning == "embedding":
+            rows = (graph.round().long() * self._powers).sum(-1)  # [B]: the graph's row
+            return self.net[1:](self.net[0](inputs) + self.graph_bias(rows))
         if self.conditioning == "hyper":
             delta = self.hyper(graph).view(-1, self.hidden, self.n_inputs)  # [B, H, D]
             return self.net[1:](self.net[0](inputs) + torch.einsum("bhd,bd->bh", delta, z * mask))
@@ -133,7 +145,7 @@ class GraphConditionalMLP(nn.Module):
         config = dict(n_vars=self.n_vars, n_outputs=self.n_outputs, discrete=self.discrete, hidden=hidden, n_layers=n_layers)
         if self.conditioning in ("film", "hyper"):  # files of concat networks keep the config they had
             config |= dict(conditioning=self.conditioning, film_hidden=self.film_hidden)
-        elif self.conditioning == "bilinear":
+        elif self.conditioning in ("bilinear", "embedding"):
             config |= dict(conditioning=self.conditioning)
         return {**config, "groups": list(self.groups)} if self._grouped else config
 
@@ -160,6 +172,9 @@ def imitator_for(
     )
     seeded_init_(model, generator)
     model.reset_conditioning_()
+    if conditioning == "embedding":  # each graph's initial bias, drawn after the network's weights
+        with torch.no_grad():
+            model.graph_bias.weight.copy_(torch.randn(model.graph_bias.weight.shape, generator=generator) * EMBEDDING_SCALE)
     return model
 
 

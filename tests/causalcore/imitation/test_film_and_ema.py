@@ -169,3 +169,27 @@ def test_the_hypernetworks_first_layer_by_hand_zero_at_first_and_round_trips(tmp
     assert loaded.config()["conditioning"] == "hyper"
     with torch.no_grad():
         assert torch.equal(loaded(torch.as_tensor(x), torch.as_tensor(graphs)), model(torch.as_tensor(x), torch.as_tensor(graphs)))
+
+
+def test_each_graph_has_its_own_first_layer_bias_row_and_round_trips(tmp_path):
+    rng = np.random.default_rng(5)
+    x = rng.normal(size=(6, 3)).astype(np.float32)
+    graphs = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 1], [1, 1, 1], [1, 0, 1], [1, 0, 0]], dtype=np.float32)
+    model = imitator_for(torch.as_tensor(x), 2, discrete=False, hidden=5, n_layers=2, generator=torch.Generator().manual_seed(2), conditioning="embedding")
+    table = model.graph_bias.weight.detach().numpy()
+    assert table.shape == (8, 5) and 0.2 < table.std() < 1.0  # drawn at random, about EMBEDDING_SCALE
+    with torch.no_grad():
+        out = model(torch.as_tensor(x), torch.as_tensor(graphs)).numpy()
+    # By hand: the row of graph g is sum_j g_j 2^j, added to the first layer's pre-activation.
+    z = (x - model.obs_mean.numpy()) / model.obs_std.numpy()
+    first, last = model.net[0], model.net[2]
+    for b, row in enumerate([0, 1, 6, 7, 5, 1]):
+        h = np.maximum(first.weight.detach().numpy() @ np.concatenate([z[b] * graphs[b], graphs[b]]) + first.bias.detach().numpy() + table[row], 0.0)
+        assert np.allclose(out[b], last.weight.detach().numpy() @ h + last.bias.detach().numpy(), atol=1e-5)
+    save_policy(model, tmp_path / "embedding.pt")
+    loaded = load_policy(tmp_path / "embedding.pt")
+    assert loaded.config()["conditioning"] == "embedding"
+    with torch.no_grad():
+        assert torch.equal(loaded(torch.as_tensor(x), torch.as_tensor(graphs)), model(torch.as_tensor(x), torch.as_tensor(graphs)))
+    with pytest.raises(ValueError, match="at most 16 variables"):
+        GraphConditionalMLP(17, 2, discrete=True, conditioning="embedding")
