@@ -82,8 +82,9 @@ LEVERS: dict[str, dict] = {
 }
 # Diagnostics, not candidates (they know the true graph): the shared network's config trained on the graphs named
 # here instead of its own distribution ("truth": the true graph alone; "ones+truth": each sample one of the two,
-# half and half), to tell the many graphs' share of the gap from that of the training budget (20,000 steps).
-DIAGNOSTIC_GRAPHS: dict[str, str] = {"truth-only": "truth", "ones+truth": "ones+truth"}
+# half and half; "truth+keep0.8": half the true graph, half keep 0.8's), to tell the many graphs' share of the gap
+# from that of the training budget (20,000 steps), and the true graph's rarity from the other graphs' pull.
+DIAGNOSTIC_GRAPHS: dict[str, str] = {"truth-only": "truth", "ones+truth": "ones+truth", "truth+keep0.8": "truth+keep0.8"}
 for _name in DIAGNOSTIC_GRAPHS:
     LEVERS[_name] = {}
 
@@ -95,7 +96,9 @@ def diagnostic_graphs(kind: str):
     def draw(config, n: int, n_vars: int, generator: torch.Generator) -> torch.Tensor:
         if kind == "truth":
             return truth.expand(n, n_vars).clone()
-        pick = torch.randint(0, 2, (n, 1), generator=generator).float()  # 1: all ones, 0: the true graph
+        pick = torch.randint(0, 2, (n, 1), generator=generator).float()  # 1: all ones (or keep 0.8's), 0: the true graph
+        if kind == "truth+keep0.8":
+            return pick * (torch.rand((n, n_vars), generator=generator) < 0.8).float() + (1 - pick) * truth
         return pick + (1 - pick) * truth
 
     return draw

@@ -18,8 +18,9 @@ then depend on which other variables are kept (a variable must carry more when a
 where the concatenated graph can only shift each unit's bias. ``conditioning="hyper"`` makes that dependence any
 function of G: the first layer's weights on the masked state are W + dW(G), dW from a small MLP of G (``film_hidden``
 wide) whose output layer starts at zero. ``conditioning="embedding"`` gives every one of the 2^N graphs (N at most
-``MAX_EMBEDDED_VARS``) its own learned first-layer bias, drawn at random (``EMBEDDING_SCALE``), so that each graph
-starts with its own pattern of active units and graphs one bit apart are no nearer each other than any two.
+``MAX_EMBEDDED_VARS``) its own learned code of ``EMBEDDING_DIM`` numbers, drawn at random, whose projection is a
+first-layer bias, so that each graph starts with its own pattern of active units and graphs one bit apart are no
+nearer each other than any two.
 
 Discrete actions: logits of a softmax policy, trained with cross-entropy.
 Continuous actions: a deterministic action, trained with mean squared error.
@@ -36,7 +37,7 @@ from causalcore.imitation.init import seeded_init_
 CONDITIONINGS = ("concat", "film", "bilinear", "hyper", "embedding")
 FILM_HIDDEN = 64  # the width of the graph's modulation MLP (conditioning="film" and "hyper")
 MAX_EMBEDDED_VARS = 16  # conditioning="embedding": a table of 2^N rows
-EMBEDDING_SCALE = 0.5  # the standard deviation of a graph's initial first-layer bias (about the first layer's pre-activations')
+EMBEDDING_DIM = 16  # conditioning="embedding": a graph's code, N(0, 1) at first; its projection's bias about the pre-activations' size
 
 
 class GraphConditionalMLP(nn.Module):
@@ -86,7 +87,8 @@ class GraphConditionalMLP(nn.Module):
         if conditioning == "embedding":  # one first-layer bias per graph, row sum_j g_j 2^j
             if n_vars > MAX_EMBEDDED_VARS:
                 raise ValueError(f"conditioning='embedding' holds a row per graph, 2^N rows: at most {MAX_EMBEDDED_VARS} variables, got {n_vars}")
-            self.graph_bias = nn.Embedding(2**n_vars, hidden)
+            self.graph_code = nn.Embedding(2**n_vars, EMBEDDING_DIM)
+            self.graph_bias = nn.Linear(EMBEDDING_DIM, hidden, bias=False)
             self.register_buffer("_powers", 2 ** torch.arange(n_vars), persistent=False)
         if conditioning == "hyper":  # G -> dW [H, D], the first layer's weights on the masked state
             self.hyper = nn.Sequential(nn.Linear(n_vars, film_hidden), nn.ReLU(), nn.Linear(film_hidden, hidden * self.n_inputs))
@@ -122,7 +124,7 @@ class GraphConditionalMLP(nn.Module):
             return self.net[1:](self.net[0](inputs) + self.bilinear(pairs))
         if self.conditioning == "embedding":
             rows = (graph.round().long() * self._powers).sum(-1)  # [B]: the graph's row
-            return self.net[1:](self.net[0](inputs) + self.graph_bias(rows))
+            return self.net[1:](self.net[0](inputs) + self.graph_bias(self.graph_code(rows)))
         if self.conditioning == "hyper":
             delta = self.hyper(graph).view(-1, self.hidden, self.n_inputs)  # [B, H, D]
             return self.net[1:](self.net[0](inputs) + torch.einsum("bhd,bd->bh", delta, z * mask))
@@ -172,9 +174,9 @@ def imitator_for(
     )
     seeded_init_(model, generator)
     model.reset_conditioning_()
-    if conditioning == "embedding":  # each graph's initial bias, drawn after the network's weights
+    if conditioning == "embedding":  # each graph's initial code, drawn after the network's weights
         with torch.no_grad():
-            model.graph_bias.weight.copy_(torch.randn(model.graph_bias.weight.shape, generator=generator) * EMBEDDING_SCALE)
+            model.graph_code.weight.copy_(torch.randn(model.graph_code.weight.shape, generator=generator))
     return model
 
 

@@ -176,11 +176,12 @@ def test_each_graph_has_its_own_first_layer_bias_row_and_round_trips(tmp_path):
     x = rng.normal(size=(6, 3)).astype(np.float32)
     graphs = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 1], [1, 1, 1], [1, 0, 1], [1, 0, 0]], dtype=np.float32)
     model = imitator_for(torch.as_tensor(x), 2, discrete=False, hidden=5, n_layers=2, generator=torch.Generator().manual_seed(2), conditioning="embedding")
-    table = model.graph_bias.weight.detach().numpy()
-    assert table.shape == (8, 5) and 0.2 < table.std() < 1.0  # drawn at random, about EMBEDDING_SCALE
+    codes = model.graph_code.weight.detach().numpy()
+    assert codes.shape == (8, 16) and 0.6 < codes.std() < 1.4  # drawn at random, N(0, 1)
+    table = codes @ model.graph_bias.weight.detach().numpy().T  # [8, 5]: each graph's first-layer bias
     with torch.no_grad():
         out = model(torch.as_tensor(x), torch.as_tensor(graphs)).numpy()
-    # By hand: the row of graph g is sum_j g_j 2^j, added to the first layer's pre-activation.
+    # By hand: the row of graph g is sum_j g_j 2^j; its code's projection is added to the first layer's pre-activation.
     z = (x - model.obs_mean.numpy()) / model.obs_std.numpy()
     first, last = model.net[0], model.net[2]
     for b, row in enumerate([0, 1, 6, 7, 5, 1]):
