@@ -2,6 +2,7 @@
 
 usage: OMP_NUM_THREADS=1 nice -n 5 python bench/hopper_shared_levers.py RESULTS_ROOT OUT_DIR SEEDS LEVERS [EVAL_EPISODES]
        python bench/hopper_shared_levers.py --from-study RESULTS_ROOT OUT_DIR SEEDS
+       python bench/hopper_shared_levers.py --pools RESULTS_ROOT SEEDS
 
     SEEDS: "0,1,2"; LEVERS: comma-separated names of ``LEVERS`` below, of ``ENSEMBLES`` (several networks of one
     lever, their actions averaged), or of ``BC_LEVERS`` (plain BC, original and confounded: "bc" the references'
@@ -9,6 +10,9 @@ usage: OMP_NUM_THREADS=1 nice -n 5 python bench/hopper_shared_levers.py RESULTS_
     --from-study: the "bc" and "uniform" files of SEEDS from a finished ``ccil intervene --env hopper`` under
     RESULTS_ROOT instead (its references and true-graph/dropout rows, 10 evaluation episodes; the held-out MSE of
     its stored graph-conditional networks computed here), so that a screen need not refit what the study has.
+    --pools: only the study's pools of SEEDS and its held-out test pool under RESULTS_ROOT/demos, collected as
+    ``ccil intervene --env hopper`` collects them and under its names (a few seconds each), so that the "bc" lever
+    and the others can run without the study.
 
 On the intervention study's own pools (``RESULTS_ROOT``/demos, as ``ccil intervene --env hopper`` names them:
 the first ``n_demos`` samples of each seed's pool; any larger pool of the seed holds them) and its held-out
@@ -250,6 +254,25 @@ def from_study(root: str, out_dir: str, seeds: str) -> None:
     table(out)
 
 
+def pools(root: str, seeds: str) -> None:
+    """The study's training pools of ``seeds`` and its held-out test pool, as the intervention flow writes them."""
+    from causalcore.data import experts as core_experts
+    from causalcore.data.collection import collect_demos, demonstrator_policy
+    from causalcore.data.demonstrations import save_demos
+    from causalcore.data.paths import experts_dir
+    from causalcore.data.seeds import HELD_OUT
+    from flows.shared import demos_path, expert_sha
+
+    sha = expert_sha(core_experts.verify_expert(ENV, str(experts_dir())))
+    expert = core_experts.load_expert(ENV, str(experts_dir()))
+    for role, n, seed in [("test", 5000, HELD_OUT)] + [("train", study_defaults(ENV)["n_demos"], int(s)) for s in seeds.split(",")]:
+        path = Path(demos_path(root, ENV, "standard", role, seed, n, sha, "greedy"))
+        if not path.exists():
+            path.parent.mkdir(parents=True, exist_ok=True)
+            save_demos(collect_demos(ENV, demonstrator_policy(expert, "greedy", seed), n, seed=seed, start="standard"), path)
+            print(path, flush=True)
+
+
 def main(root: str, out_dir: str, seeds: str, levers: str, n_episodes: str = "10") -> None:
     torch.set_num_threads(1)
     out = Path(out_dir)
@@ -271,4 +294,4 @@ def main(root: str, out_dir: str, seeds: str, levers: str, n_episodes: str = "10
 
 
 if __name__ == "__main__":
-    from_study(*sys.argv[2:]) if sys.argv[1] == "--from-study" else main(*sys.argv[1:])
+    {"--from-study": from_study, "--pools": pools}.get(sys.argv[1], main)(*(sys.argv[2:] if sys.argv[1].startswith("--") else sys.argv[1:]))
