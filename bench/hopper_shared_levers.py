@@ -83,6 +83,7 @@ LEVERS: dict[str, dict] = {
     # Every graph its own first-layer bias, drawn at random (conditioning="embedding").
     "embedding-keep0.8-cosine": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine", conditioning="embedding"),
     "embedding": dict(conditioning="embedding"),
+    "embedding2-keep0.8-cosine": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine", conditioning="embedding", embedding_scale=2.0),
 }
 # Diagnostics, not candidates (they know the true graph): the shared network's config trained on the graphs named
 # here instead of its own distribution ("truth": the true graph alone; "ones+truth": each sample one of the two,

@@ -65,6 +65,7 @@ class BCConfig:
     # (eq. 4.1); "film", the graph also scaling and shifting every hidden layer; "bilinear", a first-layer term in
     # (x_i g_i) g_j, so that each kept variable's weights depend on which others are kept.
     conditioning: str = "concat"
+    embedding_scale: float = 1.0  # conditioning="embedding": the standard deviation of each graph's initial code
     # Polyak averaging: with ``ema`` set, the model holds the exponential moving average of its weights over the
     # optimizer steps, a <- ema * a + (1 - ema) * w after each step, a starting at the initial weights (no bias
     # correction: after n steps the initial weights weigh ema ** n). None: the last step's weights.
@@ -97,6 +98,8 @@ class BCConfig:
             raise ValueError(f"BCConfig.lr_schedule must be one of {LR_SCHEDULES}, got {self.lr_schedule!r}")
         if self.conditioning not in CONDITIONINGS:
             raise ValueError(f"BCConfig.conditioning must be one of {CONDITIONINGS}, got {self.conditioning!r}")
+        if not self.embedding_scale > 0 or (self.embedding_scale != 1.0 and self.conditioning != "embedding"):
+            raise ValueError(f"BCConfig.embedding_scale is a positive scale of conditioning='embedding''s codes, got {self.embedding_scale} with {self.conditioning!r}")
         if self.ema is not None and not 0 < self.ema < 1:
             raise ValueError(f"BCConfig.ema must be a decay in (0, 1) (or None: no weight averaging), got {self.ema}")
         if self.ema is not None and self.validation is not None:
@@ -123,7 +126,7 @@ class BCConfig:
         ``ema`` and early stopping only where set, so the configs that leave them key as before."""
         out = asdict(self)
         for name, unset in (("epochs", None), ("precision", "float32"), ("keep", None), ("lr_schedule", "constant"), ("conditioning", "concat"),
-                            ("ema", None)):
+                            ("embedding_scale", 1.0), ("ema", None)):
             if out[name] == unset:
                 del out[name]
         if self.validation is None:
@@ -324,7 +327,7 @@ def train_bc(
     n = x.shape[0]
     generator = torch.Generator().manual_seed(seed)
     model = imitator_for(x, n_actions, discrete=discrete, hidden=config.hidden, n_layers=config.n_layers, generator=generator, groups=groups,
-                         conditioning=config.conditioning)
+                         conditioning=config.conditioning, embedding_scale=config.embedding_scale)
     n_vars = model.n_vars
     optimizer = torch.optim.Adam(model.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay)
     batch = min(config.batch_size, n)

@@ -154,13 +154,13 @@ class GraphConditionalMLP(nn.Module):
 
 def imitator_for(
     x: torch.Tensor, n_outputs: int, *, discrete: bool, hidden: int, n_layers: int, generator: torch.Generator,
-    groups: tuple[int, ...] | None = None, conditioning: str = "concat",
+    groups: tuple[int, ...] | None = None, conditioning: str = "concat", embedding_scale: float = 1.0,
 ) -> GraphConditionalMLP:
     """A fresh f([X * G, G]) for states ``x`` [n, D]: inputs standardized by their statistics,
     weights drawn from ``generator`` (behavioural cloning and causal discovery share it);
     ``groups``: the variable of each dimension (default: one variable per dimension); ``conditioning``: "concat",
     "film", "bilinear" or "hyper" (their weights drawn from ``generator`` after the network's, then FiLM's and the
-    hypernetwork's output layers and the bilinear term zeroed)."""
+    hypernetwork's output layers and the bilinear term zeroed; "embedding": each graph's code drawn N(0, embedding_scale^2))."""
     model = GraphConditionalMLP(
         x.shape[1] if groups is None else len(set(groups)),
         n_outputs,
@@ -176,7 +176,7 @@ def imitator_for(
     model.reset_conditioning_()
     if conditioning == "embedding":  # each graph's initial code, drawn after the network's weights
         with torch.no_grad():
-            model.graph_code.weight.copy_(torch.randn(model.graph_code.weight.shape, generator=generator))
+            model.graph_code.weight.copy_(torch.randn(model.graph_code.weight.shape, generator=generator) * embedding_scale)
     return model
 
 

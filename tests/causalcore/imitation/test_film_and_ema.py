@@ -192,5 +192,11 @@ def test_each_graph_has_its_own_first_layer_bias_row_and_round_trips(tmp_path):
     assert loaded.config()["conditioning"] == "embedding"
     with torch.no_grad():
         assert torch.equal(loaded(torch.as_tensor(x), torch.as_tensor(graphs)), model(torch.as_tensor(x), torch.as_tensor(graphs)))
+    wide = imitator_for(torch.as_tensor(x), 2, discrete=False, hidden=5, n_layers=2, generator=torch.Generator().manual_seed(2), conditioning="embedding",
+                        embedding_scale=3.0)
+    assert torch.allclose(wide.graph_code.weight, 3.0 * model.graph_code.weight)  # the same draws, scaled
+    assert BCConfig(conditioning="embedding", embedding_scale=2.0).to_dict()["embedding_scale"] == 2.0 and "embedding_scale" not in BCConfig().to_dict()
+    with pytest.raises(ValueError, match="embedding_scale"):
+        BCConfig(embedding_scale=2.0)
     with pytest.raises(ValueError, match="at most 16 variables"):
         GraphConditionalMLP(17, 2, discrete=True, conditioning="embedding")
