@@ -83,6 +83,8 @@ LEVERS: dict[str, dict] = {
     # Every graph its own first-layer bias, drawn at random (conditioning="embedding").
     "embedding-keep0.8-cosine": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine", conditioning="embedding"),
     "embedding": dict(conditioning="embedding"),
+    # Larger minibatches, the same samples seen (5,000 steps of 1,024): less of SGD's noise from the masked graphs' targets.
+    "keep0.8-cosine-b1024": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine", batch_size=1024, steps=5000),
     "embedding2-keep0.8-cosine": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine", conditioning="embedding", embedding_scale=2.0),
 }
 # Diagnostics, not candidates (they know the true graph): the shared network's config trained on the graphs named
