@@ -92,7 +92,7 @@ LEVERS: dict[str, dict] = {
 # keep0.8-cosine 0.32 (over seeds 0-9: 0.31), film 0.26, film-keep0.8-cosine 0.31, ema 0.23, keep0.8-cosine-ema
 # 0.33, bilinear 0.24, bilinear-keep0.8-cosine 0.35, hyper-keep0.8-cosine 0.29, embedding-keep0.8-cosine 0.51
 # (over seeds 0-9: 0.37), embedding2-keep0.8-cosine 0.34, keep0.8-cosine-b1024 0.20; the diagnostics
-# truth-only 0.93, ones+truth 0.94, truth+keep0.8 0.37. The true graph's state-Jacobian gain on seed 0
+# truth-only 0.93, ones+truth 0.94 (over seeds 0-9: 1.00, all ones 5588 against BC confounded 5262), truth+keep0.8 0.37. The true graph's state-Jacobian gain on seed 0
 # (bench/hopper_state_gain.py; BC original 0.97, the expert 3.37): 0.58-0.64 for every lever trained on masked
 # graphs (truth+keep0.8 included), 0.93-0.94 for truth-only and ones+truth. Graphs that mask state variables pull the
 # true graph's function flat even when the true graph is half of the training graphs, and none of the conditionings
