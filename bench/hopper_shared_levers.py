@@ -2,6 +2,7 @@
 
 usage: OMP_NUM_THREADS=1 nice -n 5 python bench/hopper_shared_levers.py RESULTS_ROOT OUT_DIR SEEDS LEVERS [EVAL_EPISODES]
        python bench/hopper_shared_levers.py --from-study RESULTS_ROOT OUT_DIR SEEDS
+       python bench/hopper_shared_levers.py --pools RESULTS_ROOT SEEDS
 
     SEEDS: "0,1,2"; LEVERS: comma-separated names of ``LEVERS`` below, of ``ENSEMBLES`` (several networks of one
     lever, their actions averaged), or of ``BC_LEVERS`` (plain BC, original and confounded: "bc" the references'
@@ -9,6 +10,9 @@ usage: OMP_NUM_THREADS=1 nice -n 5 python bench/hopper_shared_levers.py RESULTS_
     --from-study: the "bc" and "uniform" files of SEEDS from a finished ``ccil intervene --env hopper`` under
     RESULTS_ROOT instead (its references and true-graph/dropout rows, 10 evaluation episodes; the held-out MSE of
     its stored graph-conditional networks computed here), so that a screen need not refit what the study has.
+    --pools: only the study's pools of SEEDS and its held-out test pool under RESULTS_ROOT/demos, collected as
+    ``ccil intervene --env hopper`` collects them and under its names (a few seconds each), so that the "bc" lever
+    and the others can run without the study.
 
 On the intervention study's own pools (``RESULTS_ROOT``/demos, as ``ccil intervene --env hopper`` names them:
 the first ``n_demos`` samples of each seed's pool; any larger pool of the seed holds them) and its held-out
@@ -60,12 +64,68 @@ LEVERS: dict[str, dict] = {
     "keep0.9-cosine": dict(graphs="bernoulli", keep=0.9, lr_schedule="cosine"),
     "keep0.8-cosine-40k": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine", steps=40_000),
     "keep0.8-cosine-h512": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine", hidden=512),
+    # The graph scaling and shifting every hidden layer (GraphConditionalMLP conditioning="film"), and Polyak
+    # averaging of the weights (BCConfig ema), alone and with keep 0.8 and the cosine schedule.
+    "film": dict(conditioning="film"),
+    "film-keep0.8": dict(graphs="bernoulli", keep=0.8, conditioning="film"),
+    "film-keep0.8-cosine": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine", conditioning="film"),
+    "ema": dict(ema=0.999),
+    "keep0.8-ema": dict(graphs="bernoulli", keep=0.8, ema=0.999),
+    "keep0.8-cosine-ema": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine", ema=0.999),
+    "film-keep0.8-ema": dict(graphs="bernoulli", keep=0.8, conditioning="film", ema=0.999),
+    "film-keep0.8-cosine-ema": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine", conditioning="film", ema=0.999),
+    # A first-layer term bilinear in the masked state and the graph (conditioning="bilinear").
+    "bilinear": dict(conditioning="bilinear"),
+    "bilinear-keep0.8-cosine": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine", conditioning="bilinear"),
+    # The first layer's weights on the masked state any function of the graph (conditioning="hyper").
+    "hyper": dict(conditioning="hyper"),
+    "hyper-keep0.8-cosine": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine", conditioning="hyper"),
+    # Every graph its own first-layer bias, drawn at random (conditioning="embedding").
+    "embedding-keep0.8-cosine": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine", conditioning="embedding"),
+    "embedding": dict(conditioning="embedding"),
+    # Larger minibatches, the same samples seen (5,000 steps of 1,024): less of SGD's noise from the masked graphs' targets.
+    "keep0.8-cosine-b1024": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine", batch_size=1024, steps=5000),
+    "embedding2-keep0.8-cosine": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine", conditioning="embedding", embedding_scale=2.0),
 }
+# Measured on this machine (2 shared cores), the study's pools, 10 evaluation episodes; the true graph's return over
+# BC original's ("bc", retrained here: 4935, 6498, 6393 on seeds 0-2), the mean of the per-seed ratios, seeds 0-2:
+# keep0.8-cosine 0.32 (over seeds 0-9: 0.31), film 0.26, film-keep0.8-cosine 0.31, ema 0.23, keep0.8-cosine-ema
+# 0.33, bilinear 0.24, bilinear-keep0.8-cosine 0.35, hyper-keep0.8-cosine 0.29, embedding-keep0.8-cosine 0.51
+# (over seeds 0-9: 0.37), embedding2-keep0.8-cosine 0.34, keep0.8-cosine-b1024 0.20; the diagnostics
+# truth-only 0.93, ones+truth 0.94 (over seeds 0-9: 1.00, all ones 5588 against BC confounded 5262), truth+keep0.8 0.37. The true graph's state-Jacobian gain on seed 0
+# (bench/hopper_state_gain.py; BC original 0.97, the expert 3.37): 0.58-0.64 for every lever trained on masked
+# graphs (truth+keep0.8 included), 0.93-0.94 for truth-only and ones+truth. Graphs that mask state variables pull the
+# true graph's function flat even when the true graph is half of the training graphs, and none of the conditionings
+# here undid it.
+# Diagnostics, not candidates (they know the true graph): the shared network's config trained on the graphs named
+# here instead of its own distribution ("truth": the true graph alone; "ones+truth": each sample one of the two,
+# half and half; "truth+keep0.8": half the true graph, half keep 0.8's), to tell the many graphs' share of the gap
+# from that of the training budget (20,000 steps), and the true graph's rarity from the other graphs' pull.
+DIAGNOSTIC_GRAPHS: dict[str, str] = {"truth-only": "truth", "ones+truth": "ones+truth", "truth+keep0.8": "truth+keep0.8"}
+for _name in DIAGNOSTIC_GRAPHS:
+    LEVERS[_name] = {}
+
+
+def diagnostic_graphs(kind: str):
+    """A stand-in for bc.training_graphs drawing only the graphs of ``kind`` (DIAGNOSTIC_GRAPHS)."""
+    truth = torch.as_tensor(true_graph(ENV, "confounded"), dtype=torch.float32)
+
+    def draw(config, n: int, n_vars: int, generator: torch.Generator) -> torch.Tensor:
+        if kind == "truth":
+            return truth.expand(n, n_vars).clone()
+        pick = torch.randint(0, 2, (n, 1), generator=generator).float()  # 1: all ones (or keep 0.8's), 0: the true graph
+        if kind == "truth+keep0.8":
+            return pick * (torch.rand((n, n_vars), generator=generator) < 0.8).float() + (1 - pick) * truth
+        return pick + (1 - pick) * truth
+
+    return draw
+
+
 # Ensembles: (the lever, members) whose actions are averaged, member i trained at seed + 1000 i on the same pool
 # (member 0 is the lever's own network, read from its .pt under OUT_DIR where that exists).
 ENSEMBLES: dict[str, tuple[str, int]] = {"keep0.8-cosine-x3": ("keep0.8-cosine", 3)}
 # Overrides of plain BC's config (bc_config(ENV)) for the "bc" references under a training lever: "bc-cosine".
-BC_LEVERS: dict[str, dict] = {"bc": {}, "bc-cosine": dict(lr_schedule="cosine")}
+BC_LEVERS: dict[str, dict] = {"bc": {}, "bc-cosine": dict(lr_schedule="cosine"), "bc-20k": dict(steps=20_000)}
 
 
 class MeanAction(torch.nn.Module):
@@ -118,8 +178,16 @@ def measure(root: Path, lever: str, seed: int, n_episodes: int, model_path: Path
         own = model_path.with_name(f"{base}-seed{seed}.pt")
         if member == 0 and n_members > 1 and own.exists():
             return load_policy(own)
-        network = train_bc(demos.states("confounded"), demos.action, discrete=False, n_actions=k, config=config, seed=seed + 1000 * member,
-                           episodes=demos.episode).model
+        import causalcore.imitation.bc as bc_module
+
+        drawn = bc_module.training_graphs
+        if base in DIAGNOSTIC_GRAPHS:
+            bc_module.training_graphs = diagnostic_graphs(DIAGNOSTIC_GRAPHS[base])
+        try:
+            network = train_bc(demos.states("confounded"), demos.action, discrete=False, n_actions=k, config=config, seed=seed + 1000 * member,
+                               episodes=demos.episode).model
+        finally:
+            bc_module.training_graphs = drawn
         save_policy(network, model_path if n_members == 1 else model_path.with_name(f"{lever}-seed{seed}-member{member}.pt"))
         return network
 
@@ -129,7 +197,8 @@ def measure(root: Path, lever: str, seed: int, n_episodes: int, model_path: Path
     truth, ones = true_graph(ENV, "confounded"), np.ones(len(true_graph(ENV, "confounded")), dtype=np.int8)
     states = test.states("confounded")
     return dict(
-        config=config.to_dict(), **({"members": n_members} if n_members > 1 else {}), fit_seconds=fitted,
+        config=config.to_dict(), **({"members": n_members} if n_members > 1 else {}),
+        **({"graphs_drawn": DIAGNOSTIC_GRAPHS[base]} if base in DIAGNOSTIC_GRAPHS else {}), fit_seconds=fitted,
         mse_true=dataset_loss(model, states, test.action, truth), mse_ones=dataset_loss(model, states, test.action, ones),
         return_true=returns(model, "confounded", truth, seed, n_episodes), return_ones=returns(model, "confounded", ones, seed, n_episodes),
         seconds=time.perf_counter() - start,
@@ -198,6 +267,25 @@ def from_study(root: str, out_dir: str, seeds: str) -> None:
     table(out)
 
 
+def pools(root: str, seeds: str) -> None:
+    """The study's training pools of ``seeds`` and its held-out test pool, as the intervention flow writes them."""
+    from causalcore.data import experts as core_experts
+    from causalcore.data.collection import collect_demos, demonstrator_policy
+    from causalcore.data.demonstrations import save_demos
+    from causalcore.data.paths import experts_dir
+    from causalcore.data.seeds import HELD_OUT
+    from flows.shared import demos_path, expert_sha
+
+    sha = expert_sha(core_experts.verify_expert(ENV, str(experts_dir())))
+    expert = core_experts.load_expert(ENV, str(experts_dir()))
+    for role, n, seed in [("test", 5000, HELD_OUT)] + [("train", study_defaults(ENV)["n_demos"], int(s)) for s in seeds.split(",")]:
+        path = Path(demos_path(root, ENV, "standard", role, seed, n, sha, "greedy"))
+        if not path.exists():
+            path.parent.mkdir(parents=True, exist_ok=True)
+            save_demos(collect_demos(ENV, demonstrator_policy(expert, "greedy", seed), n, seed=seed, start="standard"), path)
+            print(path, flush=True)
+
+
 def main(root: str, out_dir: str, seeds: str, levers: str, n_episodes: str = "10") -> None:
     torch.set_num_threads(1)
     out = Path(out_dir)
@@ -219,4 +307,4 @@ def main(root: str, out_dir: str, seeds: str, levers: str, n_episodes: str = "10
 
 
 if __name__ == "__main__":
-    from_study(*sys.argv[2:]) if sys.argv[1] == "--from-study" else main(*sys.argv[1:])
+    {"--from-study": from_study, "--pools": pools}.get(sys.argv[1], main)(*(sys.argv[2:] if sys.argv[1].startswith("--") else sys.argv[1:]))
