@@ -42,6 +42,7 @@ from causalcore.studies.diagnosis import eval_seed
 
 ENV = "hopper"  # the default protocol: hopper-fs1 (frame skip 1, 2,000-step episodes, greedy expert)
 
+TRUE_BITS, ONES_BITS = "1" * 11 + "000", "1" * 14  # Hopper's true graph: the 11 state variables, no previous action
 # Overrides of the study's graph-conditional config (bc_config(ENV) with study_defaults(ENV)["graph_bc"]).
 LEVERS: dict[str, dict] = {
     "uniform": {},  # today's: uniform graphs, 20,000 steps, hidden 256
@@ -60,6 +61,12 @@ LEVERS: dict[str, dict] = {
     "keep0.9-cosine": dict(graphs="bernoulli", keep=0.9, lr_schedule="cosine"),
     "keep0.8-cosine-40k": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine", steps=40_000),
     "keep0.8-cosine-h512": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine", hidden=512),
+    # A few named graphs alone (graphs="listed"): the true graph and all ones; every subset of the three
+    # previous-action bits with the 11 state bits kept (the graphs of a search told which variables are suspects);
+    # all ones, the true graph and the 14 graphs that drop one variable each.
+    "listed-true-ones": dict(graphs="listed", listed=(TRUE_BITS, ONES_BITS)),
+    "listed-suspect-subsets": dict(graphs="listed", listed=tuple("1" * 11 + f"{a}{b}{c}" for a in "01" for b in "01" for c in "01")),
+    "listed-singles-true": dict(graphs="listed", listed=(ONES_BITS, TRUE_BITS) + tuple(ONES_BITS[:i] + "0" + ONES_BITS[i + 1:] for i in range(14))),
 }
 # Ensembles: (the lever, members) whose actions are averaged, member i trained at seed + 1000 i on the same pool
 # (member 0 is the lever's own network, read from its .pt under OUT_DIR where that exists).

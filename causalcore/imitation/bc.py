@@ -5,7 +5,8 @@ trains the graph-conditional policy of chapter 4 on every graph at once;
 ``graphs="bernoulli"`` trains it on graphs that keep each variable with
 probability ``keep`` (near-full graphs, the all-ones graph and the true
 graph of a few nuisances among many causes, drawn far more often than
-under uniform halves).
+under uniform halves); ``graphs="listed"`` trains it on a few named graphs
+alone, drawn uniformly (``listed``: bit strings, "1" a kept variable).
 Training runs in minibatches (:func:`fit_minibatches`, which variational
 causal discovery's warm-up shares), seeded by a ``torch.Generator`` (never
 the global seed), so the same seed and config give the same network on the
@@ -38,7 +39,7 @@ from causalcore.imitation.graph_conditional import GraphConditionalMLP, imitator
 from causalcore.imitation.init import seeded_init_
 from causalcore.imitation.losses import _targets, action_loss, dataset_loss
 
-GRAPH_SAMPLING = ("all-ones", "uniform", "bernoulli")
+GRAPH_SAMPLING = ("all-ones", "uniform", "bernoulli", "listed")
 LR_SCHEDULES = ("constant", "cosine")
 PRECISIONS = ("float32", "bfloat16")
 EVAL_EVERY, PATIENCE = 100, 5  # early stopping's defaults, where validation is set
@@ -61,6 +62,10 @@ class BCConfig:
     epochs: float | None = None
     graphs: str = "all-ones"
     keep: float | None = None  # graphs="bernoulli": the probability that a drawn graph keeps each variable
+    # graphs="listed": the graphs to train on, as bit strings over the variables ("1" kept), each drawn with equal
+    # probability. On Hopper the network acts with a graph as well as BC on its inputs only where it was trained on
+    # that very graph among a few (bench/hopper_graph_sets.py), so a search's candidates can be trained on alone.
+    listed: tuple[str, ...] | None = None
     precision: str = "float32"  # the Atari CNN's forward pass: "bfloat16" autocasts it (weights and Adam stay float32)
     # Early stopping (causalcore.imitation.early_stopping): the share of the training samples held out, by whole
     # episodes, to stop on; the validation loss every ``eval_every`` steps; stop after ``patience`` of them without
@@ -85,6 +90,13 @@ class BCConfig:
             raise ValueError(f"BCConfig.graphs='bernoulli' needs keep, the probability of keeping each variable, in (0, 1), got {self.keep}")
         if self.graphs != "bernoulli" and self.keep is not None:
             raise ValueError(f"BCConfig.keep is the keep probability of graphs='bernoulli', got keep={self.keep} with graphs={self.graphs!r}")
+        if self.graphs == "listed":
+            listed = tuple(self.listed or ())
+            if not listed or any(not bits or set(bits) - {"0", "1"} for bits in listed) or len({len(b) for b in listed}) != 1:
+                raise ValueError(f"BCConfig.graphs='listed' needs listed, one or more bit strings of one length ('1' a kept variable), got {self.listed!r}")
+            object.__setattr__(self, "listed", listed)  # a list (a config read back from JSON) keys and compares as the tuple
+        elif self.listed is not None:
+            raise ValueError(f"BCConfig.listed names the graphs of graphs='listed', got listed with graphs={self.graphs!r}")
         if self.lr_schedule not in LR_SCHEDULES:
             raise ValueError(f"BCConfig.lr_schedule must be one of {LR_SCHEDULES}, got {self.lr_schedule!r}")
         if self.precision not in PRECISIONS:
@@ -105,10 +117,10 @@ class BCConfig:
         return f"early stopping: validation {self.validation:g} of the episodes, every {self.eval_every} steps, patience {self.patience}, best weights"
 
     def to_dict(self) -> dict:
-        """As cache keys and result hashes see it: ``epochs``, ``precision``, ``keep``, ``lr_schedule`` and early
+        """As cache keys and result hashes see it: ``epochs``, ``precision``, ``keep``, ``listed``, ``lr_schedule`` and early
         stopping only where set, so the configs that leave them key as before."""
         out = asdict(self)
-        for name, unset in (("epochs", None), ("precision", "float32"), ("keep", None), ("lr_schedule", "constant")):
+        for name, unset in (("epochs", None), ("precision", "float32"), ("keep", None), ("listed", None), ("lr_schedule", "constant")):
             if out[name] == unset:
                 del out[name]
         if self.validation is None:
@@ -237,6 +249,9 @@ def training_graphs(config: BCConfig, n: int, n_vars: int, generator: torch.Gene
         return torch.randint(0, 2, (n, n_vars), generator=generator).float()
     if config.graphs == "bernoulli":
         return (torch.rand((n, n_vars), generator=generator) < config.keep).float()
+    if config.graphs == "listed":
+        listed = listed_graphs(config, n_vars)
+        return listed[torch.randint(len(listed), (n,), generator=generator)]
     return torch.ones(n_vars)
 
 
@@ -246,7 +261,16 @@ def validation_graphs(config: BCConfig, n: int, n_vars: int, rng: np.random.Gene
         return torch.as_tensor(rng.integers(0, 2, (n, n_vars)), dtype=torch.float32)
     if config.graphs == "bernoulli":
         return torch.as_tensor(rng.random((n, n_vars)) < config.keep, dtype=torch.float32)
+    if config.graphs == "listed":
+        return listed_graphs(config, n_vars)[torch.as_tensor(rng.integers(0, len(config.listed), n))]
     return torch.ones(n_vars)
+
+
+def listed_graphs(config: BCConfig, n_vars: int) -> torch.Tensor:
+    """``config.listed`` as float graphs [K, N]; a bit string of another length than the ``n_vars`` variables is refused."""
+    if len(config.listed[0]) != n_vars:
+        raise ValueError(f"BCConfig.listed has graphs over {len(config.listed[0])} variables, the states have {n_vars}")
+    return torch.tensor([[float(bit) for bit in bits] for bits in config.listed])
 
 
 def train_bc(

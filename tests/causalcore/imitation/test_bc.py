@@ -297,3 +297,54 @@ def test_the_lr_schedule_is_checked_and_keyed_only_where_set():
     assert list(BCConfig(hidden=256, steps=5000).to_dict()) == ["hidden", "n_layers", "learning_rate", "weight_decay", "batch_size", "steps", "graphs"]
     keyed = BCConfig(lr_schedule="cosine").to_dict()
     assert keyed["lr_schedule"] == "cosine" and BCConfig(**keyed) == BCConfig(lr_schedule="cosine")
+
+
+LISTED = ("11100", "11111", "10101")
+
+
+def test_listed_graphs_are_drawn_uniformly_from_the_list_and_no_other():
+    from causalcore.imitation.bc import training_graphs, validation_graphs
+
+    n = 30_000
+    config = BCConfig(graphs="listed", listed=LISTED)
+    rows = torch.tensor([[float(b) for b in bits] for bits in LISTED])
+    for graphs in (training_graphs(config, n, 5, torch.Generator().manual_seed(0)), validation_graphs(config, n, 5, np.random.default_rng(0))):
+        assert graphs.shape == (n, 5)
+        which = (graphs[:, None, :] == rows[None]).all(-1)  # [n, K]: the listed graph each draw equals
+        assert torch.all(which.sum(1) == 1)  # every draw is one of the listed graphs
+        se = np.sqrt((1 / 3) * (2 / 3) / n)
+        assert np.all(np.abs(which.float().mean(0).numpy() - 1 / 3) < 4.5 * se), which.float().mean(0)
+
+
+def test_graph_conditional_bc_on_listed_graphs_is_the_loop_written_out_by_hand():
+    rows = torch.tensor([[float(b) for b in bits] for bits in LISTED])
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(200, 5)).astype(np.float32)
+    y = np.stack([x[:, 0] * x[:, 1], np.sin(x[:, 2])], axis=1).astype(np.float32)
+    config = BCConfig(hidden=16, n_layers=3, steps=30, batch_size=16, graphs="listed", listed=LISTED)
+    trained = train_bc(x, y, discrete=False, n_actions=2, config=config, seed=3).model
+    by_hand = _replayed_graph_bc(x, y, config, 3, lambda b, n, g: rows[torch.randint(len(rows), (b,), generator=g)])
+    for p, q in zip(trained.parameters(), by_hand.parameters(), strict=True):
+        assert torch.equal(p, q)
+
+
+def test_listed_graphs_are_checked_and_keyed_only_where_set():
+    from causalcore.imitation.bc import training_graphs
+
+    for bad, message in (
+        (dict(graphs="listed"), "needs listed"), (dict(graphs="listed", listed=()), "needs listed"),
+        (dict(graphs="listed", listed=("110", "1101")), "needs listed"), (dict(graphs="listed", listed=("1a0",)), "needs listed"),
+        (dict(graphs="uniform", listed=("11",)), "names the graphs of graphs='listed'"),
+    ):
+        with pytest.raises(ValueError, match=message) as error:
+            BCConfig(**bad)
+        assert "\n" not in str(error.value)
+    with pytest.raises(ValueError, match="graphs over 5 variables, the states have 4"):
+        training_graphs(BCConfig(graphs="listed", listed=LISTED), 8, 4, torch.Generator().manual_seed(0))
+    assert "listed" not in BCConfig(graphs="uniform").to_dict()
+    keyed = BCConfig(graphs="listed", listed=LISTED).to_dict()
+    # Read back from JSON (a list), the config is the same one and keys the same.
+    import json
+
+    again = BCConfig(**json.loads(json.dumps(keyed)))
+    assert again == BCConfig(graphs="listed", listed=LISTED) and again.to_dict() == keyed and keyed["listed"] == LISTED
