@@ -162,7 +162,21 @@ HOPPER_GYM = EnvDefaults(
 # error, not its return. Held-out error does not rank these imitators: the study's network of seed 0, fine-tuned on
 # the true graph alone for 3,000 steps, reaches BC original's held-out MSE (1.43e-4 against 1.35e-4) and still falls
 # within 608-922 steps where BC hops 1,190-1,509; on its own states its error is near BC's up to step 100 and 4-160x
-# BC's at step 200, episode by episode (bench/hopper_on_policy_error.py, 5 episodes). The refit (causalcore.studies.refit) is what reaches BC on the chosen graph. "Study rows":
+# BC's at step 200, episode by episode (bench/hopper_on_policy_error.py, 5 episodes). The refit (causalcore.studies.refit) is what reaches BC on the chosen graph.
+# What does reach BC is training on the very graph among a few (graphs="listed", the bench's listed-* levers; pools
+# rebuilt on another machine, where plain BC original returned 4935 / 6498 / 6393 and confounded 4038 / 4340 / 4915
+# on seeds 0-2; returns true graph / all ones, the mean of the per-seed ratios to BC original in brackets):
+#   true graph and all ones (2 graphs):          5557 / 5826 (0.94: 0.98, 0.83, 1.01)
+#   the 8 subsets of the previous action, the state kept: 6226 / 5288 (1.07: 1.27, 0.95, 0.97)
+#   all ones, the true graph, the 14 single drops: 4936 / 4081 (0.84: 0.94, 0.69, 0.88)
+#   keep 0.8, cosine, on the same pools:         1908 / 2878 (0.32)
+# and in scratch runs on the same pools: 0-3 variables dropped (k uniform, then a uniform k-subset; the true graph is
+# one of 364 three-drop graphs) 2702 / 1805 (0.45); 16 graphs over 4 coarse variables (the 11 state dimensions one
+# bit, uniform) 1904 / 1773 (0.33). So a graph the network was not trained on among few, or a distribution that
+# often drops most of the state, leaves it far below BC: a search must train the network on its own candidates.
+# Trained so, the all-ones graph acts above BC confounded (mean 4431): with the previous action masked in half the
+# draws the network does not copy it (dropout's fix), so returns alone separate the true graph from all ones little.
+# "Study rows":
 # the references, true-graph and dropout rows of a default `ccil intervene --env hopper` (the bench's --from-study).
 HOPPER_THESIS = replace(HOPPER_GYM, demonstrator="greedy", diagnosis_sizes=(2000, 4000, 8000), n_demos=4000,
                         budget=replace(HOPPER_GYM.budget, policy_execution=None, mix_episodes=20,
