@@ -46,6 +46,7 @@ from causalcore.studies.diagnosis import eval_seed
 
 ENV = "hopper"  # the default protocol: hopper-fs1 (frame skip 1, 2,000-step episodes, greedy expert)
 
+TRUE_BITS, ONES_BITS = "1" * 11 + "000", "1" * 14  # Hopper's true graph: the 11 state variables, no previous action
 # Overrides of the study's graph-conditional config (bc_config(ENV) with study_defaults(ENV)["graph_bc"]).
 LEVERS: dict[str, dict] = {
     "uniform": {},  # today's: uniform graphs, 20,000 steps, hidden 256
@@ -86,6 +87,11 @@ LEVERS: dict[str, dict] = {
     # Larger minibatches, the same samples seen (5,000 steps of 1,024): less of SGD's noise from the masked graphs' targets.
     "keep0.8-cosine-b1024": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine", batch_size=1024, steps=5000),
     "embedding2-keep0.8-cosine": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine", conditioning="embedding", embedding_scale=2.0),
+    # A few named graphs alone (graphs="listed"; the diagnostic "ones+truth" below draws as listed (TRUE_BITS,
+    # ONES_BITS) would, draw for draw): every subset of the three previous-action bits with the 11 state bits kept
+    # (the graphs of a search told which variables are suspects); all ones, the true graph and the 14 single drops.
+    "listed-suspect-subsets": dict(graphs="listed", listed=tuple("1" * 11 + f"{a}{b}{c}" for a in "01" for b in "01" for c in "01")),
+    "listed-singles-true": dict(graphs="listed", listed=(ONES_BITS, TRUE_BITS) + tuple(ONES_BITS[:i] + "0" + ONES_BITS[i + 1:] for i in range(14))),
 }
 # Measured on this machine (2 shared cores), the study's pools, 10 evaluation episodes; the true graph's return over
 # BC original's ("bc", retrained here: 4935, 6498, 6393 on seeds 0-2), the mean of the per-seed ratios, seeds 0-2:
@@ -96,7 +102,8 @@ LEVERS: dict[str, dict] = {
 # (bench/hopper_state_gain.py; BC original 0.97, the expert 3.37): 0.58-0.64 for every lever trained on masked
 # graphs (truth+keep0.8 included), 0.93-0.94 for truth-only and ones+truth. Graphs that mask state variables pull the
 # true graph's function flat even when the true graph is half of the training graphs, and none of the conditionings
-# here undid it.
+# here undid it. Graphs that drop one state variable each pull less: listed-singles-true 0.84 (0.94, 0.69, 0.88);
+# listed-suspect-subsets, which drops none, 1.07 (1.27, 0.95, 0.97), all ones 5288.
 # Diagnostics, not candidates (they know the true graph): the shared network's config trained on the graphs named
 # here instead of its own distribution ("truth": the true graph alone; "ones+truth": each sample one of the two,
 # half and half; "truth+keep0.8": half the true graph, half keep 0.8's), to tell the many graphs' share of the gap
