@@ -163,10 +163,11 @@ HOPPER_GYM = EnvDefaults(
 # the true graph alone for 3,000 steps, reaches BC original's held-out MSE (1.43e-4 against 1.35e-4) and still falls
 # within 608-922 steps where BC hops 1,190-1,509; on its own states its error is near BC's up to step 100 and 4-160x
 # BC's at step 200, episode by episode (bench/hopper_on_policy_error.py, 5 episodes). The refit (causalcore.studies.refit) is what reaches BC on the chosen graph.
-# What does reach BC is training on the very graph among a few (graphs="listed", the bench's listed-* levers; pools
+# What does reach BC is training on the very graph among a few (graphs="listed"; pools
 # rebuilt on another machine, where plain BC original returned 4935 / 6498 / 6393 and confounded 4038 / 4340 / 4915
 # on seeds 0-2; returns true graph / all ones, the mean of the per-seed ratios to BC original in brackets):
-#   true graph and all ones (2 graphs):          5557 / 5826 (0.94: 0.98, 0.83, 1.01)
+#   true graph and all ones (2 graphs, the bench's ones+truth): 5557 / 5826 (0.94: 0.98, 0.83, 1.01); over seeds 0-9
+#     1.00, all ones 5588 against BC confounded 5262
 #   the 8 subsets of the previous action, the state kept: 6226 / 5288 (1.07: 1.27, 0.95, 0.97)
 #   all ones, the true graph, the 14 single drops: 4936 / 4081 (0.84: 0.94, 0.69, 0.88)
 #   keep 0.8, cosine, on the same pools:         1908 / 2878 (0.32)
