@@ -103,7 +103,8 @@ LEVERS: dict[str, dict] = {
 # graphs (truth+keep0.8 included), 0.93-0.94 for truth-only and ones+truth. Graphs that mask state variables pull the
 # true graph's function flat even when the true graph is half of the training graphs, and none of the conditionings
 # here undid it. Graphs that drop one state variable each pull less: listed-singles-true 0.84 (0.94, 0.69, 0.88);
-# listed-suspect-subsets, which drops none, 1.07 (1.27, 0.95, 0.97), all ones 5288.
+# listed-suspect-subsets, which drops none, 1.07 (1.27, 0.95, 0.97), all ones 5288; over seeds 0-9 0.99, all ones 5316
+# against BC confounded 5262.
 # Diagnostics, not candidates (they know the true graph): the shared network's config trained on the graphs named
 # here instead of its own distribution ("truth": the true graph alone; "ones+truth": each sample one of the two,
 # half and half; "truth+keep0.8": half the true graph, half keep 0.8's), to tell the many graphs' share of the gap

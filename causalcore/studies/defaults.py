@@ -169,6 +169,7 @@ HOPPER_GYM = EnvDefaults(
 #   true graph and all ones (2 graphs, the bench's ones+truth): 5557 / 5826 (0.94: 0.98, 0.83, 1.01); over seeds 0-9
 #     1.00, all ones 5588 against BC confounded 5262
 #   the 8 subsets of the previous action, the state kept: 6226 / 5288 (1.07: 1.27, 0.95, 0.97)
+#     over seeds 0-9: 5603 / 5316 (0.99, per seed 0.62-1.55; BC original 5880, confounded 5262)
 #     each of its 8 graphs, 10 episodes (the previous-action bits kept): seed 0 000 6269, 001 5127, 010 6133, 011 5256,
 #     100 5390, 101 6015, 110 6460, 111 5955; seed 1 6198, 5637, 6417, 6175, 5793, 5527, 6343, 5913; seed 2 6212, 5664,
 #     4710, 4056, 5896, 5897, 4280, 3995: the true graph ranks 3rd, 2nd and 1st, within 200 of the best on each seed
