@@ -172,7 +172,9 @@ HOPPER_GYM = EnvDefaults(
 #     over seeds 0-9: 5603 / 5316 (0.99, per seed 0.62-1.55; BC original 5880, confounded 5262)
 #     each of its 8 graphs, 10 episodes (the previous-action bits kept): seed 0 000 6269, 001 5127, 010 6133, 011 5256,
 #     100 5390, 101 6015, 110 6460, 111 5955; seed 1 6198, 5637, 6417, 6175, 5793, 5527, 6343, 5913; seed 2 6212, 5664,
-#     4710, 4056, 5896, 5897, 4280, 3995: the true graph ranks 3rd, 2nd and 1st, within 200 of the best on each seed
+#     4710, 4056, 5896, 5897, 4280, 3995: the true graph ranks 2nd, 3rd and 1st, within 220 of the best on each seed;
+#     over seeds 0-9 it is the best of the 8 on 2 seeds (ranks 2, 3, 1, 5, 8, 4, 5, 4, 1, 5); the mean of each graph over
+#     the 10 seeds is 5603 for the true graph, 5316 for all ones, 5375-5520 for the others: returns hardly tell them apart
 #   all ones, the true graph, the 14 single drops: 4936 / 4081 (0.84: 0.94, 0.69, 0.88)
 #   keep 0.8, cosine, on the same pools:         1908 / 2878 (0.32)
 # and in scratch runs on the same pools: 0-3 variables dropped (k uniform, then a uniform k-subset; the true graph is
