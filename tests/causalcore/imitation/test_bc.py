@@ -7,18 +7,7 @@ from causalcore.imitation.early_stopping import split_rng, validation_split
 from causalcore.imitation.graph_conditional import GraphConditionalMLP
 from causalcore.imitation.losses import dataset_loss
 from causalcore.search.graph_losses import graph_losses
-
-
-def numpy_forward(model: GraphConditionalMLP, x: np.ndarray, graph: np.ndarray) -> np.ndarray:
-    """f([X * G, G]) by hand: standardize, mask, concatenate the mask, ReLU layers (an independent forward pass)."""
-    z = (x - model.obs_mean.numpy()) / model.obs_std.numpy()
-    h = np.concatenate([z * graph, np.broadcast_to(graph, z.shape)], axis=1)
-    linears = [m for m in model.net if isinstance(m, torch.nn.Linear)]
-    for i, layer in enumerate(linears):
-        h = h @ layer.weight.detach().numpy().T + layer.bias.detach().numpy()
-        if i < len(linears) - 1:
-            h = np.maximum(h, 0.0)
-    return h
+from tests.causalcore.imitation.by_hand import numpy_forward
 
 
 def test_the_loss_of_a_fixed_model_by_hand():

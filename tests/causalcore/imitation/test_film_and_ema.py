@@ -7,20 +7,16 @@ import torch
 from causalcore.imitation.bc import BCConfig, ema_update_, train_bc
 from causalcore.imitation.graph_conditional import GraphConditionalMLP, imitator_for
 from causalcore.imitation.serialize import load_policy, save_policy
+from tests.causalcore.imitation.by_hand import numpy_forward
 
 
-def masked_mlp_by_hand(model: GraphConditionalMLP, x: np.ndarray, graph: np.ndarray, film: np.ndarray | None = None) -> np.ndarray:
-    """f([X * G, G]) in numpy; ``film`` [B, 2, L, H]: each hidden layer's ReLU output times (1 + gamma) plus beta."""
-    z = (x - model.obs_mean.numpy()) / model.obs_std.numpy()
-    h = np.concatenate([z * graph, np.broadcast_to(graph, z.shape)], axis=1)
-    linears = [m for m in model.net if isinstance(m, torch.nn.Linear)]
-    for i, layer in enumerate(linears):
-        h = h @ layer.weight.detach().numpy().T + layer.bias.detach().numpy()
-        if i < len(linears) - 1:
-            h = np.maximum(h, 0.0)
-            if film is not None:
-                h = h * (1.0 + film[:, 0, i]) + film[:, 1, i]
-    return h
+def assert_round_trips(model: GraphConditionalMLP, x: np.ndarray, graphs: np.ndarray, path) -> None:
+    """Saved and loaded, the network keeps its conditioning and computes the same actions, bit for bit."""
+    save_policy(model, path)
+    loaded = load_policy(path)
+    assert loaded.config()["conditioning"] == model.conditioning
+    with torch.no_grad():
+        assert torch.equal(loaded(torch.as_tensor(x), torch.as_tensor(graphs)), model(torch.as_tensor(x), torch.as_tensor(graphs)))
 
 
 def test_film_with_zero_modulation_is_the_plain_network_on_the_masked_input():
@@ -36,7 +32,7 @@ def test_film_with_zero_modulation_is_the_plain_network_on_the_masked_input():
         out = film(torch.as_tensor(x), torch.as_tensor(graphs))
         assert out.shape == (50, 2)
         assert torch.allclose(out, plain(torch.as_tensor(x), torch.as_tensor(graphs)), atol=1e-6)
-    assert np.allclose(out.numpy(), masked_mlp_by_hand(plain, x, graphs), atol=1e-5)
+    assert np.allclose(out.numpy(), numpy_forward(plain, x, graphs), atol=1e-5)
 
 
 def test_film_scales_and_shifts_each_hidden_layer_by_its_graphs_gamma_and_beta():
@@ -52,8 +48,8 @@ def test_film_scales_and_shifts_each_hidden_layer_by_its_graphs_gamma_and_beta()
     film = (np.maximum(graphs @ w1.T + b1, 0.0) @ w2.T + b2).reshape(7, 2, 3, 6)
     with torch.no_grad():
         out = model(torch.as_tensor(x), torch.as_tensor(graphs)).numpy()
-    assert np.allclose(out, masked_mlp_by_hand(model, x, graphs, film), atol=1e-5)
-    assert not np.allclose(out, masked_mlp_by_hand(model, x, graphs), atol=1e-3)  # the modulation matters
+    assert np.allclose(out, numpy_forward(model, x, graphs, film), atol=1e-5)
+    assert not np.allclose(out, numpy_forward(model, x, graphs), atol=1e-3)  # the modulation matters
     # One graph for every state ([N]) as GraphPolicy passes it, and every graph at once.
     with torch.no_grad():
         one = model(torch.as_tensor(x), torch.as_tensor(graphs[0]))
@@ -126,7 +122,7 @@ def test_the_bilinear_term_by_hand_zero_at_first_and_round_trips(tmp_path):
     model = imitator_for(torch.as_tensor(x), 2, discrete=False, hidden=6, n_layers=3, generator=gen, conditioning="bilinear")
     assert model.bilinear.weight.shape == (6, 16) and model.bilinear.weight.abs().sum() == 0
     with torch.no_grad():
-        assert np.allclose(model(torch.as_tensor(x), torch.as_tensor(graphs)).numpy(), masked_mlp_by_hand(model, x, graphs), atol=1e-5)
+        assert np.allclose(model(torch.as_tensor(x), torch.as_tensor(graphs)).numpy(), numpy_forward(model, x, graphs), atol=1e-5)
         model.bilinear.weight.copy_(torch.as_tensor(rng.normal(size=(6, 16)), dtype=torch.float32))
         out = model(torch.as_tensor(x), torch.as_tensor(graphs)).numpy()
     # By hand: unit k's first-layer pre-activation gains sum_ij A[k, i, j] (z_i g_i) g_j, A = weight viewed [H, D, N].
@@ -137,11 +133,7 @@ def test_the_bilinear_term_by_hand_zero_at_first_and_round_trips(tmp_path):
     h = np.maximum(h + np.einsum("bi,kij,bj->bk", z * graphs, a, graphs), 0.0)
     h = np.maximum(h @ linears[1].weight.detach().numpy().T + linears[1].bias.detach().numpy(), 0.0)
     assert np.allclose(out, h @ linears[2].weight.detach().numpy().T + linears[2].bias.detach().numpy(), atol=1e-5)
-    save_policy(model, tmp_path / "bilinear.pt")
-    loaded = load_policy(tmp_path / "bilinear.pt")
-    assert loaded.config()["conditioning"] == "bilinear"
-    with torch.no_grad():
-        assert torch.equal(loaded(torch.as_tensor(x), torch.as_tensor(graphs)), model(torch.as_tensor(x), torch.as_tensor(graphs)))
+    assert_round_trips(model, x, graphs, tmp_path / "bilinear.pt")
 
 
 def test_the_hypernetworks_first_layer_by_hand_zero_at_first_and_round_trips(tmp_path):
@@ -150,7 +142,7 @@ def test_the_hypernetworks_first_layer_by_hand_zero_at_first_and_round_trips(tmp
     graphs = (rng.random((6, 3)) < 0.6).astype(np.float32)
     model = imitator_for(torch.as_tensor(x), 2, discrete=False, hidden=5, n_layers=2, generator=torch.Generator().manual_seed(2), conditioning="hyper")
     with torch.no_grad():
-        assert np.allclose(model(torch.as_tensor(x), torch.as_tensor(graphs)).numpy(), masked_mlp_by_hand(model, x, graphs), atol=1e-5)
+        assert np.allclose(model(torch.as_tensor(x), torch.as_tensor(graphs)).numpy(), numpy_forward(model, x, graphs), atol=1e-5)
         for p in model.hyper.parameters():
             p.copy_(torch.as_tensor(rng.normal(size=p.shape), dtype=torch.float32))
         out = model(torch.as_tensor(x), torch.as_tensor(graphs)).numpy()
@@ -164,11 +156,7 @@ def test_the_hypernetworks_first_layer_by_hand_zero_at_first_and_round_trips(tmp
         weights[:, :3] += delta
         h = np.maximum(weights @ np.concatenate([z[b] * graphs[b], graphs[b]]) + first.bias.detach().numpy(), 0.0)
         assert np.allclose(out[b], last.weight.detach().numpy() @ h + last.bias.detach().numpy(), atol=1e-5)
-    save_policy(model, tmp_path / "hyper.pt")
-    loaded = load_policy(tmp_path / "hyper.pt")
-    assert loaded.config()["conditioning"] == "hyper"
-    with torch.no_grad():
-        assert torch.equal(loaded(torch.as_tensor(x), torch.as_tensor(graphs)), model(torch.as_tensor(x), torch.as_tensor(graphs)))
+    assert_round_trips(model, x, graphs, tmp_path / "hyper.pt")
 
 
 def test_each_graph_has_its_own_first_layer_bias_row_and_round_trips(tmp_path):
@@ -187,11 +175,7 @@ def test_each_graph_has_its_own_first_layer_bias_row_and_round_trips(tmp_path):
     for b, row in enumerate([0, 1, 6, 7, 5, 1]):
         h = np.maximum(first.weight.detach().numpy() @ np.concatenate([z[b] * graphs[b], graphs[b]]) + first.bias.detach().numpy() + table[row], 0.0)
         assert np.allclose(out[b], last.weight.detach().numpy() @ h + last.bias.detach().numpy(), atol=1e-5)
-    save_policy(model, tmp_path / "embedding.pt")
-    loaded = load_policy(tmp_path / "embedding.pt")
-    assert loaded.config()["conditioning"] == "embedding"
-    with torch.no_grad():
-        assert torch.equal(loaded(torch.as_tensor(x), torch.as_tensor(graphs)), model(torch.as_tensor(x), torch.as_tensor(graphs)))
+    assert_round_trips(model, x, graphs, tmp_path / "embedding.pt")
     wide = imitator_for(torch.as_tensor(x), 2, discrete=False, hidden=5, n_layers=2, generator=torch.Generator().manual_seed(2), conditioning="embedding",
                         embedding_scale=3.0)
     assert torch.allclose(wide.graph_code.weight, 3.0 * model.graph_code.weight)  # the same draws, scaled
