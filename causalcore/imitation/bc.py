@@ -15,6 +15,7 @@ CPU, from any thread.
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 import time
@@ -310,7 +311,13 @@ def listed_graphs(config: BCConfig, n_vars: int) -> torch.Tensor:
     """``config.listed`` as float graphs [K, N]; a bit string of another length than the ``n_vars`` variables is refused."""
     if len(config.listed[0]) != n_vars:
         raise ValueError(f"BCConfig.listed has graphs over {len(config.listed[0])} variables, the states have {n_vars}")
-    return torch.tensor([[float(bit) for bit in bits] for bits in config.listed])
+    return _parsed_graphs(config.listed).clone()  # a copy: the cached table stays as parsed
+
+
+@functools.lru_cache(maxsize=16)
+def _parsed_graphs(listed: tuple[str, ...]) -> torch.Tensor:
+    """The bit strings as float graphs [K, N], parsed once per list (training draws from them every step)."""
+    return torch.tensor([[float(bit) for bit in bits] for bits in listed])
 
 
 def train_bc(
