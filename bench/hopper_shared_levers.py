@@ -87,9 +87,10 @@ LEVERS: dict[str, dict] = {
     # Larger minibatches, the same samples seen (5,000 steps of 1,024): less of SGD's noise from the masked graphs' targets.
     "keep0.8-cosine-b1024": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine", batch_size=1024, steps=5000),
     "embedding2-keep0.8-cosine": dict(graphs="bernoulli", keep=0.8, lr_schedule="cosine", conditioning="embedding", embedding_scale=2.0),
-    # A few named graphs alone (graphs="listed"; the diagnostic "ones+truth" below draws as listed (TRUE_BITS,
-    # ONES_BITS) would, draw for draw): every subset of the three previous-action bits with the 11 state bits kept
-    # (the graphs of a search told which variables are suspects); all ones, the true graph and the 14 single drops.
+    # A few named graphs alone (graphs="listed"): the true graph and all ones, half and half (a diagnostic: it knows
+    # the true graph); every subset of the three previous-action bits with the 11 state bits kept (the graphs of a
+    # search told which variables are suspects); all ones, the true graph and the 14 single drops.
+    "ones+truth": dict(graphs="listed", listed=(TRUE_BITS, ONES_BITS)),
     "listed-suspect-subsets": dict(graphs="listed", listed=tuple("1" * 11 + f"{a}{b}{c}" for a in "01" for b in "01" for c in "01")),
     "listed-singles-true": dict(graphs="listed", listed=(ONES_BITS, TRUE_BITS) + tuple(ONES_BITS[:i] + "0" + ONES_BITS[i + 1:] for i in range(14))),
 }
@@ -106,10 +107,10 @@ LEVERS: dict[str, dict] = {
 # listed-suspect-subsets, which drops none, 1.07 (1.27, 0.95, 0.97), all ones 5288; over seeds 0-9 0.99, all ones 5316
 # against BC confounded 5262.
 # Diagnostics, not candidates (they know the true graph): the shared network's config trained on the graphs named
-# here instead of its own distribution ("truth": the true graph alone; "ones+truth": each sample one of the two,
-# half and half; "truth+keep0.8": half the true graph, half keep 0.8's), to tell the many graphs' share of the gap
+# here instead of its own distribution ("truth": the true graph alone; "truth+keep0.8": half the true graph, half
+# keep 0.8's; "ones+truth" is the listed lever above), to tell the many graphs' share of the gap
 # from that of the training budget (20,000 steps), and the true graph's rarity from the other graphs' pull.
-DIAGNOSTIC_GRAPHS: dict[str, str] = {"truth-only": "truth", "ones+truth": "ones+truth", "truth+keep0.8": "truth+keep0.8"}
+DIAGNOSTIC_GRAPHS: dict[str, str] = {"truth-only": "truth", "truth+keep0.8": "truth+keep0.8"}
 for _name in DIAGNOSTIC_GRAPHS:
     LEVERS[_name] = {}
 
@@ -121,10 +122,8 @@ def diagnostic_graphs(kind: str):
     def draw(config, n: int, n_vars: int, generator: torch.Generator) -> torch.Tensor:
         if kind == "truth":
             return truth.expand(n, n_vars).clone()
-        pick = torch.randint(0, 2, (n, 1), generator=generator).float()  # 1: all ones (or keep 0.8's), 0: the true graph
-        if kind == "truth+keep0.8":
-            return pick * (torch.rand((n, n_vars), generator=generator) < 0.8).float() + (1 - pick) * truth
-        return pick + (1 - pick) * truth
+        pick = torch.randint(0, 2, (n, 1), generator=generator).float()  # 1: keep 0.8's graph, 0: the true graph
+        return pick * (torch.rand((n, n_vars), generator=generator) < 0.8).float() + (1 - pick) * truth
 
     return draw
 
