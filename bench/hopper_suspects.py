@@ -11,7 +11,8 @@ Per seed: each graph's mean return over EVAL_EPISODES (default 10) at the study'
 execution's returns can tell), and expert query's answer (Algorithm 1 over the 8 candidates) after 50, 100, 200 and
 500 labels: pi_mix over the 8 graphs for 20 episodes with 30% random actions, only states within a standardized
 distance 1 of the demonstrations (the study's Hopper settings, HOPPER_THESIS), the most disputed first, labelled by
-the shipped expert; then every candidate's loss on all the labels. The search space is not the study's (which is all
+the shipped expert; then every candidate's loss on all the labels. Measured (seeds 0-9): the true graph after 50
+labels on 9 seeds, after 100, 200 and 500 on all 10. The search space is not the study's (which is all
 2^14 graphs): it assumes the previous action is named as the suspect.
 """
 
@@ -31,6 +32,7 @@ from causalcore.imitation.graph_conditional import GraphPolicy
 from causalcore.imitation.serialize import load_policy
 from causalcore.search.disagreement import collect_pi_mix_states, most_disputed
 from causalcore.search.expert_query import expert_on_original_states, expert_query_exact
+from causalcore.search.graphs import Categorical, graph_index
 from causalcore.search.support import DemonstrationSupport
 from causalcore.studies.defaults import study_defaults
 from causalcore.studies.diagnosis import eval_seed
@@ -43,23 +45,11 @@ CANDIDATES = np.array([[1] * N_STATE + [a, b, c] for a in (0, 1) for b in (0, 1)
 QUERIES = (50, 100, 200, 500)
 
 
-class Candidates:
-    """pi_mix's graph distribution: the 8 candidates, equally likely (causalcore.search.graphs.GraphDistribution)."""
-
-    n_vars = CANDIDATES.shape[1]
-
-    def sample(self, n: int, rng: np.random.Generator) -> np.ndarray:
-        return CANDIDATES[rng.integers(0, len(CANDIDATES), n)]
-
-    def log_prob(self, graphs) -> np.ndarray:
-        hit = (np.asarray(graphs)[:, None, :] == CANDIDATES[None]).all(-1).any(-1)
-        return np.where(hit, -np.log(len(CANDIDATES)), -np.inf)
-
-    def mode(self) -> np.ndarray:
-        return CANDIDATES[0]
-
-    def marginals(self) -> np.ndarray:
-        return CANDIDATES.mean(0)
+def candidates() -> Categorical:
+    """pi_mix's graph distribution: the 8 candidates, equally likely."""
+    probs = np.zeros(2 ** CANDIDATES.shape[1])
+    probs[graph_index(CANDIDATES)] = 1.0
+    return Categorical.from_probs(probs)
 
 
 def main(networks: Path, root: Path, seeds: list[int], n_episodes: int) -> None:
@@ -70,10 +60,10 @@ def main(networks: Path, root: Path, seeds: list[int], n_episodes: int) -> None:
         returns = [run_episodes(lambda: make_env(ENV, "confounded"), GraphPolicy(model, g.astype(np.float32)), n_episodes, eval_seed(seed)).returns.mean()
                    for g in CANDIDATES]
         rng = np.random.default_rng(seed)
-        states = collect_pi_mix_states(lambda: make_env(ENV, "confounded"), model, Candidates(), 20, seed, rng, action_noise=0.3)
+        states = collect_pi_mix_states(lambda: make_env(ENV, "confounded"), model, candidates(), 20, seed, rng, action_noise=0.3)
         support = DemonstrationSupport(load_demos(pool_path(root, n_demos, seed), max_rows=n_demos).states("original"), 1.0)
         eligible = support.contains(states[:, :N_STATE])
-        order = most_disputed(model, states, min(max(QUERIES), int(eligible.sum())), Candidates(), rng, eligible=eligible)
+        order = most_disputed(model, states, min(max(QUERIES), int(eligible.sum())), candidates(), rng, eligible=eligible)
         labels = expert_on_original_states(expert.act, N_STATE)(states[order])
         answers = [expert_query_exact(model, states[order[:q]], labels[:q], graphs=CANDIDATES).best_bits[-3:] for q in QUERIES if q <= len(order)]
         losses = expert_query_exact(model, states[order], labels, graphs=CANDIDATES).losses

@@ -176,8 +176,8 @@ HOPPER_GYM = EnvDefaults(
 #     over seeds 0-9 it is the best of the 8 on 2 seeds (ranks 2, 3, 1, 5, 8, 4, 5, 4, 1, 5); the mean of each graph over
 #     the 10 seeds is 5603 for the true graph, 5316 for all ones, 5375-5520 for the others: returns hardly tell them apart
 #     (so policy execution could not name it); expert query over the 8 (bench/hopper_suspects.py: pi_mix over them, 30%
-#     random actions, the support filter, the most disputed first) answered the true graph on 10 of 10 seeds after 50,
-#     100, 200 and 500 labels, its loss the lowest of the 8 on every seed. This search space assumes the previous action
+#     random actions, the support filter, the most disputed first) answered the true graph on 9 of 10 seeds after 50
+#     labels (seed 0: 010) and on 10 of 10 after 100, 200 and 500, its loss on the 500 the lowest of the 8 on every seed. This search space assumes the previous action
 #     is named as the suspect; over all 14 bits it is not built.
 #   all ones, the true graph, the 14 single drops: 4936 / 4081 (0.84: 0.94, 0.69, 0.88)
 #   keep 0.8, cosine, on the same pools:         1908 / 2878 (0.32)
