@@ -31,17 +31,19 @@ from causalcore.data import seeds
 from causalcore.data.collection import check_demonstrator
 from causalcore.data.paths import experts_dir as default_experts_dir
 from causalcore.data.tables import SCHEMAS, read_parquet
-from causalcore.envs.environments import get_spec, true_graph
+from causalcore.envs.environments import get_spec, state_dims, true_graph
 from causalcore.envs.frame_views import frames_label, parse_view, view_name
 from causalcore.plots.figures import discovery_figure, intervention_figure, save_figure
 from causalcore.representation.probes import summary_text
 from causalcore.representation.vae_training import VAEConfig, parse_vae_settings, vae_settings_text
 from causalcore.search.discovery import DiscoveryConfig
 from causalcore.search.graphs import to_bits
+from causalcore.search.suspects import SuspectSubsets, parse_suspects
 from causalcore.studies.curves import budget_to_reach, curves
 from causalcore.studies.defaults import (
     bc_config,
     default_demonstrator,
+    default_suspects,
     discovery_config,
     study_defaults,
 )
@@ -87,6 +89,7 @@ def intervention_flow(
     latent_dim: int = 30,
     vae: dict | None = None,
     demonstrator: str | None = None,
+    suspects: str | None = None,
 ) -> dict:
     """Run the chosen intervention methods on the confounded setting of ``env``; write the table and figures.
 
@@ -96,11 +99,15 @@ def intervention_flow(
     Atari: the state variables are ``latent_dim`` VAE latents (``vae``: VAEConfig overrides).
     ``demonstrator``: "greedy" or "sampled" expert actions in the demonstrations (default per env,
     causalcore.data.collection); the expert's labels for queries and DAgger are always its greedy actions.
+    ``suspects``: "all" (every graph, the thesis's search), "previous-action" or variable indices: the
+    graph-conditional policy trains on, and the searches choose among, the suspects' subsets, every other
+    variable kept (causalcore.search.suspects; default per env).
     """
     demonstrator = check_study(env, methods, prior, start, demonstrator)
+    suspect_vars = check_suspects(env, suspects := suspects or default_suspects(env), prior)
     defaults = study_defaults(env, budget)
     n_demos = n_demos or defaults["n_demos"]
-    run = StudyRun(env, Path(out), str(default_experts_dir(experts)), start, n_eval_episodes, demonstrator, defaults)
+    run = StudyRun(env, Path(out), str(default_experts_dir(experts)), start, n_eval_episodes, demonstrator, defaults, suspect_vars)
 
     # 1. The expert and the random policy: the two ends of the normalized score.
     expert_reward, random_reward = run.score_ends(seeds)
@@ -139,7 +146,7 @@ def intervention_flow(
     command = reproduce_command(
         env=env, methods=methods, seeds=seeds, budget=budget, n_demos=n_demos, prior=prior, start=start, n_eval_episodes=n_eval_episodes,
         out=str(run.root), gail_steps=gail_steps, gail=gail, discovery=discovery, latent_dim=latent_dim if run.image else None, vae=vae,
-        demonstrator=demonstrator,
+        demonstrator=demonstrator, suspects=suspects,
     )
     refit = refit_summary(df, refits)
     publish(env, curve, levels, reach, target, figures, command, representation, learned, prior, refit)
@@ -164,6 +171,19 @@ def check_study(env: str, methods: list[str], prior: str, start: str = "standard
     return check_demonstrator(demonstrator or default_demonstrator(env), env)
 
 
+def check_suspects(env: str, suspects: str, prior: str) -> tuple[int, ...] | None:
+    """``suspects`` read against the environment's confounded state: None for every graph, else the indices."""
+    spec = get_spec(env)
+    if spec.state == "image":
+        if suspects != "all":
+            raise ValueError(f"{spec.name}: the variables over Atari frames are VAE latents, which hold no named suspect; use --suspect all")
+        return None
+    indices = parse_suspects(suspects, *state_dims(spec.name, "confounded"))
+    if indices is not None and prior != "uniform":
+        raise ValueError("named suspects are searched under the uniform prior; the learned q(G) (--prior disc) is over every graph")
+    return indices
+
+
 @dataclass
 class Seeded:
     """What every seed's methods start from: its demonstrations, BC references and graph-conditional policy."""
@@ -178,8 +198,9 @@ class Seeded:
 class StudyRun:
     """The steps of one intervention study: its tasks (results under ``root``) and the names of their files."""
 
-    def __init__(self, env: str, root: Path, experts_path: str, start: str, n_eval_episodes: int, demonstrator: str, defaults: dict):
-        self.env, self.root, self.experts_path, self.start = env, root, experts_path, start
+    def __init__(self, env: str, root: Path, experts_path: str, start: str, n_eval_episodes: int, demonstrator: str, defaults: dict,
+                 suspects: tuple[int, ...] | None = None):
+        self.env, self.root, self.experts_path, self.start, self.suspects = env, root, experts_path, start, suspects
         self.n_eval_episodes, self.demonstrator, self.defaults = n_eval_episodes, demonstrator, defaults
         self.recorded = recorded_tag(demonstrator, env)
         self.image = get_spec(env).state == "image"
@@ -192,6 +213,9 @@ class StudyRun:
         self.sha = expert_sha(verify_expert(env, experts_path))
         self.bc = bc_config(env)
         self.graph_bc = replace(self.bc, **defaults["graph_bc"])  # every graph at once needs more capacity and steps
+        if suspects is not None:  # the network trains on the search's candidates alone (issue 16: it acts well on those)
+            space = SuspectSubsets(state_dims(env, "confounded")[0], suspects)
+            self.graph_bc = replace(self.graph_bc, graphs="listed", listed=space.bit_strings(), keep=None)
         self.vae_record, self.vae_tag, self.view = None, "", None
 
     def demos(self, kind: str, n: int, seed: int, *, demonstrator: bool = True, view: str | None = None):
@@ -276,6 +300,7 @@ class StudyRun:
                 n_eval_episodes=self.n_eval_episodes, start=self.start,
                 row_path=str(root / "interventions" / env / f"{method}-{prior}-n{n_demos}-seed{seed}-{seeded.run_tag}.parquet"),
                 **({"vae": self.vae_record} if self.image else {}), demonstrator=self.demonstrator,
+                **({"suspects": self.suspects} if self.suspects is not None else {}),
             )
             for seed in range(n_seeds)
             for method in methods
@@ -360,7 +385,7 @@ def true_graph_text(share: float) -> str:
 
 
 def reproduce_command(*, env, methods, seeds, budget, n_demos, prior, start, n_eval_episodes, out, gail_steps, gail, discovery,
-                      latent_dim, vae, demonstrator) -> str:
+                      latent_dim, vae, demonstrator, suspects="all") -> str:
     """The ``ccil intervene`` command of this run, or the flow call where the CLI has no flag for a setting."""
     discovery = dict(discovery or {})
     flags = {"--likelihood-weight": discovery.pop("likelihood_weight", None), "--discovery-variant": discovery.pop("variant", None)}
@@ -371,13 +396,21 @@ def reproduce_command(*, env, methods, seeds, budget, n_demos, prior, start, n_e
         return (f"python -c \"from flows.intervention import intervention_flow; intervention_flow(env={env!r}, methods={list(methods)!r}, "
                 f"seeds={seeds}, budget={budget!r}, n_demos={n_demos}, prior={prior!r}, start={start!r}, n_eval_episodes={n_eval_episodes}, "
                 f"out={out!r}, gail_steps={gail_steps!r}, gail={gail!r}, discovery={discovery or None!r}, "
-                f"{'' if latent_dim is None else f'latent_dim={latent_dim}, '}vae={vae!r}, demonstrator={demonstrator!r})\"")
-    flags.update({"--budget": budget, "--gail-steps": gail_steps, "--latent-dim": latent_dim})
+                f"{'' if latent_dim is None else f'latent_dim={latent_dim}, '}vae={vae!r}, demonstrator={demonstrator!r}, suspects={suspects!r})\"")
+    flags.update({"--budget": budget, "--gail-steps": gail_steps, "--latent-dim": latent_dim, "--suspect": suspects_flag(env, suspects)})
     if list(methods) == ["gail"] and gail_steps is not None:  # GAIL alone takes its steps as --budget
         flags.update({"--budget": gail_steps, "--gail-steps": None})
     extra = "".join(f" {flag} {value}" for flag, value in flags.items() if value is not None)
     return (f"ccil intervene --env {env} --method {','.join(methods)} --seeds {seeds} --n-demos {n_demos} --prior {prior} "
             f"--start {start} --eval-episodes {n_eval_episodes} --demonstrator {demonstrator}{extra} --out {out}")
+
+
+def suspects_flag(env: str, suspects: str) -> str | None:
+    """``--suspect``'s value where ``suspects`` is not what the environment searches by default (None where it is)."""
+    if get_spec(env).state == "image":
+        return None if suspects == "all" else suspects
+    dims = state_dims(get_spec(env).name, "confounded")
+    return None if parse_suspects(suspects, *dims) == parse_suspects(default_suspects(env), *dims) else suspects
 
 
 def cli_vae_text(vae: dict) -> str | None:

@@ -50,12 +50,13 @@ def print_stored_interventions(root: Path, df, refs) -> None:
     from causalcore.studies.curves import curves, paired_by_prior
     from causalcore.studies.stored import reference_levels
     from flows.intervention import true_graph_text
-    from flows.shared import protocol_text
+    from flows.shared import protocol_text, suspects_text
 
     print_stale(df, "runs of the same seeds")
-    for (name, demonstrator, protocol, n_demos), part in df.groupby(["env", "demonstrator", "protocol", "n_demos"]):
+    for (name, demonstrator, protocol, n_demos, suspects), part in df.groupby(["env", "demonstrator", "protocol", "n_demos", "suspects"]):
         levels = reference_levels(refs, name, demonstrator, n_demos, protocol)
-        print(f"\n{name} ({demonstrator} demonstrations{protocol_text(protocol)}, {n_demos} samples): {', '.join(f'{k} {v:.1f}' for k, v in levels.items())}")
+        print(f"\n{name} ({demonstrator} demonstrations{protocol_text(protocol)}, {n_demos} samples{suspects_text(suspects)}): "
+              f"{', '.join(f'{k} {v:.1f}' for k, v in levels.items())}")
         width = max(9, part.prior.str.len().max() + 2)
         print(f"{'method':<18}{'prior':<{width}}{'budget':>8}{'seeds':>6}  {'reward':>16}  true graph")
         for r in curves(part, random=float("nan"), expert=float("nan")).itertuples():

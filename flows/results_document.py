@@ -28,7 +28,7 @@ from causalcore.studies.stored import (
 )
 from flows.markdown import fixed, mean_se, missing, table
 from flows.results_recorded import recorded_section
-from flows.shared import protocol_text
+from flows.shared import protocol_text, suspects_text
 
 STUDY_ENVS = ("mountaincar", "hopper", "pong", "enduro", "upndown")
 FIGURES = Path("docs") / "figures"  # beside the document
@@ -265,9 +265,9 @@ def interventions_section(doc: Document) -> list[str]:
     lines += stale_note(df)
     for env in sorted(df.env.unique()):
         lines += [f"### {env}", ""]
-        for (demonstrator, protocol, n_demos), part in sorted(df[df.env == env].groupby(["demonstrator", "protocol", "n_demos"])):
+        for (demonstrator, protocol, n_demos, suspects), part in sorted(df[df.env == env].groupby(["demonstrator", "protocol", "n_demos", "suspects"])):
             levels = reference_levels(refs, env, demonstrator, n_demos, protocol)
-            lines += [f"#### {demonstrator} demonstrations{protocol_text(protocol)}, {int(n_demos):,} samples", ""]
+            lines += [f"#### {demonstrator} demonstrations{protocol_text(protocol)}, {int(n_demos):,} samples{suspects_text(suspects)}", ""]
             lines += doc.code("\n".join(intervention_command(doc, env, p, refs, demonstrator, int(n_demos), prior, name_for_protocol(env, protocol))
                                          for prior, p in sorted(part.groupby("prior"))))
             if levels:
@@ -279,7 +279,8 @@ def interventions_section(doc: Document) -> list[str]:
                       "reached (an expert query that ran out of candidate states, DAgger rounds after its query budget "
                       "ran out) is left out.", ""]
             lines += table(["method", "prior", "budget", "seeds", "reward", "true graph"], rows, "llrrrr")
-            lines += stored_intervention_figures(doc, env, f"{demonstrator}{'_' + protocol if protocol else ''}_n{int(n_demos)}", part, levels)
+            study = f"{demonstrator}{'_' + protocol if protocol else ''}_n{int(n_demos)}{'_suspects' + suspects.replace(',', '-') if suspects else ''}"
+            lines += stored_intervention_figures(doc, env, study, part, levels)
             if discovery is not None:
                 fits = discovery[(discovery.env == env) & (discovery.demonstrator == demonstrator) & (discovery.n_demos == n_demos)]
                 for (variant, weight, sparsity), fit in sorted(fits.groupby(["variant", "likelihood_weight", "sparsity"])):
@@ -354,7 +355,7 @@ def intervention_command(doc: Document, env: str, rows: pd.DataFrame, refs: pd.D
         env=env, methods=methods, seeds=int(rows.seed.max()) + 1, budget=budget, n_demos=n_demos, prior=base,
         start=ref.start.iloc[0] if len(ref) else "standard", n_eval_episodes=int(ref.n_eval_episodes.max()) if len(ref) else 20,
         out=doc.shown_root, gail_steps=None, gail=None, discovery=discovery, latent_dim=30 if get_spec(env).state == "image" else None,
-        vae=None, demonstrator=demonstrator,
+        vae=None, demonstrator=demonstrator, suspects=(rows.suspects.iloc[0] if "suspects" in rows else "") or "all",
     )
     demo = (env == INTERVENTION["env"] and set(methods) == set(INTERVENTION["methods"]) and int(rows.seed.max()) + 1 == INTERVENTION["seeds"]
             and prior == "uniform" and budget is None and n_demos == study_defaults(env)["n_demos"] and len(ref) and ref.start.iloc[0] == "standard"

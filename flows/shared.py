@@ -34,6 +34,11 @@ def protocol_text(protocol: str) -> str:
     return f", protocol {protocol}" if protocol else ""
 
 
+def suspects_text(suspects: str) -> str:
+    """How a heading names a search over named suspects (``suspects``: their indices; "" every graph: nothing)."""
+    return f", searched over the subsets of variables {suspects}" if suspects else ""
+
+
 def demos_path(
     root: str | Path, env: str, start: str, role: str, seed: int, n_samples: int, sha: str, demonstrator: str = "greedy",
     view: str | None = None,

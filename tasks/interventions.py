@@ -22,6 +22,7 @@ from causalcore.search.discovery import fit_discovery as fit_variational_discove
 from causalcore.search.discovery_serialize import load_discovery, save_discovery
 from causalcore.search.graph_mass import graph_mass
 from causalcore.search.graphs import from_bits, hamming
+from causalcore.search.suspects import suspects_label
 from causalcore.studies import curves, methods
 from causalcore.studies import interventions as study
 from causalcore.studies.defaults import StudyBudget
@@ -119,8 +120,11 @@ def intervention_rows(
     row_path: str,
     vae: dict | None = None,
     demonstrator: str = "greedy",
+    suspects: tuple[int, ...] | None = None,
 ) -> list[dict]:
     """One method's rows for one seed, written to ``row_path``. ``expert_sha`` keys the cache.
+
+    ``suspects``: the searches choose among these variables' subsets, the others kept (None: every graph).
 
     ``policy`` is ``train_graph_policy``'s record, or ``fit_discovery``'s for prior "disc" (its q(G) is the searches' prior).
     ``vae`` (Atari): ``tasks.vae.fit_vae``'s record; the policy acts on its latents, games capped at ``budget.max_steps``.
@@ -133,7 +137,8 @@ def intervention_rows(
         latents = LatentAtari(env, load_vae(vae["vae_path"]), max_steps=budget.max_steps or MAX_EPISODE_STEPS,
                               view=vae_view(vae))
     ctx = study.StudyContext(
-        env=env, seed=seed, n_demos=n_demos, start=start, n_eval_episodes=n_eval_episodes, prior=prior, latents=latents
+        env=env, seed=seed, n_demos=n_demos, start=start, n_eval_episodes=n_eval_episodes, prior=prior, latents=latents,
+        suspects=None if suspects is None else tuple(suspects),
     )
     model = load_policy(policy["model_path"])
     discovery = load_discovery(policy["discovery_path"]) if prior == "disc" else None
@@ -150,9 +155,12 @@ def intervention_rows(
     learned = "" if discovery is None else discovery_label(policy["variant"], policy["likelihood_weight"], policy["sparsity"])
     # ``representation``: what the policy's variables are made of ("" for the environment's own state variables).
     seen = "" if vae is None else f"vae latents of {frames_label(vae_view(vae))} frames"
-    rows = [{**row, "demonstrator": demonstrator, "protocol": get_spec(env).protocol, "discovery": learned, "representation": seen} for row in rows]
+    # ``suspects``: the search's hypotheses ("" every graph, else the suspects' indices; causalcore.search.suspects).
+    rows = [{**row, "demonstrator": demonstrator, "protocol": get_spec(env).protocol, "discovery": learned, "representation": seen,
+             "suspects": suspects_label(ctx.suspects)} for row in rows]
     write_rows("interventions", rows, row_path,
-               extra={"demonstrator": pa.string(), "protocol": pa.string(), "discovery": pa.string(), "representation": pa.string()})
+               extra={"demonstrator": pa.string(), "protocol": pa.string(), "discovery": pa.string(), "representation": pa.string(),
+                      "suspects": pa.string()})
     return rows
 
 

@@ -215,7 +215,8 @@ def _refit_reward(final: pd.DataFrame, refits: pd.DataFrame) -> dict:
 def stored_comparison(env: str, root, n_demos: int | None = None) -> pd.DataFrame:
     """``comparison_table`` of the tables stored under ``root``: the newest run of each seed (a rerun with
     another expert or config writes files of its own), under ``env``'s protocol as it is now (rows of an
-    earlier default protocol under the same name are left out, not mixed in seed by seed)."""
+    earlier default protocol under the same name are left out, not mixed in seed by seed), the searches
+    over the hypotheses ``ccil intervene --env ENV`` searches by default (``--suspect``)."""
     from pathlib import Path
 
     from causalcore.data.tables import read_table
@@ -228,14 +229,28 @@ def stored_comparison(env: str, root, n_demos: int | None = None) -> pd.DataFram
     def current(df: pd.DataFrame) -> pd.DataFrame:
         return df[df.protocol == protocol].drop(columns="protocol") if len(df) else df.drop(columns="protocol", errors="ignore")
 
-    interventions = current(read_table("interventions", root / "interventions", extra={"n_steps": float("nan"), **unrecorded}, env=env,
-                                       latest=("env", "method", "prior", "n_demos", "seed", "protocol")))
+    interventions = current(read_table("interventions", root / "interventions", extra={"n_steps": float("nan"), "suspects": "", **unrecorded},
+                                       env=env, latest=("env", "method", "prior", "n_demos", "seed", "protocol", "suspects")))
+    if len(interventions):
+        interventions = interventions[interventions.suspects == default_suspects_label(env)].drop(columns="suspects")
     references = current(read_table("diagnosis", root / "references", extra=unrecorded, env=env,
                                     latest=("env", "setting", "start", "n_demos", "seed", "protocol")))
     diagnosis = current(read_table("diagnosis", root / "diagnosis", extra=unrecorded, env=env,
                                    latest=("env", "setting", "start", "n_demos", "seed", "protocol")))
     refits = current(read_table("refits", root / "refits", extra=unrecorded, env=env, latest=("env", "n_demos", "seed", "graph", "protocol")))
     return comparison_table(env, interventions, references, diagnosis, n_demos=n_demos, refits=refits)
+
+
+def default_suspects_label(env: str) -> str:
+    """The ``suspects`` column of the rows a default ``ccil intervene --env ENV`` writes ("" for every graph)."""
+    from causalcore.envs.environments import get_spec, state_dims
+    from causalcore.search.suspects import parse_suspects, suspects_label
+    from causalcore.studies.defaults import default_suspects
+
+    text = default_suspects(env)
+    if text == "all" or get_spec(env).state == "image":
+        return ""
+    return suspects_label(parse_suspects(text, *state_dims(get_spec(env).name, "confounded")))
 
 
 # --- presentation -------------------------------------------------------------------------

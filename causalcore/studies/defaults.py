@@ -69,6 +69,8 @@ class EnvDefaults:
     gail_steps: int = 200_000  # GAIL's budget of environment steps
     vae_frames: int | None = None  # Atari: the VAE's own expert frames
     vae: dict = field(default_factory=dict)  # Atari: VAEConfig overrides
+    # The searches' hypotheses (causalcore.search.suspects): "all" graphs, or the subsets of named suspects.
+    suspects: str = "all"
 
 
 GENERIC = EnvDefaults()
@@ -246,6 +248,11 @@ def diagnosis_defaults(env: str) -> dict:
 
 def default_demonstrator(env: str) -> str:
     return env_defaults(get_spec(env).name).demonstrator
+
+
+def default_suspects(env: str) -> str:
+    """``ccil intervene --suspect``'s default: "all", or which variables the searches take as suspects."""
+    return env_defaults(get_spec(env).name).suspects
 
 
 def study_defaults(env: str, budget: int | None = None) -> dict:

@@ -39,6 +39,7 @@ from causalcore.search.policy_execution import (
     make_episode_return,
 )
 from causalcore.search.support import DemonstrationSupport
+from causalcore.search.suspects import SuspectSubsets
 
 if TYPE_CHECKING:
     from causalcore.representation.latents import LatentAtari
@@ -70,6 +71,13 @@ class StudyContext:
     # A user's recorded demonstrations: the environment's own observation is the state (whatever it
     # holds that the user suspects is already in it), the expert sees all of it, no true graph is known.
     recorded: bool = False
+    # The search's hypotheses: None, every graph (the thesis's); else these variables' subsets, the others kept
+    # as causes (causalcore.search.suspects).
+    suspects: tuple[int, ...] | None = None
+
+    def search_space(self, n_vars: int) -> SuspectSubsets | None:
+        """The candidates when suspects are named (None: all 2^N graphs)."""
+        return None if self.suspects is None else SuspectSubsets(n_vars, self.suspects)
 
     @property
     def setting(self) -> str:
@@ -178,7 +186,11 @@ def _prior(
 
 
 def _mix(ctx: StudyContext, n_vars: int, q: GraphDistribution | None) -> GraphDistribution:
-    """The graphs pi_mix explores with and averages over: q(G) for "disc", else uniform."""
+    """The graphs pi_mix explores with and averages over: q(G) for "disc", else uniform (over the suspects' subsets where named)."""
+    if ctx.prior == "disc" and ctx.suspects is not None:
+        raise ValueError("named suspects search their subsets under the uniform prior; the learned q(G) is over every graph")
+    if ctx.suspects is not None:
+        return ctx.search_space(n_vars)
     if ctx.prior == "disc":
         if q is None:
             raise ValueError("prior 'disc' needs the learned q(G) (causalcore.search.discovery) for pi_mix")

@@ -57,9 +57,13 @@ def policy_execution_rows(
 
     config = config or PolicyExecutionConfig()
     rng = np.random.default_rng(ctx.seed)
+    space = ctx.search_space(model.n_vars)
+    episode_return = ctx.episode_return(model)
+    if space is not None and ctx.prior != "uniform":
+        raise ValueError("named suspects search their subsets under the uniform prior; the learned q(G) is over every graph")
     history = policy_execution_search(
-        ctx.episode_return(model),
-        model.n_vars,
+        episode_return if space is None else lambda sub: episode_return(space.expand(sub)),  # the bandit over the suspects' bits
+        model.n_vars if space is None else space.k,
         budget,
         rng,
         config=config,
@@ -67,6 +71,8 @@ def policy_execution_rows(
         progress=progress,
     )
     answers = [history.initial_graph] + [s.best_graph for s in history.steps]
+    if space is not None:
+        answers = [space.expand(g) for g in answers]
     rewards = ctx.evaluate_graphs(model, answers)
     return [ctx.row("policy-execution", i, 0, rewards[to_bits(g)], g) for i, g in enumerate(answers)]
 
@@ -127,10 +133,11 @@ def expert_query_rows(
                                          action_noise=config.action_noise, support=support)
     counts = sorted({min(int(c), len(states)) for c in query_counts})
     noise = LABEL_NOISE if model.discrete else 0.0
-    if model.n_vars <= EXACT_MAX_VARS:
+    space = ctx.search_space(model.n_vars)
+    if space is not None or model.n_vars <= EXACT_MAX_VARS:  # Algorithm 1 over every graph, or over the suspects' subsets
         log_prior = None if ctx.prior == "uniform" else mix.log_prob(all_graphs(model.n_vars))
         steps = expert_query_exact_incremental(model, states, labels, counts, log_prior=log_prior, nll_scale=nll_scale, label_noise=noise,
-                                               answer=config.answer)
+                                               answer=config.answer, graphs=None if space is None else space.graphs())
         answers = [s.best_graph for s in steps]
     else:  # Algorithm 2 (over 30 latents: 2^30 graphs cannot be enumerated)
         if config.answer != "argmin":

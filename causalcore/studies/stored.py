@@ -20,7 +20,7 @@ from causalcore.imitation.bc import FIXED_BUDGET
 # default changed) are never pooled.
 RECORDED = {"demonstrator": "greedy", "protocol": ""}
 DIAGNOSIS_KEY = ("env", "setting", "start", "n_demos", "seed", "demonstrator", "protocol")
-INTERVENTIONS_KEY = ("env", "method", "prior", "discovery", "n_demos", "seed", "demonstrator", "protocol")
+INTERVENTIONS_KEY = ("env", "method", "prior", "discovery", "n_demos", "seed", "demonstrator", "protocol", "suspects")
 
 
 def stored_diagnosis(root: str | Path, env: str | None = None, folder: str = "diagnosis") -> pd.DataFrame:
@@ -36,8 +36,9 @@ def stored_diagnosis(root: str | Path, env: str | None = None, folder: str = "di
 
 def stored_interventions(root: str | Path, env: str | None = None) -> pd.DataFrame:
     """The ``interventions`` rows; ``prior`` names a disc run's q(G) (``disc:categorical-w100-l0.5``),
-    because runs with different q(G) are different studies and never pool."""
-    df = read_table("interventions", Path(root) / "interventions", extra={**RECORDED, "discovery": ""}, env=env,
+    because runs with different q(G) are different studies and never pool; nor do searches over different
+    hypotheses (``suspects``: "" every graph, rows from before suspects could be named)."""
+    df = read_table("interventions", Path(root) / "interventions", extra={**RECORDED, "discovery": "", "suspects": ""}, env=env,
                     latest=INTERVENTIONS_KEY)
     df["prior"] = df.prior.where(df.discovery == "", df.prior + ":" + df.discovery)
     return df

@@ -52,6 +52,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--vae", default=None, metavar="FIELD=VALUE,...",
                    help="Atari: the VAE's settings over the game's defaults (VAEConfig's numbers, words and switches), "
                         "e.g. size=64,downsample=max,decoder=broadcast: the VAE sees 64x64 max-pooled frames (docs/representation.md)")
+    p.add_argument("--suspect", default=None, metavar="VARS",
+                   help="the searches' hypotheses: all (every graph, the thesis's search), previous-action (the variables the "
+                        "confounded setting adds), or 0-based variable indices, comma-separated: the graph-conditional policy trains "
+                        "on, and the searches choose among, these variables' subsets, every other variable a cause "
+                        f"(default: {per_env_default(lambda d: d.suspects)})")
     p.add_argument("--eval-episodes", type=positive_int, default=20)
     p.set_defaults(handler=run_intervene)
 
@@ -88,7 +93,7 @@ def run_intervene(args) -> int:
     from causalcore.data.paths import experts_dir
     from causalcore.envs.environments import get_spec
     from flows.api_server import prefect_api
-    from flows.intervention import check_study, intervention_flow
+    from flows.intervention import check_study, check_suspects, intervention_flow
     from flows.runners import check_task_runner, make_task_runner
 
     spec = get_spec(args.env)
@@ -111,6 +116,8 @@ def run_intervene(args) -> int:
         raise UsageError("--discovery-variant chooses the family of the learned q(G): it needs --prior disc")
     discovery = {k: v for k, v in (("likelihood_weight", args.likelihood_weight), ("variant", args.discovery_variant)) if v is not None}
     check_study(spec.name, methods, args.prior, args.start, args.demonstrator)  # what the flow checks, before it starts
+    if args.suspect is not None:
+        check_suspects(spec.name, args.suspect, args.prior)
     check_task_runner(args.task_runner)
     verify_expert(spec.name, experts_dir(args.experts))
     root = results_root_of(args)
@@ -119,7 +126,7 @@ def run_intervene(args) -> int:
         result = intervention_flow.with_options(task_runner=make_task_runner(args.task_runner))(
             env=spec.name, methods=methods, seeds=args.seeds, budget=budget, n_demos=args.n_demos, prior=args.prior,
             start=args.start, n_eval_episodes=args.eval_episodes, out=str(root), experts=str(experts_dir(args.experts)),
-            gail_steps=gail_steps, demonstrator=args.demonstrator, **({"latent_dim": args.latent_dim} if image and args.latent_dim else {}),
+            gail_steps=gail_steps, demonstrator=args.demonstrator, suspects=args.suspect, **({"latent_dim": args.latent_dim} if image and args.latent_dim else {}),
             **({"discovery": discovery} if discovery else {}), **({"vae": vae} if vae else {}),
         )
     print_intervention_run(result, time.perf_counter() - started)
@@ -138,7 +145,7 @@ def run_recorded_intervene(args) -> int:
     from flows.runners import check_task_runner, make_task_runner
 
     others = {"--prior": args.prior != "uniform", "--gail-steps": args.gail_steps is not None, "--latent-dim": args.latent_dim is not None,
-              "--vae": args.vae is not None,
+              "--vae": args.vae is not None, "--suspect": args.suspect is not None,
               "--likelihood-weight": args.likelihood_weight is not None, "--discovery-variant": args.discovery_variant is not None}
     if any(others.values()):
         raise UsageError(f"{', '.join(k for k, v in others.items() if v)}: not available on recorded demonstrations (--demos)")

@@ -36,3 +36,37 @@ def test_tiny_intervention_study(tmp_path):
     refit = result["refit"].set_index("method")
     assert refit.loc["true-graph", "refit_mean"] == refits.set_index("graph").reward["110"]
     assert all(p.endswith(".png") for p in result["figures"])
+
+
+@pytest.mark.usefixtures("prefect_harness")
+def test_a_search_over_named_suspects(tmp_path):
+    from causalcore.studies.comparison import stored_comparison
+    from causalcore.studies.stored import stored_interventions
+    from flows.intervention import intervention_flow
+
+    common = dict(env="mountaincar", seeds=1, budget=3, n_demos=200, n_eval_episodes=2, out=str(tmp_path), experts=str(experts_dir()),
+                  methods=["policy-execution", "expert-query", "dropout"])
+    intervention_flow(**common, suspects="previous-action")
+    rows = read_table("interventions", tmp_path / "interventions", env="mountaincar", extra={"suspects": ""})
+    assert (rows.suspects == "2").all()  # the previous action, MountainCar's third variable
+    assert set(rows.graph) <= {"110", "111"}  # every answer keeps position and velocity
+    assert rows[rows.method == "policy-execution"].n_episodes.tolist() == [0, 1, 2, 3]
+    # The network trained on the two candidates alone: its file is not the full search's.
+    assert [p.name for p in (tmp_path / "models" / "mountaincar").glob("graph-policy-*.pt")] and len(list((tmp_path / "models").rglob("*.pt"))) == 1
+    intervention_flow(**common)  # every graph: rows of their own, never pooled with the suspects'
+    stored = stored_interventions(tmp_path, "mountaincar")
+    assert sorted(stored.groupby("suspects").size().index) == ["", "2"]
+    assert len(stored[stored.suspects == ""]) == len(rows)
+    assert len(list((tmp_path / "models").rglob("graph-policy-*.pt"))) == 2
+    # the comparison shows what `ccil intervene --env mountaincar` searches by default: every graph
+    table = stored_comparison("mountaincar", tmp_path).set_index("method")
+    full = stored[(stored.suspects == "") & (stored.method == "dropout")]
+    assert table.loc["dropout", "n_seeds"] == 1 and table.loc["dropout", "reward_mean"] == full.reward.iloc[0]
+
+
+def test_named_suspects_are_checked_before_any_flow_starts(one_line_error, tmp_path):
+    base = ["intervene", "--seeds", "1", "--out", str(tmp_path)]
+    one_line_error([*base, "--env", "mountaincar", "--suspect", "3"], "must lie in 0..2")
+    one_line_error([*base, "--env", "mountaincar", "--suspect", "previous-action", "--prior", "disc"], "uniform prior")
+    one_line_error([*base, "--env", "pong", "--suspect", "previous-action"], "VAE latents")
+    assert not any(tmp_path.iterdir())

@@ -419,6 +419,9 @@ def test_policy_execution_rows_follow_the_budget_config():
     class WalkContext:  # the StudyContext parts policy execution uses
         seed, prior = 3, "uniform"
 
+        def search_space(self, n_vars):
+            return None  # every graph
+
         def episode_return(self, model):
             return make_episode_return(make_confounded_walk, model, seed=11)
 
