@@ -191,7 +191,16 @@ HOPPER_GYM = EnvDefaults(
 # draws the network does not copy it (dropout's fix), so returns alone separate the true graph from all ones little.
 # "Study rows":
 # the references, true-graph and dropout rows of a default `ccil intervene --env hopper` (the bench's --from-study).
-HOPPER_THESIS = replace(HOPPER_GYM, demonstrator="greedy", diagnosis_sizes=(2000, 4000, 8000), n_demos=4000,
+# The search over the previous action's 8 subsets (suspects="previous-action": the network trains on them alone, the
+# searches choose among them) is the default since: `ccil intervene --env hopper --suspect previous-action --seeds 10`
+# (20 evaluation episodes, 2,270 s beside a helper and a starved Atari run) gave BC original 5873.5, confounded 5271.9,
+# expert 6502.9, random 110.1; the true graph 5586.5 (0.95 of BC original as a ratio of means, 0.99 the mean of the
+# per-seed ratios 0.62-1.55), dropout 5308.6; expert query on the true graph on 9 seeds after 50 labels and on all 10
+# after 100-1,000, reaching 95% of BC original's normalized score after 100; policy execution 5767.2 after 50 episodes
+# with the true graph on 1 seed (its answer before any episode is the true graph: every suspect dropped); DAgger
+# 5647.7 after its first round of 1,629 labels, 6494.2 after 3,268. Over every graph (suspects="all") the network
+# acting with the true graph stayed at 0.2-0.4 of BC (above).
+HOPPER_THESIS = replace(HOPPER_GYM, demonstrator="greedy", diagnosis_sizes=(2000, 4000, 8000), n_demos=4000, suspects="previous-action",
                         budget=replace(HOPPER_GYM.budget, policy_execution=None, mix_episodes=20,
                                        expert_query=ExpertQueryConfig(action_noise=0.3, support_radius=1.0)))
 DEFAULTS: dict[str, EnvDefaults] = {
