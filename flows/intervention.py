@@ -38,7 +38,7 @@ from causalcore.representation.probes import summary_text
 from causalcore.representation.vae_training import VAEConfig, parse_vae_settings, vae_settings_text
 from causalcore.search.discovery import DiscoveryConfig
 from causalcore.search.graphs import to_bits
-from causalcore.search.suspects import SuspectSubsets, parse_suspects
+from causalcore.search.suspects import UNIFORM_PRIOR_ONLY, SuspectSubsets, parse_suspects
 from causalcore.studies.curves import budget_to_reach, curves
 from causalcore.studies.defaults import (
     bc_config,
@@ -180,7 +180,7 @@ def check_suspects(env: str, suspects: str, prior: str) -> tuple[int, ...] | Non
         return None
     indices = parse_suspects(suspects, *state_dims(spec.name, "confounded"))
     if indices is not None and prior != "uniform":
-        raise ValueError("named suspects are searched under the uniform prior; the learned q(G) (--prior disc) is over every graph")
+        raise ValueError(UNIFORM_PRIOR_ONLY)
     return indices
 
 

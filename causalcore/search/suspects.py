@@ -21,6 +21,8 @@ from causalcore.search.graphs import as_graphs, to_bits
 # 2^10 candidates: the network trains on each (BCConfig graphs="listed"), and every one is a hypothesis to tell apart.
 MAX_SUSPECTS = 10
 SUSPECT_CHOICES = ("all", "previous-action")
+# The disc prior's q(G) (causalcore.search.discovery) is learned over every graph, not over a search space of suspects.
+UNIFORM_PRIOR_ONLY = "named suspects are searched under the uniform prior; the learned q(G) (--prior disc) is over every graph"
 
 
 class SuspectSubsets:

@@ -39,7 +39,7 @@ from causalcore.search.policy_execution import (
     make_episode_return,
 )
 from causalcore.search.support import DemonstrationSupport
-from causalcore.search.suspects import SuspectSubsets
+from causalcore.search.suspects import UNIFORM_PRIOR_ONLY, SuspectSubsets
 
 if TYPE_CHECKING:
     from causalcore.representation.latents import LatentAtari
@@ -188,7 +188,7 @@ def _prior(
 def _mix(ctx: StudyContext, n_vars: int, q: GraphDistribution | None) -> GraphDistribution:
     """The graphs pi_mix explores with and averages over: q(G) for "disc", else uniform (over the suspects' subsets where named)."""
     if ctx.prior == "disc" and ctx.suspects is not None:
-        raise ValueError("named suspects search their subsets under the uniform prior; the learned q(G) is over every graph")
+        raise ValueError(UNIFORM_PRIOR_ONLY)
     if ctx.suspects is not None:
         return ctx.search_space(n_vars)
     if ctx.prior == "disc":
