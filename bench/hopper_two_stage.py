@@ -1,0 +1,200 @@
+"""Hopper's search over all 14 bits in two stages (issue 16): rank every graph with the uniform-trained network,
+then retrain the network on the few best and search among them.
+
+usage: OMP_NUM_THREADS=1 nice -n 5 python bench/hopper_two_stage.py RESULTS_ROOT OUT_DIR SEEDS [K]
+
+    RESULTS_ROOT: a ``ccil intervene --env hopper`` results folder, read only (its pools under demos/, its BC
+    references under references/hopper); OUT_DIR: this bench's networks and one JSON per (seed, K), reused
+    where they exist; SEEDS: "0,1,2"; K: the stage-1 graphs stage 2 keeps (default 8).
+
+Per seed, on the study's pool:
+  stage 1: the study's graph network (graph_bc, uniform graphs, as ``--suspect all`` trains it); pi_mix over all
+    2^14 graphs for 20 episodes with 30% random actions, states within a standardized distance 1 of the
+    demonstrations only (HOPPER_THESIS' ExpertQueryConfig), the most disputed first, labelled by the expert
+    (as ``StudyContext.disputed_labels``); Algorithm 1 over all 2^14 graphs on the first 250 labels (and 500):
+    the true graph's rank by loss, the top graphs.
+  stage 2: a fresh network of the same config on graphs="listed": the top K of stage 1 (on 250 labels) and
+    all ones; pi_mix over those candidates (20 episodes, same settings, its own stream), 250 new labels (500 in
+    all), Algorithm 1 over the candidates -> the answer (also scored on stage 1's labels and the new ones together).
+  evaluation, 10 episodes at the study's evaluation seed: the answer acting through the stage-2 network, the true
+    graph through it where it is a candidate, a fresh BC refit on the answer's columns (causalcore.studies.refit;
+    on the true graph that is BC original itself, on all ones BC confounded), and the study's BC references
+    (their stored networks, re-run on the same 10 episodes; the rows' own 20-episode means beside).
+Prints one line per seed and a summary over the seeds of OUT_DIR's JSON files with this K.
+Measured: see the report of the two-stage branch (the numbers are filled in below once run).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import torch
+
+from causalcore.data.demonstrations import load_demos
+from causalcore.data.experts import load_expert
+from causalcore.data.paths import experts_dir
+from causalcore.data.seeds import disputed_seed
+from causalcore.envs.environments import make_env, true_graph
+from causalcore.envs.rollout import run_episodes
+from causalcore.imitation.bc import graph_conditional, train_bc
+from causalcore.imitation.graph_conditional import GraphPolicy
+from causalcore.imitation.serialize import load_policy, save_policy
+from causalcore.search.disagreement import collect_pi_mix_states, most_disputed
+from causalcore.search.expert_query import expert_on_original_states, expert_query_exact, expert_query_exact_incremental
+from causalcore.search.graphs import Categorical, Uniform, from_bits, graph_index, hamming, to_bits
+from causalcore.search.support import DemonstrationSupport
+from causalcore.studies.defaults import bc_config, study_defaults
+from causalcore.studies.diagnosis import eval_seed
+from causalcore.studies.refit import refit_demos
+
+sys.path.insert(0, str(Path(__file__).parent))
+from hopper_shared_levers import ENV, ONES_BITS, TRUE_BITS, pool_path  # noqa: E402
+
+N_STATE, N_VARS = 11, 14
+Q1, Q1_MORE, Q2 = 250, 500, 250
+N_EVAL, N_MIX = 10, 20
+STAGE2_STREAM = 1  # stage 2's pi_mix episodes: disputed_seed(seed) + 1000 * this, apart from stage 1's
+
+
+def network(demos, seed: int, config, path: Path):
+    """The graph network of ``config`` on the confounded pool, trained once and kept at ``path``."""
+    if path.exists():
+        return load_policy(path)
+    model = train_bc(demos.states("confounded"), demos.action, discrete=False, n_actions=demos.action.shape[1], config=graph_conditional(config),
+                     seed=seed, episodes=demos.episode).model
+    save_policy(model, path)
+    return model
+
+
+def disputed(model, mix, demos, expert, m: int, seed: int, rng) -> tuple[np.ndarray, np.ndarray, int]:
+    """The m most disputed pi_mix states within the support (most disputed first), their labels, and how many were eligible."""
+    query = study_defaults(ENV)["budget"].expert_query
+    states = collect_pi_mix_states(lambda: make_env(ENV, "confounded"), model, mix, N_MIX, seed, rng, action_noise=query.action_noise)
+    eligible = DemonstrationSupport(demos.states("original"), query.support_radius).contains(states[:, :N_STATE])
+    order = most_disputed(model, states, min(m, int(eligible.sum())), mix, rng, eligible=eligible)
+    return states[order], expert_on_original_states(expert.act, N_STATE)(states[order]), int(eligible.sum())
+
+
+def graph_return(model, graph, seed: int, setting: str = "confounded") -> float:
+    return float(run_episodes(lambda: make_env(ENV, setting), GraphPolicy(model, graph), N_EVAL, eval_seed(seed)).returns.mean())
+
+
+def references(root: Path, seed: int) -> dict:
+    """BC original / confounded of the study: its rows' means and its stored networks on our 10 episodes."""
+    out = {}
+    for setting in ("original", "confounded"):
+        [path] = (root / "references" / ENV).glob(f"{setting}-n{study_defaults(ENV)['n_demos']}-seed{seed}-*.parquet")
+        out[f"bc_{setting}_row"] = float(pd.read_parquet(path).reward.iloc[0])
+        out[f"bc_{setting}"] = graph_return(load_policy(path.with_suffix(".pt")), None, seed, setting)
+    return out
+
+
+def stage1(model, demos, expert, seed: int) -> dict:
+    rng = np.random.default_rng(seed)
+    states, labels, n_eligible = disputed(model, Uniform(N_VARS), demos, expert, Q1_MORE, disputed_seed(seed), rng)
+    start = time.perf_counter()
+    scores = expert_query_exact_incremental(model, states, labels, sorted({min(Q1, len(states)), len(states)}))
+    out = dict(n_eligible=n_eligible, n_labels=len(states), exact_seconds=time.perf_counter() - start)
+    truth = int(graph_index(from_bits(TRUE_BITS)))
+    for s in scores:
+        order = np.argsort(s.losses, kind="stable")
+        out[f"q{s.n_queries}"] = dict(true_rank=int((s.losses < s.losses[truth]).sum()) + 1, true_loss=float(s.losses[truth]),
+                                      top=[[to_bits(s.graphs[i]), float(s.losses[i])] for i in order[:16]])
+    out["_states"], out["_labels"] = states[:Q1], labels[:Q1]
+    return out
+
+
+def stage2(model1_states, model1_labels, candidates: list[str], demos, expert, seed: int, path: Path) -> dict:
+    config = replace(bc_config(ENV, study_defaults(ENV)["graph_bc"]), graphs="listed", listed=tuple(candidates), keep=None)
+    start = time.perf_counter()
+    model = network(demos, seed, config, path)
+    out = dict(fit_seconds=time.perf_counter() - start)
+    cand = np.stack([from_bits(b) for b in candidates])
+    probs = np.zeros(2**N_VARS)
+    probs[graph_index(cand)] = 1.0
+    rng = np.random.default_rng([seed, STAGE2_STREAM])
+    states, labels, out["n_eligible"] = disputed(model, Categorical.from_probs(probs), demos, expert, Q2, disputed_seed(seed) + 1000 * STAGE2_STREAM, rng)
+    scores = expert_query_exact(model, states, labels, graphs=cand)
+    both = expert_query_exact(model, np.concatenate([model1_states, states]), np.concatenate([model1_labels, labels]), graphs=cand)
+    out.update(n_labels=len(states), answer=scores.best_bits, answer_all_labels=both.best_bits,
+               losses={b: float(x) for b, x in zip(candidates, scores.losses, strict=True)})
+    return out, model
+
+
+def run_seed(root: Path, out_dir: Path, seed: int, k: int, expert) -> dict:
+    n_demos = study_defaults(ENV)["n_demos"]
+    demos = load_demos(pool_path(root, n_demos, seed), max_rows=n_demos)
+    t0 = time.perf_counter()
+    model1 = network(demos, seed, bc_config(ENV, study_defaults(ENV)["graph_bc"]), out_dir / f"uniform-seed{seed}.pt")
+    t_fit1 = time.perf_counter() - t0
+    s1 = stage1(model1, demos, expert, seed)
+    t_s1 = time.perf_counter() - t0 - t_fit1
+    ranked = [b for b, _ in s1[f"q{min(Q1, s1['n_labels'])}"]["top"]]
+    candidates = list(dict.fromkeys(ranked[:k] + [ONES_BITS]))
+    s2, model2 = stage2(s1.pop("_states"), s1.pop("_labels"), candidates, demos, expert, seed, out_dir / f"stage2-k{k}-seed{seed}.pt")
+    t_s2 = time.perf_counter() - t0 - t_fit1 - t_s1
+    answer = from_bits(s2["answer"])
+    ev = dict(answer_return=graph_return(model2, answer, seed),
+              true_return_stage2=graph_return(model2, from_bits(TRUE_BITS), seed) if TRUE_BITS in candidates else None, **references(root, seed))
+    if s2["answer"] == TRUE_BITS:  # the refit on the true graph is BC original, draw for draw (causalcore.studies.refit)
+        ev["refit_return"] = ev["bc_original"]
+    elif s2["answer"] == ONES_BITS:
+        ev["refit_return"] = ev["bc_confounded"]
+    else:
+        refit = refit_demos(demos, answer, n_actions=demos.action.shape[1], bc=bc_config(ENV), seed=seed)
+        ev["refit_return"] = float(run_episodes(lambda: make_env(ENV, "confounded"), refit.act, N_EVAL, eval_seed(seed)).returns.mean())
+    return dict(seed=seed, k=k, candidates=candidates, true_in_top_k=TRUE_BITS in ranked[:k], stage1=s1, stage2=s2, eval=ev,
+                seconds=dict(fit1=t_fit1, stage1=t_s1, stage2=t_s2, total=time.perf_counter() - t0))
+
+
+def line(r: dict) -> str:
+    s1, s2, ev = r["stage1"], r["stage2"], r["eval"]
+    q1 = s1[f"q{min(Q1, s1['n_labels'])}"]
+    q5 = s1.get(f"q{s1['n_labels']}", q1)
+    ans = s2["answer"]
+    return (f"seed {r['seed']}: stage 1 ({s1['n_labels']} of {s1['n_eligible']} eligible) true rank {q1["true_rank"]} @{min(Q1, s1["n_labels"])}, {q5['true_rank']} @{s1['n_labels']}; "
+            f"top-{r['k']} has truth {r['true_in_top_k']}; answer {ans} (hamming {hamming(from_bits(ans), true_graph(ENV, 'confounded'))}, "
+            f"prev-action {ans[N_STATE:]}; on both stages' labels {s2['answer_all_labels']}); return {ev['answer_return']:.0f}, refit {ev['refit_return']:.0f}, "
+            f"true graph via stage 2 {ev['true_return_stage2'] if ev['true_return_stage2'] is None else round(ev['true_return_stage2'])}; "
+            f"BC original {ev['bc_original']:.0f} (row {ev['bc_original_row']:.0f}), confounded {ev['bc_confounded']:.0f}; {r['seconds']['total']:.0f} s")
+
+
+def summary(out_dir: Path, k: int) -> None:
+    rows = [json.loads(p.read_text()) for p in sorted(out_dir.glob(f"two-stage-k{k}-seed*.json"))]
+    if not rows:
+        return
+    ev = lambda key: np.array([r["eval"][key] for r in rows], dtype=float)  # noqa: E731
+    answers = [r["stage2"]["answer"] for r in rows]
+    print(f"K={k}, seeds {[r['seed'] for r in rows]}: truth in stage-1 top-{k} on {sum(r['true_in_top_k'] for r in rows)}; "
+          f"answer = truth on {sum(a == TRUE_BITS for a in answers)}, all three previous-action bits dropped on {sum(a[N_STATE:] == '000' for a in answers)}, "
+          f"hamming {[hamming(from_bits(a), from_bits(TRUE_BITS)) for a in answers]}")
+    bc = ev("bc_original")
+    for key in ("answer_return", "refit_return", "bc_confounded"):
+        print(f"  {key}: mean {ev(key).mean():.0f} against BC original {bc.mean():.0f}: ratio of means {ev(key).mean() / bc.mean():.2f}, "
+              f"mean of per-seed ratios {np.mean(ev(key) / bc):.2f}")
+
+
+def main(root: Path, out_dir: Path, seeds: list[int], k: int) -> None:
+    torch.set_num_threads(1)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    expert = load_expert(ENV, experts_dir())
+    for seed in seeds:
+        path = out_dir / f"two-stage-k{k}-seed{seed}.json"
+        if not path.exists():
+            tmp = path.with_suffix(".tmp")
+            tmp.write_text(json.dumps(run_seed(root, out_dir, seed, k, expert), indent=1))
+            tmp.rename(path)
+        print(line(json.loads(path.read_text())), flush=True)
+    summary(out_dir, k)
+
+
+if __name__ == "__main__":
+    if len(sys.argv) not in (4, 5):
+        sys.exit(__doc__)
+    main(Path(sys.argv[1]), Path(sys.argv[2]), [int(s) for s in sys.argv[3].split(",")], int(sys.argv[4]) if len(sys.argv) == 5 else 8)
