@@ -158,7 +158,7 @@ def line(r: dict) -> str:
     q1 = s1[f"q{min(Q1, s1['n_labels'])}"]
     q5 = s1.get(f"q{s1['n_labels']}", q1)
     ans = s2["answer"]
-    return (f"seed {r['seed']}: stage 1 ({s1['n_labels']} of {s1['n_eligible']} eligible) true rank {q1["true_rank"]} @{min(Q1, s1["n_labels"])}, {q5['true_rank']} @{s1['n_labels']}; "
+    return (f"seed {r['seed']}: stage 1 ({s1['n_labels']} of {s1['n_eligible']} eligible) true rank {q1['true_rank']} @{min(Q1, s1['n_labels'])}, {q5['true_rank']} @{s1['n_labels']}; "
             f"top-{r['k']} has truth {r['true_in_top_k']}; answer {ans} (hamming {hamming(from_bits(ans), true_graph(ENV, 'confounded'))}, "
             f"prev-action {ans[N_STATE:]}; on both stages' labels {s2['answer_all_labels']}); return {ev['answer_return']:.0f}, refit {ev['refit_return']:.0f}, "
             f"true graph via stage 2 {ev['true_return_stage2'] if ev['true_return_stage2'] is None else round(ev['true_return_stage2'])}; "
