@@ -5,7 +5,8 @@ usage: OMP_NUM_THREADS=1 nice -n 5 python bench/hopper_two_stage.py RESULTS_ROOT
 
     RESULTS_ROOT: a ``ccil intervene --env hopper`` results folder, read only (its pools under demos/, its BC
     references under references/hopper); OUT_DIR: this bench's networks and one JSON per (seed, K), reused
-    where they exist; SEEDS: "0,1,2"; K: the stage-1 graphs stage 2 keeps (default 8).
+    where they exist; SEEDS: "0,1,2"; K: the stage-1 graphs stage 2 keeps (default 8); "K+" adds two more
+    candidates, stage 1's densest answer (ExpertQueryConfig answer="densest") and the union of its top K.
 
 Per seed, on the study's pool:
   stage 1: the study's graph network (graph_bc, uniform graphs, as ``--suspect all`` trains it); pi_mix over all
@@ -99,18 +100,23 @@ def stage1(model, demos, expert, seed: int) -> dict:
     rng = np.random.default_rng(seed)
     states, labels, n_eligible = disputed(model, Uniform(N_VARS), demos, expert, Q1_MORE, disputed_seed(seed), rng)
     start = time.perf_counter()
-    scores = expert_query_exact_incremental(model, states, labels, sorted({min(Q1, len(states)), len(states)}))
+    scores = expert_query_exact_incremental(model, states, labels, sorted({min(Q1, len(states)), len(states)}), answer="densest")
     out = dict(n_eligible=n_eligible, n_labels=len(states), exact_seconds=time.perf_counter() - start)
     truth = int(graph_index(from_bits(TRUE_BITS)))
     for s in scores:
         order = np.argsort(s.losses, kind="stable")
-        out[f"q{s.n_queries}"] = dict(true_rank=int((s.losses < s.losses[truth]).sum()) + 1, true_loss=float(s.losses[truth]),
-                                      top=[[to_bits(s.graphs[i]), float(s.losses[i])] for i in order[:16]])
+        out[f"q{s.n_queries}"] = dict(true_rank=int((s.losses < s.losses[truth]).sum()) + 1, true_loss=float(s.losses[truth]), densest=s.best_bits,
+                                      top=[[to_bits(s.graphs[i]), float(s.losses[i])] for i in order[:64]])
     out["_states"], out["_labels"] = states[:Q1], labels[:Q1]
     return out
 
 
-def stage2(model1_states, model1_labels, candidates: list[str], demos, expert, seed: int, path: Path) -> dict:
+def union(bit_strings: list[str]) -> str:
+    """Every variable some of the graphs keep."""
+    return to_bits(np.stack([from_bits(b) for b in bit_strings]).max(axis=0))
+
+
+def stage2(model1_states, model1_labels, candidates: list[str], demos, expert, seed: int, path: Path) -> tuple[dict, object]:
     config = replace(bc_config(ENV, study_defaults(ENV)["graph_bc"]), graphs="listed", listed=tuple(candidates), keep=None)
     start = time.perf_counter()
     model = network(demos, seed, config, path)
@@ -120,14 +126,14 @@ def stage2(model1_states, model1_labels, candidates: list[str], demos, expert, s
     probs[graph_index(cand)] = 1.0
     rng = np.random.default_rng([seed, STAGE2_STREAM])
     states, labels, out["n_eligible"] = disputed(model, Categorical.from_probs(probs), demos, expert, Q2, disputed_seed(seed) + 1000 * STAGE2_STREAM, rng)
-    scores = expert_query_exact(model, states, labels, graphs=cand)
+    [scores] = expert_query_exact_incremental(model, states, labels, [len(states)], graphs=cand, answer="densest")
     both = expert_query_exact(model, np.concatenate([model1_states, states]), np.concatenate([model1_labels, labels]), graphs=cand)
-    out.update(n_labels=len(states), answer=scores.best_bits, answer_all_labels=both.best_bits,
-               losses={b: float(x) for b, x in zip(candidates, scores.losses, strict=True)})
+    out.update(n_labels=len(states), answer=to_bits(cand[int(np.argmin(scores.losses))]), answer_densest=scores.best_bits,
+               answer_all_labels=both.best_bits, losses={b: float(x) for b, x in zip(candidates, scores.losses, strict=True)})
     return out, model
 
 
-def run_seed(root: Path, out_dir: Path, seed: int, k: int, expert) -> dict:
+def run_seed(root: Path, out_dir: Path, seed: int, k: int, plus: bool, expert) -> dict:
     n_demos = study_defaults(ENV)["n_demos"]
     demos = load_demos(pool_path(root, n_demos, seed), max_rows=n_demos)
     t0 = time.perf_counter()
@@ -135,66 +141,84 @@ def run_seed(root: Path, out_dir: Path, seed: int, k: int, expert) -> dict:
     t_fit1 = time.perf_counter() - t0
     s1 = stage1(model1, demos, expert, seed)
     t_s1 = time.perf_counter() - t0 - t_fit1
-    ranked = [b for b, _ in s1[f"q{min(Q1, s1['n_labels'])}"]["top"]]
-    candidates = list(dict.fromkeys(ranked[:k] + [ONES_BITS]))
-    s2, model2 = stage2(s1.pop("_states"), s1.pop("_labels"), candidates, demos, expert, seed, out_dir / f"stage2-k{k}-seed{seed}.pt")
+    q1 = s1[f"q{min(Q1, s1['n_labels'])}"]
+    ranked = [b for b, _ in q1["top"]]
+    extra = [q1["densest"], union(ranked[:k])] if plus else []  # "plus": stage 1's densest answer and the top K's union too
+    candidates = list(dict.fromkeys(ranked[:k] + [ONES_BITS] + extra))
+    s2, model2 = stage2(s1.pop("_states"), s1.pop("_labels"), candidates, demos, expert, seed, out_dir / f"stage2-{tag(k, plus)}-seed{seed}.pt")
     t_s2 = time.perf_counter() - t0 - t_fit1 - t_s1
-    answer = from_bits(s2["answer"])
-    ev = dict(answer_return=graph_return(model2, answer, seed),
+    ev = dict(answer_return=graph_return(model2, from_bits(s2["answer"]), seed), densest_return=graph_return(model2, from_bits(s2["answer_densest"]), seed),
               true_return_stage2=graph_return(model2, from_bits(TRUE_BITS), seed) if TRUE_BITS in candidates else None, **references(root, seed))
-    if s2["answer"] == TRUE_BITS:  # the refit on the true graph is BC original, draw for draw (causalcore.studies.refit)
-        ev["refit_return"] = ev["bc_original"]
-    elif s2["answer"] == ONES_BITS:
-        ev["refit_return"] = ev["bc_confounded"]
-    else:
-        refit = refit_demos(demos, answer, n_actions=demos.action.shape[1], bc=bc_config(ENV), seed=seed)
-        ev["refit_return"] = float(run_episodes(lambda: make_env(ENV, "confounded"), refit.act, N_EVAL, eval_seed(seed)).returns.mean())
-    return dict(seed=seed, k=k, candidates=candidates, true_in_top_k=TRUE_BITS in ranked[:k], stage1=s1, stage2=s2, eval=ev,
+    refits: dict[str, float] = {TRUE_BITS: ev["bc_original"], ONES_BITS: ev["bc_confounded"]}  # the refit on these is BC original / confounded itself
+
+    def refit_return(bits: str) -> float:
+        if bits not in refits:
+            refit = refit_demos(demos, from_bits(bits), n_actions=demos.action.shape[1], bc=bc_config(ENV), seed=seed)
+            refits[bits] = float(run_episodes(lambda: make_env(ENV, "confounded"), refit.act, N_EVAL, eval_seed(seed)).returns.mean())
+        return refits[bits]
+
+    ev.update(refit_return=refit_return(s2["answer"]), densest_refit_return=refit_return(s2["answer_densest"]),
+              stage1_densest_refit_return=refit_return(s1[f"q{s1['n_labels']}"]["densest"]))
+    return dict(seed=seed, k=k, plus=plus, candidates=candidates, true_in_top_k=TRUE_BITS in ranked[:k], stage1=s1, stage2=s2, eval=ev,
                 seconds=dict(fit1=t_fit1, stage1=t_s1, stage2=t_s2, total=time.perf_counter() - t0))
+
+
+def tag(k: int, plus: bool) -> str:
+    return f"k{k}" + ("-plus" if plus else "")
+
+
+def short(bits: str) -> str:
+    """A graph as its hamming to the truth and its previous-action bits: "h3/000"."""
+    return f"{bits} (h{hamming(from_bits(bits), from_bits(TRUE_BITS))}/{bits[N_STATE:]})"
 
 
 def line(r: dict) -> str:
     s1, s2, ev = r["stage1"], r["stage2"], r["eval"]
-    q1 = s1[f"q{min(Q1, s1['n_labels'])}"]
-    q5 = s1.get(f"q{s1['n_labels']}", q1)
-    ans = s2["answer"]
-    return (f"seed {r['seed']}: stage 1 ({s1['n_labels']} of {s1['n_eligible']} eligible) true rank {q1['true_rank']} @{min(Q1, s1['n_labels'])}, {q5['true_rank']} @{s1['n_labels']}; "
-            f"top-{r['k']} has truth {r['true_in_top_k']}; answer {ans} (hamming {hamming(from_bits(ans), true_graph(ENV, 'confounded'))}, "
-            f"prev-action {ans[N_STATE:]}; on both stages' labels {s2['answer_all_labels']}); return {ev['answer_return']:.0f}, refit {ev['refit_return']:.0f}, "
-            f"true graph via stage 2 {ev['true_return_stage2'] if ev['true_return_stage2'] is None else round(ev['true_return_stage2'])}; "
-            f"BC original {ev['bc_original']:.0f} (row {ev['bc_original_row']:.0f}), confounded {ev['bc_confounded']:.0f}; {r['seconds']['total']:.0f} s")
+    q1, q5 = s1[f"q{min(Q1, s1['n_labels'])}"], s1[f"q{s1['n_labels']}"]
+    true2 = ev["true_return_stage2"]
+    return (f"seed {r['seed']} {tag(r['k'], r['plus'])}: stage 1 ({s1['n_labels']} of {s1['n_eligible']} eligible) true rank {q1['true_rank']} @{min(Q1, s1['n_labels'])}, "
+            f"{q5['true_rank']} @{s1['n_labels']}, densest {short(q1['densest'])} / {short(q5['densest'])}; truth in top-{r['k']} {r['true_in_top_k']}, "
+            f"{len(r['candidates'])} candidates\n    stage 2: argmin {short(s2['answer'])} return {ev['answer_return']:.0f}, refit {ev['refit_return']:.0f}; "
+            f"densest {short(s2['answer_densest'])} return {ev['densest_return']:.0f}, refit {ev['densest_refit_return']:.0f}; on both stages' labels "
+            f"{short(s2['answer_all_labels'])}; true graph via stage 2 {'-' if true2 is None else round(true2)}\n"
+            f"    stage-1 densest @{s1['n_labels']} refit {ev['stage1_densest_refit_return']:.0f}; BC original {ev['bc_original']:.0f} "
+            f"(row {ev['bc_original_row']:.0f}), confounded {ev['bc_confounded']:.0f}; {r['seconds']['total']:.0f} s")
 
 
-def summary(out_dir: Path, k: int) -> None:
-    rows = [json.loads(p.read_text()) for p in sorted(out_dir.glob(f"two-stage-k{k}-seed*.json"))]
+def summary(out_dir: Path, k: int, plus: bool) -> None:
+    rows = [json.loads(p.read_text()) for p in sorted(out_dir.glob(f"two-stage-{tag(k, plus)}-seed*.json"), key=lambda p: int(p.stem.rsplit("seed", 1)[1]))]
     if not rows:
         return
     ev = lambda key: np.array([r["eval"][key] for r in rows], dtype=float)  # noqa: E731
-    answers = [r["stage2"]["answer"] for r in rows]
-    print(f"K={k}, seeds {[r['seed'] for r in rows]}: truth in stage-1 top-{k} on {sum(r['true_in_top_k'] for r in rows)}; "
-          f"answer = truth on {sum(a == TRUE_BITS for a in answers)}, all three previous-action bits dropped on {sum(a[N_STATE:] == '000' for a in answers)}, "
-          f"hamming {[hamming(from_bits(a), from_bits(TRUE_BITS)) for a in answers]}")
+    print(f"{tag(k, plus)}, seeds {[r['seed'] for r in rows]}: truth in stage-1 top-{k} on {sum(r['true_in_top_k'] for r in rows)}")
+    answers = {"stage-2 argmin": [r["stage2"]["answer"] for r in rows], "stage-2 densest": [r["stage2"]["answer_densest"] for r in rows],
+               f"stage-1 densest @{Q1_MORE}": [r["stage1"][f"q{r['stage1']['n_labels']}"]["densest"] for r in rows],
+               f"stage-1 densest @{Q1}": [r["stage1"][f"q{min(Q1, r['stage1']['n_labels'])}"]["densest"] for r in rows]}
+    for name, found in answers.items():
+        print(f"  {name}: the truth on {sum(a == TRUE_BITS for a in found)}, all three previous-action bits dropped on "
+              f"{sum(a[N_STATE:] == '000' for a in found)}, hamming {[hamming(from_bits(a), from_bits(TRUE_BITS)) for a in found]}")
     bc = ev("bc_original")
-    for key in ("answer_return", "refit_return", "bc_confounded"):
+    for key in ("answer_return", "refit_return", "densest_return", "densest_refit_return", "stage1_densest_refit_return", "bc_confounded"):
         print(f"  {key}: mean {ev(key).mean():.0f} against BC original {bc.mean():.0f}: ratio of means {ev(key).mean() / bc.mean():.2f}, "
               f"mean of per-seed ratios {np.mean(ev(key) / bc):.2f}")
 
 
-def main(root: Path, out_dir: Path, seeds: list[int], k: int) -> None:
+def main(root: Path, out_dir: Path, seeds: list[int], k: int, plus: bool) -> None:
     torch.set_num_threads(1)
     out_dir.mkdir(parents=True, exist_ok=True)
     expert = load_expert(ENV, experts_dir())
     for seed in seeds:
-        path = out_dir / f"two-stage-k{k}-seed{seed}.json"
+        path = out_dir / f"two-stage-{tag(k, plus)}-seed{seed}.json"
         if not path.exists():
             tmp = path.with_suffix(".tmp")
-            tmp.write_text(json.dumps(run_seed(root, out_dir, seed, k, expert), indent=1))
+            tmp.write_text(json.dumps(run_seed(root, out_dir, seed, k, plus, expert), indent=1))
             tmp.rename(path)
         print(line(json.loads(path.read_text())), flush=True)
-    summary(out_dir, k)
+    summary(out_dir, k, plus)
 
 
 if __name__ == "__main__":
     if len(sys.argv) not in (4, 5):
         sys.exit(__doc__)
-    main(Path(sys.argv[1]), Path(sys.argv[2]), [int(s) for s in sys.argv[3].split(",")], int(sys.argv[4]) if len(sys.argv) == 5 else 8)
+    k_arg = sys.argv[4] if len(sys.argv) == 5 else "8"
+    main(Path(sys.argv[1]), Path(sys.argv[2]), [int(s) for s in sys.argv[3].split(",")], int(k_arg.removesuffix("+")), k_arg.endswith("+"))
