@@ -41,13 +41,17 @@ from causalcore.data.demonstrations import load_demos
 from causalcore.data.experts import load_expert
 from causalcore.data.paths import experts_dir
 from causalcore.data.seeds import disputed_seed
-from causalcore.envs.environments import make_env, true_graph
+from causalcore.envs.environments import make_env
 from causalcore.envs.rollout import run_episodes
 from causalcore.imitation.bc import graph_conditional, train_bc
 from causalcore.imitation.graph_conditional import GraphPolicy
 from causalcore.imitation.serialize import load_policy, save_policy
 from causalcore.search.disagreement import collect_pi_mix_states, most_disputed
-from causalcore.search.expert_query import expert_on_original_states, expert_query_exact, expert_query_exact_incremental
+from causalcore.search.expert_query import (
+    expert_on_original_states,
+    expert_query_exact,
+    expert_query_exact_incremental,
+)
 from causalcore.search.graphs import Categorical, Uniform, from_bits, graph_index, hamming, to_bits
 from causalcore.search.support import DemonstrationSupport
 from causalcore.studies.defaults import bc_config, study_defaults
