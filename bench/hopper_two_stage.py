@@ -109,10 +109,20 @@ def stage1(model, demos, expert, seed: int) -> dict:
     truth = int(graph_index(from_bits(TRUE_BITS)))
     for s in scores:
         order = np.argsort(s.losses, kind="stable")
+        effects = main_effects(s.graphs, s.losses)
         out[f"q{s.n_queries}"] = dict(true_rank=int((s.losses < s.losses[truth]).sum()) + 1, true_loss=float(s.losses[truth]), densest=s.best_bits,
+                                      effects=effects.round(5).tolist(), main_effects=to_bits(effects < 0),
                                       top=[[to_bits(s.graphs[i]), float(s.losses[i])] for i in order[:64]])
     out["_states"], out["_labels"] = states[:Q1], labels[:Q1]
     return out
+
+
+def main_effects(graphs: np.ndarray, losses: np.ndarray) -> np.ndarray:
+    """Each variable's mean log loss over the graphs that keep it less that over those that drop it: [N]. Over all
+    2^N graphs this is the least-squares linear model of log L(G) (Algorithm 2's model, ``log_loss``) fitted
+    exactly, and keeping the variables with a negative effect is that model's mode."""
+    log_loss = np.log(np.maximum(losses, 1e-12))  # [K]
+    return np.array([log_loss[graphs[:, i] == 1].mean() - log_loss[graphs[:, i] == 0].mean() for i in range(graphs.shape[1])])
 
 
 def union(bit_strings: list[str]) -> str:
@@ -147,7 +157,8 @@ def run_seed(root: Path, out_dir: Path, seed: int, k: int, plus: bool, expert) -
     t_s1 = time.perf_counter() - t0 - t_fit1
     q1 = s1[f"q{min(Q1, s1['n_labels'])}"]
     ranked = [b for b, _ in q1["top"]]
-    extra = [q1["densest"], union(ranked[:k])] if plus else []  # "plus": stage 1's densest answer and the top K's union too
+    # "plus": stage 1's densest answer, the top K's union and the main-effects graph too
+    extra = [q1["densest"], union(ranked[:k]), q1["main_effects"]] if plus else []
     candidates = list(dict.fromkeys(ranked[:k] + [ONES_BITS] + extra))
     s2, model2 = stage2(s1.pop("_states"), s1.pop("_labels"), candidates, demos, expert, seed, out_dir / f"stage2-{tag(k, plus)}-seed{seed}.pt")
     t_s2 = time.perf_counter() - t0 - t_fit1 - t_s1
@@ -162,7 +173,8 @@ def run_seed(root: Path, out_dir: Path, seed: int, k: int, plus: bool, expert) -
         return refits[bits]
 
     ev.update(refit_return=refit_return(s2["answer"]), densest_refit_return=refit_return(s2["answer_densest"]),
-              stage1_densest_refit_return=refit_return(s1[f"q{s1['n_labels']}"]["densest"]))
+              stage1_densest_refit_return=refit_return(s1[f"q{s1['n_labels']}"]["densest"]),
+              stage1_effects_refit_return=refit_return(s1[f"q{s1['n_labels']}"]["main_effects"]))
     return dict(seed=seed, k=k, plus=plus, candidates=candidates, true_in_top_k=TRUE_BITS in ranked[:k], stage1=s1, stage2=s2, eval=ev,
                 seconds=dict(fit1=t_fit1, stage1=t_s1, stage2=t_s2, total=time.perf_counter() - t0))
 
@@ -185,7 +197,8 @@ def line(r: dict) -> str:
             f"{len(r['candidates'])} candidates\n    stage 2: argmin {short(s2['answer'])} return {ev['answer_return']:.0f}, refit {ev['refit_return']:.0f}; "
             f"densest {short(s2['answer_densest'])} return {ev['densest_return']:.0f}, refit {ev['densest_refit_return']:.0f}; on both stages' labels "
             f"{short(s2['answer_all_labels'])}; true graph via stage 2 {'-' if true2 is None else round(true2)}\n"
-            f"    stage-1 densest @{s1['n_labels']} refit {ev['stage1_densest_refit_return']:.0f}; BC original {ev['bc_original']:.0f} "
+            f"    stage-1 densest @{s1['n_labels']} refit {ev['stage1_densest_refit_return']:.0f}; main effects {short(q1.get('main_effects', '-' * 14))} / "
+            f"{short(q5.get('main_effects', '-' * 14))} refit {ev.get('stage1_effects_refit_return', float('nan')):.0f}; BC original {ev['bc_original']:.0f} "
             f"(row {ev['bc_original_row']:.0f}), confounded {ev['bc_confounded']:.0f}; {r['seconds']['total']:.0f} s")
 
 
@@ -197,12 +210,19 @@ def summary(out_dir: Path, k: int, plus: bool) -> None:
     print(f"{tag(k, plus)}, seeds {[r['seed'] for r in rows]}: truth in stage-1 top-{k} on {sum(r['true_in_top_k'] for r in rows)}")
     answers = {"stage-2 argmin": [r["stage2"]["answer"] for r in rows], "stage-2 densest": [r["stage2"]["answer_densest"] for r in rows],
                f"stage-1 densest @{Q1_MORE}": [r["stage1"][f"q{r['stage1']['n_labels']}"]["densest"] for r in rows],
-               f"stage-1 densest @{Q1}": [r["stage1"][f"q{min(Q1, r['stage1']['n_labels'])}"]["densest"] for r in rows]}
+               f"stage-1 densest @{Q1}": [r["stage1"][f"q{min(Q1, r['stage1']['n_labels'])}"]["densest"] for r in rows],
+               f"stage-1 main effects @{Q1_MORE}": [r["stage1"][f"q{r['stage1']['n_labels']}"].get("main_effects") for r in rows],
+               f"stage-1 main effects @{Q1}": [r["stage1"][f"q{min(Q1, r['stage1']['n_labels'])}"].get("main_effects") for r in rows]}
     for name, found in answers.items():
+        if None in found:  # a file written before this answer was recorded
+            continue
         print(f"  {name}: the truth on {sum(a == TRUE_BITS for a in found)}, all three previous-action bits dropped on "
               f"{sum(a[N_STATE:] == '000' for a in found)}, hamming {[hamming(from_bits(a), from_bits(TRUE_BITS)) for a in found]}")
     bc = ev("bc_original")
-    for key in ("answer_return", "refit_return", "densest_return", "densest_refit_return", "stage1_densest_refit_return", "bc_confounded"):
+    for key in ("answer_return", "refit_return", "densest_return", "densest_refit_return", "stage1_densest_refit_return", "stage1_effects_refit_return",
+                "bc_confounded"):
+        if any(key not in r["eval"] for r in rows):
+            continue
         print(f"  {key}: mean {ev(key).mean():.0f} against BC original {bc.mean():.0f}: ratio of means {ev(key).mean() / bc.mean():.2f}, "
               f"mean of per-seed ratios {np.mean(ev(key) / bc):.2f}")
 
