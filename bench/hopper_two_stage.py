@@ -22,7 +22,24 @@ Per seed, on the study's pool:
     on the true graph that is BC original itself, on all ones BC confounded), and the study's BC references
     (their stored networks, re-run on the same 10 episodes; the rows' own 20-episode means beside).
 Prints one line per seed and a summary over the seeds of OUT_DIR's JSON files with this K.
-Measured: see the report of the two-stage branch (the numbers are filled in below once run).
+Also stage 1's main-effects graph (``main_effects``: the exact linear model of log L over all 2^14 graphs, its mode),
+a one-stage answer, with its refit.
+
+Measured (seeds 0-9, the study's pools, 10 evaluation episodes; 2 shared cores at load 5-9, 75-250 s a seed with the
+networks cached under OUT_DIR, 50 s more for each network fitted; the exact pass over 2^14 graphs and 500 labels 41 s):
+  stage 1 ranks the true graph 57th-683rd of 16,384 on 250 labels (62nd-706th on 500): never in the top 8 or 16.
+    Each of the 16 best graphs on every seed drops all three previous-action bits, and 1-8 state variables besides
+    (the argmin 2-8; on the queried states near the gait many state variables are redundant).
+  K=8 (the top 8 and all ones): the answer drops the previous action on 10 of 10 seeds, never the truth, hamming 3-7;
+    its return through the stage-2 network 2506 (0.43 of BC original's 5880 as a ratio of means, 0.45 the mean of
+    per-seed ratios), its refit 3650 (0.62, 0.66); BC confounded 5262 (0.89, 0.92).
+  K=8+ (stage 1's densest, the top 8's union and the main-effects graph added): the answer is stage 1's main-effects
+    graph (on 250 labels) on 8 seeds (densest-within-noise: 10), the truth on 2 (densest: 4), hamming 0-4 (0-2), the
+    previous action dropped on 10; all ones never chosen; stage-2 network
+    2014 (0.34); refit 5073 (0.86, 0.88), densest's refit 5460 (0.93, 0.95).
+  stage 1's main effects alone, 500 labels: the truth on 4 seeds, hamming 0-2 (0-2 on 250 labels too), the previous
+    action dropped on 10; refit 5630 (0.96, 0.99). The main-effects graph carries the search; stage 2's network
+    (many candidates drop state variables) acts far below the refit.
 """
 
 from __future__ import annotations
