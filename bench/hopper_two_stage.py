@@ -40,6 +40,8 @@ networks cached under OUT_DIR, 50 s more for each network fitted; the exact pass
   stage 1's main effects alone, 500 labels: the truth on 4 seeds, hamming 0-2 (0-2 on 250 labels too), the previous
     action dropped on 10; refit 5630 (0.96, 0.99). The main-effects graph carries the search; stage 2's network
     (many candidates drop state variables) acts far below the refit.
+  K=16, seeds 0-2 (BC original 5942): never the truth, hamming 2-7 (densest 1-5), refit 3619 (0.61), densest's 5166
+    (0.87); K=16+: hamming 2, 0, 3, stage-2 network 4375 (0.74), refit 6280 (1.06); main effects' refit 5939 (1.00).
 """
 
 from __future__ import annotations
