@@ -336,7 +336,8 @@ class StudyRun:
             chosen = [m for m in METHODS if m in methods and BY_NAME[m].budget == spent]
             if chosen:
                 fig = intervention_figure(curve[curve.method.isin(chosen + [m for m in NO_BUDGET if m in methods])], levels, axis, title=self.env)
-                figures.append(save_figure(fig, self.root / "figures" / f"interventions_{self.env}_{axis}_{prior}.png"))
+                searched = "" if self.suspects is None else "_suspects" + "-".join(map(str, self.suspects))  # runs over other hypotheses keep theirs
+                figures.append(save_figure(fig, self.root / "figures" / f"interventions_{self.env}_{axis}_{prior}{searched}.png"))
         return figures
 
     def learned(self, seeded: Seeded, n_demos: int, figures: list[Path]) -> list[str]:

@@ -1,5 +1,7 @@
 """The intervention flow end to end on a tiny budget: every method writes its rows."""
 
+from pathlib import Path
+
 import pytest
 
 from causalcore.data.paths import experts_dir
@@ -46,7 +48,9 @@ def test_a_search_over_named_suspects(tmp_path):
 
     common = dict(env="mountaincar", seeds=1, budget=3, n_demos=200, n_eval_episodes=2, out=str(tmp_path), experts=str(experts_dir()),
                   methods=["policy-execution", "expert-query", "dropout"])
-    intervention_flow(**common, suspects="previous-action")
+    result = intervention_flow(**common, suspects="previous-action")
+    assert sorted(Path(f).name for f in result["figures"]) == ["interventions_mountaincar_n_episodes_uniform_suspects2.png",
+                                                              "interventions_mountaincar_n_queries_uniform_suspects2.png"]
     rows = read_table("interventions", tmp_path / "interventions", env="mountaincar", extra={"suspects": ""})
     assert (rows.suspects == "2").all()  # the previous action, MountainCar's third variable
     assert set(rows.graph) <= {"110", "111"}  # every answer keeps position and velocity
