@@ -40,7 +40,7 @@ from causalcore.search.linear_model import (
     linear_graph_search,
 )
 
-QUERY_ANSWERS = ("argmin", "densest")
+QUERY_ANSWERS = ("argmin", "densest", "main-effects")
 
 
 @dataclass(frozen=True)
@@ -52,7 +52,8 @@ class ExpertQueryConfig:
     ``support_radius``: only states within this standardized distance of the demonstrations' original
     variables are candidates for a query (``causalcore.search.support``); None: every visited state.
     ``answer`` (Algorithm 1): "argmin", the thesis's; "densest", the graph with the most variables whose
-    loss is within one standard error of the argmin's (:func:`densest_within_noise`).
+    loss is within one standard error of the argmin's (:func:`densest_within_noise`); "main-effects", the
+    mode of the linear model of the log loss over the candidates (:func:`main_effects_graph`).
     """
 
     action_noise: float = 0.0
@@ -90,7 +91,7 @@ class GraphScores:
     n_queries: int
     log_prior: np.ndarray | None = None  # [K]
     nll_scale: float = 1.0
-    chosen: int | None = None  # the answer's row where a rule other than the minimum chose it (answer "densest")
+    chosen: int | None = None  # the answer's row where a rule other than the minimum chose it (answer "densest", "main-effects")
 
     @property
     def energies(self) -> np.ndarray:
@@ -204,7 +205,7 @@ def expert_query_exact_incremental(
     if answer not in QUERY_ANSWERS:
         raise ValueError(f"answer must be one of {', '.join(QUERY_ANSWERS)}, got {answer!r}")
     if answer != "argmin" and log_prior is not None:
-        raise ValueError("with a prior the answer is the MAP graph; answer 'densest' is for the uniform prior")
+        raise ValueError(f"with a prior the answer is the MAP graph; answer {answer!r} is for the uniform prior")
     states, actions = _check_labels(model, states, expert_actions)
     if not (nll_scale > 0 and np.isfinite(nll_scale)):
         raise ValueError(f"nll_scale must be positive and finite, got {nll_scale}")
@@ -228,9 +229,45 @@ def expert_query_exact_incremental(
     prefix = np.cumsum(losses.astype(np.float64), axis=1)  # [K, Q]
     return [
         GraphScores(graphs=cand, losses=prefix[:, c - 1] / c, n_queries=c, log_prior=log_prior, nll_scale=float(nll_scale),
-                    chosen=densest_within_noise(losses[:, :c], cand) if answer == "densest" else None)
+                    chosen=_chosen(answer, losses[:, :c], prefix[:, c - 1] / c, cand))
         for c in counts
     ]
+
+
+def _chosen(answer: str, per_sample_losses: np.ndarray, losses: np.ndarray, graphs: np.ndarray) -> int | None:
+    """The row an answer rule picks (None: the argmin, GraphScores' own)."""
+    if answer == "densest":
+        return densest_within_noise(per_sample_losses, graphs)
+    if answer == "main-effects":
+        return main_effects_graph(losses, graphs)
+    return None
+
+
+def main_effects_graph(losses, graphs) -> int:
+    """The row of the graph that keeps each variable whose candidates that keep it have the lower mean log loss.
+
+    ``losses`` [K] (each candidate's mean loss on the labels), ``graphs`` [K, N]. Over every graph of the
+    variables that vary (all 2^N, or a search space of suspects: a balanced design), these differences of
+    means are the least-squares coefficients of log L(G) linear in G, the model of Algorithm 2, fitted
+    exactly; the graph is its mode. A variable every candidate keeps (or drops) stays so. Why: on Hopper's
+    queried states most causes are redundant, so the argmin over 2^14 graphs drops some at random
+    (the true graph ranked 57th-683rd over seeds 0-9), while each variable's effect averaged over every
+    graph is steady: kept or dropped by it, the answer was within 2 variables of the true graph on every
+    seed, the previous action dropped on all 10 (bench/hopper_two_stage.py).
+    """
+    log_loss = np.log(np.maximum(np.asarray(losses, dtype=np.float64), 1e-12))  # [K]
+    g = np.asarray(graphs)
+    if log_loss.shape != (len(g),):
+        raise ValueError(f"expected one loss per candidate ({len(g)}), got shape {log_loss.shape}")
+    mode = g[0].copy()
+    for i in range(g.shape[1]):
+        kept = g[:, i] == 1
+        if kept.any() and not kept.all():
+            mode[i] = log_loss[kept].mean() < log_loss[~kept].mean()
+    match = np.flatnonzero((g == mode).all(axis=1))
+    if not len(match):
+        raise ValueError("the main-effects graph is not among the candidates: score every graph, or every subset of the suspects")
+    return int(match[0])
 
 
 def densest_within_noise(per_sample_losses, graphs) -> int:

@@ -13,7 +13,7 @@ from causalcore.imitation.bc import BCConfig, train_bc
 from causalcore.imitation.graph_conditional import GraphPolicy
 from causalcore.search.bandits import FallingBandit
 from causalcore.search.disagreement import most_disputed
-from causalcore.search.expert_query import expert_query_exact_incremental
+from causalcore.search.expert_query import expert_query_exact_incremental, main_effects_graph
 from causalcore.search.graphs import Uniform, to_bits
 from causalcore.search.policy_execution import policy_execution_search
 from causalcore.search.suspects import SuspectSubsets, parse_suspects, suspects_label
@@ -120,3 +120,18 @@ def test_policy_execution_over_the_previous_action_on_the_planted_bandit():
         history = policy_execution_search(lambda g, episode=episode: episode(space.expand(g)), space.k, 50, np.random.default_rng(s))
         hits += bandit.acceptable(space.expand(history.best_graph))
     assert hits >= 14, f"all three dropped in {hits} of 20 runs"
+
+
+def test_expert_query_answers_with_the_main_effects_over_the_suspects():
+    x, a = lagged_action_task(3000, np.random.default_rng(0), n_causes=2, lags=(1,), discrete=True)
+    space = SuspectSubsets(3, (1, 2))
+    model = train_bc(x, a, discrete=True, n_actions=2, config=replace(PLANTED_BC, graphs="listed", listed=space.bit_strings()), seed=0).model
+    qx, qa = lagged_action_task(3000, np.random.default_rng(1), n_causes=2, lags=(1,), discrete=True)
+    qx[:, 2] = np.random.default_rng(2).integers(0, 2, len(qx))
+    order = most_disputed(model, qx, 100, space, np.random.default_rng(3))
+    (plain,) = expert_query_exact_incremental(model, qx[order], qa[order], [100], graphs=space.graphs(), label_noise=0.1)
+    (effects,) = expert_query_exact_incremental(model, qx[order], qa[order], [100], graphs=space.graphs(), label_noise=0.1, answer="main-effects")
+    np.testing.assert_array_equal(effects.losses, plain.losses)  # the rule picks among the same scores
+    assert effects.best_index == main_effects_graph(plain.losses, plain.graphs) and effects.best_bits == "110"
+    with pytest.raises(ValueError, match="'main-effects' is for the uniform prior"):
+        expert_query_exact_incremental(model, qx[order], qa[order], [100], graphs=space.graphs(), log_prior=np.zeros(4), answer="main-effects")
