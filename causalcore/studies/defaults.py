@@ -192,15 +192,18 @@ HOPPER_GYM = EnvDefaults(
 # "Study rows":
 # the references, true-graph and dropout rows of a default `ccil intervene --env hopper` (the bench's --from-study).
 # The search over the previous action's 8 subsets (suspects="previous-action": the network trains on them alone, the
-# searches choose among them) is the default since: `ccil intervene --env hopper --suspect previous-action --seeds 10`
-# (20 evaluation episodes, 2,270 s beside a helper and a starved Atari run) gave BC original 5873.5, confounded 5271.9,
-# expert 6502.9, random 110.1; the true graph 5586.5 (0.95 of BC original as a ratio of means, 0.99 the mean of the
-# per-seed ratios 0.62-1.55), dropout 5308.6; expert query on the true graph on 9 seeds after 50 labels and on all 10
-# after 100-1,000, reaching 95% of BC original's normalized score after 100; policy execution 5767.2 after 50 episodes
-# with the true graph on 1 seed (its answer before any episode is the true graph: every suspect dropped); DAgger
-# 5647.7 after its first round of 1,629 labels, 6494.2 after 3,268. Over every graph (suspects="all") the network
-# acting with the true graph stayed at 0.2-0.4 of BC (above).
-HOPPER_THESIS = replace(HOPPER_GYM, demonstrator="greedy", diagnosis_sizes=(2000, 4000, 8000), n_demos=4000, suspects="previous-action",
+# searches choose among them) is the default since `ccil intervene --env hopper --suspect previous-action --seeds 10`
+# (20 evaluation episodes, under load). At 4,000 samples (2,270 s): BC original 5873.5, confounded 5271.9 (a paired gap
+# of 602, s.e. 452: no confusion on this machine's pools), the true graph 5586.5 (0.95 of BC original, ratio of means),
+# expert query on it on 10 of 10 seeds from 100 labels, policy execution on 1 of 10 after 50 episodes. At 8,000
+# samples (2,525 s), the default since: BC original 6242.0, confounded 4306.1 (paired gap 1936, s.e. 579; the diagnosis
+# there 1934 with s.e. 528, and 1521 with s.e. 534 on an earlier machine); the true graph 5694.6 (0.91 of BC original,
+# ratio of means; 0.93 the mean of per-seed ratios 0.61-1.25), dropout 5251.3; expert query on the true graph on 9 of
+# 10 seeds after 10 labels, on 10 of 10 from 20 to 1,000, its refit 6242.0 (BC original); policy execution 5798.6 after
+# 50 episodes, the true graph on 2 of 10; DAgger 5603.6 after 1,382 labels, 6390.1 after 3,123 (the first past 95% of BC
+# original's normalized score). Over every graph (suspects="all") the network acting with the true graph stayed at
+# 0.2-0.4 of BC (above); its main-effects answer (bench/hopper_two_stage.py) is the lead there.
+HOPPER_THESIS = replace(HOPPER_GYM, demonstrator="greedy", diagnosis_sizes=(2000, 4000, 8000), n_demos=8000, suspects="previous-action",
                         budget=replace(HOPPER_GYM.budget, policy_execution=None, mix_episodes=20,
                                        expert_query=ExpertQueryConfig(action_noise=0.3, support_radius=1.0)))
 DEFAULTS: dict[str, EnvDefaults] = {
