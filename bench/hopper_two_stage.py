@@ -40,6 +40,9 @@ networks cached under OUT_DIR, 50 s more for each network fitted; the exact pass
   stage 1's main effects alone, 500 labels: the truth on 4 seeds, hamming 0-2 (0-2 on 250 labels too), the previous
     action dropped on 10; refit 5630 (0.96, 0.99). The main-effects graph carries the search; stage 2's network
     (many candidates drop state variables) acts far below the refit.
+  At 8,000 samples (the study's default since; seeds 0-4, K=8+, same settings): stage 1's main-effects graph is the
+    true graph on 5 of 5 seeds at 250 and at 500 labels (the argmin ranks it 49th-464th); its refit is BC original
+    itself, 5991 (1.00); stage 2's answer acts at 3432 through its network (0.57), refit 5191 (0.87).
   K=16, seeds 0-2 (BC original 5942): never the truth, hamming 2-7 (densest 1-5), refit 3619 (0.61), densest's 5166
     (0.87); K=16+: hamming 2, 0, 3, stage-2 network 4375 (0.74), refit 6280 (1.06); main effects' refit 5939 (1.00).
 """
