@@ -38,13 +38,14 @@ from causalcore.representation.probes import summary_text
 from causalcore.representation.vae_training import VAEConfig, parse_vae_settings, vae_settings_text
 from causalcore.search.discovery import DiscoveryConfig
 from causalcore.search.graphs import to_bits
-from causalcore.search.suspects import UNIFORM_PRIOR_ONLY, SuspectSubsets, parse_suspects
+from causalcore.search.suspects import UNIFORM_PRIOR_ONLY, SuspectSubsets
 from causalcore.studies.curves import budget_to_reach, curves
 from causalcore.studies.defaults import (
     bc_config,
     default_demonstrator,
     default_suspects,
     discovery_config,
+    env_suspects,
     study_defaults,
 )
 from causalcore.studies.interventions import PRIORS
@@ -172,13 +173,8 @@ def check_study(env: str, methods: list[str], prior: str, start: str = "standard
 
 
 def check_suspects(env: str, suspects: str, prior: str) -> tuple[int, ...] | None:
-    """``suspects`` read against the environment's confounded state: None for every graph, else the indices."""
-    spec = get_spec(env)
-    if spec.state == "image":
-        if suspects != "all":
-            raise ValueError(f"{spec.name}: the variables over Atari frames are VAE latents, which hold no named suspect; use --suspect all")
-        return None
-    indices = parse_suspects(suspects, *state_dims(spec.name, "confounded"))
+    """``suspects`` read against the environment's confounded state (``env_suspects``), checked against the prior."""
+    indices = env_suspects(env, suspects)
     if indices is not None and prior != "uniform":
         raise ValueError(UNIFORM_PRIOR_ONLY)
     return indices
@@ -408,10 +404,7 @@ def reproduce_command(*, env, methods, seeds, budget, n_demos, prior, start, n_e
 
 def suspects_flag(env: str, suspects: str) -> str | None:
     """``--suspect``'s value where ``suspects`` is not what the environment searches by default (None where it is)."""
-    if get_spec(env).state == "image":
-        return None if suspects == "all" else suspects
-    dims = state_dims(get_spec(env).name, "confounded")
-    return None if parse_suspects(suspects, *dims) == parse_suspects(default_suspects(env), *dims) else suspects
+    return None if env_suspects(env, suspects) == env_suspects(env) else suspects
 
 
 def cli_vae_text(vae: dict) -> str | None:

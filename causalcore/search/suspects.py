@@ -8,7 +8,7 @@ hypotheses to the subsets of the suspects, the other variables kept as causes.
 
 :class:`SuspectSubsets` is the uniform distribution over those graphs (a ``GraphDistribution``:
 pi_mix draws from it) and maps a search over the k suspect bits to whole graphs and back.
-``parse_suspects`` reads the CLI's ``--suspects``: ``all`` (no suspects named: the thesis's search
+``parse_suspects`` reads the CLI's ``--suspect``: ``all`` (no suspects named: the thesis's search
 over every graph), ``previous-action`` (the confounded setting's added variables) or variable indices.
 """
 
@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from causalcore.search.graphs import as_graphs, to_bits
+from causalcore.search.graphs import all_graphs, as_graphs, to_bits
 
 # 2^10 candidates: the network trains on each (BCConfig graphs="listed"), and every one is a hypothesis to tell apart.
 MAX_SUSPECTS = 10
@@ -37,7 +37,7 @@ class SuspectSubsets:
             raise ValueError(f"suspect variables must lie in 0..{n_vars - 1}, got {list(suspects)}")
         if len(suspects) > MAX_SUSPECTS:
             raise ValueError(f"at most {MAX_SUSPECTS} suspects (2^{MAX_SUSPECTS} candidate graphs), got {len(suspects)}; "
-                             "to search every graph, use --suspects all")
+                             "to search every graph, use --suspect all")
         self.n_vars, self.suspects = n_vars, suspects
         self.k = len(suspects)
 
@@ -52,8 +52,7 @@ class SuspectSubsets:
 
     def graphs(self) -> np.ndarray:
         """Every candidate [2^k, N], in the order of the suspect bits counted in binary (first suspect slowest)."""
-        bits = (np.arange(2**self.k)[:, None] >> np.arange(self.k - 1, -1, -1)) & 1
-        return self.expand(bits)
+        return self.expand(all_graphs(self.k))
 
     def bit_strings(self) -> tuple[str, ...]:
         """The candidates as bit strings: BCConfig(graphs="listed", listed=...) trains the network on them alone."""
@@ -98,17 +97,17 @@ def suspects_label(suspects: tuple[int, ...] | None) -> str:
 
 
 def parse_suspects(text: str, n_vars: int, n_nuisance: int) -> tuple[int, ...] | None:
-    """``--suspects``: None for "all", the last ``n_nuisance`` variables for "previous-action", else the
+    """``--suspect``: None for "all", the last ``n_nuisance`` variables for "previous-action", else the
     comma-separated 0-based indices (checked against ``n_vars``)."""
     text = str(text).strip()
     if text == "all":
         return None
     if text == "previous-action":
         if not n_nuisance:
-            raise ValueError("--suspects previous-action: this state holds no previous action")
+            raise ValueError("--suspect previous-action: this state holds no previous action")
         return tuple(range(n_vars - n_nuisance, n_vars))
     try:
         indices = tuple(sorted({int(part) for part in text.split(",") if part.strip()}))
     except ValueError:
-        raise ValueError(f"--suspects must be {' or '.join(SUSPECT_CHOICES)} or comma-separated variable indices, got {text!r}") from None
+        raise ValueError(f"--suspect must be {' or '.join(SUSPECT_CHOICES)} or comma-separated variable indices, got {text!r}") from None
     return SuspectSubsets(n_vars, indices).suspects  # checks range and count

@@ -243,14 +243,10 @@ def stored_comparison(env: str, root, n_demos: int | None = None) -> pd.DataFram
 
 def default_suspects_label(env: str) -> str:
     """The ``suspects`` column of the rows a default ``ccil intervene --env ENV`` writes ("" for every graph)."""
-    from causalcore.envs.environments import get_spec, state_dims
-    from causalcore.search.suspects import parse_suspects, suspects_label
-    from causalcore.studies.defaults import default_suspects
+    from causalcore.search.suspects import suspects_label
+    from causalcore.studies.defaults import env_suspects
 
-    text = default_suspects(env)
-    if text == "all" or get_spec(env).state == "image":
-        return ""
-    return suspects_label(parse_suspects(text, *state_dims(get_spec(env).name, "confounded")))
+    return suspects_label(env_suspects(env))
 
 
 # --- presentation -------------------------------------------------------------------------

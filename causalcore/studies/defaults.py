@@ -11,12 +11,13 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 from causalcore.envs.atari import MAX_EPISODE_STEPS
-from causalcore.envs.environments import get_spec
+from causalcore.envs.environments import get_spec, state_dims
 from causalcore.imitation.bc import BCConfig
 from causalcore.imitation.gail_config import GAILConfig
 from causalcore.search.discovery import DiscoveryConfig
 from causalcore.search.expert_query import ExpertQueryConfig
 from causalcore.search.policy_execution import PolicyExecutionConfig
+from causalcore.search.suspects import parse_suspects
 
 ATARI_GAMES = ("pong", "enduro", "upndown")
 
@@ -265,6 +266,18 @@ def default_demonstrator(env: str) -> str:
 def default_suspects(env: str) -> str:
     """``ccil intervene --suspect``'s default: "all", or which variables the searches take as suspects."""
     return env_defaults(get_spec(env).name).suspects
+
+
+def env_suspects(env: str, text: str | None = None) -> tuple[int, ...] | None:
+    """``--suspect`` ``text`` (default: the environment's) read against its confounded state: None for every
+    graph, else the suspects' indices. Atari's variables are VAE latents, which hold no named suspect."""
+    text = text or default_suspects(env)
+    spec = get_spec(env)
+    if spec.state == "image":
+        if text != "all":
+            raise ValueError(f"{spec.name}: the variables over Atari frames are VAE latents, which hold no named suspect; use --suspect all")
+        return None
+    return parse_suspects(text, *state_dims(spec.name, "confounded"))
 
 
 def study_defaults(env: str, budget: int | None = None) -> dict:

@@ -75,6 +75,10 @@ class StudyContext:
     # as causes (causalcore.search.suspects).
     suspects: tuple[int, ...] | None = None
 
+    def __post_init__(self) -> None:
+        if self.suspects is not None and self.prior != "uniform":
+            raise ValueError(UNIFORM_PRIOR_ONLY)
+
     def search_space(self, n_vars: int) -> SuspectSubsets | None:
         """The candidates when suspects are named (None: all 2^N graphs)."""
         return None if self.suspects is None else SuspectSubsets(n_vars, self.suspects)
@@ -187,8 +191,6 @@ def _prior(
 
 def _mix(ctx: StudyContext, n_vars: int, q: GraphDistribution | None) -> GraphDistribution:
     """The graphs pi_mix explores with and averages over: q(G) for "disc", else uniform (over the suspects' subsets where named)."""
-    if ctx.prior == "disc" and ctx.suspects is not None:
-        raise ValueError(UNIFORM_PRIOR_ONLY)
     if ctx.suspects is not None:
         return ctx.search_space(n_vars)
     if ctx.prior == "disc":

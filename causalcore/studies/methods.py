@@ -53,15 +53,12 @@ def policy_execution_rows(
 
     from causalcore.search.graphs import to_bits
     from causalcore.search.policy_execution import PolicyExecutionConfig, policy_execution_search
-    from causalcore.search.suspects import UNIFORM_PRIOR_ONLY
     from causalcore.studies.interventions import _prior
 
     config = config or PolicyExecutionConfig()
     rng = np.random.default_rng(ctx.seed)
     space = ctx.search_space(model.n_vars)
     episode_return = ctx.episode_return(model)
-    if space is not None and ctx.prior != "uniform":
-        raise ValueError(UNIFORM_PRIOR_ONLY)
     history = policy_execution_search(
         episode_return if space is None else lambda sub: episode_return(space.expand(sub)),  # the bandit over the suspects' bits
         model.n_vars if space is None else space.k,

@@ -40,6 +40,7 @@ from causalcore.search.policy_execution import (
     make_episode_return,
     policy_execution_search,
 )
+from tests.causalcore.search.slow_causes import slow_causes
 
 # A small, quick graph-conditional net: the planted problems are easy.
 TEST_BC = BCConfig(graphs="uniform", steps=1500, batch_size=64, hidden=32, n_layers=3, learning_rate=3e-3)
@@ -185,12 +186,7 @@ def planted_problem(n: int, rng: np.random.Generator, *, n_causes: int, lags: tu
     "intervened" states (``intervene``) the nuisances are random bits,
     decorrelated from the label, as when an imitator picked A_{t-1}.
     """
-    rho = 0.95
-    causes = np.zeros((n, n_causes))
-    causes[0] = rng.standard_normal(n_causes)
-    eps = rng.standard_normal((n, n_causes)) * np.sqrt(1 - rho**2)
-    for t in range(1, n):
-        causes[t] = rho * causes[t - 1] + eps[t]
+    causes = slow_causes(n, rng, n_causes)
     actions = (causes.sum(axis=1) > 0).astype(np.int64)  # [n]
     if intervene:
         nuisances = rng.integers(0, 2, size=(n, len(lags))).astype(np.float64)

@@ -17,6 +17,7 @@ from causalcore.search.expert_query import expert_query_exact_incremental, main_
 from causalcore.search.graphs import Uniform, to_bits
 from causalcore.search.policy_execution import policy_execution_search
 from causalcore.search.suspects import SuspectSubsets, parse_suspects, suspects_label
+from tests.causalcore.search.slow_causes import slow_causes
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -58,12 +59,7 @@ def lagged_action_task(n: int, rng: np.random.Generator, *, n_causes: int, lags:
     Causes follow slow AR(1) processes (0.95), so the action changes little from step to step and its
     lagged copies predict it nearly perfectly in the demonstrations. Continuous: a = tanh(<c, w>);
     discrete: a = 1[<c, w> > 0]."""
-    rho = 0.95
-    causes = np.zeros((n, n_causes))
-    causes[0] = rng.standard_normal(n_causes)
-    noise = rng.standard_normal((n, n_causes)) * np.sqrt(1 - rho**2)
-    for t in range(1, n):
-        causes[t] = rho * causes[t - 1] + noise[t]
+    causes = slow_causes(n, rng, n_causes)
     z = causes @ np.linspace(1.0, 0.5, n_causes)
     action = (z > 0).astype(np.int64) if discrete else np.tanh(z)
     lagged = np.stack([np.concatenate([np.zeros(k), action[:-k]]) for k in lags], axis=1)
