@@ -37,10 +37,12 @@ from causalcore.plots.figures import discovery_figure, intervention_figure, save
 from causalcore.representation.probes import summary_text
 from causalcore.representation.vae_training import VAEConfig, parse_vae_settings, vae_settings_text
 from causalcore.search.discovery import DiscoveryConfig
+from causalcore.search.expert_query import ExpertQueryConfig
 from causalcore.search.graphs import to_bits
-from causalcore.search.suspects import UNIFORM_PRIOR_ONLY, SuspectSubsets
+from causalcore.search.suspects import UNIFORM_PRIOR_ONLY, SuspectSubsets, suspects_label
 from causalcore.studies.curves import budget_to_reach, curves
 from causalcore.studies.defaults import (
+    answer_rule,
     bc_config,
     default_demonstrator,
     default_suspects,
@@ -48,11 +50,18 @@ from causalcore.studies.defaults import (
     env_suspects,
     study_defaults,
 )
-from causalcore.studies.interventions import PRIORS
+from causalcore.studies.interventions import EXACT_MAX_VARS, PRIORS
 from causalcore.studies.methods import BY_NAME, DEFAULT_METHODS, LATENT_METHODS, METHODS, NO_BUDGET
 from causalcore.studies.refit import final_answers, refit_summary
 from flows.gail import submit_gail
-from flows.shared import artifact_key, demos_path, expert_sha, figure_markdown, recorded_tag
+from flows.shared import (
+    artifact_key,
+    demos_path,
+    expert_sha,
+    figure_markdown,
+    recorded_tag,
+    search_tag,
+)
 from tasks.bc import clone_and_score_task
 from tasks.cache import short_hash, under
 from tasks.demos import generate_demos
@@ -91,22 +100,22 @@ def intervention_flow(
     vae: dict | None = None,
     demonstrator: str | None = None,
     suspects: str | None = None,
+    query_answer: str | None = None,
 ) -> dict:
     """Run the chosen intervention methods on the confounded setting of ``env``; write the table and figures.
 
     "gail" runs GAIL in both settings for ``gail_steps`` environment steps (``gail``: GAILConfig overrides).
-    ``prior="disc"``: the policy and q(G) come from variational causal discovery (eq. 4.2;
-    ``discovery``: DiscoveryConfig overrides) and q(G) is the searches' prior.
+    ``prior="disc"``: the policy and q(G), the searches' prior, from causal discovery (eq. 4.2; ``discovery``: its overrides).
     Atari: the state variables are ``latent_dim`` VAE latents (``vae``: VAEConfig overrides).
     ``demonstrator``: "greedy" or "sampled" expert actions in the demonstrations (default per env,
     causalcore.data.collection); the expert's labels for queries and DAgger are always its greedy actions.
-    ``suspects``: "all" (every graph, the thesis's search), "previous-action" or variable indices: the
-    graph-conditional policy trains on, and the searches choose among, the suspects' subsets, every other
-    variable kept (causalcore.search.suspects; default per env).
+    ``suspects``: "all" graphs (the thesis's search), "previous-action" or variable indices: the policy trains on and the
+    searches choose among their subsets, the rest kept (causalcore.search.suspects). ``query_answer``: expert query's
+    answer rule (``ExpertQueryConfig.answer``). Both default per env.
     """
     demonstrator = check_study(env, methods, prior, start, demonstrator)
-    suspect_vars = check_suspects(env, suspects := suspects or default_suspects(env), prior)
-    defaults = study_defaults(env, budget)
+    suspect_vars = check_suspects(env, suspects := suspects or default_suspects(env), prior, query_answer)
+    defaults = study_defaults(env, budget, query_answer)
     n_demos = n_demos or defaults["n_demos"]
     run = StudyRun(env, Path(out), str(default_experts_dir(experts)), start, n_eval_episodes, demonstrator, defaults, suspect_vars)
 
@@ -147,7 +156,7 @@ def intervention_flow(
     command = reproduce_command(
         env=env, methods=methods, seeds=seeds, budget=budget, n_demos=n_demos, prior=prior, start=start, n_eval_episodes=n_eval_episodes,
         out=str(run.root), gail_steps=gail_steps, gail=gail, discovery=discovery, latent_dim=latent_dim if run.image else None, vae=vae,
-        demonstrator=demonstrator, suspects=suspects,
+        demonstrator=demonstrator, suspects=suspects, query_answer=query_answer,
     )
     refit = refit_summary(df, refits)
     publish(env, curve, levels, reach, target, figures, command, representation, learned, prior, refit)
@@ -172,12 +181,29 @@ def check_study(env: str, methods: list[str], prior: str, start: str = "standard
     return check_demonstrator(demonstrator or default_demonstrator(env), env)
 
 
-def check_suspects(env: str, suspects: str, prior: str) -> tuple[int, ...] | None:
-    """``suspects`` read against the environment's confounded state (``env_suspects``), checked against the prior."""
+def check_suspects(env: str, suspects: str, prior: str, query_answer: str | None = None) -> tuple[int, ...] | None:
+    """``suspects`` read against the environment's confounded state (``env_suspects``), checked against the prior
+    and expert query's answer rule."""
     indices = env_suspects(env, suspects)
     if indices is not None and prior != "uniform":
         raise ValueError(UNIFORM_PRIOR_ONLY)
+    check_query_answer(env, query_answer, indices, prior)
     return indices
+
+
+def check_query_answer(env: str, answer: str | None, suspects: tuple[int, ...] | None, prior: str = "uniform") -> None:
+    """An answer rule other than the argmin scores every candidate (Algorithm 1) under the uniform prior (a
+    learned q(G) makes the answer the MAP graph); a search over all graphs of more than ``EXACT_MAX_VARS``
+    variables (Atari's latents) runs Algorithm 2, which answers with its mode."""
+    if answer is None:
+        return
+    ExpertQueryConfig(answer=answer)  # an unknown rule: its one-line error
+    if answer != "argmin" and prior != "uniform":
+        raise ValueError(f"--query-answer {answer} is for the uniform prior; with --prior {prior} expert query answers with the MAP graph")
+    n_vars = None if get_spec(env).state == "image" else state_dims(env, "confounded")[0]
+    if answer != "argmin" and suspects is None and (n_vars is None or n_vars > EXACT_MAX_VARS):
+        raise ValueError(f"{get_spec(env).name}: --query-answer {answer} scores every graph (Algorithm 1, up to {EXACT_MAX_VARS} "
+                         "variables); over more, expert query runs Algorithm 2, which answers with its mode: use --query-answer argmin")
 
 
 @dataclass
@@ -332,7 +358,7 @@ class StudyRun:
             chosen = [m for m in METHODS if m in methods and BY_NAME[m].budget == spent]
             if chosen:
                 fig = intervention_figure(curve[curve.method.isin(chosen + [m for m in NO_BUDGET if m in methods])], levels, axis, title=self.env)
-                searched = "" if self.suspects is None else "_suspects" + "-".join(map(str, self.suspects))  # runs over other hypotheses keep theirs
+                searched = search_tag(suspects_label(self.suspects), answer_rule(self.defaults["budget"]))  # other searches keep theirs
                 figures.append(save_figure(fig, self.root / "figures" / f"interventions_{self.env}_{axis}_{prior}{searched}.png"))
         return figures
 
@@ -382,7 +408,7 @@ def true_graph_text(share: float) -> str:
 
 
 def reproduce_command(*, env, methods, seeds, budget, n_demos, prior, start, n_eval_episodes, out, gail_steps, gail, discovery,
-                      latent_dim, vae, demonstrator, suspects="all") -> str:
+                      latent_dim, vae, demonstrator, suspects="all", query_answer=None) -> str:
     """The ``ccil intervene`` command of this run, or the flow call where the CLI has no flag for a setting."""
     discovery = dict(discovery or {})
     flags = {"--likelihood-weight": discovery.pop("likelihood_weight", None), "--discovery-variant": discovery.pop("variant", None)}
@@ -393,8 +419,10 @@ def reproduce_command(*, env, methods, seeds, budget, n_demos, prior, start, n_e
         return (f"python -c \"from flows.intervention import intervention_flow; intervention_flow(env={env!r}, methods={list(methods)!r}, "
                 f"seeds={seeds}, budget={budget!r}, n_demos={n_demos}, prior={prior!r}, start={start!r}, n_eval_episodes={n_eval_episodes}, "
                 f"out={out!r}, gail_steps={gail_steps!r}, gail={gail!r}, discovery={discovery or None!r}, "
-                f"{'' if latent_dim is None else f'latent_dim={latent_dim}, '}vae={vae!r}, demonstrator={demonstrator!r}, suspects={suspects!r})\"")
-    flags.update({"--budget": budget, "--gail-steps": gail_steps, "--latent-dim": latent_dim, "--suspect": suspects_flag(env, suspects)})
+                f"{'' if latent_dim is None else f'latent_dim={latent_dim}, '}vae={vae!r}, demonstrator={demonstrator!r}, suspects={suspects!r}, "
+                f"query_answer={query_answer!r})\"")
+    flags.update({"--budget": budget, "--gail-steps": gail_steps, "--latent-dim": latent_dim, "--suspect": suspects_flag(env, suspects),
+                  "--query-answer": query_answer_flag(env, query_answer)})
     if list(methods) == ["gail"] and gail_steps is not None:  # GAIL alone takes its steps as --budget
         flags.update({"--budget": gail_steps, "--gail-steps": None})
     extra = "".join(f" {flag} {value}" for flag, value in flags.items() if value is not None)
@@ -405,6 +433,11 @@ def reproduce_command(*, env, methods, seeds, budget, n_demos, prior, start, n_e
 def suspects_flag(env: str, suspects: str) -> str | None:
     """``--suspect``'s value where ``suspects`` is not what the environment searches by default (None where it is)."""
     return None if env_suspects(env, suspects) == env_suspects(env) else suspects
+
+
+def query_answer_flag(env: str, answer: str | None) -> str | None:
+    """``--query-answer``'s value where ``answer`` is not the environment's own rule (None where it is)."""
+    return None if answer is None or answer == answer_rule(study_defaults(env)["budget"]) else answer
 
 
 def cli_vae_text(vae: dict) -> str | None:

@@ -22,13 +22,14 @@ from causalcore.data.tables import ResultsError, read_parquet, read_table
 from causalcore.envs.environments import get_spec, name_for_protocol
 from causalcore.studies.stored import (
     RECORDED,
+    STUDY_COLUMNS,
     reference_levels,
     stored_diagnosis,
     stored_interventions,
 )
 from flows.markdown import fixed, mean_se, missing, table
 from flows.results_recorded import recorded_section
-from flows.shared import protocol_text, suspects_text
+from flows.shared import protocol_text, search_tag, suspects_text
 
 STUDY_ENVS = ("mountaincar", "hopper", "pong", "enduro", "upndown")
 FIGURES = Path("docs") / "figures"  # beside the document
@@ -265,9 +266,9 @@ def interventions_section(doc: Document) -> list[str]:
     lines += stale_note(df)
     for env in sorted(df.env.unique()):
         lines += [f"### {env}", ""]
-        for (demonstrator, protocol, n_demos, suspects), part in sorted(df[df.env == env].groupby(["demonstrator", "protocol", "n_demos", "suspects"])):
+        for (demonstrator, protocol, n_demos, suspects, answer), part in sorted(df[df.env == env].groupby(STUDY_COLUMNS)):
             levels = reference_levels(refs, env, demonstrator, n_demos, protocol)
-            lines += [f"#### {demonstrator} demonstrations{protocol_text(protocol)}, {int(n_demos):,} samples{suspects_text(suspects)}", ""]
+            lines += [f"#### {demonstrator} demonstrations{protocol_text(protocol)}, {int(n_demos):,} samples{suspects_text(suspects, answer)}", ""]
             lines += doc.code("\n".join(intervention_command(doc, env, p, refs, demonstrator, int(n_demos), prior, name_for_protocol(env, protocol))
                                          for prior, p in sorted(part.groupby("prior"))))
             if levels:
@@ -279,7 +280,7 @@ def interventions_section(doc: Document) -> list[str]:
                       "reached (an expert query that ran out of candidate states, DAgger rounds after its query budget "
                       "ran out) is left out.", ""]
             lines += table(["method", "prior", "budget", "seeds", "reward", "true graph"], rows, "llrrrr")
-            study = f"{demonstrator}{'_' + protocol if protocol else ''}_n{int(n_demos)}{'_suspects' + suspects.replace(',', '-') if suspects else ''}"
+            study = f"{demonstrator}{'_' + protocol if protocol else ''}_n{int(n_demos)}{search_tag(suspects, answer)}"
             lines += stored_intervention_figures(doc, env, study, part, levels)
             if discovery is not None:
                 fits = discovery[(discovery.env == env) & (discovery.demonstrator == demonstrator) & (discovery.n_demos == n_demos)]
@@ -356,6 +357,7 @@ def intervention_command(doc: Document, env: str, rows: pd.DataFrame, refs: pd.D
         start=ref.start.iloc[0] if len(ref) else "standard", n_eval_episodes=int(ref.n_eval_episodes.max()) if len(ref) else 20,
         out=doc.shown_root, gail_steps=None, gail=None, discovery=discovery, latent_dim=30 if get_spec(env).state == "image" else None,
         vae=None, demonstrator=demonstrator, suspects=(rows.suspects.iloc[0] if "suspects" in rows else "") or "all",
+        query_answer=rows.query_answer.iloc[0] if "query_answer" in rows else None,
     )
     demo = (env == INTERVENTION["env"] and set(methods) == set(INTERVENTION["methods"]) and int(rows.seed.max()) + 1 == INTERVENTION["seeds"]
             and prior == "uniform" and budget is None and n_demos == study_defaults(env)["n_demos"] and len(ref) and ref.start.iloc[0] == "standard"

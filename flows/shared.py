@@ -34,9 +34,16 @@ def protocol_text(protocol: str) -> str:
     return f", protocol {protocol}" if protocol else ""
 
 
-def suspects_text(suspects: str) -> str:
-    """How a heading names a search over named suspects (``suspects``: their indices; "" every graph: nothing)."""
-    return f", searched over the subsets of variables {suspects}" if suspects else ""
+def suspects_text(suspects: str, query_answer: str = "argmin") -> str:
+    """How a heading names a search over named suspects (``suspects``: their indices; "" every graph: nothing)
+    and an answer rule of expert query other than the thesis's argmin."""
+    searched = f", searched over the subsets of variables {suspects}" if suspects else ""
+    return searched + (f", expert query answering by {query_answer}" if query_answer != "argmin" else "")
+
+
+def search_tag(suspects: str, query_answer: str = "argmin") -> str:
+    """The part of a figure's file name that keeps searches over other hypotheses, or answered by another rule, apart."""
+    return ("_suspects" + suspects.replace(",", "-") if suspects else "") + ("_" + query_answer if query_answer != "argmin" else "")
 
 
 def demos_path(

@@ -25,7 +25,7 @@ from causalcore.search.graphs import from_bits, hamming
 from causalcore.search.suspects import suspects_label
 from causalcore.studies import curves, methods
 from causalcore.studies import interventions as study
-from causalcore.studies.defaults import StudyBudget
+from causalcore.studies.defaults import StudyBudget, answer_rule
 from causalcore.studies.diagnosis import n_action_outputs
 from causalcore.studies.refit import refit_demos
 from tasks.cache import CACHED, cached
@@ -156,11 +156,12 @@ def intervention_rows(
     # ``representation``: what the policy's variables are made of ("" for the environment's own state variables).
     seen = "" if vae is None else f"vae latents of {frames_label(vae_view(vae))} frames"
     # ``suspects``: the search's hypotheses ("" every graph, else the suspects' indices; causalcore.search.suspects).
+    # ``query_answer``: the study's rule for expert query's answer (every method's rows carry it: one study, one rule).
     rows = [{**row, "demonstrator": demonstrator, "protocol": get_spec(env).protocol, "discovery": learned, "representation": seen,
-             "suspects": suspects_label(ctx.suspects)} for row in rows]
+             "suspects": suspects_label(ctx.suspects), "query_answer": answer_rule(budget)} for row in rows]
     write_rows("interventions", rows, row_path,
                extra={"demonstrator": pa.string(), "protocol": pa.string(), "discovery": pa.string(), "representation": pa.string(),
-                      "suspects": pa.string()})
+                      "suspects": pa.string(), "query_answer": pa.string()})
     return rows
 
 

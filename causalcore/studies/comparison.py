@@ -216,11 +216,13 @@ def stored_comparison(env: str, root, n_demos: int | None = None) -> pd.DataFram
     """``comparison_table`` of the tables stored under ``root``: the newest run of each seed (a rerun with
     another expert or config writes files of its own), under ``env``'s protocol as it is now (rows of an
     earlier default protocol under the same name are left out, not mixed in seed by seed), the searches
-    over the hypotheses ``ccil intervene --env ENV`` searches by default (``--suspect``)."""
+    over the hypotheses ``ccil intervene --env ENV`` searches by default (``--suspect``), answered by its rule (``--query-answer``)."""
     from pathlib import Path
 
     from causalcore.data.tables import read_table
     from causalcore.envs.environments import get_spec
+    from causalcore.studies.defaults import answer_rule, study_defaults
+    from causalcore.studies.stored import SEARCHED
 
     root = Path(root)
     protocol = get_spec(env).protocol
@@ -229,10 +231,11 @@ def stored_comparison(env: str, root, n_demos: int | None = None) -> pd.DataFram
     def current(df: pd.DataFrame) -> pd.DataFrame:
         return df[df.protocol == protocol].drop(columns="protocol") if len(df) else df.drop(columns="protocol", errors="ignore")
 
-    interventions = current(read_table("interventions", root / "interventions", extra={"n_steps": float("nan"), "suspects": "", **unrecorded},
-                                       env=env, latest=("env", "method", "prior", "n_demos", "seed", "protocol", "suspects")))
-    if len(interventions):
-        interventions = interventions[interventions.suspects == default_suspects_label(env)].drop(columns="suspects")
+    interventions = current(read_table("interventions", root / "interventions", extra={"n_steps": float("nan"), **SEARCHED, **unrecorded},
+                                       env=env, latest=("env", "method", "prior", "n_demos", "seed", "protocol", *SEARCHED)))
+    if len(interventions):  # the search a default ``ccil intervene --env ENV`` runs
+        default = (interventions.suspects == default_suspects_label(env)) & (interventions.query_answer == answer_rule(study_defaults(env)["budget"]))
+        interventions = interventions[default].drop(columns=list(SEARCHED))
     references = current(read_table("diagnosis", root / "references", extra=unrecorded, env=env,
                                     latest=("env", "setting", "start", "n_demos", "seed", "protocol")))
     diagnosis = current(read_table("diagnosis", root / "diagnosis", extra=unrecorded, env=env,

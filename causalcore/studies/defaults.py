@@ -280,13 +280,28 @@ def env_suspects(env: str, text: str | None = None) -> tuple[int, ...] | None:
     return parse_suspects(text, *state_dims(spec.name, "confounded"))
 
 
-def study_defaults(env: str, budget: int | None = None) -> dict:
-    """The intervention study's defaults as the flow hands them to tasks; ``budget`` caps them (``StudyBudget.capped``)."""
+def study_defaults(env: str, budget: int | None = None, query_answer: str | None = None) -> dict:
+    """The intervention study's defaults as the flow hands them to tasks; ``budget`` caps them (``StudyBudget.capped``);
+    ``query_answer`` replaces expert query's answer rule (``ExpertQueryConfig.answer``; None: the environment's)."""
     d = env_defaults(env)
-    out = dict(n_demos=d.n_demos, budget=d.budget.capped(budget), graph_bc=dict(d.graph_bc))
+    out = dict(n_demos=d.n_demos, budget=with_query_answer(d.budget.capped(budget), query_answer), graph_bc=dict(d.graph_bc))
     if d.vae_frames is not None:
         out["vae"] = dict(n_frames=d.vae_frames, config=dict(d.vae))
     return out
+
+
+def with_query_answer(budget: StudyBudget, answer: str | None) -> StudyBudget:
+    """``budget`` with expert query answering by ``answer``; a config equal to the thesis's stays None, so that
+    a study run with ``--query-answer argmin`` keeps the files (their names hash the budget) of one run without it."""
+    if answer is None:
+        return budget
+    config = replace(budget.expert_query or ExpertQueryConfig(), answer=answer)
+    return replace(budget, expert_query=None if config == ExpertQueryConfig() else config)
+
+
+def answer_rule(budget: StudyBudget) -> str:
+    """The rule by which expert query answers under ``budget`` (the rows' ``query_answer``)."""
+    return (budget.expert_query or ExpertQueryConfig()).answer
 
 
 def per_env_default(value: Callable[[EnvDefaults], object]) -> str:

@@ -20,7 +20,11 @@ from causalcore.imitation.bc import FIXED_BUDGET
 # default changed) are never pooled.
 RECORDED = {"demonstrator": "greedy", "protocol": ""}
 DIAGNOSIS_KEY = ("env", "setting", "start", "n_demos", "seed", "demonstrator", "protocol")
-INTERVENTIONS_KEY = ("env", "method", "prior", "discovery", "n_demos", "seed", "demonstrator", "protocol", "suspects")
+INTERVENTIONS_KEY = ("env", "method", "prior", "discovery", "n_demos", "seed", "demonstrator", "protocol", "suspects", "query_answer")
+# What makes one intervention study of an environment, in the readers' tables and headings: rows differing in any of
+# these never pool (rows from before expert query's answer rule could be chosen answered by the argmin).
+STUDY_COLUMNS = ["demonstrator", "protocol", "n_demos", "suspects", "query_answer"]
+SEARCHED = {"suspects": "", "query_answer": "argmin"}
 
 
 def stored_diagnosis(root: str | Path, env: str | None = None, folder: str = "diagnosis") -> pd.DataFrame:
@@ -37,8 +41,9 @@ def stored_diagnosis(root: str | Path, env: str | None = None, folder: str = "di
 def stored_interventions(root: str | Path, env: str | None = None) -> pd.DataFrame:
     """The ``interventions`` rows; ``prior`` names a disc run's q(G) (``disc:categorical-w100-l0.5``),
     because runs with different q(G) are different studies and never pool; nor do searches over different
-    hypotheses (``suspects``: "" every graph, rows from before suspects could be named)."""
-    df = read_table("interventions", Path(root) / "interventions", extra={**RECORDED, "discovery": "", "suspects": ""}, env=env,
+    hypotheses (``suspects``: "" every graph, rows from before suspects could be named) or under different answer
+    rules (``query_answer``)."""
+    df = read_table("interventions", Path(root) / "interventions", extra={**RECORDED, "discovery": "", **SEARCHED}, env=env,
                     latest=INTERVENTIONS_KEY)
     df["prior"] = df.prior.where(df.discovery == "", df.prior + ":" + df.discovery)
     return df

@@ -6,7 +6,8 @@ import argparse
 import time
 
 from causalcore.search.discovery import DiscoveryConfig
-from causalcore.studies.defaults import per_env_default
+from causalcore.search.expert_query import QUERY_ANSWERS
+from causalcore.studies.defaults import answer_rule, per_env_default
 from causalcore.studies.methods import methods_help
 from flows.cli.common import (
     DEMONSTRATOR,
@@ -57,6 +58,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "confounded setting adds), or 0-based variable indices, comma-separated: the graph-conditional policy trains "
                         "on, and the searches choose among, these variables' subsets, every other variable a cause "
                         f"(default: {per_env_default(lambda d: d.suspects)})")
+    p.add_argument("--query-answer", choices=QUERY_ANSWERS, default=None,
+                   help="expert query's answer after n labels: argmin (the graph of least loss, Algorithm 1), main-effects (each "
+                        "variable kept where the graphs keeping it have the lower mean loss: the mode of a linear model of the loss, "
+                        "fitted exactly; what finds Hopper's causes over all 14 bits, README), densest (the most variables within one "
+                        f"standard error of the argmin) (default: {per_env_default(lambda d: answer_rule(d.budget))})")
     p.add_argument("--eval-episodes", type=positive_int, default=20)
     p.set_defaults(handler=run_intervene)
 
@@ -92,6 +98,7 @@ def run_intervene(args) -> int:
     from causalcore.data.experts import verify_expert
     from causalcore.data.paths import experts_dir
     from causalcore.envs.environments import get_spec
+    from causalcore.studies.defaults import default_suspects
     from flows.api_server import prefect_api
     from flows.intervention import check_study, check_suspects, intervention_flow
     from flows.runners import check_task_runner, make_task_runner
@@ -116,8 +123,7 @@ def run_intervene(args) -> int:
         raise UsageError("--discovery-variant chooses the family of the learned q(G): it needs --prior disc")
     discovery = {k: v for k, v in (("likelihood_weight", args.likelihood_weight), ("variant", args.discovery_variant)) if v is not None}
     check_study(spec.name, methods, args.prior, args.start, args.demonstrator)  # what the flow checks, before it starts
-    if args.suspect is not None:
-        check_suspects(spec.name, args.suspect, args.prior)
+    check_suspects(spec.name, args.suspect or default_suspects(spec.name), args.prior, args.query_answer)
     check_task_runner(args.task_runner)
     verify_expert(spec.name, experts_dir(args.experts))
     root = results_root_of(args)
@@ -126,7 +132,7 @@ def run_intervene(args) -> int:
         result = intervention_flow.with_options(task_runner=make_task_runner(args.task_runner))(
             env=spec.name, methods=methods, seeds=args.seeds, budget=budget, n_demos=args.n_demos, prior=args.prior,
             start=args.start, n_eval_episodes=args.eval_episodes, out=str(root), experts=str(experts_dir(args.experts)),
-            gail_steps=gail_steps, demonstrator=args.demonstrator, suspects=args.suspect, **({"latent_dim": args.latent_dim} if image and args.latent_dim else {}),
+            gail_steps=gail_steps, demonstrator=args.demonstrator, suspects=args.suspect, query_answer=args.query_answer, **({"latent_dim": args.latent_dim} if image and args.latent_dim else {}),
             **({"discovery": discovery} if discovery else {}), **({"vae": vae} if vae else {}),
         )
     print_intervention_run(result, time.perf_counter() - started)
@@ -145,7 +151,7 @@ def run_recorded_intervene(args) -> int:
     from flows.runners import check_task_runner, make_task_runner
 
     others = {"--prior": args.prior != "uniform", "--gail-steps": args.gail_steps is not None, "--latent-dim": args.latent_dim is not None,
-              "--vae": args.vae is not None, "--suspect": args.suspect is not None,
+              "--vae": args.vae is not None, "--suspect": args.suspect is not None, "--query-answer": args.query_answer is not None,
               "--likelihood-weight": args.likelihood_weight is not None, "--discovery-variant": args.discovery_variant is not None}
     if any(others.values()):
         raise UsageError(f"{', '.join(k for k, v in others.items() if v)}: not available on recorded demonstrations (--demos)")

@@ -248,6 +248,13 @@ def test_the_interventions_report_command_parses_back_to_the_run():
     args = build_parser().parse_args(shlex.split(command)[1:])
     assert (args.command, args.method, args.seeds, args.budget, args.n_demos, args.prior) == ("intervene", "dropout,dagger", 3, 7, 100, "disc")
     assert (args.start, args.eval_episodes, args.likelihood_weight, args.demonstrator, args.out) == ("wide", 4, 5.0, "greedy", "/data/r")
+    assert args.query_answer is None and "--query-answer" not in command
+    # Expert query's answer rule where it is not the environment's own; the search over every graph as --suspect.
+    study = dict(env="hopper", methods=["expert-query"], seeds=2, budget=None, n_demos=100, prior="uniform", start="standard",
+                 n_eval_episodes=3, out="/r", gail_steps=None, gail=None, discovery=None, latent_dim=None, vae=None, demonstrator="greedy")
+    args = build_parser().parse_args(shlex.split(reproduce_command(**study, suspects="all", query_answer="main-effects"))[1:])
+    assert (args.query_answer, args.suspect) == ("main-effects", "all")
+    assert "--query-answer" not in reproduce_command(**study, suspects="all", query_answer="argmin")
     # The VAE's settings as --vae, read back to the same overrides.
     from causalcore.representation.vae_training import parse_vae_settings
 

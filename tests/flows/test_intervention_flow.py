@@ -68,9 +68,32 @@ def test_a_search_over_named_suspects(tmp_path):
     assert table.loc["dropout", "n_seeds"] == 1 and table.loc["dropout", "reward_mean"] == full.reward.iloc[0]
 
 
+@pytest.mark.usefixtures("prefect_harness")
+def test_expert_query_answering_by_main_effects_is_a_study_of_its_own(tmp_path):
+    from causalcore.studies.comparison import stored_comparison
+    from causalcore.studies.stored import stored_interventions
+    from flows.intervention import intervention_flow
+
+    common = dict(env="mountaincar", seeds=1, budget=3, n_demos=200, n_eval_episodes=2, out=str(tmp_path), experts=str(experts_dir()),
+                  methods=["expert-query", "dropout"])
+    result = intervention_flow(**common, query_answer="main-effects")
+    assert sorted(Path(f).name for f in result["figures"]) == ["interventions_mountaincar_n_queries_uniform_main-effects.png"]
+    intervention_flow(**common)  # the thesis's argmin: rows of their own
+    stored = stored_interventions(tmp_path, "mountaincar")
+    assert stored.groupby("query_answer").method.apply(sorted).to_dict() == {
+        "argmin": ["dropout", "expert-query"], "main-effects": ["dropout", "expert-query"]}
+    # ``ccil compare`` shows the default search: the argmin's rows.
+    table = stored_comparison("mountaincar", tmp_path).set_index("method")
+    argmin = stored[(stored.query_answer == "argmin") & (stored.method == "expert-query")].sort_values("n_queries")
+    assert table.loc["expert query (unif)", "reward_mean"] == argmin.reward.iloc[-1]
+
+
 def test_named_suspects_are_checked_before_any_flow_starts(one_line_error, tmp_path):
     base = ["intervene", "--seeds", "1", "--out", str(tmp_path)]
     one_line_error([*base, "--env", "mountaincar", "--suspect", "3"], "must lie in 0..2")
     one_line_error([*base, "--env", "mountaincar", "--suspect", "previous-action", "--prior", "disc"], "uniform prior")
     one_line_error([*base, "--env", "pong", "--suspect", "previous-action"], "VAE latents")
+    # Answer rules that score every candidate: not over Atari's 30 latents (Algorithm 2), nor under a learned prior.
+    one_line_error([*base, "--env", "pong", "--query-answer", "main-effects"], "Algorithm 2, which answers with its mode")
+    one_line_error([*base, "--env", "mountaincar", "--query-answer", "densest", "--prior", "disc"], "is for the uniform prior")
     assert not any(tmp_path.iterdir())

@@ -47,3 +47,21 @@ def test_policy_execution_config_travels_in_the_budget():
     # Algorithm 3 as the thesis has it: no key, so the cache keys of these environments stay as they were.
     assert mountaincar.policy_execution is None and "policy_execution" not in mountaincar.to_dict()
     assert defaults.env_defaults("gym:CartPole-v1").budget.policy_execution is None
+
+
+def test_query_answer_replaces_the_rule_and_keeps_the_other_settings():
+    from causalcore.search.expert_query import ExpertQueryConfig
+
+    mountaincar = defaults.study_defaults("mountaincar")["budget"]
+    assert mountaincar.expert_query is None and defaults.answer_rule(mountaincar) == "argmin"
+    # Naming the thesis's rule changes nothing: the budget, and so the files its hash names, are the default's.
+    assert defaults.study_defaults("mountaincar", query_answer="argmin")["budget"] == mountaincar
+    chosen = defaults.study_defaults("mountaincar", 20, "main-effects")["budget"]
+    assert chosen.expert_query == ExpertQueryConfig(answer="main-effects") and chosen.episodes == 20
+    assert defaults.answer_rule(chosen) == "main-effects" and chosen.to_dict()["expert_query"]["answer"] == "main-effects"
+    # Hopper's own expert-query settings (pi_mix's action noise, the support filter) stay beside the new rule.
+    hopper = defaults.study_defaults("hopper", query_answer="main-effects")["budget"].expert_query
+    assert hopper == ExpertQueryConfig(action_noise=0.3, support_radius=1.0, answer="main-effects")
+    assert defaults.study_defaults("hopper", query_answer="argmin")["budget"] == defaults.study_defaults("hopper")["budget"]
+    with pytest.raises(ValueError, match="must be one of argmin, densest, main-effects"):
+        defaults.study_defaults("hopper", query_answer="mode")
