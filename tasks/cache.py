@@ -3,7 +3,9 @@
 Inputs are configs and paths (never tensors or live environments), so a key
 is stable from run to run; the stored results live in ``ROOT/.prefect/`` so
 the cache travels with the tables it describes. A hit of a task that writes
-files also checks that they are still whole on disk (``OutputsOnDisk``).
+files also checks that they are still whole on disk (``OutputsOnDisk``), the
+model it writes beside its row included (``WRITTEN_BESIDE``): a row put back
+alone (``ccil results restore``) never passes for the task's whole output.
 """
 
 from __future__ import annotations
@@ -153,9 +155,28 @@ CACHE_POLICY = TASK_SOURCE + LibrarySource() + ConfigInputs()
 CACHED = dict(cache_policy=CACHE_POLICY, persist_result=True, cache_result_in_memory=False)
 
 
+# Files a task writes beside an output, by task name and suffix (the imitator beside its row:
+# ``row_path.with_suffix(".pt")``). Kept here, not in ``cached(...)``: a task's decorator line is
+# part of its source, which keys its cache (TASK_SOURCE), and naming them there would recompute every
+# stored run of these tasks.
+WRITTEN_BESIDE: dict[str, tuple[str, ...]] = {
+    "clone-and-score": (".pt",),
+    "clone-and-score-recorded": (".pt",),
+    "refit-graph-policy": (".pt",),
+    "refit-recorded": (".pt",),
+}
+
+
+def written_files(task_name: str, outputs: list[str | Path]) -> list[Path]:
+    """The files a task named ``task_name`` writes: its ``outputs`` and those beside them (``WRITTEN_BESIDE``)."""
+    paths = [Path(p) for p in outputs]
+    return paths + [p.with_suffix(suffix) for p in paths for suffix in WRITTEN_BESIDE.get(task_name, ())]
+
+
 @dataclass
 class OutputsOnDisk(CachePolicy):
-    """``policy``, whose hits also stand for the files the task wrote (its inputs named in ``outputs``).
+    """``policy``, whose hits also stand for the files the task wrote (its inputs named in ``outputs``, and the
+    files ``WRITTEN_BESIDE`` them).
 
     Where a hit's file is gone or unreadable, the key is a fresh token instead: the task runs
     and writes the file again (the record under the first key stays, and serves later runs).
@@ -166,7 +187,8 @@ class OutputsOnDisk(CachePolicy):
 
     def compute_key(self, task_ctx, inputs, flow_parameters, **kwargs) -> str | None:
         key = self.policy.compute_key(task_ctx, inputs, flow_parameters, **kwargs)
-        if key is None or all(readable(inputs[name]) for name in self.outputs) or not task_ctx.result_store.exists(key):
+        written = written_files(task_ctx.task.name, [inputs[name] for name in self.outputs])
+        if key is None or all(readable(path) for path in written) or not task_ctx.result_store.exists(key):
             return key  # a first run has no files yet and no record either
         return f"{key}-rebuild-{uuid.uuid4().hex}"
 

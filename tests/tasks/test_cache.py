@@ -1,5 +1,6 @@
 """The library part of the cache key: a task's key follows the causalcore code it reaches, nothing else."""
 
+import re
 import threading
 import time
 from pathlib import Path
@@ -208,3 +209,56 @@ def test_result_file_names_hash_a_typed_config_as_the_legacy_dict():
 
     expected = hashlib.sha256(json.dumps([LEGACY_BC, LEGACY_BUDGET, 20, "standard", "abc"], sort_keys=True).encode()).hexdigest()[:10]
     assert cache.short_hash(bc_config("mountaincar"), study_defaults("mountaincar")["budget"], 20, "standard", "abc") == expected
+
+
+# --- a hit stands for every file the task wrote, the model beside its row included -------------
+
+
+def _outputs_key(task_name: str, row_path: Path) -> str:
+    from types import SimpleNamespace
+
+    from prefect.cache_policies import CachePolicy
+
+    class Fixed(CachePolicy):
+        def compute_key(self, task_ctx, inputs, flow_parameters, **kwargs):
+            return "key"
+
+    recorded = SimpleNamespace(exists=lambda key: True)  # the cache holds a record under "key"
+    policy = cache.OutputsOnDisk(policy=Fixed(), outputs=("row_path",))
+    return policy.compute_key(SimpleNamespace(task=SimpleNamespace(name=task_name), result_store=recorded), {"row_path": str(row_path)}, {})
+
+
+def test_a_row_without_the_model_written_beside_it_is_not_a_hit(tmp_path):
+    """A row put back alone (``ccil results restore``) beside a surviving cache record: the task runs again."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    import torch
+
+    row = tmp_path / "original-n40-seed0-t.parquet"
+    pq.write_table(pa.table({"x": [1.0]}), row)
+    assert _outputs_key("clone-and-score", row).startswith("key-rebuild-")  # its imitator is gone
+    assert _outputs_key("intervene", row) == "key"  # a task that writes its row alone
+    torch.save({"w": torch.ones(3)}, row.with_suffix(".pt"))
+    assert _outputs_key("clone-and-score", row) == "key"
+
+
+def test_every_task_that_saves_a_model_beside_its_row_says_so():
+    """``WRITTEN_BESIDE`` names each task whose code writes ``row_path.with_suffix(".pt")`` or the like."""
+    import importlib
+    import inspect
+    import pkgutil
+
+    from prefect import Task
+
+    import tasks
+
+    found = {}
+    for info in pkgutil.iter_modules(tasks.__path__):
+        module = importlib.import_module(f"tasks.{info.name}")
+        for obj in vars(module).values():
+            if isinstance(obj, Task) and obj.__module__ == module.__name__:
+                source = inspect.getsource(obj.fn)
+                suffixes = tuple(sorted(set(re.findall(r'with_suffix\("(\.\w+)"\)', source))))
+                if suffixes:
+                    found[obj.name] = suffixes
+    assert found == cache.WRITTEN_BESIDE
