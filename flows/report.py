@@ -183,6 +183,26 @@ def print_markdown_written(written: Path) -> None:
         print(f"not shown by the document (delete them if no longer wanted): {', '.join(unused)}")
 
 
+def print_rows_copied(action: str, source: Path, target: Path, done) -> None:
+    """``ccil results archive`` / ``restore``: what was copied from ``source`` to ``target``, and what was not (``flows.rows_archive.Copied``)."""
+    if action == "archive":
+        print(f"archived the row tables of {source} in {target}: {len(done.copied) + len(done.unchanged)} files, {done.bytes:,} bytes "
+              f"({len(done.copied)} copied, {len(done.unchanged)} unchanged, {len(done.removed)} removed: gone from {source})")
+        print_some("removed", done.removed)
+        return
+    print(f"restored {len(done.copied)} row files ({done.bytes:,} bytes) from {source} into {target}; "
+          f"skipped {len(done.skipped)} already there (left as they are)")
+    print_some("skipped", done.skipped)
+
+
+def print_some(verb: str, names: list[str], shown: int = 10) -> None:
+    """The first ``shown`` of ``names``, one a line, and how many more."""
+    for name in names[:shown]:
+        print(f"  {verb} {name}")
+    if len(names) > shown:
+        print(f"  ... and {len(names) - shown} more")
+
+
 def print_wall_time(seconds: float) -> None:
     print(f"wall time: {seconds:.1f} s")
 
