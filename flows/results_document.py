@@ -3,7 +3,8 @@
 Every number comes from the Parquet rows, through the summaries the flows and ``ccil results`` use
 (``causalcore.studies``); nothing is typed by hand, so the document cannot go stale: rerun the command.
 Figures are copied from the root's ``figures/`` into ``docs/figures/`` beside the document (results/
-is not tracked) and linked relatively. Everything is sorted, so the same rows give the same file.
+is not tracked) and linked relatively; where the root lacks one (a root restored from its rows, which the
+flows' figures are not part of) the copy already beside the document is linked. Everything is sorted, so the same rows give the same file.
 """
 
 from __future__ import annotations
@@ -51,8 +52,12 @@ class Document:
         return ["Reproduce:", "", "```", command, "```", ""]
 
     def figure(self, name: str, caption: str) -> list[str]:
-        """A figure stored under the root's figures/ (copied beside the document), or nothing if absent."""
+        """A figure stored under the root's figures/ (copied beside the document), else the copy already beside
+        the document, or nothing if neither is there. A root restored from its rows (``ccil results restore``)
+        holds no figures; those the flows drew from these rows were copied beside the document before."""
         source = self.root / "figures" / name
+        if not source.is_file():
+            source = self.path.parent / FIGURES / name
         if not source.is_file():
             return []
         self.figures[name] = source
@@ -66,6 +71,8 @@ def write_results_document(root: str | Path, path: str | Path) -> Path:
     doc = Document(root, path, shown_path(root, path.parent))
     text = render(doc)
     for name, source in sorted(doc.figures.items()):
+        if source.resolve() == (path.parent / FIGURES / name).resolve():
+            continue  # the copy beside the document is the source
         with atomic_path(path.parent / FIGURES / name, suffix=".png") as tmp:
             shutil.copyfile(source, tmp)
     return write_text_atomic(text, path)

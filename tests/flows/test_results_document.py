@@ -138,6 +138,29 @@ def test_regenerating_from_the_same_rows_gives_the_identical_file(study, tmp_pat
     assert figure.read_bytes() == drawn
 
 
+def test_a_root_restored_from_its_rows_gives_the_same_document(study, tmp_path):
+    """A bare machine: the root gone, its rows restored. The flows' figures are not rows: the copies beside the document stand in."""
+    import shutil
+
+    root = study[0]
+    doc = tmp_path / "RESULTS.md"
+    assert main(["results", "markdown", "--out", str(root), "--to", str(doc)]) == 0
+    first = doc.read_text()
+    assert "(docs/figures/fig_3_3_mountaincar.png)" in first
+    assert main(["results", "archive", "--out", str(root), "--to", str(tmp_path / "rows")]) == 0
+    shutil.rmtree(root)
+    assert main(["results", "restore", "--from", str(tmp_path / "rows"), "--out", str(root)]) == 0
+    assert not (root / "figures").exists()
+    assert main(["results", "markdown", "--out", str(root), "--to", str(doc)]) == 0
+    assert doc.read_text() == first
+    assert (tmp_path / "docs" / "figures" / "fig_3_3_mountaincar.png").read_bytes() == PNG
+    elsewhere = tmp_path / "elsewhere" / "RESULTS.md"  # no copies beside this one: the flow's figure is left out
+    elsewhere.parent.mkdir()
+    assert main(["results", "markdown", "--out", str(root), "--to", str(elsewhere)]) == 0
+    assert "fig_3_3_mountaincar.png" not in elsewhere.read_text()
+    assert "interventions_mountaincar_greedy_n80_n_episodes_uniform.png" in elsewhere.read_text()  # drawn from the rows
+
+
 def test_an_empty_root_names_the_command_of_every_study(tmp_path):
     (tmp_path / "results").mkdir()
     doc = tmp_path / "RESULTS.md"
