@@ -27,6 +27,7 @@ from causalcore.studies.stored import (
     reference_levels,
     stored_diagnosis,
     stored_interventions,
+    stored_refits,
 )
 from flows.markdown import fixed, mean_se, missing, table
 from flows.results_recorded import recorded_section
@@ -271,6 +272,7 @@ def interventions_section(doc: Document) -> list[str]:
     refs = stored_diagnosis(doc.root, folder="references")
     discovery = read_table("discovery", doc.root / "discovery", extra=RECORDED) if (doc.root / "discovery").is_dir() else None
     lines += stale_note(df)
+    refits = stored_refits(doc.root)
     for env in sorted(df.env.unique()):
         lines += [f"### {env}", ""]
         for (demonstrator, protocol, n_demos, suspects, answer), part in sorted(df[df.env == env].groupby(STUDY_COLUMNS)):
@@ -287,6 +289,7 @@ def interventions_section(doc: Document) -> list[str]:
                       "reached (an expert query that ran out of candidate states, DAgger rounds after its query budget "
                       "ran out) is left out.", ""]
             lines += table(["method", "prior", "budget", "seeds", "reward", "true graph"], rows, "llrrrr")
+            lines += refit_lines(part, refits[(refits.env == env) & (refits.protocol == protocol) & (refits.n_demos == n_demos)])
             study = f"{demonstrator}{'_' + protocol if protocol else ''}_n{int(n_demos)}{search_tag(suspects, answer)}"
             lines += stored_intervention_figures(doc, env, study, part, levels)
             if discovery is not None:
@@ -299,6 +302,21 @@ def interventions_section(doc: Document) -> list[str]:
         lines += [markdown_table(stored_comparison(env, doc.root)), ""]
         lines += doc.code(f"ccil compare --env {env} --out {doc.shown_root}")
     return lines + absent_envs("ccil intervene --env {env}", df.env)
+
+
+def refit_lines(rows: pd.DataFrame, refits: pd.DataFrame) -> list[str]:
+    """Each graph search's final answers two ways: the shared network acting with each seed's graph, and a fresh
+    BC refitted on that graph (``ccil intervene`` prints both; the table above is the shared network's)."""
+    from causalcore.studies.refit import refit_summary
+
+    summary = refit_summary(rows, refits)
+    summary = summary[summary.refit_mean.notna()]
+    if not len(summary):
+        return []
+    body = [[r.method, r.prior, str(int(r.n_seeds)), mean_se(r.reward_mean, r.reward_se, ".1f"), mean_se(r.refit_mean, r.refit_se, ".1f")]
+            for r in summary.itertuples()]
+    return ["Final answers: the shared network's reward with each seed's final graph, and a fresh BC refitted on that graph "
+            "(the study's BC, its demonstrations and evaluation episodes).", "", *table(["method", "prior", "seeds", "shared network", "refit"], body, "llrrr")]
 
 
 def stored_intervention_figures(doc: Document, env: str, study: str, rows: pd.DataFrame, levels: dict[str, float]) -> list[str]:

@@ -49,6 +49,12 @@ def stored_interventions(root: str | Path, env: str | None = None) -> pd.DataFra
     return df
 
 
+def stored_refits(root: str | Path, env: str | None = None) -> pd.DataFrame:
+    """The ``refits`` rows (a fresh BC on each seed's final graph, ``causalcore.studies.refit``), newest run of each
+    seed and graph, protocols apart (rows from before protocols: "")."""
+    return read_table("refits", Path(root) / "refits", extra={"protocol": ""}, env=env, latest=("env", "n_demos", "seed", "graph", "protocol"))
+
+
 def reference_levels(refs: pd.DataFrame, env: str, demonstrator: str, n_demos: int, protocol: str = "") -> dict[str, float]:
     """The expert's and the two BC imitators' mean rewards on one intervention study's own pools."""
     ref = refs[(refs.env == env) & (refs.demonstrator == demonstrator) & (refs.n_demos == n_demos) & (refs.protocol == protocol)]

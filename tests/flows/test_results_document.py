@@ -218,3 +218,24 @@ def test_the_readme_command_table_names_every_subcommand():
     results = next(a for a in sub.choices["results"]._actions if a.dest == "table")
     for table in results.choices:
         assert re.search(rf"`ccil results [^`]*\b{table}\b", rows), f"README's command table lacks `ccil results {table}`"
+
+
+def test_each_search_shows_its_final_answers_shared_and_refitted():
+    import pandas as pd
+
+    from flows.results_document import refit_lines
+
+    # Two seeds of expert query, its last budget per seed the final answer; a refit per seed and graph.
+    rows = pd.DataFrame([
+        dict(method="expert-query", prior="uniform", seed=0, n_demos=80, n_episodes=10, n_queries=5, graph="110", reward=-150.0),
+        dict(method="expert-query", prior="uniform", seed=0, n_demos=80, n_episodes=10, n_queries=20, graph="110", reward=-120.0),
+        dict(method="expert-query", prior="uniform", seed=1, n_demos=80, n_episodes=10, n_queries=20, graph="111", reward=-140.0),
+        dict(method="dagger", prior="uniform", seed=0, n_demos=80, n_episodes=1, n_queries=30, graph="", reward=-105.0),
+    ])
+    refits = pd.DataFrame([dict(seed=0, n_demos=80, graph="110", reward=-110.0), dict(seed=1, n_demos=80, graph="111", reward=-170.0),
+                           dict(seed=1, n_demos=80, graph="110", reward=-100.0)])
+    lines = refit_lines(rows, refits)
+    # By hand: shared -120 and -140 (mean -130, s.e. 10); refits -110 and -170 (mean -140, s.e. 30). DAgger answers with no graph.
+    assert "| expert-query | uniform | 2 | -130.0 ± 10.0 | -140.0 ± 30.0 |" in lines
+    assert not any("dagger" in line for line in lines)
+    assert refit_lines(rows, refits.iloc[:0]) == []  # no refit stored: no table
