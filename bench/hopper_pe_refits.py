@@ -1,0 +1,166 @@
+"""Policy execution (Algorithm 3) acting with a BC refitted per candidate graph, against the shared network (issue 16, item 2).
+
+usage: OMP_NUM_THREADS=1 python bench/hopper_pe_refits.py STUDY_ROOT CACHE_DIR SEEDS [SAMPLERS] [ARMS]
+
+    STUDY_ROOT: the results of `ccil intervene --env hopper --seeds 10` (read only: its pools, its refits, its shared
+    network); CACHE_DIR: where the refits this bench trains, their evaluations and the searches' records go (e.g.
+    /tmp/pe-refits; a rerun reads them back); SEEDS: "0,1,2"; SAMPLERS: "boltzmann,thompson" (default boltzmann, the
+    study's Algorithm 3 on hopper); ARMS: "refits,shared" (default both).
+
+The search space is the study's: the 8 subsets of the three previous-action bits (``--suspect previous-action``), the
+11 state variables kept. Per seed, each candidate graph gets a plain BC refitted on the columns it keeps
+(``causalcore.studies.refit.refit_demos``, the study's BC config and seed: the study's own refit file is loaded where
+it exists, else the refit is trained and cached), evaluated on the study's 20 evaluation episodes. Then Algorithm 3
+runs for 50 episodes on the study's intervention episodes (``episode_seed(intervention_seed(seed), j)``, the search's
+rng ``default_rng(seed)``, as ``policy_execution_rows``), once with pi_G the refit of G ("refits") and once with pi_G
+the study's shared graph-conditional network ("shared", which with boltzmann repeats the study's own rows). It prints
+each candidate refit's evaluation return, and for each arm and sampler the answer after 10, 20 and 50 episodes,
+whether the answer drops all three previous-action bits, and the answer's reward as that arm acts with it (refits:
+the candidate's refit; shared: the shared network, 20 evaluation episodes).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import torch
+
+from causalcore.data import seeds as study_seeds
+from causalcore.data.demonstrations import load_demos
+from causalcore.envs.environments import make_env, state_dims
+from causalcore.envs.rollout import episode_seed, run_episodes
+from causalcore.imitation.graph_conditional import GraphPolicy
+from causalcore.imitation.serialize import load_policy, save_policy
+from causalcore.search.graphs import to_bits
+from causalcore.search.policy_execution import PolicyExecutionConfig, policy_execution_search
+from causalcore.search.suspects import SuspectSubsets
+from causalcore.studies.defaults import bc_config, env_defaults, env_suspects
+from causalcore.studies.refit import Refit, refit_demos
+
+ENV = "hopper"
+N_EVAL = 20
+CHECKPOINTS = (10, 20, 50)
+CONFIGS = {"boltzmann": PolicyExecutionConfig(), "thompson": PolicyExecutionConfig(sampler="thompson")}
+
+
+def one(paths: list[Path], what: str) -> Path:
+    if len(paths) != 1:
+        raise SystemExit(f"expected one {what}, found {[str(p) for p in paths]}")
+    return paths[0]
+
+
+def load_json(path: Path) -> dict | None:
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def candidate_refits(root: Path, cache: Path, seed: int, n_demos: int, space: SuspectSubsets) -> dict[str, dict]:
+    """Each candidate's refit (``Refit``) and its evaluation: the study's own file where it has one, else trained here and cached."""
+    pool = one(sorted((root / "demos" / ENV / "standard").glob(f"train-seed{seed}-n{n_demos}-*.parquet")), f"pool of seed {seed}")
+    demos, out = None, {}
+    for g in space.graphs():
+        bits = to_bits(g)
+        study = sorted((root / "refits" / ENV).glob(f"n{n_demos}-seed{seed}-{bits}-*.pt"))
+        path = study[0] if study else cache / "refits" / f"n{n_demos}-seed{seed}-{bits}.pt"
+        record = load_json(cache / "refits" / f"n{n_demos}-seed{seed}-{bits}.json")
+        if not path.exists():
+            demos = load_demos(pool, max_rows=n_demos) if demos is None else demos
+            start = time.perf_counter()
+            refit = refit_demos(demos, g, n_actions=demos.action.shape[1], bc=bc_config(ENV), seed=seed)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            save_policy(refit.model, path)
+            record = {"train_loss": refit.train_loss, "train_s": time.perf_counter() - start}
+        refit = Refit(model=load_policy(path), graph=g, train_loss=float("nan"))
+        if record is None or "reward" not in record:
+            record = record or {}
+            if study:  # the study's refits row: the same refit, the same evaluation episodes
+                record.update(reward=float(pd.read_parquet(study[0].with_suffix(".parquet")).reward.iloc[0]), source="study")
+            else:
+                returns = run_episodes(lambda: make_env(ENV, "confounded"), refit.act, N_EVAL, study_seeds.evaluation_seed(seed)).returns
+                record.update(reward=float(returns.mean()), eval_returns=returns.tolist(), source="bench")
+            (cache / "refits").mkdir(parents=True, exist_ok=True)
+            (cache / "refits" / f"n{n_demos}-seed{seed}-{bits}.json").write_text(json.dumps(record))
+        out[bits] = {"refit": refit, **record}
+    return out
+
+
+def search(act_for, space: SuspectSubsets, seed: int, budget: int, config: PolicyExecutionConfig) -> dict:
+    """Algorithm 3 over the suspects' bits, pi_G acting by ``act_for(graph [N]) -> act``; the study's intervention episodes and rng."""
+    calls = 0
+    make = lambda: make_env(ENV, "confounded")  # noqa: E731
+
+    def episode_return(sub: np.ndarray) -> float:
+        nonlocal calls
+        ret = run_episodes(make, act_for(space.expand(sub)), 1, seed=episode_seed(study_seeds.intervention_seed(seed), calls)).returns[0]
+        calls += 1
+        return float(ret)
+
+    history = policy_execution_search(episode_return, space.k, budget, np.random.default_rng(seed), config=config)
+    return {"graphs": [to_bits(space.expand(g)) for g in history.graphs], "returns": history.values.tolist(),
+            "answers": [to_bits(space.expand(np.array([int(c) for c in b]))) for b in history.best_graphs]}
+
+
+def shared_rewards(model, graphs, seed: int, known: dict) -> dict:
+    """The shared network's evaluation return for each graph (cached in ``known``)."""
+    for bits in graphs:
+        if bits not in known:
+            g = np.array([int(c) for c in bits], dtype=np.int8)
+            known[bits] = run_episodes(lambda: make_env(ENV, "confounded"), GraphPolicy(model, g), N_EVAL, study_seeds.evaluation_seed(seed)).mean_return
+    return known
+
+
+def run_seed(root: Path, cache: Path, seed: int, samplers: list[str], arms: list[str]) -> dict:
+    n_demos, budget = env_defaults(ENV).n_demos, env_defaults(ENV).budget.episodes
+    space = SuspectSubsets(state_dims(ENV, "confounded")[0], env_suspects(ENV))
+    path = cache / f"seed{seed}.json"
+    record = load_json(path) or {"seed": seed, "searches": {}, "shared_rewards": {}}
+    start = time.perf_counter()
+    refits = candidate_refits(root, cache, seed, n_demos, space)
+    record["candidates"] = {b: {k: v for k, v in r.items() if k != "refit"} for b, r in refits.items()}
+    shared = None
+    for arm in arms:
+        for sampler in samplers:
+            key = f"{arm}/{sampler}"
+            if key in record["searches"]:
+                continue
+            if arm == "refits":
+                found = search(lambda g: refits[to_bits(g)]["refit"].act, space, seed, budget, CONFIGS[sampler])
+            else:
+                shared = shared or load_policy(one(sorted((root / "models" / ENV).glob(f"graph-policy-n{n_demos}-seed{seed}-*.pt")), "shared network"))
+                found = search(lambda g, net=shared: GraphPolicy(net, g), space, seed, budget, CONFIGS[sampler])
+                shared_rewards(shared, {found["answers"][c - 1] for c in CHECKPOINTS}, seed, record["shared_rewards"])
+            record["searches"][key] = found
+            path.write_text(json.dumps(record))
+    record["seconds"] = time.perf_counter() - start
+    path.write_text(json.dumps(record))
+    return record
+
+
+def report(record: dict) -> None:
+    seed, cands = record["seed"], record["candidates"]
+    print(f"seed {seed}: candidate refits (last 3 bits: eval return over {N_EVAL}) "
+          + ", ".join(f"{b[-3:]} {c['reward']:.0f}" for b, c in cands.items()) + f"  ({record['seconds']:.0f} s)")
+    for key, found in record["searches"].items():
+        arm = key.split("/")[0]
+        reward = (lambda b: cands[b]["reward"]) if arm == "refits" else (lambda b: record["shared_rewards"][b])
+        answers = [found["answers"][c - 1] for c in CHECKPOINTS]
+        print(f"  {key:18s} answers after {'/'.join(map(str, CHECKPOINTS))}: " + " ".join(a[-3:] for a in answers)
+              + f"; dropped all 3: {answers[-1][-3:] == '000'}; reward {reward(answers[-1]):.0f}")
+
+
+def main(root: Path, cache: Path, seeds: list[int], samplers: list[str], arms: list[str]) -> None:
+    torch.set_num_threads(1)
+    for seed in seeds:
+        report(run_seed(root, cache, seed, samplers, arms))
+        sys.stdout.flush()
+
+
+if __name__ == "__main__":
+    if len(sys.argv) not in (4, 5, 6):
+        sys.exit(__doc__)
+    main(Path(sys.argv[1]), Path(sys.argv[2]), [int(s) for s in sys.argv[3].split(",")],
+         sys.argv[4].split(",") if len(sys.argv) > 4 else ["boltzmann"], sys.argv[5].split(",") if len(sys.argv) > 5 else ["refits", "shared"])
