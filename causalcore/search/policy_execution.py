@@ -136,20 +136,26 @@ def policy_execution_search(
     )
 
 
+ActFor = Callable[[np.ndarray], Callable[[np.ndarray], np.ndarray]]  # graph [N] int8 -> pi_G's batched act function
+
+
 def make_episode_return(
-    make_env: Callable, model: GraphConditionalMLP, seed: int
+    make_env: Callable, model: GraphConditionalMLP, seed: int, *, act_for: ActFor | None = None
 ) -> Callable[[np.ndarray], float]:
     """The ``episode_return`` of :func:`policy_execution_search` for a real environment.
 
     The j-th call runs one episode of pi_G (the greedy ``GraphPolicy``) reset
     with seed ``episode_seed(seed, j)``: every intervention meets a new start
     state, reproducibly. Use a ``seed`` apart from the evaluation episodes'.
+    ``act_for(G)``: pi_G's act function instead of the shared network's ``GraphPolicy(model, G)``,
+    e.g. a BC refitted on each candidate graph (``causalcore.studies.refit.refits_act_for``).
     """
     calls = 0
+    policy_for = act_for or (lambda g: GraphPolicy(model, g))
 
     def episode_return(graph: np.ndarray) -> float:
         nonlocal calls
-        episodes = run_episodes(make_env, GraphPolicy(model, graph), 1, seed=episode_seed(seed, calls))
+        episodes = run_episodes(make_env, policy_for(graph), 1, seed=episode_seed(seed, calls))
         calls += 1
         return float(episodes.returns[0])
 
@@ -157,7 +163,7 @@ def make_episode_return(
 
 
 def evaluate_graphs(
-    make_env: Callable, model: GraphConditionalMLP, graphs, n_episodes: int, seed: int
+    make_env: Callable, model: GraphConditionalMLP, graphs, n_episodes: int, seed: int, *, act_for: ActFor | None = None
 ) -> dict[str, float]:
     """Mean return of each distinct graph's policy over ``n_episodes`` evaluation episodes.
 
@@ -165,10 +171,12 @@ def evaluate_graphs(
     Every graph meets the same start states (the same ``seed``: common random
     numbers), so differences between graphs are not start-state noise. These
     episodes are measurements, not interventions: do not count them.
+    ``act_for``: as in :func:`make_episode_return`.
     """
+    policy_for = act_for or (lambda g: GraphPolicy(model, g))
     out: dict[str, float] = {}
     for g in as_graphs(graphs, model.n_vars):
         key = to_bits(g)
         if key not in out:
-            out[key] = run_episodes(make_env, GraphPolicy(model, g), n_episodes, seed).mean_return
+            out[key] = run_episodes(make_env, policy_for(g), n_episodes, seed).mean_return
     return out

@@ -35,6 +35,7 @@ from causalcore.search.graphs import (
 )
 from causalcore.search.linear_model import DEFAULT_RIDGE, DEFAULT_TEMPERATURE, GaussianPrior
 from causalcore.search.policy_execution import (
+    ActFor,
     evaluate_graphs,
     make_episode_return,
 )
@@ -90,18 +91,25 @@ class StudyContext:
     def make_env(self) -> Callable:
         return lambda: make_env(self.env, self.setting, start=self.start)
 
-    def episode_return(self, model: GraphConditionalMLP) -> Callable[[np.ndarray], float]:
-        """Algorithm 3's interventions: the j-th call plays one episode of pi_G (seeds apart from evaluation)."""
+    def episode_return(self, model: GraphConditionalMLP, act_for: ActFor | None = None) -> Callable[[np.ndarray], float]:
+        """Algorithm 3's interventions: the j-th call plays one episode of pi_G (seeds apart from evaluation);
+        pi_G is the shared network's, or ``act_for(G)`` (``make_episode_return``)."""
         seed = seeds.intervention_seed(self.seed)
         if self.latents is not None:
+            self._no_act_for(act_for)
             return self.latents.episode_return(model, seed)
-        return make_episode_return(self.make_env(), model, seed=seed)
+        return make_episode_return(self.make_env(), model, seed=seed, act_for=act_for)
 
-    def evaluate_graphs(self, model: GraphConditionalMLP, graphs) -> dict[str, float]:
-        """Each distinct graph's mean return over the evaluation episodes (not interventions)."""
+    def evaluate_graphs(self, model: GraphConditionalMLP, graphs, act_for: ActFor | None = None) -> dict[str, float]:
+        """Each distinct graph's mean return over the evaluation episodes (not interventions); ``act_for`` as in ``episode_return``."""
         if self.latents is not None:
+            self._no_act_for(act_for)
             return self.latents.evaluate_graphs(model, graphs, self.n_eval_episodes, self.eval_seed)
-        return evaluate_graphs(self.make_env(), model, graphs, self.n_eval_episodes, self.eval_seed)
+        return evaluate_graphs(self.make_env(), model, graphs, self.n_eval_episodes, self.eval_seed, act_for=act_for)
+
+    def _no_act_for(self, act_for: ActFor | None) -> None:
+        if act_for is not None:
+            raise ValueError(f"{self.env}: policies per graph (refits) act on vector states; over Atari latents the shared network acts")
 
     def disputed_labels(
         self,

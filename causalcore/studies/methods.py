@@ -29,7 +29,7 @@ if TYPE_CHECKING:
     from causalcore.search.expert_query import ExpertQueryConfig
     from causalcore.search.graphs import GraphDistribution
     from causalcore.search.linear_model import GaussianPrior
-    from causalcore.search.policy_execution import PolicyExecutionConfig
+    from causalcore.search.policy_execution import ActFor, PolicyExecutionConfig
     from causalcore.studies.defaults import StudyBudget
     from causalcore.studies.interventions import StudyContext
 
@@ -43,12 +43,15 @@ def policy_execution_rows(
     prior: GaussianPrior | None = None,
     q: GraphDistribution | None = None,
     progress=None,
+    act_for: ActFor | None = None,
 ) -> list[dict]:
     """Algorithm 3 for ``budget`` episodes (``config``: how it spends them, default the thesis's); one row
     per episode count, 0 to ``budget``.
 
     ``ctx.prior == "disc"``: MAP under ``GaussianPrior.from_distribution(q, T)``
-    instead of ridge regression (or under ``prior`` when given)."""
+    instead of ridge regression (or under ``prior`` when given). ``act_for(G)``: pi_G's act function, in the
+    interventions and the rows' evaluations, instead of the shared network (e.g. a BC refitted on each
+    candidate, ``causalcore.studies.refit.refits_act_for``; where the candidates are few, ``ctx.search_space``)."""
     import numpy as np
 
     from causalcore.search.graphs import to_bits
@@ -58,7 +61,7 @@ def policy_execution_rows(
     config = config or PolicyExecutionConfig()
     rng = np.random.default_rng(ctx.seed)
     space = ctx.search_space(model.n_vars)
-    episode_return = ctx.episode_return(model)
+    episode_return = ctx.episode_return(model, act_for)
     history = policy_execution_search(
         episode_return if space is None else lambda sub: episode_return(space.expand(sub)),  # the bandit over the suspects' bits
         model.n_vars if space is None else space.k,
@@ -71,7 +74,7 @@ def policy_execution_rows(
     answers = [history.initial_graph] + [s.best_graph for s in history.steps]
     if space is not None:
         answers = [space.expand(g) for g in answers]
-    rewards = ctx.evaluate_graphs(model, answers)
+    rewards = ctx.evaluate_graphs(model, answers, act_for)
     return [ctx.row("policy-execution", i, 0, rewards[to_bits(g)], g) for i, g in enumerate(answers)]
 
 

@@ -19,6 +19,7 @@ reward for each seed's final graph, evaluated on the same episodes.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -28,6 +29,8 @@ from causalcore.data.demonstrations import Demonstrations
 from causalcore.data.variables import columns
 from causalcore.imitation.bc import BCConfig, train_bc
 from causalcore.imitation.graph_conditional import GraphConditionalMLP, GraphPolicy
+from causalcore.search.graphs import as_graphs, to_bits
+from causalcore.search.policy_execution import ActFor
 from causalcore.studies.methods import BY_NAME
 from causalcore.studies.statistics import standard_error
 
@@ -76,6 +79,25 @@ def refit_demos(demos: Demonstrations, graph: np.ndarray, *, n_actions: int, bc:
     """:func:`refit_on_graph` on a seed's confounded demonstrations."""
     return refit_on_graph(demos.states("confounded"), demos.action, graph, discrete=demos.discrete, n_actions=n_actions, bc=bc, seed=seed,
                           episodes=demos.episode)
+
+
+def refit_candidates(demos: Demonstrations, graphs, *, n_actions: int, bc: BCConfig, seed: int) -> dict[str, Refit]:
+    """:func:`refit_demos` on each candidate graph (``graphs`` [M, N]), keyed by bit string: for a search whose
+    pi_G is a BC refitted on G (``refits_act_for``), where the candidates are few (a ``SuspectSubsets`` space)."""
+    return {to_bits(g): refit_demos(demos, g, n_actions=n_actions, bc=bc, seed=seed) for g in as_graphs(graphs, demos.states("confounded").shape[1])}
+
+
+def refits_act_for(refits: Mapping[str, Refit]) -> ActFor:
+    """pi_G acting as the refit of G (``policy_execution_rows``' ``act_for``); a graph without a refit is an error
+    that names it (the search left its candidates)."""
+
+    def act_for(graph: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+        bits = to_bits(graph)
+        if bits not in refits:
+            raise ValueError(f"no refit for graph {bits}; refitted: {', '.join(sorted(refits))}")
+        return refits[bits].act
+
+    return act_for
 
 
 def final_rows(rows: pd.DataFrame) -> pd.DataFrame:

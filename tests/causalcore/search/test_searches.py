@@ -365,6 +365,63 @@ def test_policy_execution_on_an_environment():
     assert scores["10"] > scores["00"]  # using the position beats a blind policy
 
 
+def _walk_return(x0: float, step: float) -> float:
+    """The Walk's return by hand: 10 pushes of ``step`` from x0, reward -|x| after each."""
+    return -sum(abs(x0 + step * t) for t in range(1, 11))
+
+
+def _walk_start(seed: int) -> float:
+    return float(make_confounded_walk().reset(seed=seed)[0][0])
+
+
+def test_policy_execution_acts_with_a_policy_per_graph_by_hand():
+    # act_for: graph "10" always pushes right, "01" always left (a BC refitted per candidate, in the study); the
+    # shared network is never asked. Intervention j is run_episodes' episode 0 of seed episode_seed(11, j), so it resets
+    # with episode_seed(episode_seed(11, j), 0); evaluation episode j with episode_seed(99, j).
+    from causalcore.envs.rollout import episode_seed
+    from causalcore.search.policy_execution import PolicyExecutionConfig
+    from causalcore.studies.methods import policy_execution_rows
+
+    pushes = {"10": 1, "01": 0}
+
+    def act_for(graph):
+        action = pushes[to_bits(graph)]
+        return lambda obs: np.full(len(obs), action)
+
+    step = {"10": 0.2, "01": -0.2}
+    model = train_bc(np.zeros((8, 2), np.float32), np.zeros(8, np.int64), discrete=True, n_actions=2, config=BCConfig(steps=1), seed=0).model
+    episode_return = make_episode_return(make_confounded_walk, model, seed=11, act_for=act_for)
+    for j, bits in enumerate(["10", "01", "10"]):
+        assert episode_return(from_bits(bits)) == pytest.approx(_walk_return(_walk_start(episode_seed(episode_seed(11, j), 0)), step[bits]))
+    scores = evaluate_graphs(make_confounded_walk, model, ["01", "10", "01"], 3, seed=99, act_for=act_for)
+    starts = [_walk_start(episode_seed(99, j)) for j in range(3)]
+    assert list(scores) == ["01", "10"]
+    for bits, score in scores.items():
+        assert score == pytest.approx(np.mean([_walk_return(x0, step[bits]) for x0 in starts]))
+    with pytest.raises(KeyError):  # a graph act_for has no policy for is not played by the shared network instead
+        evaluate_graphs(make_confounded_walk, model, ["11"], 1, seed=0, act_for=act_for)
+
+    class WalkContext:  # the StudyContext parts policy execution uses, over the 2 candidates "10" and "01"
+        seed, prior = 3, "uniform"
+
+        def search_space(self, n_vars):
+            return type("TwoCandidates", (), {"k": 1, "expand": staticmethod(lambda sub: np.array([1, 0], np.int8) if sub[0] else np.array([0, 1], np.int8))})()
+
+        def episode_return(self, model, act_for=None):
+            return make_episode_return(make_confounded_walk, model, seed=11, act_for=act_for)
+
+        def evaluate_graphs(self, model, graphs, act_for=None):
+            return evaluate_graphs(make_confounded_walk, model, graphs, 3, seed=99, act_for=act_for)
+
+        def row(self, method, n_episodes, n_queries, reward, graph):
+            return dict(n_episodes=n_episodes, graph=to_bits(graph), reward=reward)
+
+    rows = policy_execution_rows(WalkContext(), model, 4, config=PolicyExecutionConfig(), act_for=act_for)
+    assert [r["n_episodes"] for r in rows] == list(range(5))
+    for r in rows:  # each row's reward is its answer's own policy, evaluated
+        assert r["reward"] == pytest.approx(np.mean([_walk_return(x0, step[r["graph"]]) for x0 in starts]))
+
+
 def test_label_noise_likelihood_by_hand():
     # logits for 3 actions on two states; labels 0 (likely) and 2 (unlikely)
     out = torch.tensor([[2.0, 0.0, -1.0], [4.0, 0.0, -4.0]])
@@ -418,11 +475,11 @@ def test_policy_execution_rows_follow_the_budget_config():
         def search_space(self, n_vars):
             return None  # every graph
 
-        def episode_return(self, model):
-            return make_episode_return(make_confounded_walk, model, seed=11)
+        def episode_return(self, model, act_for=None):
+            return make_episode_return(make_confounded_walk, model, seed=11, act_for=act_for)
 
-        def evaluate_graphs(self, model, graphs):
-            return evaluate_graphs(make_confounded_walk, model, graphs, 2, seed=99)
+        def evaluate_graphs(self, model, graphs, act_for=None):
+            return evaluate_graphs(make_confounded_walk, model, graphs, 2, seed=99, act_for=act_for)
 
         def row(self, method, n_episodes, n_queries, reward, graph):
             return dict(method=method, n_episodes=n_episodes, graph=to_bits(graph))

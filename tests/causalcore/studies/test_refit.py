@@ -7,9 +7,18 @@ import pandas as pd
 import pytest
 import torch
 
+from causalcore.data.demonstrations import Demonstrations
 from causalcore.imitation.bc import BCConfig, train_bc
 from causalcore.imitation.losses import dataset_loss
-from causalcore.studies.refit import final_answers, graph_columns, refit_on_graph, refit_summary
+from causalcore.studies.refit import (
+    final_answers,
+    graph_columns,
+    refit_candidates,
+    refit_demos,
+    refit_on_graph,
+    refit_summary,
+    refits_act_for,
+)
 
 W = np.array([[1.0, -0.5, 0.8, 0.0], [0.3, 1.0, -0.7, 0.6]])
 
@@ -95,6 +104,28 @@ def test_the_refit_on_the_true_graph_is_bc_on_the_causes_and_on_all_ones_bc_conf
     assert out.shape == (300, 2) and np.allclose(out, out[0]) and np.allclose(out[0], a.mean(0), atol=0.1)
     with pytest.raises(ValueError, match="7 bits"):
         refit_on_graph(confounded, a, np.ones(5), discrete=False, n_actions=2, bc=config, seed=0)
+
+
+def test_a_refit_per_candidate_and_the_act_function_that_picks_it():
+    # Each candidate's refit is refit_demos on that graph (the same weights); act_for(G) acts as G's own refit,
+    # and a graph outside the candidates is an error that names it, not some other refit.
+    x, a = _states(4, n=120, n_vars=3)
+    demos = Demonstrations(episode=np.repeat(np.arange(4), 30), step=np.tile(np.arange(30), 4), obs=x, prev_action=np.roll(a, 1, axis=0),
+                           action=a, reward=np.zeros(120, np.float32))
+    config = BCConfig(steps=50, hidden=16, n_layers=2)
+    graphs = np.array([[1, 1, 1, 0, 0], [1, 1, 1, 1, 1]])
+    refits = refit_candidates(demos, graphs, n_actions=2, bc=config, seed=1)
+    assert list(refits) == ["11100", "11111"]
+    obs = demos.states("confounded")
+    act_for = refits_act_for(refits)
+    for g in graphs:
+        alone = refit_demos(demos, g, n_actions=2, bc=config, seed=1)
+        for p, q in zip(refits[''.join(map(str, g))].model.parameters(), alone.model.parameters(), strict=True):
+            assert torch.equal(p, q)
+        assert np.array_equal(act_for(g.astype(np.int8))(obs), alone.act(obs))
+    assert not np.array_equal(act_for(graphs[0])(obs), act_for(graphs[1])(obs))
+    with pytest.raises(ValueError, match="no refit for graph 11110"):
+        act_for(np.array([1, 1, 1, 1, 0]))
 
 
 def _row(method, seed, n_episodes, n_queries, reward, graph, prior="uniform"):
