@@ -1,6 +1,7 @@
 """Policy execution (Algorithm 3) acting with a BC refitted per candidate graph, against the shared network (issue 16, item 2).
 
 usage: OMP_NUM_THREADS=1 python bench/hopper_pe_refits.py STUDY_ROOT CACHE_DIR SEEDS [SAMPLERS] [ARMS]
+       python bench/hopper_pe_refits.py --summary STUDY_ROOT CACHE_DIR SEEDS   (the table over seeds, from the cache)
 
     STUDY_ROOT: the results of `ccil intervene --env hopper --seeds 10` (read only: its pools, its refits, its shared
     network); CACHE_DIR: where the refits this bench trains, their evaluations and the searches' records go (e.g.
@@ -24,6 +25,7 @@ from __future__ import annotations
 import json
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -32,6 +34,7 @@ import torch
 
 from causalcore.data import seeds as study_seeds
 from causalcore.data.demonstrations import load_demos
+from causalcore.data.paths import experts_dir
 from causalcore.envs.environments import make_env, state_dims
 from causalcore.envs.rollout import episode_seed, run_episodes
 from causalcore.imitation.graph_conditional import GraphPolicy
@@ -39,8 +42,9 @@ from causalcore.imitation.serialize import load_policy, save_policy
 from causalcore.search.graphs import to_bits
 from causalcore.search.policy_execution import PolicyExecutionConfig, policy_execution_search
 from causalcore.search.suspects import SuspectSubsets
-from causalcore.studies.defaults import bc_config, env_defaults, env_suspects
+from causalcore.studies.defaults import bc_config, env_defaults, env_suspects, study_defaults
 from causalcore.studies.refit import Refit, refit_demos
+from causalcore.studies.statistics import standard_error
 
 ENV = "hopper"
 N_EVAL = 20
@@ -104,6 +108,20 @@ def search(act_for, space: SuspectSubsets, seed: int, budget: int, config: Polic
             "answers": [to_bits(space.expand(np.array([int(c) for c in b]))) for b in history.best_graphs]}
 
 
+def shared_network(root: Path, seed: int, n_demos: int):
+    """The study's shared network of ``seed``: its file named as the flow names it (``StudyRun.per_seed``: the tag of
+    the graph BC over the previous action's 8 subsets); other studies' networks (``--suspect all``) lie beside it."""
+    from flows.shared import expert_sha, recorded_tag
+    from tasks.cache import short_hash
+    from tasks.experts import verify_expert
+
+    space = SuspectSubsets(state_dims(ENV, "confounded")[0], env_suspects(ENV))
+    graph_bc = replace(bc_config(ENV), **study_defaults(ENV)["graph_bc"], graphs="listed", listed=space.bit_strings(), keep=None)
+    sha = expert_sha(verify_expert.fn(ENV, str(experts_dir(None))))
+    tag = short_hash(graph_bc, "standard", sha, *recorded_tag(env_defaults(ENV).demonstrator, ENV))
+    return load_policy(root / "models" / ENV / f"graph-policy-n{n_demos}-seed{seed}-{tag}.pt")
+
+
 def shared_rewards(model, graphs, seed: int, known: dict) -> dict:
     """The shared network's evaluation return for each graph (cached in ``known``)."""
     for bits in graphs:
@@ -130,7 +148,7 @@ def run_seed(root: Path, cache: Path, seed: int, samplers: list[str], arms: list
             if arm == "refits":
                 found = search(lambda g: refits[to_bits(g)]["refit"].act, space, seed, budget, CONFIGS[sampler])
             else:
-                shared = shared or load_policy(one(sorted((root / "models" / ENV).glob(f"graph-policy-n{n_demos}-seed{seed}-*.pt")), "shared network"))
+                shared = shared or shared_network(root, seed, n_demos)
                 found = search(lambda g, net=shared: GraphPolicy(net, g), space, seed, budget, CONFIGS[sampler])
                 shared_rewards(shared, {found["answers"][c - 1] for c in CHECKPOINTS}, seed, record["shared_rewards"])
             record["searches"][key] = found
@@ -152,6 +170,38 @@ def report(record: dict) -> None:
               + f"; dropped all 3: {answers[-1][-3:] == '000'}; reward {reward(answers[-1]):.0f}")
 
 
+# The study's two ends of the normalized score (`ccil intervene --env hopper --seeds 10`, 20 evaluation episodes).
+EXPERT, RANDOM = 6502.9, 110.1
+
+
+def normalized(r: float) -> float:
+    return (r - RANDOM) / (EXPERT - RANDOM)
+
+
+def summary(root: Path, cache: Path, seeds: list[int]) -> None:
+    """Per arm and sampler over ``seeds``: answers dropping all three bits after 10/20/50 episodes, the mean reward and
+    normalized score of the answer after 50, and how many seeds reach 0.95 of BC original's normalized score."""
+    refs = [float(pd.read_parquet(p).reward.iloc[0]) for p in (root / "references" / ENV).glob(f"original-n{env_defaults(ENV).n_demos}-seed*-*.parquet")]
+    line = 0.95 * normalized(float(np.mean(refs)))  # the study's BC original, over all its seeds
+    records = [json.loads((cache / f"seed{s}.json").read_text()) for s in seeds]
+    print(f"BC original over the study's {len(refs)} seeds: {np.mean(refs):.1f} (normalized {normalized(np.mean(refs)):.4f}); the 0.95 line {line:.4f}")
+    best = [max(r["candidates"].values(), key=lambda c: c["reward"])["reward"] for r in records]
+    print(f"best candidate refit per seed, mean {np.mean(best):.1f}; the true graph's refit the best on "
+          f"{sum(max(r['candidates'], key=lambda b: r['candidates'][b]['reward'])[-3:] == '000' for r in records)} seeds")
+    for key in records[0]["searches"]:
+        arm, dropped, rewards = key.split("/")[0], {c: 0 for c in CHECKPOINTS}, []
+        for r in records:
+            found = r["searches"][key]
+            for c in CHECKPOINTS:
+                dropped[c] += found["answers"][c - 1][-3:] == "000"
+            last = found["answers"][-1]
+            rewards.append(r["candidates"][last]["reward"] if arm == "refits" else r["shared_rewards"][last])
+        scores = [normalized(x) for x in rewards]
+        print(f"{key:18s} all three dropped after {'/'.join(map(str, CHECKPOINTS))}: {'/'.join(str(dropped[c]) for c in CHECKPOINTS)} of {len(records)}; "
+              f"reward after 50 {np.mean(rewards):.1f} (s.e. {standard_error(pd.Series(rewards)):.1f}), normalized {np.mean(scores):.4f} "
+              f"({'above' if np.mean(scores) >= line else 'below'} the line); seeds above the line {sum(x >= line for x in scores)}")
+
+
 def main(root: Path, cache: Path, seeds: list[int], samplers: list[str], arms: list[str]) -> None:
     torch.set_num_threads(1)
     for seed in seeds:
@@ -160,6 +210,8 @@ def main(root: Path, cache: Path, seeds: list[int], samplers: list[str], arms: l
 
 
 if __name__ == "__main__":
+    if len(sys.argv) == 5 and sys.argv[1] == "--summary":
+        sys.exit(summary(Path(sys.argv[2]), Path(sys.argv[3]), [int(s) for s in sys.argv[4].split(",")]))
     if len(sys.argv) not in (4, 5, 6):
         sys.exit(__doc__)
     main(Path(sys.argv[1]), Path(sys.argv[2]), [int(s) for s in sys.argv[3].split(",")],
