@@ -18,6 +18,15 @@ the study's shared graph-conditional network ("shared", which with boltzmann rep
 each candidate refit's evaluation return, and for each arm and sampler the answer after 10, 20 and 50 episodes,
 whether the answer drops all three previous-action bits, and the answer's reward as that arm acts with it (refits:
 the candidate's refit; shared: the shared network, 20 evaluation episodes).
+
+Measured (seeds 0-9, the study at 8,000 samples, its 0.95 line 0.9112 of normalized score; load 3-10 on 2 cores, about
+190 s a seed with 6 refits trained): the shared arm with boltzmann repeats the study's rows (5798.6, the true graph on 2
+of 10). Refits: reward 6416.7 (s.e. 37.4; normalized 0.9865) with boltzmann and 6440.1 (s.e. 39.9; 0.9902) with
+Thompson, every seed above the line (shared: 5798.6 and 5798.1, 0.8898, 7 seeds above); all three previous-action
+bits dropped after 10/20/50 episodes on 4/5/5 seeds (boltzmann) and 5/3/3 (Thompson), shared 3/3/2 and 4/4/4. The
+refits' own table caps the second target: the true graph's refit (BC original) is the best of the 8 on 4 seeds only;
+on seed 0 it is the second worst (4083 against 6558 for 011), elsewhere other candidates act within 100 of it or
+above, so no search by returns drops all three bits on 8 of 10 seeds here.
 """
 
 from __future__ import annotations
