@@ -48,14 +48,14 @@ def print_stored_interventions(root: Path, df, refs) -> None:
     from causalcore.data.paths import safe_name
     from causalcore.plots.figures import prior_figure, save_figure
     from causalcore.studies.curves import curves, paired_by_prior
-    from causalcore.studies.stored import reference_levels
+    from causalcore.studies.stored import STUDY_COLUMNS, reference_levels
     from flows.intervention import true_graph_text
     from flows.shared import protocol_text, suspects_text
 
     print_stale(df, "runs of the same seeds")
-    for (name, demonstrator, protocol, n_demos, suspects), part in df.groupby(["env", "demonstrator", "protocol", "n_demos", "suspects"]):
+    for (name, demonstrator, protocol, n_demos, suspects, answer), part in df.groupby(["env", *STUDY_COLUMNS]):
         levels = reference_levels(refs, name, demonstrator, n_demos, protocol)
-        print(f"\n{name} ({demonstrator} demonstrations{protocol_text(protocol)}, {n_demos} samples{suspects_text(suspects)}): "
+        print(f"\n{name} ({demonstrator} demonstrations{protocol_text(protocol)}, {n_demos} samples{suspects_text(suspects, answer)}): "
               f"{', '.join(f'{k} {v:.1f}' for k, v in levels.items())}")
         width = max(9, part.prior.str.len().max() + 2)
         print(f"{'method':<18}{'prior':<{width}}{'budget':>8}{'seeds':>6}  {'reward':>16}  true graph")
@@ -181,6 +181,26 @@ def print_markdown_written(written: Path) -> None:
     unused = sorted(p.name for p in folder.glob("*.png") if p.name not in shown)
     if unused:  # left by an earlier document; removing files is the user's call
         print(f"not shown by the document (delete them if no longer wanted): {', '.join(unused)}")
+
+
+def print_rows_copied(action: str, source: Path, target: Path, done) -> None:
+    """``ccil results archive`` / ``restore``: what was copied from ``source`` to ``target``, and what was not (``flows.rows_archive.Copied``)."""
+    if action == "archive":
+        print(f"archived the row tables of {source} in {target}: {len(done.copied) + len(done.unchanged)} files, {done.bytes:,} bytes "
+              f"({len(done.copied)} copied, {len(done.unchanged)} unchanged, {len(done.removed)} removed: gone from {source})")
+        print_some("removed", done.removed)
+        return
+    print(f"restored {len(done.copied)} row files ({done.bytes:,} bytes) from {source} into {target}; "
+          f"skipped {len(done.skipped)} already there (left as they are)")
+    print_some("skipped", done.skipped)
+
+
+def print_some(verb: str, names: list[str], shown: int = 10) -> None:
+    """The first ``shown`` of ``names``, one a line, and how many more."""
+    for name in names[:shown]:
+        print(f"  {verb} {name}")
+    if len(names) > shown:
+        print(f"  ... and {len(names) - shown} more")
 
 
 def print_wall_time(seconds: float) -> None:
