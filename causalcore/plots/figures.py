@@ -65,6 +65,7 @@ def diagnosis_figure(rows: pd.DataFrame, title: str) -> plt.Figure:
 
 METHOD_STYLE = {
     "policy-execution": dict(color="tab:green", label="policy execution"),
+    "policy-execution-refits": dict(color="tab:olive", label="policy execution, refits"),
     "expert-query": dict(color="tab:purple", label="expert query"),
     "dagger": dict(color="tab:orange", label="DAgger"),
     "dropout": dict(color="tab:gray", label="dropout (all-ones graph)", linestyle=":"),

@@ -276,7 +276,8 @@ def format_reward(mean, se) -> str:
 def markdown_table(table: pd.DataFrame) -> str:
     """The comparison as a markdown table; missing runs read ``missing``, not-applicable cells ``—``.
 
-    "reward" is the shared graph-conditional network's; "refit reward" a fresh BC on each seed's final graph;
+    "reward" is the shared graph-conditional network's (policy execution, refits: the refit's, which acted in the search);
+    "refit reward" a fresh BC on each seed's final graph;
     "same seeds" the BC references over the line's own seeds (the BC lines are over all theirs).
     """
     header = ("| method | seeds | reward (mean ± s.e.) | refit reward | BC original / confounded, same seeds | final budget | env episodes "

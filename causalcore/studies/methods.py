@@ -44,6 +44,7 @@ def policy_execution_rows(
     q: GraphDistribution | None = None,
     progress=None,
     act_for: ActFor | None = None,
+    method: str = "policy-execution",
 ) -> list[dict]:
     """Algorithm 3 for ``budget`` episodes (``config``: how it spends them, default the thesis's); one row
     per episode count, 0 to ``budget``.
@@ -51,7 +52,8 @@ def policy_execution_rows(
     ``ctx.prior == "disc"``: MAP under ``GaussianPrior.from_distribution(q, T)``
     instead of ridge regression (or under ``prior`` when given). ``act_for(G)``: pi_G's act function, in the
     interventions and the rows' evaluations, instead of the shared network (e.g. a BC refitted on each
-    candidate, ``causalcore.studies.refit.refits_act_for``; where the candidates are few, ``ctx.search_space``)."""
+    candidate, ``causalcore.studies.refit.refits_act_for``; where the candidates are few, ``ctx.search_space``).
+    ``method``: the rows' ``method`` ("policy-execution-refits" where pi_G is a refit)."""
     import numpy as np
 
     from causalcore.search.graphs import to_bits
@@ -75,7 +77,7 @@ def policy_execution_rows(
     if space is not None:
         answers = [space.expand(g) for g in answers]
     rewards = ctx.evaluate_graphs(model, answers, act_for)
-    return [ctx.row("policy-execution", i, 0, rewards[to_bits(g)], g) for i, g in enumerate(answers)]
+    return [ctx.row(method, i, 0, rewards[to_bits(g)], g) for i, g in enumerate(answers)]
 
 
 def expert_query_rows(
@@ -235,6 +237,7 @@ class MethodInputs:
     expert_act: Callable[[np.ndarray], np.ndarray] | None = None
     demos: Demonstrations | None = None
     n_actions: int = 0  # the imitator's outputs (DAgger's networks)
+    act_for: ActFor | None = None  # pi_G per candidate graph, for the methods that act with refits (``needs_refits``)
 
 
 @dataclass(frozen=True)
@@ -263,6 +266,7 @@ class InterventionMethod:
     needs_expert: bool = False
     needs_demos: bool = False
     demos_when: Callable[[StudyBudget], bool] | None = None  # needs the demonstrations under these budgets only
+    needs_refits: bool = False  # acts with a BC refitted on each candidate graph (MethodInputs.act_for): named suspects only
     table_methods: tuple[str, ...] = ()  # the ``method`` values of its rows; default (name,)
     comparison: tuple[ComparisonRow, ...] = ()
 
@@ -279,6 +283,8 @@ def _graph_rows(label: str, method: str, budget_unit: str) -> tuple[ComparisonRo
     """A search's two comparison lines: under the uniform prior and under the learned q(G)."""
     return tuple(ComparisonRow(f"{label} ({short})", "interventions", method, prior, budget_unit, graph=True) for short, prior in (("unif", "uniform"), ("disc", "disc")))
 
+
+MAX_REFIT_CANDIDATES = 16  # a BC per candidate and seed: a search over named suspects (at most 4 of them)
 
 # In the comparison table's order (after the expert and the BC references): baselines, then the searches.
 REGISTRY: tuple[InterventionMethod, ...] = (
@@ -315,6 +321,17 @@ REGISTRY: tuple[InterventionMethod, ...] = (
         answers_graph=True, over_latents=True, comparison=_graph_rows("policy execution", "policy-execution", "episodes"),
     ),
     InterventionMethod(
+        # Algorithm 3 with pi_G a plain BC refitted on G's columns (causalcore.studies.refit), not the shared network:
+        # one refit per candidate and seed, so "all" leaves it out, and it needs few candidates (named suspects,
+        # at most MAX_REFIT_CANDIDATES) on vector states. bench/hopper_pe_refits.py measured it on Hopper.
+        name="policy-execution-refits",
+        help=f"Algorithm 3 acting with a BC refitted on each candidate graph (named suspects, at most {MAX_REFIT_CANDIDATES} candidates; not in all)",
+        rows=lambda ctx, i: policy_execution_rows(ctx, i.model, i.budget.episodes, config=i.budget.policy_execution, act_for=i.act_for,
+                                                  method="policy-execution-refits"),
+        budget="episodes", answers_graph=True, default=False, needs_refits=True,
+        comparison=(ComparisonRow("policy execution, refits (unif)", "interventions", "policy-execution-refits", "uniform", "episodes", graph=True),),
+    ),
+    InterventionMethod(
         name="expert-query", help="Algorithms 1 and 2: the expert labels the most disputed states",
         rows=lambda ctx, i: expert_query_rows(
             ctx, i.model, i.expert_act, i.budget.query_counts, n_mix_episodes=i.budget.mix_episodes, q=i.q, nll_scale=i.nll_scale,
@@ -326,6 +343,7 @@ REGISTRY: tuple[InterventionMethod, ...] = (
     ),
 )
 BY_NAME: dict[str, InterventionMethod] = {m.name: m for m in REGISTRY}
+REFIT_METHODS = tuple(m.name for m in REGISTRY if m.needs_refits)  # the flow refits every candidate of every seed for these
 METHODS = tuple(BY_NAME)
 DEFAULT_METHODS = tuple(m.name for m in REGISTRY if m.default)
 LATENT_METHODS = tuple(m.name for m in REGISTRY if m.over_latents)
@@ -350,6 +368,8 @@ def method_rows(name: str, ctx: StudyContext, inputs: MethodInputs) -> list[dict
         raise ValueError(f"{name} needs the expert (MethodInputs.expert_act)")
     if m.wants_demos(inputs.budget) and inputs.demos is None:
         raise ValueError(f"{name} needs the demonstrations (MethodInputs.demos)")
+    if m.needs_refits and inputs.act_for is None:
+        raise ValueError(f"{name} acts with a refit per candidate graph (MethodInputs.act_for)")
     return m.rows(ctx, inputs)
 
 

@@ -29,7 +29,8 @@ from causalcore.data.demonstrations import Demonstrations
 from causalcore.data.variables import columns
 from causalcore.imitation.bc import BCConfig, train_bc
 from causalcore.imitation.graph_conditional import GraphConditionalMLP, GraphPolicy
-from causalcore.search.graphs import as_graphs, to_bits
+from causalcore.imitation.serialize import load_policy
+from causalcore.search.graphs import as_graphs, from_bits, to_bits
 from causalcore.search.policy_execution import ActFor
 from causalcore.studies.methods import BY_NAME
 from causalcore.studies.statistics import standard_error
@@ -87,6 +88,12 @@ def refit_candidates(demos: Demonstrations, graphs, *, n_actions: int, bc: BCCon
     return {to_bits(g): refit_demos(demos, g, n_actions=n_actions, bc=bc, seed=seed) for g in as_graphs(graphs, demos.states("confounded").shape[1])}
 
 
+def load_refits(paths: Mapping[str, str]) -> dict[str, Refit]:
+    """Refits saved by the study (``save_policy`` beside each ``refits`` row), by graph bit string: ``paths`` maps
+    each graph to its ``.pt``. ``train_loss`` is NaN here: the file holds the network, its row the loss."""
+    return {bits: Refit(model=load_policy(path), graph=from_bits(bits), train_loss=float("nan")) for bits, path in paths.items()}
+
+
 def refits_act_for(refits: Mapping[str, Refit]) -> ActFor:
     """pi_G acting as the refit of G (``policy_execution_rows``' ``act_for``); a graph without a refit is an error
     that names it (the search left its candidates)."""
@@ -121,11 +128,14 @@ def refit_summary(rows: pd.DataFrame, refits: pd.DataFrame) -> pd.DataFrame:
 
     ``rows``: the interventions table; ``refits``: the refits table (a row per seed and graph).
     Columns method, prior, n_seeds, reward_mean, reward_se (shared network), refit_mean, refit_se.
-    A final answer without its refit row makes the refit missing (NaN), never zero.
+    A final answer without its refit row makes the refit missing (NaN), never zero. Methods that act with refits
+    (``needs_refits``) are left out: their rows' reward is the refit's already, no shared network's to set beside it.
     """
     columns = ["method", "prior", "n_seeds", "reward_mean", "reward_se", "refit_mean", "refit_se"]
     keyed = refits[["seed", "n_demos", "graph", "reward"]].drop_duplicates(["seed", "n_demos", "graph"], keep="last")
-    joined = final_answers(rows).merge(keyed.rename(columns={"reward": "refit"}), on=["seed", "n_demos", "graph"], how="left")
+    shared = final_answers(rows)
+    shared = shared[~shared.method.isin([name for name, m in BY_NAME.items() if m.needs_refits])]
+    joined = shared.merge(keyed.rename(columns={"reward": "refit"}), on=["seed", "n_demos", "graph"], how="left")
     out = []
     for (method, prior), part in joined.groupby(["method", "prior"]):
         whole = bool(part.refit.notna().all())

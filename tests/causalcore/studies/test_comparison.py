@@ -47,7 +47,7 @@ def test_every_method_in_order_with_missing_as_missing():
     table = comparison_table("mountaincar", _interventions(), _bc(), empty).set_index("method")
     assert list(table.index) == [m.label for m in METHODS]
     assert list(table.columns) == [c for c in SCHEMAS["comparison"].names if c != "method"]
-    missing = ["GAIL confounded", "policy execution (disc)", "expert query (unif)", "expert query (disc)"]
+    missing = ["GAIL confounded", "policy execution (disc)", "policy execution, refits (unif)", "expert query (unif)", "expert query (disc)"]
     assert (table.loc[missing, "status"] == "missing").all()
     assert table.loc[missing, ["reward_mean", "reward_se", "n_episodes", "n_queries"]].isna().all().all()
     assert (table.loc[missing, "n_seeds"] == 0).all()

@@ -128,6 +128,27 @@ def test_a_refit_per_candidate_and_the_act_function_that_picks_it():
         act_for(np.array([1, 1, 1, 1, 0]))
 
 
+def test_refits_saved_by_the_study_load_back_acting_as_they_did(tmp_path):
+    # The rows task reads each candidate's refit from its .pt (save_policy beside the refits row): the same actions.
+    from causalcore.imitation.serialize import save_policy
+    from causalcore.studies.refit import load_refits
+
+    x, a = _states(5, n=90, n_vars=3)
+    demos = Demonstrations(episode=np.repeat(np.arange(3), 30), step=np.tile(np.arange(30), 3), obs=x, prev_action=np.roll(a, 1, axis=0),
+                           action=a, reward=np.zeros(90, np.float32))
+    refits = refit_candidates(demos, np.array([[1, 1, 1, 0, 0], [1, 1, 1, 0, 1]]), n_actions=2, bc=BCConfig(steps=30, hidden=8, n_layers=2), seed=2)
+    paths = {}
+    for bits, refit in refits.items():
+        save_policy(refit.model, paths.setdefault(bits, str(tmp_path / f"{bits}.pt")))
+    loaded = load_refits(paths)
+    obs = demos.states("confounded")
+    assert list(loaded) == ["11100", "11101"]
+    for bits, refit in loaded.items():
+        assert np.array_equal(refit.graph, refits[bits].graph) and np.array_equal(refit.act(obs), refits[bits].act(obs))
+        assert np.isnan(refit.train_loss)  # the loss lives in the refits row, not in the file
+    assert not np.array_equal(loaded["11100"].act(obs), loaded["11101"].act(obs))
+
+
 def _row(method, seed, n_episodes, n_queries, reward, graph, prior="uniform"):
     return dict(env="hopper", method=method, prior=prior, seed=seed, n_demos=100, n_episodes=n_episodes, n_queries=n_queries,
                 reward=float(reward), graph=graph, graph_hamming=0)
