@@ -28,7 +28,6 @@ from prefect.artifacts import (
 from prefect.futures import as_completed
 
 from causalcore.data import seeds
-from causalcore.data.collection import check_demonstrator
 from causalcore.data.paths import experts_dir as default_experts_dir
 from causalcore.data.tables import SCHEMAS, read_parquet
 from causalcore.envs.environments import get_spec, state_dims, true_graph
@@ -37,23 +36,21 @@ from causalcore.plots.figures import discovery_figure, intervention_figure, save
 from causalcore.representation.probes import summary_text
 from causalcore.representation.vae_training import VAEConfig, parse_vae_settings, vae_settings_text
 from causalcore.search.discovery import DiscoveryConfig
-from causalcore.search.expert_query import ExpertQueryConfig
 from causalcore.search.graphs import to_bits
-from causalcore.search.suspects import UNIFORM_PRIOR_ONLY, SuspectSubsets, suspects_label
+from causalcore.search.suspects import SuspectSubsets, suspects_label
 from causalcore.studies.curves import budget_to_reach, curves
 from causalcore.studies.defaults import (
     answer_rule,
     bc_config,
-    default_demonstrator,
     default_suspects,
     discovery_config,
     env_suspects,
     study_defaults,
 )
-from causalcore.studies.interventions import EXACT_MAX_VARS, PRIORS
-from causalcore.studies.methods import BY_NAME, DEFAULT_METHODS, LATENT_METHODS, METHODS, NO_BUDGET
+from causalcore.studies.methods import BY_NAME, DEFAULT_METHODS, METHODS, NO_BUDGET, REFIT_METHODS
 from causalcore.studies.refit import final_answers, refit_summary
 from flows.gail import submit_gail
+from flows.intervention_checks import check_study, check_suspects
 from flows.shared import (
     artifact_key,
     demos_path,
@@ -114,7 +111,7 @@ def intervention_flow(
     answer rule (``ExpertQueryConfig.answer``). Both default per env.
     """
     demonstrator = check_study(env, methods, prior, start, demonstrator)
-    suspect_vars = check_suspects(env, suspects := suspects or default_suspects(env), prior, query_answer)
+    suspect_vars = check_suspects(env, suspects := suspects or default_suspects(env), prior, query_answer, methods)
     defaults = study_defaults(env, budget, query_answer)
     n_demos = n_demos or defaults["n_demos"]
     run = StudyRun(env, Path(out), str(default_experts_dir(experts)), start, n_eval_episodes, demonstrator, defaults, suspect_vars)
@@ -128,10 +125,10 @@ def intervention_flow(
     # 2. Per seed: demonstrations, the two BC references, and the graph-conditional policy (or q(G) with it).
     seeded = run.per_seed(seeds, n_demos, methods, expert_reward, discovery_config(env, discovery) if prior == "disc" else None)
 
-    # 3. Every method on every seed; each task writes its own rows.
+    # 3. Every method on every seed; each task writes its own rows (methods acting with refits: one per candidate first).
     rows = run.method_rows(methods, prior, seeds, n_demos, seeded, gail_steps, gail)
 
-    # 3b. Vector states: a fresh BC on each seed's final graph (one per distinct graph of a seed).
+    # 3b. Vector states: a fresh BC on each seed's final graph (one per distinct graph of a seed; the candidates' where refitted).
     df = pd.DataFrame(rows)
     refits = run.refits(df, seeded, n_demos) if not run.image else pd.DataFrame(columns=SCHEMAS["refits"].names)
 
@@ -164,48 +161,6 @@ def intervention_flow(
             "vae": representation, "discovery": learned, "refit": refit}
 
 
-def check_study(env: str, methods: list[str], prior: str, start: str = "standard", demonstrator: str | None = None) -> str:
-    """The study's inputs, checked once, here (the flow starts with it, ``ccil intervene`` calls it before
-    any flow starts): known methods and prior, over Atari latents what can run there; returns the
-    demonstrator, the environment's default where none is given."""
-    unknown = sorted(set(methods) - set(METHODS))
-    if unknown:
-        raise ValueError(f"unknown methods {unknown}; expected some of {', '.join(METHODS)}")
-    if prior not in PRIORS:
-        raise ValueError(f"unknown prior {prior!r}; expected one of {', '.join(PRIORS)}")
-    spec = get_spec(env)
-    if spec.state == "image":
-        check_latent_study(spec.name, methods, prior)
-        if start != "standard":
-            raise ValueError(f"{spec.name}: Atari games start with random no-ops only; use --start standard")
-    return check_demonstrator(demonstrator or default_demonstrator(env), env)
-
-
-def check_suspects(env: str, suspects: str, prior: str, query_answer: str | None = None) -> tuple[int, ...] | None:
-    """``suspects`` read against the environment's confounded state (``env_suspects``), checked against the prior
-    and expert query's answer rule."""
-    indices = env_suspects(env, suspects)
-    if indices is not None and prior != "uniform":
-        raise ValueError(UNIFORM_PRIOR_ONLY)
-    check_query_answer(env, query_answer, indices, prior)
-    return indices
-
-
-def check_query_answer(env: str, answer: str | None, suspects: tuple[int, ...] | None, prior: str = "uniform") -> None:
-    """An answer rule other than the argmin scores every candidate (Algorithm 1) under the uniform prior (a
-    learned q(G) makes the answer the MAP graph); a search over all graphs of more than ``EXACT_MAX_VARS``
-    variables (Atari's latents) runs Algorithm 2, which answers with its mode."""
-    if answer is None:
-        return
-    ExpertQueryConfig(answer=answer)  # an unknown rule: its one-line error
-    if answer != "argmin" and prior != "uniform":
-        raise ValueError(f"--query-answer {answer} is for the uniform prior; with --prior {prior} expert query answers with the MAP graph")
-    n_vars = None if get_spec(env).state == "image" else state_dims(env, "confounded")[0]
-    if answer != "argmin" and suspects is None and (n_vars is None or n_vars > EXACT_MAX_VARS):
-        raise ValueError(f"{get_spec(env).name}: --query-answer {answer} scores every graph (Algorithm 1, up to {EXACT_MAX_VARS} "
-                         "variables); over more, expert query runs Algorithm 2, which answers with its mode: use --query-answer argmin")
-
-
 @dataclass
 class Seeded:
     """What every seed's methods start from: its demonstrations, BC references and graph-conditional policy."""
@@ -215,6 +170,7 @@ class Seeded:
     policies: dict = field(default_factory=dict)
     discovery_rows: list = field(default_factory=list)
     run_tag: str = ""
+    candidates: dict = field(default_factory=dict)  # seed -> (refit futures, {graph: refit .pt}) for REFIT_METHODS
 
 
 class StudyRun:
@@ -235,9 +191,9 @@ class StudyRun:
         self.sha = expert_sha(verify_expert(env, experts_path))
         self.bc = bc_config(env)
         self.graph_bc = replace(self.bc, **defaults["graph_bc"])  # every graph at once needs more capacity and steps
-        if suspects is not None:  # the network trains on the search's candidates alone (issue 16: it acts well on those)
-            space = SuspectSubsets(state_dims(env, "confounded")[0], suspects)
-            self.graph_bc = replace(self.graph_bc, graphs="listed", listed=space.bit_strings(), keep=None)
+        self.space = None if suspects is None else SuspectSubsets(state_dims(env, "confounded")[0], suspects)
+        if self.space is not None:  # the network trains on the search's candidates alone (issue 16: it acts well on those)
+            self.graph_bc = replace(self.graph_bc, graphs="listed", listed=self.space.bit_strings(), keep=None)
         self.vae_record, self.vae_tag, self.view = None, "", None
 
     def demos(self, kind: str, n: int, seed: int, *, demonstrator: bool = True, view: str | None = None):
@@ -316,6 +272,8 @@ class StudyRun:
 
     def method_rows(self, methods: list[str], prior: str, n_seeds: int, n_demos: int, seeded: Seeded, gail_steps, gail) -> list[dict]:
         env, root = self.env, self.root
+        if set(methods) & set(REFIT_METHODS):
+            seeded.candidates = {seed: self.candidate_refits(seed, n_demos, seeded.pools[seed]) for seed in range(n_seeds)}
         futures = [
             self.rows_task.submit(
                 env, method, prior, seed, n_demos, seeded.policies[seed], seeded.pools[seed], self.experts_path, self.sha, budget=self.defaults["budget"], bc=self.bc,
@@ -323,6 +281,7 @@ class StudyRun:
                 row_path=str(root / "interventions" / env / f"{method}-{prior}-n{n_demos}-seed{seed}-{seeded.run_tag}.parquet"),
                 **({"vae": self.vae_record} if self.image else {}), demonstrator=self.demonstrator,
                 **({"suspects": self.suspects} if self.suspects is not None else {}),
+                **({"refits": seeded.candidates[seed][1], "wait_for": seeded.candidates[seed][0]} if BY_NAME[method].needs_refits else {}),
             )
             for seed in range(n_seeds)
             for method in methods
@@ -340,17 +299,28 @@ class StudyRun:
         return rows
 
     def refits(self, rows: pd.DataFrame, seeded: Seeded, n_demos: int) -> pd.DataFrame:
-        """The refits rows: plain BC (the study's BC config) on each distinct final graph of each seed."""
-        tag = short_hash(self.bc, self.n_eval_episodes, self.start, self.sha, *self.recorded)  # as the references: no budget, no graph net
-        answers = final_answers(rows)[["seed", "graph"]].drop_duplicates()
-        futures = [
-            self.refit_task.submit(
-                self.env, n_demos, int(a.seed), a.graph, seeded.pools[int(a.seed)], bc=self.bc, n_eval_episodes=self.n_eval_episodes,
-                start=self.start, row_path=str(self.root / "refits" / self.env / f"n{n_demos}-seed{int(a.seed)}-{a.graph}-{tag}.parquet"),
-            )
-            for a in answers.itertuples()
-        ]
+        """The refits rows: plain BC (the study's BC config) on each distinct final graph of each seed, and on every
+        candidate of the seeds whose methods acted with refits (those ran before: cache hits)."""
+        candidates = [(seed, graph) for seed, (_, paths) in seeded.candidates.items() for graph in paths]
+        answers = list(final_answers(rows)[["seed", "graph"]].itertuples(index=False, name=None)) + candidates
+        futures = [self.refit(n_demos, int(seed), graph, seeded.pools[int(seed)]) for seed, graph in dict.fromkeys(answers)]
         return pd.DataFrame([f.result() for f in futures], columns=SCHEMAS["refits"].names)
+
+    def refit(self, n_demos: int, seed: int, graph: str, pool):
+        """Plain BC on the columns ``graph`` keeps of a seed's pool (a future): its ``refits`` row, the policy beside it."""
+        return self.refit_task.submit(self.env, n_demos, seed, graph, pool, bc=self.bc, n_eval_episodes=self.n_eval_episodes, start=self.start,
+                                      row_path=str(self.refit_path(n_demos, seed, graph)))
+
+    def refit_path(self, n_demos: int, seed: int, graph: str) -> Path:
+        tag = short_hash(self.bc, self.n_eval_episodes, self.start, self.sha, *self.recorded)  # as the references: no budget, no graph net
+        return self.root / "refits" / self.env / f"n{n_demos}-seed{seed}-{graph}-{tag}.parquet"
+
+    def candidate_refits(self, seed: int, n_demos: int, pool) -> tuple[list, dict[str, str]]:
+        """A refit on every candidate of the search (the suspects' subsets), for the methods that act with them:
+        the futures, and each graph's policy file (``.pt`` beside its row), the rows task's input."""
+        graphs = self.space.bit_strings()
+        futures = [self.refit(n_demos, seed, g, pool) for g in graphs]
+        return futures, {g: str(self.refit_path(n_demos, seed, g).with_suffix(".pt")) for g in graphs}
 
     def figures(self, curve: pd.DataFrame, levels: dict, methods: list[str], prior: str) -> list[Path]:
         figures = []
@@ -391,15 +361,6 @@ def discovery_lines(rows: pd.DataFrame) -> list[str]:
         f"sparsity prior alone {rows.prior_nuisance_free.iloc[0]:.3g})",
         f"mode of q(G): the true graph on {int(rows.mode_is_true.sum())} of {len(rows)} seeds; modes {modes}",
     ]
-
-
-def check_latent_study(env: str, methods: list[str], prior: str) -> None:
-    """Atari runs over VAE latents: the methods that can, with the uniform prior."""
-    other = [m for m in methods if m not in LATENT_METHODS]
-    if other:
-        raise ValueError(f"{env}: {', '.join(other)} cannot run over Atari latents; choose from {', '.join(LATENT_METHODS)}")
-    if prior != "uniform":
-        raise ValueError(f"{env}: prior {prior!r} is not available over Atari latents; use the uniform prior")
 
 
 def true_graph_text(share: float) -> str:
@@ -461,8 +422,9 @@ def refit_text(curve_row, refit: pd.DataFrame | None, final_budget: dict) -> str
 
 def publish(env, curve, levels, reach, target, figures, command, representation=None, learned=(), prior="uniform", refit=None) -> None:
     final_budget = curve.groupby(["method", "prior"]).budget.max().to_dict()
-    # "reward" is the shared graph-conditional network acting with the answer (the curves, the goal check);
-    # "refit reward" is a fresh BC on each seed's final graph (causalcore.studies.refit).
+    # "reward" is the shared graph-conditional network acting with the answer (the curves, the goal check; for
+    # policy-execution-refits the answer's refit, which also acted in the search); "refit reward" is a fresh BC on
+    # each seed's final graph (causalcore.studies.refit).
     table = [
         {
             "method": r.method,

@@ -369,7 +369,7 @@ def intervention_command(doc: Document, env: str, rows: pd.DataFrame, refs: pd.D
     env = command_env or env
     default = study_defaults(env)["budget"]
     budget = None
-    searched = rows[rows.method == "policy-execution"]
+    searched = rows[rows.method.isin([m.name for m in REGISTRY if m.budget == "episodes"])]  # policy execution, with refits or not
     if len(searched) and int(searched.n_episodes.max()) != default.episodes:
         budget = int(searched.n_episodes.max())
     base, _, label = prior.partition(":")

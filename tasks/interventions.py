@@ -27,7 +27,7 @@ from causalcore.studies import curves, methods
 from causalcore.studies import interventions as study
 from causalcore.studies.defaults import StudyBudget, answer_rule
 from causalcore.studies.diagnosis import n_action_outputs
-from causalcore.studies.refit import refit_demos
+from causalcore.studies.refit import load_refits, refit_demos, refits_act_for
 from tasks.cache import CACHED, cached
 from tasks.vae import vae_view
 
@@ -121,10 +121,13 @@ def intervention_rows(
     vae: dict | None = None,
     demonstrator: str = "greedy",
     suspects: tuple[int, ...] | None = None,
+    refits: dict[str, str] | None = None,
 ) -> list[dict]:
     """One method's rows for one seed, written to ``row_path``. ``expert_sha`` keys the cache.
 
     ``suspects``: the searches choose among these variables' subsets, the others kept (None: every graph).
+    ``refits``: each candidate graph's refit (``refit_graph_policy``'s ``.pt``), by bit string, for the methods that act
+    with them (``needs_refits``): their paths key the cache, as the pools' do.
 
     ``policy`` is ``train_graph_policy``'s record, or ``fit_discovery``'s for prior "disc" (its q(G) is the searches' prior).
     ``vae`` (Atari): ``tasks.vae.fit_vae``'s record; the policy acts on its latents, games capped at ``budget.max_steps``.
@@ -149,6 +152,7 @@ def intervention_rows(
         model=model, budget=budget, bc=bc, q=q, nll_scale=1.0 if discovery is None else discovery.nll_scale(),
         expert_act=load_expert(env, experts_dir).act if spec.needs_expert else None,
         demos=demos, n_actions=0 if demos is None else n_action_outputs(demos, env),
+        act_for=None if refits is None else refits_act_for(load_refits(refits)),
     )
     rows = methods.method_rows(method, ctx, inputs)
     # Beside the schema: how the demonstrations were recorded, and which q(G) a disc run used ("" for uniform).

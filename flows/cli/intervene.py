@@ -100,7 +100,8 @@ def run_intervene(args) -> int:
     from causalcore.envs.environments import get_spec
     from causalcore.studies.defaults import default_suspects
     from flows.api_server import prefect_api
-    from flows.intervention import check_study, check_suspects, intervention_flow
+    from flows.intervention import intervention_flow
+    from flows.intervention_checks import check_study, check_suspects
     from flows.runners import check_task_runner, make_task_runner
 
     spec = get_spec(args.env)
@@ -123,7 +124,7 @@ def run_intervene(args) -> int:
         raise UsageError("--discovery-variant chooses the family of the learned q(G): it needs --prior disc")
     discovery = {k: v for k, v in (("likelihood_weight", args.likelihood_weight), ("variant", args.discovery_variant)) if v is not None}
     check_study(spec.name, methods, args.prior, args.start, args.demonstrator)  # what the flow checks, before it starts
-    check_suspects(spec.name, args.suspect or default_suspects(spec.name), args.prior, args.query_answer)
+    check_suspects(spec.name, args.suspect or default_suspects(spec.name), args.prior, args.query_answer, methods)
     check_task_runner(args.task_runner)
     verify_expert(spec.name, experts_dir(args.experts))
     root = results_root_of(args)

@@ -88,6 +88,38 @@ def test_expert_query_answering_by_main_effects_is_a_study_of_its_own(tmp_path):
     assert table.loc["expert query (unif)", "reward_mean"] == argmin.reward.iloc[-1]
 
 
+@pytest.mark.usefixtures("prefect_harness")
+def test_policy_execution_acting_with_a_refit_per_candidate(tmp_path):
+    # --method policy-execution-refits over MountainCar's previous action: a BC refitted on both candidates (110, 111)
+    # before the search; the rows are this method's, and each answer's reward is its refit's own, on the same
+    # evaluation episodes, draw for draw (the refit task scored it there).
+    from flows.intervention import intervention_flow
+
+    common = dict(env="mountaincar", seeds=1, budget=3, n_demos=200, n_eval_episodes=2, out=str(tmp_path), experts=str(experts_dir()),
+                  suspects="previous-action")
+    result = intervention_flow(**common, methods=["policy-execution-refits", "dropout"])
+    rows = read_table("interventions", tmp_path / "interventions", env="mountaincar", extra={"suspects": ""})
+    assert set(rows.method) == {"policy-execution-refits", "dropout"}
+    searched = rows[rows.method == "policy-execution-refits"].sort_values("n_episodes")
+    assert searched.n_episodes.tolist() == [0, 1, 2, 3] and (searched.n_queries == 0).all()
+    refits = read_table("refits", tmp_path / "refits", env="mountaincar")
+    assert sorted(refits.graph) == ["110", "111"]  # every candidate's, the final answers' among them
+    assert sorted(p.suffix for p in (tmp_path / "refits" / "mountaincar").iterdir()) == [".parquet", ".parquet", ".pt", ".pt"]
+    by_graph = refits.set_index("graph").reward
+    for r in searched.itertuples():
+        assert r.reward == by_graph[r.graph]
+    # On the all-ones graph the refit is BC confounded; the shared network (dropout) acts otherwise.
+    references = read_table("diagnosis", tmp_path / "references", env="mountaincar").set_index("setting").reward
+    assert by_graph["111"] == references["confounded"]
+    # The shared-against-refit summary has no shared network to show for it; dropout's refit is the all-ones one.
+    assert list(result["refit"].method) == ["dropout"] and result["refit"].refit_mean.iloc[0] == by_graph["111"]
+    assert "policy-execution-refits" in result["reach"]
+    # Policy execution with the shared network beside it: the refits are cache hits, not trained again.
+    written = {p: p.stat().st_mtime_ns for p in (tmp_path / "refits").rglob("*")}
+    intervention_flow(**common, methods=["policy-execution", "policy-execution-refits"])
+    assert {p: p.stat().st_mtime_ns for p in (tmp_path / "refits").rglob("*")} == written
+
+
 def test_named_suspects_are_checked_before_any_flow_starts(one_line_error, tmp_path):
     base = ["intervene", "--seeds", "1", "--out", str(tmp_path)]
     one_line_error([*base, "--env", "mountaincar", "--suspect", "3"], "must lie in 0..2")
@@ -96,4 +128,9 @@ def test_named_suspects_are_checked_before_any_flow_starts(one_line_error, tmp_p
     # Answer rules that score every candidate: not over Atari's 30 latents (Algorithm 2), nor under a learned prior.
     one_line_error([*base, "--env", "pong", "--query-answer", "main-effects"], "Algorithm 2, which answers with its mode")
     one_line_error([*base, "--env", "mountaincar", "--query-answer", "densest", "--prior", "disc"], "is for the uniform prior")
+    # A BC refitted per candidate and seed: named suspects, few of them, vector states.
+    refits = [*base, "--method", "policy-execution-refits"]
+    one_line_error([*refits, "--env", "mountaincar", "--suspect", "all"], "name the suspects (--suspect previous-action")
+    one_line_error([*refits, "--env", "hopper", "--suspect", "0,1,2,3,4"], "at most 16: 5 suspects give 32")
+    one_line_error([*refits, "--env", "pong"], "policy-execution-refits cannot run over Atari latents")
     assert not any(tmp_path.iterdir())

@@ -1,0 +1,79 @@
+"""The intervention study's inputs, checked once: the flow starts with them, ``ccil intervene`` calls them before
+any flow starts (a bad input is a one-line error, nothing written)."""
+
+from __future__ import annotations
+
+from causalcore.data.collection import check_demonstrator
+from causalcore.envs.environments import get_spec, state_dims
+from causalcore.search.expert_query import ExpertQueryConfig
+from causalcore.search.suspects import UNIFORM_PRIOR_ONLY
+from causalcore.studies.defaults import default_demonstrator, env_suspects
+from causalcore.studies.interventions import EXACT_MAX_VARS, PRIORS
+from causalcore.studies.methods import LATENT_METHODS, MAX_REFIT_CANDIDATES, METHODS, REFIT_METHODS
+
+
+def check_study(env: str, methods: list[str], prior: str, start: str = "standard", demonstrator: str | None = None) -> str:
+    """The study's inputs, checked once, here (the flow starts with it, ``ccil intervene`` calls it before
+    any flow starts): known methods and prior, over Atari latents what can run there; returns the
+    demonstrator, the environment's default where none is given."""
+    unknown = sorted(set(methods) - set(METHODS))
+    if unknown:
+        raise ValueError(f"unknown methods {unknown}; expected some of {', '.join(METHODS)}")
+    if prior not in PRIORS:
+        raise ValueError(f"unknown prior {prior!r}; expected one of {', '.join(PRIORS)}")
+    spec = get_spec(env)
+    if spec.state == "image":
+        check_latent_study(spec.name, methods, prior)
+        if start != "standard":
+            raise ValueError(f"{spec.name}: Atari games start with random no-ops only; use --start standard")
+    return check_demonstrator(demonstrator or default_demonstrator(env), env)
+
+
+def check_suspects(env: str, suspects: str, prior: str, query_answer: str | None = None, methods=()) -> tuple[int, ...] | None:
+    """``suspects`` read against the environment's confounded state (``env_suspects``), checked against the prior,
+    expert query's answer rule and the ``methods`` that refit a BC per candidate."""
+    indices = env_suspects(env, suspects)
+    if indices is not None and prior != "uniform":
+        raise ValueError(UNIFORM_PRIOR_ONLY)
+    check_query_answer(env, query_answer, indices, prior)
+    check_refit_search(methods, indices)
+    return indices
+
+
+def check_refit_search(methods, suspects: tuple[int, ...] | None) -> None:
+    """The methods that act with a BC refitted on each candidate (``needs_refits``) train one per candidate and seed:
+    a search over named suspects, at most ``MAX_REFIT_CANDIDATES`` candidates (vector states: ``check_study``)."""
+    refitting = [m for m in methods if m in REFIT_METHODS]
+    if not refitting:
+        return
+    most = MAX_REFIT_CANDIDATES.bit_length() - 1  # suspects: 2^k candidates
+    if suspects is None:
+        raise ValueError(f"{refitting[0]} refits a BC on every candidate graph: name the suspects (--suspect previous-action or up to "
+                         f"{most} indices, at most {MAX_REFIT_CANDIDATES} candidates), not every graph (--suspect all)")
+    if 2 ** len(suspects) > MAX_REFIT_CANDIDATES:
+        raise ValueError(f"{refitting[0]} refits a BC on every candidate graph, at most {MAX_REFIT_CANDIDATES}: {len(suspects)} suspects "
+                         f"give {2 ** len(suspects)}; name at most {most}")
+
+
+def check_query_answer(env: str, answer: str | None, suspects: tuple[int, ...] | None, prior: str = "uniform") -> None:
+    """An answer rule other than the argmin scores every candidate (Algorithm 1) under the uniform prior (a
+    learned q(G) makes the answer the MAP graph); a search over all graphs of more than ``EXACT_MAX_VARS``
+    variables (Atari's latents) runs Algorithm 2, which answers with its mode."""
+    if answer is None:
+        return
+    ExpertQueryConfig(answer=answer)  # an unknown rule: its one-line error
+    if answer != "argmin" and prior != "uniform":
+        raise ValueError(f"--query-answer {answer} is for the uniform prior; with --prior {prior} expert query answers with the MAP graph")
+    n_vars = None if get_spec(env).state == "image" else state_dims(env, "confounded")[0]
+    if answer != "argmin" and suspects is None and (n_vars is None or n_vars > EXACT_MAX_VARS):
+        raise ValueError(f"{get_spec(env).name}: --query-answer {answer} scores every graph (Algorithm 1, up to {EXACT_MAX_VARS} "
+                         "variables); over more, expert query runs Algorithm 2, which answers with its mode: use --query-answer argmin")
+
+
+def check_latent_study(env: str, methods: list[str], prior: str) -> None:
+    """Atari runs over VAE latents: the methods that can, with the uniform prior."""
+    other = [m for m in methods if m not in LATENT_METHODS]
+    if other:
+        raise ValueError(f"{env}: {', '.join(other)} cannot run over Atari latents; choose from {', '.join(LATENT_METHODS)}")
+    if prior != "uniform":
+        raise ValueError(f"{env}: prior {prior!r} is not available over Atari latents; use the uniform prior")
