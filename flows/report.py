@@ -105,7 +105,7 @@ def print_interventions(result: dict) -> None:
     if refit is not None and len(refit):
         print("\nfinal answers: the shared network's reward (above) and a fresh BC refitted on each seed's graph:")
         for r in refit.itertuples():
-            print(f"  {r.method:<23} shared {r.reward_mean:>8.1f} ± {r.reward_se:<6.1f} refit {r.refit_mean:>8.1f} ± {r.refit_se:.1f}")
+            print(f"  {r.method:<18} shared {r.reward_mean:>8.1f} ± {r.reward_se:<6.1f} refit {r.refit_mean:>8.1f} ± {r.refit_se:.1f}")
     if result.get("discovery"):
         print("\nvariational causal discovery (mean ± standard error over seeds):")
         for line in result["discovery"]:
