@@ -86,7 +86,8 @@ def start_embedded_api(log: Path, timeout: float) -> tuple[subprocess.Popen, str
                 time.sleep(0.2)
             if process.poll() != 3 or time.monotonic() >= deadline:
                 stop_child(process)
-                raise RuntimeError(f"the embedded Prefect API did not start in {timeout:.0f} s (exit {process.returncode}); its log: {log}")
+                raise RuntimeError(f"the embedded Prefect API did not start in {timeout:.0f} s (exit {process.returncode}; on a loaded machine or "
+                                   f"at a low priority, set PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS higher); its log: {log}")
 
 
 def flush_to_api(timeout: float = 30) -> None:
