@@ -77,12 +77,8 @@ def _package_of(name: str) -> str:
 IMPORTS: dict[str, frozenset[str]] = {name: frozenset(_imported_modules(source, _package_of(name))) for name, source in SNAPSHOT.items()}
 
 
-@functools.cache
-def library_digest(path: str) -> str:
-    """Digest of the causalcore modules that the file at ``path`` reaches through its imports.
-
-    Editing one library module recomputes the tasks that depend on it, not every cached task.
-    """
+def covered_modules(path: str) -> frozenset[str]:
+    """The causalcore modules that the file at ``path`` reaches through its imports: what its tasks' keys cover."""
     seen: set[str] = {"causalcore"}  # the package's __init__ runs with any of its modules
     todo = list(_imported_modules(Path(path).read_bytes()))
     while todo:
@@ -90,8 +86,17 @@ def library_digest(path: str) -> str:
         if name not in seen:
             seen.add(name)
             todo.extend(IMPORTS[name])
+    return frozenset(seen)
+
+
+@functools.cache
+def library_digest(path: str) -> str:
+    """Digest of the causalcore modules that the file at ``path`` reaches through its imports (``covered_modules``).
+
+    Editing one library module recomputes the tasks that depend on it, not every cached task.
+    """
     digest = hashlib.sha256()
-    for name in sorted(seen):
+    for name in sorted(covered_modules(path)):
         digest.update(name.encode() + SNAPSHOT[name])
     return digest.hexdigest()
 
