@@ -28,8 +28,8 @@ from causalcore.imitation.bc import BCConfig
 from causalcore.plots.figures import diagnosis_figure, save_figure
 from causalcore.studies.defaults import bc_config, study_defaults
 from causalcore.studies.diagnosis import confusion_verdict, diagnosis_summary
+from causalcore.studies.final_answers import final_answers, final_rows, refit_summary
 from causalcore.studies.methods import BY_NAME
-from causalcore.studies.refit import final_answers, final_rows, refit_summary
 from causalcore.studies.statistics import summarize
 from flows.shared import artifact_key, bc_flags, figure_markdown
 from tasks.cache import short_hash, under

@@ -307,7 +307,7 @@ def interventions_section(doc: Document) -> list[str]:
 def refit_lines(rows: pd.DataFrame, refits: pd.DataFrame) -> list[str]:
     """Each graph search's final answers two ways: the shared network acting with each seed's graph, and a fresh
     BC refitted on that graph (``ccil intervene`` prints both; the table above is the shared network's)."""
-    from causalcore.studies.refit import refit_summary
+    from causalcore.studies.final_answers import refit_summary
 
     summary = refit_summary(rows, refits)
     summary = summary[summary.refit_mean.notna()]

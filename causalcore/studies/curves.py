@@ -1,17 +1,14 @@
-"""The intervention study's rows as curves: reward and normalized score per method and budget, over seeds."""
+"""The intervention study's rows as curves: reward and normalized score per method and budget, over seeds.
+
+The score's zero, R_random of a study seed, is ``causalcore.studies.random_level``'s.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
-from causalcore.data import seeds
-from causalcore.data.expert_score import normalized, random_policy_return
+from causalcore.data.expert_score import normalized
 from causalcore.studies.methods import EPISODE_BUDGET, POLICY_ANSWERS
-
-
-def random_return(env: str, n_episodes: int, seed: int, start: str = "standard", *, max_steps: int | None = None) -> float:
-    """R_random of study seed ``seed``: its own start states (the evaluation seed), as the imitators' evaluation."""
-    return random_policy_return(env, n_episodes, seeds.evaluation_seed(seed), start, max_steps=max_steps, policy_seed=seed)
 
 
 def curves(rows, random: float, expert: float):

@@ -140,7 +140,7 @@ def test_intervention_study_over_latents_on_a_tiny_budget(pong, untrained_expert
 
 
 def test_random_return_on_atari_plays_capped_games():
-    from causalcore.studies.curves import random_return
+    from causalcore.studies.random_level import random_return
 
     value = random_return("pong", 2, seed=0, max_steps=10)
     assert np.isfinite(value) and value == random_return("pong", 2, seed=0, max_steps=10)
