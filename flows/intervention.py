@@ -47,8 +47,8 @@ from causalcore.studies.defaults import (
     env_suspects,
     study_defaults,
 )
+from causalcore.studies.final_answers import final_answers, refit_summary
 from causalcore.studies.methods import BY_NAME, DEFAULT_METHODS, METHODS, NO_BUDGET, REFIT_METHODS
-from causalcore.studies.refit import final_answers, refit_summary
 from flows.gail import submit_gail
 from flows.intervention_checks import check_study, check_suspects
 from flows.shared import (
@@ -63,14 +63,11 @@ from tasks.bc import clone_and_score_task
 from tasks.cache import short_hash, under
 from tasks.demos import generate_demos
 from tasks.experts import evaluate_expert, verify_expert
-from tasks.interventions import (
-    fit_discovery,
-    intervention_rows,
-    random_return,
-    refit_graph_policy,
-    train_graph_policy,
-)
+from tasks.graph_policy import fit_discovery, train_graph_policy
+from tasks.interventions import intervention_rows
 from tasks.probes import probe_vae
+from tasks.random_level import random_return
+from tasks.refits import refit_graph_policy
 from tasks.vae import encode_demos, fit_vae, vae_figures
 
 HELD_OUT_SEED = seeds.HELD_OUT

@@ -1,9 +1,12 @@
-"""Tasks of the intervention study: the graph-conditional policy (or q(G) with it), each method's rows,
-the refit on a chosen graph, R_random."""
+"""The rows task of the intervention study: one method's rows for one seed, from the registry
+(``causalcore.studies.methods``).
+
+The fits it starts from live apart, keyed by the library they compute with alone (``tasks.cache.covered_modules``):
+the graph-conditional policy and q(G) (``tasks.graph_policy``), the refits (``tasks.refits``), R_random
+(``tasks.random_level``). This file reaches the registry and the defaults: an edit there recomputes rows, never a network.
+"""
 
 from __future__ import annotations
-
-from pathlib import Path
 
 import pyarrow as pa
 from prefect import task
@@ -11,94 +14,21 @@ from prefect import task
 from causalcore.data.demonstrations import load_demos
 from causalcore.data.experts import load_expert
 from causalcore.data.tables import write_rows
-from causalcore.envs.environments import get_spec, state_dims, true_graph
+from causalcore.envs.environments import get_spec
 from causalcore.envs.frame_views import frames_label
-from causalcore.envs.rollout import run_episodes
-from causalcore.imitation.bc import BCConfig, graph_conditional, train_bc
-from causalcore.imitation.serialize import load_policy, save_policy
-from causalcore.representation.latents import LatentAtari, latent_states
-from causalcore.search.discovery import DiscoveryConfig, discovery_label
-from causalcore.search.discovery import fit_discovery as fit_variational_discovery
-from causalcore.search.discovery_serialize import load_discovery, save_discovery
-from causalcore.search.graph_mass import graph_mass
-from causalcore.search.graphs import from_bits, hamming
+from causalcore.imitation.bc import BCConfig
+from causalcore.imitation.serialize import load_policy
+from causalcore.representation.latents import LatentAtari
+from causalcore.search.discovery import discovery_label
+from causalcore.search.discovery_serialize import load_discovery
 from causalcore.search.suspects import suspects_label
-from causalcore.studies import curves, methods
 from causalcore.studies import interventions as study
+from causalcore.studies import methods
 from causalcore.studies.defaults import StudyBudget, answer_rule
 from causalcore.studies.diagnosis import n_action_outputs
-from causalcore.studies.refit import load_refits, refit_demos, refits_act_for
-from tasks.cache import CACHED, cached
+from causalcore.studies.refit import load_refits, refits_act_for
+from tasks.cache import cached
 from tasks.vae import vae_view
-
-
-@task(name="train-graph-policy", task_run_name="graph-policy-{env}-n{n_demos}-seed{seed}", **cached("model_path"))
-def train_graph_policy(env: str, n_demos: int, seed: int, train_path: str, *, bc: BCConfig, model_path: str, latent: bool = False) -> dict:
-    """f([X * G, G]) on the confounded demonstrations, one graph per sample (eq. 4.1): uniform, or ``bc``'s own ``graphs``.
-
-    ``latent``: the demonstrations are VAE latents of the confounded frames (``tasks.vae.encode_demos``),
-    the digit already inside them: the policy sees the latents alone.
-    """
-    demos = load_demos(train_path, max_rows=n_demos)
-    result = train_bc(
-        latent_states(demos) if latent else demos.states("confounded"), demos.action, discrete=demos.discrete, n_actions=n_action_outputs(demos, env),
-        config=graph_conditional(bc), seed=seed, episodes=demos.episode,
-    )
-    Path(model_path).parent.mkdir(parents=True, exist_ok=True)
-    save_policy(result.model, model_path)
-    return {"model_path": model_path, "train_loss": result.train_loss}
-
-
-@task(name="refit-graph-policy", task_run_name="refit-{env}-n{n_demos}-seed{seed}-{graph}", **cached("row_path"))
-def refit_graph_policy(
-    env: str, n_demos: int, seed: int, graph: str, train_path: str, *, bc: BCConfig, n_eval_episodes: int, start: str, row_path: str,
-) -> dict:
-    """A fresh BC on the columns ``graph`` (bit string) keeps of the confounded demonstrations, scored on the
-    study's evaluation episodes; writes the ``refits`` row at ``row_path`` and the refit beside it (``.pt``,
-    a policy over those columns alone).
-
-    Keyed by the graph: the methods of a seed that answer with the same graph share one refit.
-    """
-    demos = load_demos(train_path, max_rows=n_demos)
-    refit = refit_demos(demos, from_bits(graph), n_actions=n_action_outputs(demos, env), bc=bc, seed=seed)
-    ctx = study.StudyContext(env=env, seed=seed, n_demos=n_demos, start=start, n_eval_episodes=n_eval_episodes)
-    reward = run_episodes(ctx.make_env(), refit.act, n_eval_episodes, ctx.eval_seed).mean_return
-    row = dict(env=env, seed=seed, n_demos=n_demos, graph=graph, graph_hamming=hamming(refit.graph, true_graph(env, "confounded")),
-               reward=reward, train_loss=refit.train_loss, protocol=get_spec(env).protocol)
-    path = Path(row_path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    save_policy(refit.model, path.with_suffix(".pt"))
-    write_rows("refits", [row], path, extra={"protocol": pa.string()})
-    return row
-
-
-@task(name="fit-discovery", task_run_name="discovery-{env}-n{n_demos}-seed{seed}", **cached("model_path", "discovery_path", "row_path"))
-def fit_discovery(
-    env: str, n_demos: int, seed: int, train_path: str, *, config: DiscoveryConfig, model_path: str, discovery_path: str, row_path: str,
-    demonstrator: str = "greedy",
-) -> dict:
-    """q(G) and f([X * G, G]) jointly by variational causal discovery (eq. 4.2) on the confounded demonstrations.
-
-    Writes the policy (``save_policy`` format, at ``model_path``), the whole fit
-    (config, policy and q(G) state dicts, log: ``save_discovery``, at ``discovery_path``)
-    and the ``discovery`` row of how q(G) weighs the true graph and the nuisances (``row_path``).
-    """
-    demos = load_demos(train_path, max_rows=n_demos)
-    result = fit_variational_discovery(
-        demos.states("confounded"), demos.action, discrete=demos.discrete, n_actions=n_action_outputs(demos, env),
-        config=config, seed=seed,
-    )
-    Path(model_path).parent.mkdir(parents=True, exist_ok=True)
-    save_policy(result.model, model_path)
-    save_discovery(result, discovery_path)
-    cfg = result.config
-    row = dict(
-        env=env, seed=seed, n_demos=n_demos, variant=cfg.variant, likelihood_weight=cfg.likelihood_weight, sparsity=cfg.sparsity,
-        demonstrator=demonstrator,
-        **graph_mass(result.distribution, true_graph(env, "confounded"), state_dims(env, "confounded")[1], cfg.sparsity),
-    )
-    write_rows("discovery", [row], row_path, extra={"graph_probs": pa.list_(pa.float64())})
-    return {"model_path": model_path, "discovery_path": discovery_path, "marginals": result.marginals().tolist(), **row}
 
 
 @task(name="intervene", task_run_name="{method}-{env}-{prior}-seed{seed}", **cached("row_path"))
@@ -167,9 +97,3 @@ def intervention_rows(
                extra={"demonstrator": pa.string(), "protocol": pa.string(), "discovery": pa.string(), "representation": pa.string(),
                       "suspects": pa.string(), "query_answer": pa.string()})
     return rows
-
-
-@task(name="random-return", task_run_name="random-{env}-seed{seed}", **CACHED)
-def random_return(env: str, n_episodes: int, seed: int, start: str, max_steps: int | None = None) -> float:
-    """R_random; ``max_steps`` caps Atari games (None: full games)."""
-    return curves.random_return(env, n_episodes, seed, start, max_steps=max_steps)

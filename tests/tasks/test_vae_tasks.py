@@ -10,7 +10,7 @@ from causalcore.imitation.bc import BCConfig
 from causalcore.imitation.serialize import load_policy
 from causalcore.representation.vae_serialize import load_vae
 from causalcore.representation.vae_training import VAEConfig
-from tasks.interventions import train_graph_policy
+from tasks.graph_policy import train_graph_policy
 from tasks.vae import encode_demos, fit_vae, vae_figures
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")

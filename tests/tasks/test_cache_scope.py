@@ -1,0 +1,46 @@
+"""What the training tasks' cache keys cover: the library they compute with, not the study's registry, defaults or figures.
+
+A task's key holds a digest of every causalcore module its file reaches (``tasks.cache.covered_modules``):
+were the graph-conditional policy's file to reach the method registry, a comment edited there would
+retrain every stored network. The tasks are taken from the flow that runs them, wherever they live.
+"""
+
+import importlib.util
+
+import pytest
+
+import flows.intervention as flow
+from tasks.cache import covered_modules
+
+# Study-level code: which methods exist, their defaults, the comparison table, the figures. No network is computed from it.
+STUDY_LEVEL = ("causalcore.studies.methods", "causalcore.studies.defaults", "causalcore.studies.comparison", "causalcore.plots")
+
+
+def covered_by(task) -> frozenset[str]:
+    """The library modules the key of ``task`` covers: those its file reaches."""
+    return covered_modules(importlib.util.find_spec(task.fn.__module__).origin)
+
+
+def study_level(modules: frozenset[str]) -> set[str]:
+    return {m for m in modules if any(m == s or m.startswith(s + ".") for s in STUDY_LEVEL)}
+
+
+# Each training task, and a library module it computes with (its key must cover that one).
+COMPUTES_WITH = {
+    "train_graph_policy": "causalcore.imitation.bc",
+    "fit_discovery": "causalcore.search.discovery",
+    "refit_graph_policy": "causalcore.studies.refit",
+    "random_return": "causalcore.data.expert_score",
+}
+
+
+@pytest.mark.parametrize("name", sorted(COMPUTES_WITH))
+def test_the_training_tasks_keys_leave_out_the_registry_defaults_and_plots(name):
+    modules = covered_by(getattr(flow, name))
+    assert COMPUTES_WITH[name] in modules
+    assert study_level(modules) == set(), f"{name}'s key covers study-level modules"
+
+
+def test_the_rows_task_still_covers_the_registry():
+    # The walk sees the registry where a task does use it (the test above could not pass by seeing nothing).
+    assert "causalcore.studies.methods" in covered_by(flow.intervention_rows)
