@@ -324,7 +324,7 @@ class StudyRun:
         for axis, spent in (("n_episodes", "episodes"), ("n_queries", "queries")):
             chosen = [m for m in METHODS if m in methods and BY_NAME[m].budget == spent]
             if chosen:
-                fig = intervention_figure(curve[curve.method.isin(chosen + [m for m in NO_BUDGET if m in methods])], levels, axis, title=self.env)
+                fig = intervention_figure(curve[curve.method.isin(chosen + [m for m in NO_BUDGET if m in methods])], levels, axis, title=self.env, flat=NO_BUDGET)
                 searched = search_tag(suspects_label(self.suspects), answer_rule(self.defaults["budget"]))  # other searches keep theirs
                 figures.append(save_figure(fig, self.root / "figures" / f"interventions_{self.env}_{axis}_{prior}{searched}.png"))
         return figures

@@ -335,7 +335,7 @@ def stored_intervention_figures(doc: Document, env: str, study: str, rows: pd.Da
             if not curve.method.isin(searched).any():
                 continue
             name = f"interventions_{safe_name(env)}_{study}_{axis}_{safe_name(prior)}.png"
-            fig = intervention_figure(curve[curve.method.isin(searched | flat)], levels, axis, title=env)
+            fig = intervention_figure(curve[curve.method.isin(searched | flat)], levels, axis, title=env, flat=flat)
             save_figure(fig, doc.root / "figures" / name)
             lines += doc.figure(name, f"{env}, {prior} prior: reward against {spent}, the rows of the table above")
     return lines

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Collection
 from pathlib import Path
 
 import matplotlib
@@ -12,7 +13,6 @@ import pandas as pd  # noqa: E402
 
 from causalcore.data.atomic import atomic_path  # noqa: E402
 from causalcore.studies.diagnosis import diagnosis_summary  # noqa: E402
-from causalcore.studies.methods import NO_BUDGET  # noqa: E402
 
 SETTING_STYLE = {
     "original": dict(color="tab:blue", label="original", marker="o"),
@@ -99,16 +99,18 @@ def _budget_axes(ax, levels: dict[str, float], by_queries: bool) -> None:
         ax.set_xlabel("episodes of policy execution (interventions)")
 
 
-def intervention_figure(curve: pd.DataFrame, levels: dict[str, float], axis: str, title: str) -> plt.Figure:
+def intervention_figure(curve: pd.DataFrame, levels: dict[str, float], axis: str, title: str, *, flat: Collection[str]) -> plt.Figure:
     """Reward vs interventions (episodes or expert queries), standard-error bands over seeds.
 
-    ``curve`` holds ``causalcore.studies.curves.curves`` rows; the dropout
-    baseline and the true graph's policy (no budget) and the reference levels are horizontal lines.
+    ``curve`` holds ``causalcore.studies.curves.curves`` rows; the methods ``flat`` (those without a budget,
+    the registry's ``NO_BUDGET``: the dropout baseline, the true graph's policy) and the reference levels are
+    horizontal lines. The caller names them: the figures read no method registry, so that the tasks that save
+    figures are not keyed by it (``tasks.cache``).
     """
     fig, ax = plt.subplots(figsize=(6.5, 4))
     for method, part in curve.groupby("method"):
         style = METHOD_STYLE.get(method, dict(label=method))
-        if method in NO_BUDGET:  # one value each
+        if method in flat:  # one value each
             ax.axhline(part.reward_mean.mean(), **style)
         else:
             _reward_line(ax, part, style)

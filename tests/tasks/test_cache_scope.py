@@ -41,6 +41,14 @@ def test_the_training_tasks_keys_leave_out_the_registry_defaults_and_plots(name)
     assert study_level(modules) == set(), f"{name}'s key covers study-level modules"
 
 
+@pytest.mark.parametrize("name", ["fit_vae", "encode_demos", "probe_vae"])
+def test_the_vae_tasks_keys_leave_out_the_registry(name):
+    # Their files draw figures (causalcore.plots), which no longer read the method registry.
+    modules = covered_by(getattr(flow, name))
+    assert "causalcore.representation.vae" in modules
+    assert {"causalcore.studies.methods", "causalcore.studies.defaults"} & modules == set()
+
+
 def test_the_rows_task_still_covers_the_registry():
     # The walk sees the registry where a task does use it (the test above could not pass by seeing nothing).
     assert "causalcore.studies.methods" in covered_by(flow.intervention_rows)
