@@ -35,10 +35,10 @@ from flows.shared import artifact_key, bc_flags, figure_markdown
 from tasks.cache import short_hash, under
 from tasks.recorded import (
     clone_and_score_recorded_task,
-    recorded_intervention_rows,
     refit_recorded_graph,
     train_recorded_graph_policy,
 )
+from tasks.recorded_rows import recorded_intervention_rows
 
 # What runs on a recording: the methods that need no expert, and with --expert those that query it.
 WITHOUT_EXPERT = ("policy-execution", "dropout")

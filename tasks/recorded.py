@@ -1,9 +1,10 @@
 """Tasks of the studies on a user's recorded demonstrations: one diagnosis row, the graph-conditional
-policy over the user's variables, one method's rows, the refit on an answer's variables.
+policy over the user's variables, the refit on an answer's variables (one method's rows: ``tasks.recorded_rows``).
 
 Each task takes the file's path and its content hash (``demos_sha``), and the hash of the module that
 registers the environment (``env_source``): both key the cache, so an edited file or environment is a
-new study, never a stale hit.
+new study, never a stale hit. This file reaches no method registry and no study defaults
+(``tasks.cache.covered_modules``): an edit there retrains nothing.
 """
 
 from __future__ import annotations
@@ -14,15 +15,12 @@ import numpy as np
 import pyarrow as pa
 from prefect import task
 
-from causalcore.data.experts import load_model_file
 from causalcore.data.recorded import RecordedDemos, RecordedError, read_recorded
 from causalcore.data.tables import write_rows
 from causalcore.data.variables import Variables, parse_variables
 from causalcore.envs.rollout import run_episodes
 from causalcore.imitation.bc import BCConfig, graph_conditional, train_bc
-from causalcore.imitation.serialize import load_policy, save_policy
-from causalcore.studies import methods
-from causalcore.studies.defaults import StudyBudget
+from causalcore.imitation.serialize import save_policy
 from causalcore.studies.diagnosis import n_action_outputs
 from causalcore.studies.interventions import StudyContext
 from causalcore.studies.recorded import SuspectedVariables, clone_and_score_recorded
@@ -30,11 +28,9 @@ from causalcore.studies.refit import refit_on_graph
 from tasks.bc import BC_BUDGET_EXTRA, bc_budget_fields
 from tasks.cache import cached
 
-# Beside the diagnosis and interventions schemas: which file, which variables, which suspects.
+# Beside the diagnosis and refits schemas: which file, which variables, which suspects.
 DIAGNOSIS_EXTRA = {"demonstrator": pa.string(), "demos": pa.string(), "demos_file": pa.string(), "variables": pa.string(),
                    "suspects": pa.string(), **BC_BUDGET_EXTRA}
-INTERVENTIONS_EXTRA = {"demonstrator": pa.string(), "discovery": pa.string(), "demos": pa.string(), "demos_file": pa.string(),
-                       "variables": pa.string(), "kept": pa.string(), "n_eval_episodes": pa.int64(), "expert_file": pa.string()}
 REFITS_EXTRA = {"demonstrator": pa.string(), "demos": pa.string(), "demos_file": pa.string(), "variables": pa.string(), "kept": pa.string(),
                 "n_eval_episodes": pa.int64()}
 
@@ -84,28 +80,6 @@ def train_recorded_graph_policy(
     Path(model_path).parent.mkdir(parents=True, exist_ok=True)
     save_policy(result.model, model_path)
     return {"model_path": model_path, "train_loss": result.train_loss}
-
-
-@task(name="intervene-recorded", task_run_name="{method}-recorded-seed{seed}", **cached("row_path"))
-def recorded_intervention_rows(
-    env: str, method: str, seed: int, n_demos: int, policy: dict, demos_path: str, *, demos_sha: str, env_source: str, variables: str,
-    expert_path: str | None, expert_sha: str | None, budget: StudyBudget, bc: BCConfig, n_eval_episodes: int, row_path: str,
-) -> list[dict]:
-    """One method's rows for one seed, written to ``row_path``; each names the variables its graph keeps."""
-    demos = read_checked(demos_path, env, demos_sha)
-    names = parse_variables(variables, demos.obs.shape[1])
-    spec = methods.method(method)
-    ctx = StudyContext(env=env, seed=seed, n_demos=n_demos, n_eval_episodes=n_eval_episodes, prior="uniform", recorded=True)
-    inputs = methods.MethodInputs(
-        model=load_policy(policy["model_path"]), budget=budget, bc=bc,
-        expert_act=load_model_file(expert_path, env).act if spec.needs_expert else None,
-        demos=demos.part(False, n_demos) if spec.wants_demos(budget) else None, n_actions=n_action_outputs(demos, env),
-    )
-    rows = [{**row, "demonstrator": "recorded", "discovery": "", "demos": demos_sha[:12], "demos_file": demos_path, "variables": names.spec(),
-             "kept": kept_text(names, row["graph"]), "n_eval_episodes": n_eval_episodes, "expert_file": expert_path or ""}
-            for row in methods.method_rows(method, ctx, inputs)]
-    write_rows("interventions", rows, row_path, extra=INTERVENTIONS_EXTRA)
-    return rows
 
 
 @task(name="refit-recorded", task_run_name="refit-recorded-n{n_demos}-seed{seed}-{graph}", **cached("row_path"))

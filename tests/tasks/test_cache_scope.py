@@ -10,6 +10,7 @@ import importlib.util
 import pytest
 
 import flows.intervention as flow
+import flows.recorded as recorded_flow
 from tasks.cache import covered_modules
 
 # Study-level code: which methods exist, their defaults, the comparison table, the figures. No network is computed from it.
@@ -32,12 +33,19 @@ COMPUTES_WITH = {
     "refit_graph_policy": "causalcore.studies.refit",
     "random_return": "causalcore.data.expert_score",
 }
+# The same on a user's recorded demonstrations (flows.recorded).
+RECORDED_COMPUTES_WITH = {
+    "clone_and_score_recorded_task": "causalcore.studies.recorded",
+    "train_recorded_graph_policy": "causalcore.imitation.bc",
+    "refit_recorded_graph": "causalcore.studies.refit",
+}
 
 
-@pytest.mark.parametrize("name", sorted(COMPUTES_WITH))
-def test_the_training_tasks_keys_leave_out_the_registry_defaults_and_plots(name):
-    modules = covered_by(getattr(flow, name))
-    assert COMPUTES_WITH[name] in modules
+@pytest.mark.parametrize(("runs", "name", "used"), [(flow, n, m) for n, m in sorted(COMPUTES_WITH.items())]
+                         + [(recorded_flow, n, m) for n, m in sorted(RECORDED_COMPUTES_WITH.items())])
+def test_the_training_tasks_keys_leave_out_the_registry_defaults_and_plots(runs, name, used):
+    modules = covered_by(getattr(runs, name))
+    assert used in modules
     assert study_level(modules) == set(), f"{name}'s key covers study-level modules"
 
 
@@ -49,6 +57,7 @@ def test_the_vae_tasks_keys_leave_out_the_registry(name):
     assert {"causalcore.studies.methods", "causalcore.studies.defaults"} & modules == set()
 
 
-def test_the_rows_task_still_covers_the_registry():
-    # The walk sees the registry where a task does use it (the test above could not pass by seeing nothing).
+def test_the_rows_tasks_still_cover_the_registry():
+    # The walk sees the registry where a task does use it (the tests above could not pass by seeing nothing).
     assert "causalcore.studies.methods" in covered_by(flow.intervention_rows)
+    assert "causalcore.studies.methods" in covered_by(recorded_flow.recorded_intervention_rows)
