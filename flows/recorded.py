@@ -28,17 +28,17 @@ from causalcore.imitation.bc import BCConfig
 from causalcore.plots.figures import diagnosis_figure, save_figure
 from causalcore.studies.defaults import bc_config, study_defaults
 from causalcore.studies.diagnosis import confusion_verdict, diagnosis_summary
+from causalcore.studies.final_answers import final_answers, final_rows, refit_summary
 from causalcore.studies.methods import BY_NAME
-from causalcore.studies.refit import final_answers, final_rows, refit_summary
 from causalcore.studies.statistics import summarize
 from flows.shared import artifact_key, bc_flags, figure_markdown
 from tasks.cache import short_hash, under
 from tasks.recorded import (
     clone_and_score_recorded_task,
-    recorded_intervention_rows,
     refit_recorded_graph,
     train_recorded_graph_policy,
 )
+from tasks.recorded_rows import recorded_intervention_rows
 
 # What runs on a recording: the methods that need no expert, and with --expert those that query it.
 WITHOUT_EXPERT = ("policy-execution", "dropout")

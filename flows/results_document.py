@@ -307,7 +307,7 @@ def interventions_section(doc: Document) -> list[str]:
 def refit_lines(rows: pd.DataFrame, refits: pd.DataFrame) -> list[str]:
     """Each graph search's final answers two ways: the shared network acting with each seed's graph, and a fresh
     BC refitted on that graph (``ccil intervene`` prints both; the table above is the shared network's)."""
-    from causalcore.studies.refit import refit_summary
+    from causalcore.studies.final_answers import refit_summary
 
     summary = refit_summary(rows, refits)
     summary = summary[summary.refit_mean.notna()]
@@ -335,7 +335,7 @@ def stored_intervention_figures(doc: Document, env: str, study: str, rows: pd.Da
             if not curve.method.isin(searched).any():
                 continue
             name = f"interventions_{safe_name(env)}_{study}_{axis}_{safe_name(prior)}.png"
-            fig = intervention_figure(curve[curve.method.isin(searched | flat)], levels, axis, title=env)
+            fig = intervention_figure(curve[curve.method.isin(searched | flat)], levels, axis, title=env, flat=flat)
             save_figure(fig, doc.root / "figures" / name)
             lines += doc.figure(name, f"{env}, {prior} prior: reward against {spent}, the rows of the table above")
     return lines
