@@ -222,7 +222,7 @@ def stored_comparison(env: str, root, n_demos: int | None = None) -> pd.DataFram
     from causalcore.data.tables import read_table
     from causalcore.envs.environments import get_spec
     from causalcore.studies.defaults import answer_rule, study_defaults
-    from causalcore.studies.stored import SEARCHED
+    from causalcore.studies.stored import SEARCHED, stored_refits
 
     root = Path(root)
     protocol = get_spec(env).protocol
@@ -240,7 +240,7 @@ def stored_comparison(env: str, root, n_demos: int | None = None) -> pd.DataFram
                                     latest=("env", "setting", "start", "n_demos", "seed", "protocol")))
     diagnosis = current(read_table("diagnosis", root / "diagnosis", extra=unrecorded, env=env,
                                    latest=("env", "setting", "start", "n_demos", "seed", "protocol")))
-    refits = current(read_table("refits", root / "refits", extra=unrecorded, env=env, latest=("env", "n_demos", "seed", "graph", "protocol")))
+    refits = current(stored_refits(root, env))
     return comparison_table(env, interventions, references, diagnosis, n_demos=n_demos, refits=refits)
 
 
