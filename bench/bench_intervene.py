@@ -7,8 +7,8 @@ steps; the total is what `ccil intervene --env ENV` with these methods costs col
 command line in a subprocess (start-up included), on the embedded Prefect default.
 
 Quote it with the load it ran under (`uptime` is printed before and after).
-Run: .venv/bin/python bench/bench_intervene.py [--env hopper --seeds 1 --eval-episodes 10
-     --methods dropout,policy-execution,expert-query,dagger]
+Run: .venv/bin/python bench/bench_intervene.py [--env hopper --seeds 1 --eval-episodes 20 --methods M1,M2]
+(default methods: what `ccil intervene --env ENV` runs with --method all, the true graph first)
 """
 
 from __future__ import annotations
@@ -34,9 +34,16 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="hopper")
     parser.add_argument("--seeds", default="1")
-    parser.add_argument("--eval-episodes", default="10")
-    parser.add_argument("--methods", default="dropout,policy-execution,expert-query,dagger")
+    parser.add_argument("--eval-episodes", default="20")
+    parser.add_argument("--methods", default=None)
     args = parser.parse_args()
+    if args.methods is None:
+        from causalcore.envs.environments import get_spec
+        from flows.cli.intervene import parse_methods
+        from flows.intervention_checks import refit_candidates_fit
+
+        image = get_spec(args.env).state == "image"
+        args.methods = ",".join(m for m in parse_methods("all", image, not image and refit_candidates_fit(args.env, None)) if m != "true-graph")
     ccil = str(Path(sys.executable).parent / "ccil")
     print(f"load before: {os.getloadavg()[0]:.2f} (1-min average), {os.cpu_count()} cores")
     with tempfile.TemporaryDirectory(prefix="ccil-bench-intervene-") as root:

@@ -2,11 +2,12 @@
 
 usage: OMP_NUM_THREADS=1 python bench/hopper_pe_refits.py STUDY_ROOT CACHE_DIR SEEDS [SAMPLERS] [ARMS]
        python bench/hopper_pe_refits.py --summary STUDY_ROOT CACHE_DIR SEEDS   (the table over seeds, from the cache)
+       python bench/hopper_pe_refits.py --export STUDY_ROOT CACHE_DIR SEEDS OUT.json   (every candidate's evaluation returns)
 
     STUDY_ROOT: the results of `ccil intervene --env hopper --seeds 10` (read only: its pools, its refits, its shared
     network); CACHE_DIR: where the refits this bench trains, their evaluations and the searches' records go (e.g.
-    /tmp/pe-refits; a rerun reads them back); SEEDS: "0,1,2"; SAMPLERS: "boltzmann,thompson" (default boltzmann, the
-    study's Algorithm 3 on hopper); ARMS: "refits,shared" (default both).
+    /tmp/pe-refits; a rerun reads them back); SEEDS: "0,1,2"; SAMPLERS: any of "boltzmann,thompson,cyclic-simplest,
+    thompson-simplest" (``CONFIGS``; default boltzmann, the study's Algorithm 3 on hopper); ARMS: "refits,shared" (default both).
 
 The search space is the study's: the 8 subsets of the three previous-action bits (``--suspect previous-action``), the
 11 state variables kept. Per seed, each candidate graph gets a plain BC refitted on the columns it keeps
@@ -58,7 +59,9 @@ from causalcore.studies.statistics import standard_error
 ENV = "hopper"
 N_EVAL = 20
 CHECKPOINTS = (10, 20, 50)
-CONFIGS = {"boltzmann": PolicyExecutionConfig(), "thompson": PolicyExecutionConfig(sampler="thompson")}
+CONFIGS = {"boltzmann": PolicyExecutionConfig(), "thompson": PolicyExecutionConfig(sampler="thompson"),
+           "cyclic-simplest": PolicyExecutionConfig(sampler="cyclic", answer="simplest"),
+           "thompson-simplest": PolicyExecutionConfig(sampler="thompson", answer="simplest")}
 
 
 def one(paths: list[Path], what: str) -> Path:
@@ -211,6 +214,31 @@ def summary(root: Path, cache: Path, seeds: list[int]) -> None:
               f"({'above' if np.mean(scores) >= line else 'below'} the line); seeds above the line {sum(x >= line for x in scores)}")
 
 
+def export_returns(root: Path, cache: Path, seeds: list[int], out: Path) -> None:
+    """Every candidate refit's ``N_EVAL`` evaluation returns per seed, as JSON {seed: {suspect bits: [returns]}}: the
+    measured bandit of ``causalcore.search.bandits.MeasuredBandit``. A study's refit (its row holds only the mean) is
+    played again on the same evaluation episodes, and its mean must reproduce the row's."""
+    torch.set_num_threads(1)
+    n_demos = env_defaults(ENV).n_demos
+    space = SuspectSubsets(state_dims(ENV, "confounded")[0], env_suspects(ENV))
+    table = {}
+    for seed in seeds:
+        refits = candidate_refits(root, cache, seed, n_demos, space)
+        table[str(seed)] = {}
+        for bits, r in refits.items():
+            if "eval_returns" not in r:
+                returns = run_episodes(lambda: make_env(ENV, "confounded"), r["refit"].act, N_EVAL, study_seeds.evaluation_seed(seed)).returns
+                if not np.isclose(returns.mean(), r["reward"], rtol=1e-6):
+                    raise SystemExit(f"seed {seed} graph {bits}: replayed mean {returns.mean():.3f}, the study's row {r['reward']:.3f}")
+                r["eval_returns"] = returns.tolist()
+                record = {k: v for k, v in r.items() if k != "refit"}
+                (cache / "refits" / f"n{n_demos}-seed{seed}-{bits}.json").write_text(json.dumps(record))
+            table[str(seed)][bits[-space.k:]] = [round(float(x), 1) for x in r["eval_returns"]]
+        print(f"seed {seed}: " + ", ".join(f"{b} {np.mean(v):.0f} (sd {np.std(v):.0f})" for b, v in table[str(seed)].items()))
+        sys.stdout.flush()
+    out.write_text(json.dumps({"env": ENV, "n_demos": n_demos, "episodes_per_graph": N_EVAL, "returns": table}, indent=None) + "\n")
+
+
 def main(root: Path, cache: Path, seeds: list[int], samplers: list[str], arms: list[str]) -> None:
     torch.set_num_threads(1)
     for seed in seeds:
@@ -221,6 +249,8 @@ def main(root: Path, cache: Path, seeds: list[int], samplers: list[str], arms: l
 if __name__ == "__main__":
     if len(sys.argv) == 5 and sys.argv[1] == "--summary":
         sys.exit(summary(Path(sys.argv[2]), Path(sys.argv[3]), [int(s) for s in sys.argv[4].split(",")]))
+    if len(sys.argv) == 6 and sys.argv[1] == "--export":
+        sys.exit(export_returns(Path(sys.argv[2]), Path(sys.argv[3]), [int(s) for s in sys.argv[4].split(",")], Path(sys.argv[5])))
     if len(sys.argv) not in (4, 5, 6):
         sys.exit(__doc__)
     main(Path(sys.argv[1]), Path(sys.argv[2]), [int(s) for s in sys.argv[3].split(",")],

@@ -109,7 +109,7 @@ def intervention_flow(
     """
     demonstrator = check_study(env, methods, prior, start, demonstrator)
     suspect_vars = check_suspects(env, suspects := suspects or default_suspects(env), prior, query_answer, methods)
-    defaults = study_defaults(env, budget, query_answer)
+    defaults = study_defaults(env, budget, query_answer, suspects)
     n_demos = n_demos or defaults["n_demos"]
     run = StudyRun(env, Path(out), str(default_experts_dir(experts)), start, n_eval_episodes, demonstrator, defaults, suspect_vars)
 

@@ -55,6 +55,16 @@ def check_refit_search(methods, suspects: tuple[int, ...] | None) -> None:
                          f"give {2 ** len(suspects)}; name at most {most}")
 
 
+def refit_candidates_fit(env: str, suspects: str | None) -> bool:
+    """Whether ``--suspect`` (None: the environment's) names few enough candidates for a refit on each (``check_refit_search``);
+    False where the text does not read (``check_suspects`` then says why)."""
+    try:
+        indices = env_suspects(env, suspects)
+    except ValueError:
+        return False
+    return indices is not None and 2 ** len(indices) <= MAX_REFIT_CANDIDATES
+
+
 def check_query_answer(env: str, answer: str | None, suspects: tuple[int, ...] | None, prior: str = "uniform") -> None:
     """An answer rule other than the argmin scores every candidate (Algorithm 1) under the uniform prior (a
     learned q(G) makes the answer the MAP graph); a search over all graphs of more than ``EXACT_MAX_VARS``

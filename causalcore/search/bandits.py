@@ -51,6 +51,7 @@ from scipy.special import polygamma
 from scipy.stats import norm
 
 from causalcore.search.graphs import all_graphs
+from causalcore.search.parsimony import sparsest_within
 
 # The measured log-return effects of Hopper's 11 state variables (mean of seeds 0 and 1, see above).
 HOPPER_LOG_EFFECTS = (0.49, 0.59, 0.40, 0.02, 0.28, 0.63, 0.30, 0.89, 0.56, 0.18, 0.15)
@@ -135,5 +136,46 @@ class FallingBandit:
 
         def episode(graph: np.ndarray) -> float:
             return float(min(self.cap, self.mean_before_cap(graph)[0] * rng.gamma(self.shape, 1 / self.shape)))
+
+        return episode
+
+
+@dataclass(frozen=True)
+class MeasuredBandit:
+    """A bandit over few candidate graphs whose episodes replay measured returns: each call draws, uniformly and
+    with replacement, one of the returns its graph's policy measured (``returns``: bit string -> returns).
+
+    ``bench/hopper_pe_refits.py --export`` measures them on Hopper: per seed of the study, the 8 subsets of the
+    previous action, each acted on by a BC refitted on its columns, 20 evaluation episodes. The spread is Hopper's
+    own: most refits repeat one gait to within tens, some fall in a few episodes and return a third.
+    """
+
+    returns: dict[str, tuple[float, ...]]
+
+    def __post_init__(self) -> None:
+        sizes = {len(bits) for bits in self.returns}
+        if len(sizes) != 1 or not all(len(r) for r in self.returns.values()):
+            raise ValueError("MeasuredBandit needs graphs of one size, each with at least one measured return")
+
+    @property
+    def n_vars(self) -> int:
+        return len(next(iter(self.returns)))
+
+    def means(self) -> dict[str, float]:
+        return {bits: float(np.mean(r)) for bits, r in self.returns.items()}
+
+    def target(self, margin: float) -> str:
+        """The graph the one-standard-error rule names when every graph's mean is known exactly (no standard error):
+        the sparsest within ``margin`` of the spread of the means below the best mean."""
+        means = self.means()
+        return sparsest_within(means, margin * (max(means.values()) - min(means.values())))
+
+    def episode_return(self, seed: int) -> Callable[[np.ndarray], float]:
+        """``policy_execution_search``'s ``episode_return``: one measured return per call, from ``seed``'s own stream."""
+        rng = np.random.default_rng(seed)
+
+        def episode(graph: np.ndarray) -> float:
+            measured = self.returns["".join(str(int(b)) for b in graph)]
+            return float(measured[rng.integers(len(measured))])
 
         return episode

@@ -22,11 +22,15 @@ small N (e.g. a learned q(G)).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 MAX_ENUMERATE_VARS = 20  # 2^20 graphs x 20 bytes = 20 MiB; beyond that, sample instead.
+
+# A policy per graph: graph [N] int8 -> pi_G's batched act function (the shared network's, or a refit's).
+ActFor = Callable[[np.ndarray], Callable[[np.ndarray], np.ndarray]]
 
 
 # --- a single graph -----------------------------------------------------------------

@@ -71,6 +71,7 @@ from causalcore.search.graphs import (
     as_graphs,
     to_bits,
 )
+from causalcore.search.parsimony import CyclicDesign, simplest_within_one_se
 
 DEFAULT_TEMPERATURE = 0.5  # Algorithm 3, on standardized returns
 
@@ -331,12 +332,12 @@ class SearchHistory:
         return [s.to_record() for s in self.steps]
 
 
-SAMPLERS = ("boltzmann", "thompson", "top-two")
+SAMPLERS = ("boltzmann", "thompson", "top-two", "cyclic")
 # Top-two Thompson sampling (Russo 2016, best-arm identification): the leader, the graph of the first draw,
 # is played with this probability; otherwise w is drawn again until it ranks another graph best.
 TOP_TWO_LEADER = 0.5
 TOP_TWO_TRIES = 100  # draws looking for a challenger; when every one ranks the leader best, the leader is played
-ANSWERS = ("mean", "draw")
+ANSWERS = ("mean", "draw", "simplest")
 
 
 def temperature_at(step: int, budget: int, start: float, end: float | None) -> float:
@@ -385,6 +386,8 @@ def _checked_search(n_vars: int, budget: int, *, temperature: float, ridge: floa
     prior = GaussianPrior.ridge(n_vars, ridge) if prior is None else prior
     if prior.n_vars != n_vars:
         raise ValueError(f"the prior is over {prior.n_vars} variables, the search over {n_vars}")
+    if sampler == "cyclic":
+        CyclicDesign(n_vars, np.random.default_rng(0))  # refuses more graphs than it can cycle through
     if sampler in ("thompson", "top-two") and np.linalg.eigvalsh(prior.matrix()).min() <= 0:
         raise ValueError("Thompson sampling needs a proper prior on w (a positive ridge or prior precision)")
     return prior
@@ -428,6 +431,8 @@ def linear_graph_search(
       the noise variance estimated from the residuals) and take the graph it
       ranks best, G_i = 1 iff w_i > 0. It explores a variable as long as the
       data leave the sign of its effect in doubt, however noisy the values.
+    - ``"cyclic"``: every one of the 2^N graphs once per cycle, in a fresh random order each cycle
+      (:class:`causalcore.search.parsimony.CyclicDesign`; at most ``CYCLIC_MAX_GRAPHS`` graphs).
     - ``"top-two"``: Thompson sampling's draw (the leader) half the time
       (``TOP_TWO_LEADER``), otherwise the best graph of a new draw that ranks
       another graph best (:func:`top_two_challenger`): it keeps measuring the
@@ -436,7 +441,9 @@ def linear_graph_search(
 
     The answer after each evaluation (``SearchStep.best_graph``): ``"mean"``,
     the mode under the posterior mean (G_i = 1 iff w_i > 0, the thesis's
-    arg max p(G)); ``"draw"``, the graph last drawn.
+    arg max p(G)); ``"draw"``, the graph last drawn; ``"simplest"``, the graph keeping the fewest
+    variables whose mean score is within one standard error of the best graph's
+    (:func:`causalcore.search.parsimony.simplest_within_one_se`).
     """
     prior = _checked_search(n_vars, budget, temperature=temperature, ridge=ridge, prior=prior, samples_per_fit=samples_per_fit,
                             sampler=sampler, temperature_end=temperature_end, repeats=repeats, answer=answer)
@@ -446,11 +453,14 @@ def linear_graph_search(
     seen_graphs: list[np.ndarray] = []
     seen_scores: list[float] = []
     steps: list[SearchStep] = []
+    design = CyclicDesign(n_vars, rng) if sampler == "cyclic" else None
     while len(steps) < budget:
         n = -(-min(samples_per_fit * repeats, budget - len(steps)) // repeats)  # graphs this round
         if sampler in ("thompson", "top-two"):
             post = posterior(np.array(seen_graphs).reshape(-1, n_vars), seen_scores, prior, standardize=standardize)
             drawn = posterior_draws(post, n, rng, top_two=sampler == "top-two")
+        elif design is not None:
+            drawn = design.draw(n)
         else:
             drawn = NaiveBayes(w, temperature_at(len(steps), budget, temperature, temperature_end)).sample(n, rng)  # [n, N]
         graphs = np.repeat(drawn, repeats, axis=0)[: budget - len(steps)]  # [n * repeats, N]
@@ -463,7 +473,12 @@ def linear_graph_search(
             seen_scores.append(sign * float(target))
             fit = fit_linear(np.stack(seen_graphs), seen_scores, prior, standardize=standardize)
             w = fit.w
-            best = graph.copy() if answer == "draw" else NaiveBayes(w, temperature).mode()
+            if answer == "draw":
+                best = graph.copy()
+            elif answer == "simplest":
+                best = simplest_within_one_se(np.stack(seen_graphs), seen_scores)
+            else:
+                best = NaiveBayes(w, temperature).mode()
             step = SearchStep(iteration=len(steps) + 1, graph=graph.copy(), value=float(value), w=w.copy(), b=fit.b, best_graph=best)
             steps.append(step)
             if progress is not None:

@@ -17,6 +17,7 @@ import numpy as np
 from causalcore.envs.rollout import episode_seed, run_episodes
 from causalcore.imitation.graph_conditional import GraphConditionalMLP, GraphPolicy
 from causalcore.search.graphs import (
+    ActFor,
     as_graphs,
     to_bits,
 )
@@ -136,7 +137,6 @@ def policy_execution_search(
     )
 
 
-ActFor = Callable[[np.ndarray], Callable[[np.ndarray], np.ndarray]]  # graph [N] int8 -> pi_G's batched act function
 
 
 def make_episode_return(

@@ -16,6 +16,7 @@ from causalcore.imitation.bc import BCConfig
 from causalcore.imitation.gail_config import GAILConfig
 from causalcore.search.discovery import DiscoveryConfig
 from causalcore.search.expert_query import ExpertQueryConfig
+from causalcore.search.parsimony import CYCLIC_MAX_GRAPHS
 from causalcore.search.policy_execution import PolicyExecutionConfig
 from causalcore.search.suspects import parse_suspects
 
@@ -72,6 +73,9 @@ class EnvDefaults:
     vae: dict = field(default_factory=dict)  # Atari: VAEConfig overrides
     # The searches' hypotheses (causalcore.search.suspects): "all" graphs, or the subsets of named suspects.
     suspects: str = "all"
+    # How policy execution spends its episodes where the hypotheses are few enough to play each several times (named
+    # suspects, at most CYCLIC_MAX_GRAPHS candidates; causalcore.search.parsimony); None: as ``budget`` says everywhere.
+    few_candidates: PolicyExecutionConfig | None = None
 
 
 GENERIC = EnvDefaults()
@@ -204,7 +208,15 @@ HOPPER_GYM = EnvDefaults(
 # 50 episodes, the true graph on 2 of 10; DAgger 5603.6 after 1,382 labels, 6390.1 after 3,123 (the first past 95% of BC
 # original's normalized score). Over every graph (suspects="all") the network acting with the true graph stayed at
 # 0.2-0.4 of BC (above); its main-effects answer (bench/hopper_two_stage.py) is the lead there.
+# Over the 8 subsets of the previous action, policy execution plays each candidate in turn (the cyclic design) and
+# answers with the sparsest graph within one standard error, or 5% of the candidates' spread, of the best mean
+# (causalcore.search.parsimony). Acting with a refit per candidate (bench/hopper_pe_refits.py, seeds 0-9, 50 episodes):
+# all three previous-action bits dropped on 9 of 10 seeds (7 after 10 episodes), reward 6483.3 (s.e. 14.1), normalized
+# 0.9969, against Algorithm 3's 5 of 10 and 6416.7 (s.e. 37.4); seed 0 keeps one bit, whose refit returns 6496 where the
+# true graph's (BC original's) falls at 4083. On the same returns replayed (causalcore.search.bandits.MeasuredBandit, 100
+# runs) it names the one-standard-error target 97 times, Algorithm 3 45, Thompson sampling 52.
 HOPPER_THESIS = replace(HOPPER_GYM, demonstrator="greedy", diagnosis_sizes=(2000, 4000, 8000), n_demos=8000, suspects="previous-action",
+                        few_candidates=PolicyExecutionConfig(sampler="cyclic", answer="simplest"),
                         budget=replace(HOPPER_GYM.budget, policy_execution=None, mix_episodes=20,
                                        expert_query=ExpertQueryConfig(action_noise=0.3, support_radius=1.0)))
 DEFAULTS: dict[str, EnvDefaults] = {
@@ -280,14 +292,24 @@ def env_suspects(env: str, text: str | None = None) -> tuple[int, ...] | None:
     return parse_suspects(text, *state_dims(spec.name, "confounded"))
 
 
-def study_defaults(env: str, budget: int | None = None, query_answer: str | None = None) -> dict:
+def study_defaults(env: str, budget: int | None = None, query_answer: str | None = None, suspects: str | None = None) -> dict:
     """The intervention study's defaults as the flow hands them to tasks; ``budget`` caps them (``StudyBudget.capped``);
-    ``query_answer`` replaces expert query's answer rule (``ExpertQueryConfig.answer``; None: the environment's)."""
+    ``query_answer`` replaces expert query's answer rule (``ExpertQueryConfig.answer``; None: the environment's);
+    ``suspects`` (``--suspect``; None: the environment's) decides whether policy execution runs as ``few_candidates`` says."""
     d = env_defaults(env)
-    out = dict(n_demos=d.n_demos, budget=with_query_answer(d.budget.capped(budget), query_answer), graph_bc=dict(d.graph_bc))
+    searched = d.budget if d.few_candidates is None else with_few_candidates(d, env_suspects(env, suspects))
+    out = dict(n_demos=d.n_demos, budget=with_query_answer(searched.capped(budget), query_answer), graph_bc=dict(d.graph_bc))
     if d.vae_frames is not None:
         out["vae"] = dict(n_frames=d.vae_frames, config=dict(d.vae))
     return out
+
+
+def with_few_candidates(d: EnvDefaults, suspects: tuple[int, ...] | None) -> StudyBudget:
+    """``d.budget``, with policy execution as ``d.few_candidates`` says where the search is over so few candidates (the
+    subsets of named ``suspects``) that each can be played several times."""
+    if d.few_candidates is None or suspects is None or 2 ** len(suspects) > CYCLIC_MAX_GRAPHS:
+        return d.budget
+    return replace(d.budget, policy_execution=d.few_candidates)
 
 
 def with_query_answer(budget: StudyBudget, answer: str | None) -> StudyBudget:

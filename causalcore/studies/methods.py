@@ -27,9 +27,9 @@ if TYPE_CHECKING:
     from causalcore.imitation.bc import BCConfig
     from causalcore.imitation.graph_conditional import GraphConditionalMLP
     from causalcore.search.expert_query import ExpertQueryConfig
-    from causalcore.search.graphs import GraphDistribution
+    from causalcore.search.graphs import ActFor, GraphDistribution
     from causalcore.search.linear_model import GaussianPrior
-    from causalcore.search.policy_execution import ActFor, PolicyExecutionConfig
+    from causalcore.search.policy_execution import PolicyExecutionConfig
     from causalcore.studies.defaults import StudyBudget
     from causalcore.studies.interventions import StudyContext
 
@@ -322,10 +322,10 @@ REGISTRY: tuple[InterventionMethod, ...] = (
     ),
     InterventionMethod(
         # Algorithm 3 with pi_G a plain BC refitted on G's columns (causalcore.studies.refit), not the shared network:
-        # one refit per candidate and seed, so "all" leaves it out, and it needs few candidates (named suspects,
-        # at most MAX_REFIT_CANDIDATES) on vector states. bench/hopper_pe_refits.py measured it on Hopper.
+        # one refit per candidate and seed, so it needs few candidates (named suspects, at most MAX_REFIT_CANDIDATES)
+        # on vector states, and "all" runs it only there (ccil intervene). bench/hopper_pe_refits.py measured it on Hopper.
         name="policy-execution-refits",
-        help=f"Algorithm 3 acting with a BC refitted on each candidate graph (named suspects, at most {MAX_REFIT_CANDIDATES} candidates; not in all)",
+        help=f"Algorithm 3 acting with a BC refitted on each candidate graph (named suspects, at most {MAX_REFIT_CANDIDATES} candidates)",
         rows=lambda ctx, i: policy_execution_rows(ctx, i.model, i.budget.episodes, config=i.budget.policy_execution, act_for=i.act_for,
                                                   method="policy-execution-refits"),
         budget="episodes", answers_graph=True, default=False, needs_refits=True,
@@ -375,6 +375,8 @@ def method_rows(name: str, ctx: StudyContext, inputs: MethodInputs) -> list[dict
 
 def methods_help() -> str:
     """The CLI's description of ``--method``, from the registry."""
-    skipped = [m.name for m in REGISTRY if not m.default]
+    skipped = [m.name for m in REGISTRY if not m.default and not m.needs_refits]
+    refitting = [m.name for m in REGISTRY if m.needs_refits]
     names = "; ".join(f"{m.name}: {m.help}" for m in REGISTRY)
-    return f"{names}. A comma list, or all (all but {', '.join(skipped)}; Atari: {', '.join(LATENT_METHODS)})"
+    return (f"{names}. A comma list, or all (all but {', '.join(skipped)}, and {', '.join(refitting)} only over named suspects "
+            f"of at most {MAX_REFIT_CANDIDATES} candidates; Atari: {', '.join(LATENT_METHODS)})")

@@ -32,8 +32,7 @@ from causalcore.data.variables import columns
 from causalcore.imitation.bc import BCConfig, train_bc
 from causalcore.imitation.graph_conditional import GraphConditionalMLP, GraphPolicy
 from causalcore.imitation.serialize import load_policy
-from causalcore.search.graphs import as_graphs, from_bits, to_bits
-from causalcore.search.policy_execution import ActFor
+from causalcore.search.graphs import ActFor, as_graphs, from_bits, to_bits
 
 
 def graph_columns(states: np.ndarray, graph: np.ndarray) -> np.ndarray:

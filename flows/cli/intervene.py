@@ -67,11 +67,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(handler=run_intervene)
 
 
-def parse_methods(text: str, image: bool = False) -> list[str]:
-    from causalcore.studies.methods import DEFAULT_METHODS, LATENT_METHODS, METHODS
+def parse_methods(text: str, image: bool = False, refits_fit: bool = False) -> list[str]:
+    from causalcore.studies.methods import DEFAULT_METHODS, LATENT_METHODS, METHODS, REFIT_METHODS
 
     # "all" leaves out what the registry marks so (GAIL: CPU-minutes per seed and setting); on Atari it is what runs over VAE latents.
-    everything = LATENT_METHODS if image else DEFAULT_METHODS
+    # Where the hypotheses are few enough to refit a BC on each (``refits_fit``), "all" adds the methods acting with those refits.
+    everything = LATENT_METHODS if image else DEFAULT_METHODS + (REFIT_METHODS if refits_fit else ())
     methods = list(everything) if text == "all" else [m.strip() for m in text.split(",") if m.strip()]
     unknown = [m for m in methods if m not in METHODS]
     if unknown or not methods:
@@ -101,12 +102,12 @@ def run_intervene(args) -> int:
     from causalcore.studies.defaults import default_suspects
     from flows.api_server import prefect_api
     from flows.intervention import intervention_flow
-    from flows.intervention_checks import check_study, check_suspects
+    from flows.intervention_checks import check_study, check_suspects, refit_candidates_fit
     from flows.runners import check_task_runner, make_task_runner
 
     spec = get_spec(args.env)
     image = spec.state == "image"
-    methods = parse_methods(args.method, image)
+    methods = parse_methods(args.method, image, not image and refit_candidates_fit(spec.name, args.suspect))
     gail_only = methods == ["gail"]
     if args.gail_steps is not None and "gail" not in methods:
         raise UsageError("--gail-steps needs gail among the methods (--method gail or a list naming it)")

@@ -79,3 +79,15 @@ def test_all_leaves_gail_out():
     from flows.cli.intervene import parse_methods
 
     assert "gail" not in parse_methods("all") and parse_methods("gail,dropout") == ["gail", "dropout"]
+
+
+def test_all_adds_the_refit_search_where_the_suspects_are_few():
+    from flows.cli.intervene import parse_methods
+    from flows.intervention_checks import refit_candidates_fit
+
+    assert "policy-execution-refits" in parse_methods("all", refits_fit=True)
+    assert "policy-execution-refits" not in parse_methods("all") and "policy-execution-refits" not in parse_methods("all", image=True, refits_fit=True)
+    assert refit_candidates_fit("hopper", None) and refit_candidates_fit("mountaincar", "previous-action")
+    assert not refit_candidates_fit("hopper", "all") and not refit_candidates_fit("mountaincar", None)
+    assert not refit_candidates_fit("hopper", "0,1,2,3,4")  # 32 candidates, over MAX_REFIT_CANDIDATES
+    assert not refit_candidates_fit("hopper", "no-such-suspect")  # check_suspects then names the fault

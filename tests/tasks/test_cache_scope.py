@@ -61,3 +61,14 @@ def test_the_rows_tasks_still_cover_the_registry():
     # The walk sees the registry where a task does use it (the tests above could not pass by seeing nothing).
     assert "causalcore.studies.methods" in covered_by(flow.intervention_rows)
     assert "causalcore.studies.methods" in covered_by(recorded_flow.recorded_intervention_rows)
+
+
+# The searches: Algorithms 1-3 and their models. A refit is a plain BC on a graph's columns; no search computes it.
+SEARCHES = ("causalcore.search.policy_execution", "causalcore.search.linear_model", "causalcore.search.expert_query",
+            "causalcore.search.parsimony")
+
+
+def test_the_refit_task_key_leaves_out_the_searches():
+    # Before, it reached them through StudyContext and ActFor: a change to a search's sampler refitted every candidate.
+    assert set(SEARCHES) & covered_by(flow.refit_graph_policy) == set()
+    assert set(SEARCHES) <= covered_by(flow.intervention_rows)

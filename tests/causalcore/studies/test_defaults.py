@@ -65,3 +65,18 @@ def test_query_answer_replaces_the_rule_and_keeps_the_other_settings():
     assert defaults.study_defaults("hopper", query_answer="argmin")["budget"] == defaults.study_defaults("hopper")["budget"]
     with pytest.raises(ValueError, match="must be one of argmin, densest, main-effects"):
         defaults.study_defaults("hopper", query_answer="mode")
+
+
+def test_over_few_candidates_hopper_plays_each_in_turn_and_answers_by_the_one_standard_error_rule():
+    from causalcore.search.policy_execution import PolicyExecutionConfig
+
+    few = PolicyExecutionConfig(sampler="cyclic", answer="simplest")
+    # The default search, over the previous action's 8 subsets (--suspect previous-action, or the same three named).
+    assert defaults.study_defaults("hopper")["budget"].policy_execution == few
+    assert defaults.study_defaults("hopper", suspects="11,12,13")["budget"].policy_execution == few
+    # Over every graph (2^14), the cyclic design cannot play each one: the thesis's Algorithm 3, and the other settings kept.
+    over_all = defaults.study_defaults("hopper", suspects="all")["budget"]
+    assert over_all.policy_execution is None
+    assert over_all == dataclasses.replace(defaults.study_defaults("hopper")["budget"], policy_execution=None)
+    # Environments without the setting keep their budget whatever the suspects.
+    assert defaults.study_defaults("mountaincar", suspects="previous-action")["budget"] == defaults.study_defaults("mountaincar")["budget"]
