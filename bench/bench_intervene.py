@@ -7,6 +7,12 @@ steps; the total is what `ccil intervene --env ENV` with these methods costs col
 command line in a subprocess (start-up included), on the embedded Prefect default.
 
 Quote it with the load it ran under (`uptime` is printed before and after).
+
+Measured (Hopper, `--seeds 1`, the default methods, 20 evaluation episodes, 2 cores, the Atari training paused, load
+1.0-1.3): shared steps 184.6 s, dropout 39.6, dagger 171.7, policy-execution 33.0, expert-query 29.5,
+policy-execution-refits 140.8 (its 8 refits and the search): 599.1 s cold for one seed. The 10-seed default study
+(`ccil intervene --env hopper --seeds 10`, its pools and references cached, networks and refits retrained) took 3,817 s
+beside the Atari training at nice 19.
 Run: .venv/bin/python bench/bench_intervene.py [--env hopper --seeds 1 --eval-episodes 20 --methods M1,M2]
 (default methods: what `ccil intervene --env ENV` runs with --method all, the true graph first)
 """

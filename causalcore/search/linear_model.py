@@ -442,8 +442,8 @@ def linear_graph_search(
     The answer after each evaluation (``SearchStep.best_graph``): ``"mean"``,
     the mode under the posterior mean (G_i = 1 iff w_i > 0, the thesis's
     arg max p(G)); ``"draw"``, the graph last drawn; ``"simplest"``, the graph keeping the fewest
-    variables whose mean score is within one standard error of the best graph's
-    (:func:`causalcore.search.parsimony.simplest_within_one_se`).
+    variables whose mean score is within one standard error (or a margin of practical equivalence) of the
+    best graph's (:func:`causalcore.search.parsimony.simplest_within_one_se`).
     """
     prior = _checked_search(n_vars, budget, temperature=temperature, ridge=ridge, prior=prior, samples_per_fit=samples_per_fit,
                             sampler=sampler, temperature_end=temperature_end, repeats=repeats, answer=answer)

@@ -214,7 +214,9 @@ HOPPER_GYM = EnvDefaults(
 # all three previous-action bits dropped on 9 of 10 seeds (7 after 10 episodes), reward 6483.3 (s.e. 14.1), normalized
 # 0.9969, against Algorithm 3's 5 of 10 and 6416.7 (s.e. 37.4); seed 0 keeps one bit, whose refit returns 6496 where the
 # true graph's (BC original's) falls at 4083. On the same returns replayed (causalcore.search.bandits.MeasuredBandit, 100
-# runs) it names the one-standard-error target 97 times, Algorithm 3 45, Thompson sampling 52.
+# runs) it names the one-standard-error target 97 times, Algorithm 3 45, Thompson sampling 52. The default study
+# (`ccil intervene --env hopper --seeds 10`, 3,817 s under load, networks and refits retrained) gave the same: refits 90%
+# of seeds on the true graph after 20 and 50 episodes, 6483.3; through the shared network 60% after 50, 5764.0.
 HOPPER_THESIS = replace(HOPPER_GYM, demonstrator="greedy", diagnosis_sizes=(2000, 4000, 8000), n_demos=8000, suspects="previous-action",
                         few_candidates=PolicyExecutionConfig(sampler="cyclic", answer="simplest"),
                         budget=replace(HOPPER_GYM.budget, policy_execution=None, mix_episodes=20,
