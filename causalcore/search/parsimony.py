@@ -54,9 +54,9 @@ def simplest_within_one_se(graphs, scores, margin: float = SIMPLEST_MARGIN) -> n
     """The one-standard-error answer over evaluated graphs [M, N] and their scores [M] (larger is better).
 
     Each distinct graph's mean score; the best is the graph of highest mean. Its standard error is
-    its own sample standard deviation over sqrt(count) when it was scored at least twice, else the
-    pooled within-graph standard deviation of the graphs scored twice or more over 1 (infinite when
-    there are none: then every graph is within reach). The reach is the larger of that standard error
+    its own sample standard deviation over sqrt(count) when it was scored at least twice; scored
+    once, it is the pooled within-graph standard deviation of the graphs scored twice or more (the
+    standard error of a single score), infinite when there are none (then every graph is within reach). The reach is the larger of that standard error
     and ``margin`` times (best mean - worst mean). The answer is the graph with the fewest kept
     variables among those whose mean is at least the best mean minus the reach, the higher mean
     breaking ties. None when nothing was evaluated.
