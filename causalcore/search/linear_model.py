@@ -393,6 +393,18 @@ def _checked_search(n_vars: int, budget: int, *, temperature: float, ridge: floa
     return prior
 
 
+def answer_after(answer: str, graphs: list[np.ndarray], scores: list[float], w: np.ndarray, temperature: float) -> np.ndarray:
+    """The search's answer after the evaluations ``graphs`` [M of N] and their ``scores``, under the fitted ``w``:
+    ``"mean"``, the mode under the posterior mean (G_i = 1 iff w_i > 0, the thesis's arg max p(G)); ``"draw"``, the
+    graph last drawn; ``"simplest"``, the graph keeping the fewest variables whose mean score is within one standard
+    error (or a margin of practical equivalence) of the best graph's (:func:`causalcore.search.parsimony.simplest_within_one_se`)."""
+    if answer == "draw":
+        return graphs[-1].copy()
+    if answer == "simplest":
+        return simplest_within_one_se(np.stack(graphs), scores)
+    return NaiveBayes(w, temperature).mode()
+
+
 def linear_graph_search(
     evaluate: Callable[[np.ndarray], np.ndarray],
     n_vars: int,
@@ -439,11 +451,7 @@ def linear_graph_search(
       runner-up, which is what identifying the best graph needs, rather than
       replaying the leader, which is what maximizing the returns along the way needs.
 
-    The answer after each evaluation (``SearchStep.best_graph``): ``"mean"``,
-    the mode under the posterior mean (G_i = 1 iff w_i > 0, the thesis's
-    arg max p(G)); ``"draw"``, the graph last drawn; ``"simplest"``, the graph keeping the fewest
-    variables whose mean score is within one standard error (or a margin of practical equivalence) of the
-    best graph's (:func:`causalcore.search.parsimony.simplest_within_one_se`).
+    The answer after each evaluation (``SearchStep.best_graph``) is ``answer``'s (:func:`answer_after`).
     """
     prior = _checked_search(n_vars, budget, temperature=temperature, ridge=ridge, prior=prior, samples_per_fit=samples_per_fit,
                             sampler=sampler, temperature_end=temperature_end, repeats=repeats, answer=answer)
@@ -459,10 +467,8 @@ def linear_graph_search(
         if sampler in ("thompson", "top-two"):
             post = posterior(np.array(seen_graphs).reshape(-1, n_vars), seen_scores, prior, standardize=standardize)
             drawn = posterior_draws(post, n, rng, top_two=sampler == "top-two")
-        elif design is not None:
-            drawn = design.draw(n)
         else:
-            drawn = NaiveBayes(w, temperature_at(len(steps), budget, temperature, temperature_end)).sample(n, rng)  # [n, N]
+            drawn = design.draw(n) if design is not None else NaiveBayes(w, temperature_at(len(steps), budget, temperature, temperature_end)).sample(n, rng)
         graphs = np.repeat(drawn, repeats, axis=0)[: budget - len(steps)]  # [n * repeats, N]
         values = np.asarray(evaluate(graphs), dtype=np.float64).reshape(-1)  # [n * repeats]
         if len(values) != len(graphs):
@@ -473,12 +479,7 @@ def linear_graph_search(
             seen_scores.append(sign * float(target))
             fit = fit_linear(np.stack(seen_graphs), seen_scores, prior, standardize=standardize)
             w = fit.w
-            if answer == "draw":
-                best = graph.copy()
-            elif answer == "simplest":
-                best = simplest_within_one_se(np.stack(seen_graphs), seen_scores)
-            else:
-                best = NaiveBayes(w, temperature).mode()
+            best = answer_after(answer, seen_graphs, seen_scores, w, temperature)
             step = SearchStep(iteration=len(steps) + 1, graph=graph.copy(), value=float(value), w=w.copy(), b=fit.b, best_graph=best)
             steps.append(step)
             if progress is not None:
