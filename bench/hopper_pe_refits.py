@@ -74,6 +74,11 @@ def load_json(path: Path) -> dict | None:
     return json.loads(path.read_text()) if path.exists() else None
 
 
+def evaluation_returns(act, seed: int) -> np.ndarray:
+    """The returns of ``act`` on the study's ``N_EVAL`` evaluation episodes of ``seed`` (those its rows are scored on)."""
+    return run_episodes(lambda: make_env(ENV, "confounded"), act, N_EVAL, study_seeds.evaluation_seed(seed)).returns
+
+
 def candidate_refits(root: Path, cache: Path, seed: int, n_demos: int, space: SuspectSubsets) -> dict[str, dict]:
     """Each candidate's refit (``Refit``) and its evaluation: the study's own file where it has one, else trained here and cached."""
     pool = one(sorted((root / "demos" / ENV / "standard").glob(f"train-seed{seed}-n{n_demos}-*.parquet")), f"pool of seed {seed}")
@@ -96,7 +101,7 @@ def candidate_refits(root: Path, cache: Path, seed: int, n_demos: int, space: Su
             if study:  # the study's refits row: the same refit, the same evaluation episodes
                 record.update(reward=float(pd.read_parquet(study[0].with_suffix(".parquet")).reward.iloc[0]), source="study")
             else:
-                returns = run_episodes(lambda: make_env(ENV, "confounded"), refit.act, N_EVAL, study_seeds.evaluation_seed(seed)).returns
+                returns = evaluation_returns(refit.act, seed)
                 record.update(reward=float(returns.mean()), eval_returns=returns.tolist(), source="bench")
             (cache / "refits").mkdir(parents=True, exist_ok=True)
             (cache / "refits" / f"n{n_demos}-seed{seed}-{bits}.json").write_text(json.dumps(record))
@@ -139,7 +144,7 @@ def shared_rewards(model, graphs, seed: int, known: dict) -> dict:
     for bits in graphs:
         if bits not in known:
             g = np.array([int(c) for c in bits], dtype=np.int8)
-            known[bits] = run_episodes(lambda: make_env(ENV, "confounded"), GraphPolicy(model, g), N_EVAL, study_seeds.evaluation_seed(seed)).mean_return
+            known[bits] = float(evaluation_returns(GraphPolicy(model, g), seed).mean())
     return known
 
 
@@ -227,7 +232,7 @@ def export_returns(root: Path, cache: Path, seeds: list[int], out: Path) -> None
         table[str(seed)] = {}
         for bits, r in refits.items():
             if "eval_returns" not in r:
-                returns = run_episodes(lambda: make_env(ENV, "confounded"), r["refit"].act, N_EVAL, study_seeds.evaluation_seed(seed)).returns
+                returns = evaluation_returns(r["refit"].act, seed)
                 if not np.isclose(returns.mean(), r["reward"], rtol=1e-6):
                     raise SystemExit(f"seed {seed} graph {bits}: replayed mean {returns.mean():.3f}, the study's row {r['reward']:.3f}")
                 r["eval_returns"] = returns.tolist()
