@@ -281,8 +281,12 @@ def print_mdp_run(result: dict, seconds: float) -> None:
 
 
 def print_mi_run(env: str, demonstrator: str, n_samples: int, k: int, rows: list[dict], table: Path, seconds: float) -> None:
-    print(f"\n{env}, {demonstrator} demonstrations ({n_samples} samples, k = {k}):")
+    counted = rows[0].get("k") is None  # an Atari game's previous action: counted, not estimated by k-NN
+    print(f"\n{env}, {demonstrator} demonstrations ({n_samples} samples{', counted' if counted else f', k = {k}'}):")
     print_mi_table(env, rows)
+    for r in rows if counted else ():
+        print(f"\nH(A) {r['action_entropy']:.3f} bits; the action repeats the previous one at {r['repeat']:.3f} of steps; "
+              f"the previous action alone is right {r['prev_accuracy']:.3f} of the time, the most frequent action {r['prior_accuracy']:.3f}")
     print(f"\ntable:  {table}")
     print_wall_time(seconds)
 

@@ -10,6 +10,7 @@ flows' figures are not part of) the copy already beside the document is linked. 
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
 from dataclasses import dataclass, field
@@ -32,6 +33,7 @@ from causalcore.studies.stored import (
 from flows.markdown import fixed, mean_se, missing, table
 from flows.results_recorded import recorded_section
 from flows.shared import protocol_text, search_tag, suspects_text
+from tasks.mutual_information import PREVIOUS_ACTION_COLUMNS
 
 STUDY_ENVS = ("mountaincar", "hopper", "pong", "enduro", "upndown")
 FIGURES = Path("docs") / "figures"  # beside the document
@@ -234,32 +236,61 @@ def diagnosis_command(doc: Document, env: str, rows: pd.DataFrame, demonstrator:
 
 
 def mi_section(doc: Document) -> list[str]:
-    from causalcore.representation.mutual_information import THESIS_TABLE_4_1
-
     lines = ["## Mutual information (Table 4.1)", ""]
-    df = read_table("mutual_information", doc.root / "mutual_information", extra={**RECORDED, "n_samples": float("nan"), "k": float("nan")})
-    vector_envs = ("mountaincar", "hopper")  # Table 4.1 needs vector states
+    extra = {**RECORDED, "n_samples": float("nan"), "k": float("nan"), **dict.fromkeys(PREVIOUS_ACTION_COLUMNS, float("nan"))}
+    df = read_table("mutual_information", doc.root / "mutual_information", extra=extra)
     if df.empty:
-        return lines + absent_envs("ccil mi --env {env}", (), vector_envs)
+        return lines + absent_envs("ccil mi --env {env}", ())
     lines += ["I(X;A): what each variable of the confounded state tells about the expert's action; given the previous "
-              "state and action, I(X;A | S_t-1, A_t-1). Bits, the mixed k-NN estimator of Gao et al. (2017).", ""]
+              "state and action, I(X;A | S_t-1, A_t-1). Bits: the mixed k-NN estimator of Gao et al. (2017) on vector "
+              "states; on Atari, where the previous action is the one named variable, counted from its joint "
+              "frequencies with the action.", ""]
     for (env, demonstrator), part in sorted(df.groupby(["env", "demonstrator"])):
-        thesis = env == "mountaincar"
         lines += [f"### {env}: {demonstrator} demonstrations", ""]
         # Tables written before these columns existed do not say: the command then shows the defaults.
         flags = "".join(f" --{flag} {int(part[name].iloc[0])}" for flag, name in (("samples", "n_samples"), ("k", "k")) if not missing(part[name].iloc[0]))
         lines += doc.code(f"ccil mi --env {env}{flags} --demonstrator {demonstrator} --out {doc.shown_root}")
-        rows = []
-        for r in part.itertuples():
-            row = [f"`{r.variable}`", "yes" if r.is_cause else "no", fixed(r.mi, 3), fixed(r.conditional_mi, 3)]
-            if thesis:
-                row += [f"{v:.3f}" for v in THESIS_TABLE_4_1[r.variable]] if r.variable in THESIS_TABLE_4_1 else ["—", "—"]
-            rows.append(row)
-        header = ["variable", "cause", "I(X;A)", "I(X;A given S_t-1, A_t-1)"] + (["thesis I(X;A)", "thesis, given"] if thesis else [])
-        lines += table(header, rows, "llrr" + ("rr" if thesis else ""))
+        image = get_spec(env).state == "image"
+        lines += previous_action_lines(doc, env, part) if image else vector_mi_lines(env, part)
         suffix = "" if demonstrator == "greedy" else f"-{demonstrator}"
         lines += doc.figure(f"mutual_information_{safe_name(env)}{suffix}.png", f"Mutual information, {env} ({demonstrator})")
-    return lines + absent_envs("ccil mi --env {env}", df.env, vector_envs)
+    return lines + absent_envs("ccil mi --env {env}", df.env)
+
+
+def vector_mi_lines(env: str, part: pd.DataFrame) -> list[str]:
+    """Table 4.1's rows, with the thesis's numbers beside MountainCar's."""
+    from causalcore.representation.mutual_information import THESIS_TABLE_4_1
+
+    thesis = env == "mountaincar"
+    rows = []
+    for r in part.itertuples():
+        row = [f"`{r.variable}`", "yes" if r.is_cause else "no", fixed(r.mi, 3), fixed(r.conditional_mi, 3)]
+        if thesis:
+            row += [f"{v:.3f}" for v in THESIS_TABLE_4_1[r.variable]] if r.variable in THESIS_TABLE_4_1 else ["—", "—"]
+        rows.append(row)
+    header = ["variable", "cause", "I(X;A)", "I(X;A given S_t-1, A_t-1)"] + (["thesis I(X;A)", "thesis, given"] if thesis else [])
+    return table(header, rows, "llrr" + ("rr" if thesis else ""))
+
+
+def previous_action_lines(doc: Document, env: str, part: pd.DataFrame) -> list[str]:
+    """An Atari game's previous action: what it tells about the next action, and what it could add to the frames.
+
+    The original imitator's held-out cross-entropy bounds H(A | frames) from above, so the previous action can add
+    at most that much to what the frames tell: I(A_t-1; A | frames) <= H(A | frames)."""
+    r = next(part.itertuples())
+    lines = table(
+        ["H(A)", "I(previous action; A)", "action repeats", "previous action alone: accuracy", "most frequent action: accuracy"],
+        [[fixed(r.action_entropy, 3), fixed(r.mi, 3), fixed(r.repeat, 3), fixed(r.prev_accuracy, 3), fixed(r.prior_accuracy, 3)]],
+        "rrrrr",
+    )
+    diagnosis = stored_diagnosis(doc.root, env=env)
+    original = diagnosis[diagnosis.setting == "original"]
+    if original.empty:
+        return lines
+    left = original.groupby("n_demos").test_loss.mean() / math.log(2)  # nats to bits
+    bound = ", ".join(f"{fixed(bits, 3)} bits at {int(n):,} samples" for n, bits in left.items())
+    return lines + [f"Beside the frames, the previous action can add at most {bound}: the original imitator's held-out "
+                    "cross-entropy in its diagnosis (mean over seeds), an upper bound on H(A given the frames).", ""]
 
 
 def interventions_section(doc: Document) -> list[str]:

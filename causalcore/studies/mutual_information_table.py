@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from causalcore.data.demonstrations import Demonstrations
+from causalcore.data.demonstrations import Demonstrations, iter_demo_batches
 from causalcore.envs.environments import get_spec, true_graph
 from causalcore.representation.mutual_information import (
     KD_TREE_MAX_DIMS,
@@ -86,3 +86,59 @@ def table_4_1_rows(
         )
         for i, name in enumerate(names)
     ]
+
+
+def previous_action_information(prev_action: np.ndarray, action: np.ndarray, n_actions: int) -> dict:
+    """What the previous action alone tells about the next one, from their joint frequencies (discrete actions).
+
+    - ``mi``: I(A_{t-1}; A_t) in bits, the plug-in estimate (its bias, (n_actions - 1)^2 / (2 n ln 2) bits,
+      is below 0.001 bits for Atari's 6-9 actions at 10,000 samples and up);
+    - ``action_entropy``: H(A_t) in bits, what there is to tell;
+    - ``repeat``: the share of steps whose action equals the previous one;
+    - ``prev_accuracy``: the accuracy of answering, for each previous action, its most frequent next action:
+      the best any imitator that reads the previous action alone can do on these demonstrations;
+    - ``prior_accuracy``: the accuracy of always answering the most frequent action.
+    """
+    prev_action, action = np.asarray(prev_action, dtype=np.int64), np.asarray(action, dtype=np.int64)
+    if len(prev_action) != len(action) or not len(action):
+        raise ValueError(f"need as many previous actions as actions, and some: got {len(prev_action)} and {len(action)}")
+    if min(prev_action.min(), action.min()) < 0 or max(prev_action.max(), action.max()) >= n_actions:
+        raise ValueError(f"actions outside 0..{n_actions - 1}: were the demonstrations recorded on another game?")
+    joint = np.zeros((n_actions, n_actions))  # [previous, next]
+    np.add.at(joint, (prev_action, action), 1.0)
+    p = joint / len(action)
+    p_prev, p_next = p.sum(axis=1), p.sum(axis=0)
+    seen = p > 0
+    mi = float(np.sum(p[seen] * np.log2(p[seen] / np.outer(p_prev, p_next)[seen])))
+    return dict(
+        mi=max(mi, 0.0),  # a sum of rounding errors where the two are independent
+        action_entropy=float(-np.sum(p_next[p_next > 0] * np.log2(p_next[p_next > 0]))),
+        repeat=float(np.trace(p)),
+        prev_accuracy=float(p.max(axis=1).sum()),
+        prior_accuracy=float(p_next.max()),
+    )
+
+
+def previous_action_rows(env: str, prev_action: np.ndarray, action: np.ndarray, n_actions: int) -> list[dict]:
+    """Table 4.1 of an Atari game: the frames are not named variables, so the previous action is its one row.
+
+    ``conditional_mi`` is I(A_{t-1}; A_t | S_{t-1}, A_{t-1}), zero by definition (the previous action is in
+    what it is conditioned on), as the k-NN estimate of MountainCar's previous action comes out near zero.
+    """
+    return [dict(env=env, variable="prev_action", is_cause=False, conditional_mi=0.0,
+                 **previous_action_information(prev_action, action, n_actions))]
+
+
+def stored_action_pairs(path, n_samples: int) -> tuple[np.ndarray, np.ndarray]:
+    """The first ``n_samples`` (previous action, action) pairs of a stored demonstration file, without its frames."""
+    prev, action, held = [], [], 0
+    for batch in iter_demo_batches(path, columns=["prev_action", "action"]):
+        # prev_action is a one-float list per row (the action's index), action an integer.
+        prev.append(batch.column("prev_action").flatten().to_numpy().astype(np.int64))
+        action.append(batch.column("action").to_numpy().astype(np.int64))
+        held += batch.num_rows
+        if held >= n_samples:
+            break
+    if held < n_samples:
+        raise ValueError(f"{path}: holds {held} demonstrations, fewer than the {n_samples} asked for")
+    return np.concatenate(prev)[:n_samples], np.concatenate(action)[:n_samples]

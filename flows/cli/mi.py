@@ -11,9 +11,9 @@ from flows.report import print_mi_run
 
 def register(sub: argparse._SubParsersAction) -> None:
     mi = sub.add_parser("mi", parents=[OUT, EXPERTS, START, DEMONSTRATOR], help="mutual information of each confounded state variable with the action (Table 4.1)")
-    mi.add_argument("--env", default="mountaincar", help="mountaincar, hopper or gym:ENV_ID (vector states)")
+    mi.add_argument("--env", default="mountaincar", help="mountaincar, hopper, gym:ENV_ID (vector states), or an Atari game (its previous action's row)")
     mi.add_argument("--samples", type=positive_int, default=10_000, help="expert demonstrations (samples) to estimate from")
-    mi.add_argument("--k", type=positive_int, default=3, help="nearest neighbours of the estimator")
+    mi.add_argument("--k", type=positive_int, default=3, help="nearest neighbours of the estimator (vector states)")
     mi.add_argument("--seed", type=int, default=0, help="seed of the demonstration episodes")
     mi.set_defaults(handler=run_mi)
 

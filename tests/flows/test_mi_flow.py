@@ -65,3 +65,30 @@ def test_mutual_information_publishes_its_table_report_figure_and_progress(prefe
     assert report.data.count("](data:image/png;base64,") == 1 and str(figure) in report.data
     assert f"Reproduce: `ccil mi --env mountaincar --samples 300 --k 3 --seed 4 --start standard --demonstrator greedy --out {tmp_path}`" in report.data
     assert progress.data == 100.0
+
+
+@pytest.mark.skipif(not _has_expert("pong"), reason="experts/manifest.json has no pong expert")
+def test_an_atari_games_table_is_its_previous_actions_row_counted_from_the_stored_pool(prefect_harness, tmp_path, capsys):
+    import numpy as np
+    import pandas as pd
+    import pyarrow.parquet as pq
+
+    from flows.cli import main
+
+    assert main(["mi", "--env", "pong", "--samples", "300", "--out", str(tmp_path)]) == 0
+    (row,) = read_parquet(tmp_path / "mutual_information" / "pong.parquet").to_pylist()
+    assert (row["variable"], row["is_cause"], row["n_samples"], row["k"]) == ("prev_action", False, 300, None)
+    # The same numbers from the stored pool by another route: pandas' joint frequencies.
+    (pool,) = (tmp_path / "demos").rglob("*.parquet")
+    stored = pq.read_table(pool, columns=["prev_action", "action"]).to_pandas()
+    prev, action = stored.prev_action.map(lambda v: int(v[0])), stored.action.astype(int)
+    joint = pd.crosstab(prev, action, normalize=True)
+    outer = np.outer(joint.sum(axis=1), joint.sum(axis=0))
+    seen = joint.to_numpy() > 0
+    assert row["mi"] == pytest.approx(float((joint.to_numpy()[seen] * np.log2(joint.to_numpy()[seen] / outer[seen])).sum()))
+    assert row["repeat"] == pytest.approx(float((prev == action).mean()))
+    assert row["prev_accuracy"] == pytest.approx(float(joint.max(axis=1).sum()))
+    assert row["prior_accuracy"] == pytest.approx(float(action.value_counts(normalize=True).max()))
+    assert 0.0 < row["mi"] <= row["action_entropy"] <= np.log2(6)
+    printed = capsys.readouterr().out
+    assert f"the previous action alone is right {row['prev_accuracy']:.3f} of the time" in printed and "counted" in printed

@@ -171,6 +171,28 @@ def test_an_empty_root_names_the_command_of_every_study(tmp_path):
     assert "| setting |" not in text and "![" not in text
 
 
+def test_an_atari_games_previous_action_row_sits_beside_what_its_frames_leave_unexplained(tmp_path):
+    root = tmp_path / "results"
+    counted = dict(env="pong", variable="prev_action", is_cause=False, mi=0.55, conditional_mi=0.0, demonstrator="greedy",
+                   n_samples=50000, k=None, action_entropy=2.3, repeat=0.59, prev_accuracy=0.575, prior_accuracy=0.305)
+    extra = {"demonstrator": pa.string(), "n_samples": pa.int64(), "k": pa.int64(), **dict.fromkeys(
+        ("action_entropy", "repeat", "prev_accuracy", "prior_accuracy"), pa.float64())}
+    write_rows("mutual_information", [counted], root / "mutual_information" / "pong.parquet", extra=extra)
+    losses = {10000: (0.9, 1.1), 50000: (0.04, 0.05)}  # nats, two seeds each
+    for n, pair in losses.items():
+        for seed, loss in enumerate(pair):
+            row = dict(env="pong", setting="original", n_demos=n, seed=seed, train_loss=0.01, test_loss=loss, reward=0.0, reward_std=1.0,
+                       expert_reward=18.4, n_eval_episodes=2, start="standard", demonstrator="greedy")
+            write_rows("diagnosis", [row], root / "diagnosis" / "pong" / f"original-n{n}-seed{seed}-t.parquet", extra={"demonstrator": pa.string()})
+    doc = tmp_path / "RESULTS.md"
+    assert main(["results", "markdown", "--out", str(root), "--to", str(doc)]) == 0
+    text = doc.read_text()
+    assert "ccil mi --env pong --samples 50000 --demonstrator greedy --out results" in text  # counted: no --k
+    assert "| 2.300 | 0.550 | 0.590 | 0.575 | 0.305 |" in text
+    bits = {n: np.mean(pair) / np.log(2) for n, pair in losses.items()}
+    assert f"at most {bits[10000]:.3f} bits at 10,000 samples, {bits[50000]:.3f} bits at 50,000 samples" in text
+
+
 def test_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys):
     doc = tmp_path / "RESULTS.md"
     assert main(["results", "markdown", "--out", str(tmp_path / "missing"), "--to", str(doc)]) == 2
