@@ -27,6 +27,8 @@ from causalcore.envs.environments import SETTINGS, get_spec
 from causalcore.plots.figures import diagnosis_figure, save_figure
 from causalcore.studies.defaults import bc_config, default_demonstrator
 from causalcore.studies.diagnosis import DiagnosisConfig, confusion_verdict, diagnosis_summary
+from flows.reliance import STATES as RELIANCE_STATES
+from flows.reliance import reliance_flow
 from flows.shared import (
     artifact_key,
     bc_flags,
@@ -124,6 +126,9 @@ def diagnosis_flow(
     verdict = confusion_verdict(summary)
     figure = save_figure(diagnosis_figure(df, title=env), root / "figures" / f"fig_3_3_{safe_name(env)}.png")
     publish(env, summary, verdict, figure, config, root, demonstrator, expert_score)
+    if get_spec(env).state == "image":
+        # Does the confounded imitator act on the digit? Over every stored imitator of the game (these included).
+        reliance_flow(env=env, n_states=min(n_test, RELIANCE_STATES), out=out, experts=experts, test_path=test_future.result())
     return {"rows": len(df), "figure": str(figure), "summary": summary, "verdict": verdict, "expert_score": expert_score}
 
 

@@ -31,7 +31,11 @@ from flows.shared import artifact_key, demos_path, expert_sha, figure_markdown, 
 from tasks.cache import under
 from tasks.demos import generate_demos
 from tasks.experts import verify_expert
-from tasks.mutual_information import mutual_information_task, previous_action_task, write_mutual_information
+from tasks.mutual_information import (
+    mutual_information_task,
+    previous_action_task,
+    write_mutual_information,
+)
 
 
 @flow(name="mutual-information", flow_run_name="mutual-information-{env}", log_prints=True)

@@ -291,6 +291,18 @@ def print_mi_run(env: str, demonstrator: str, n_samples: int, k: int, rows: list
     print_wall_time(seconds)
 
 
+def print_reliance_run(env: str, rows: list[dict], table: Path, seconds: float) -> None:
+    """One line per confounded imitator: its held-out accuracy with the true and a swapped digit, and how it follows."""
+    print(f"\n{env}: each confounded imitator's greedy action with the previous action's digit swapped on held-out states")
+    print(f"{'samples':>8} {'seed':>4} {'original acc':>12} {'acc, true digit':>15} {'acc, swapped':>12} {'follows swapped':>15} "
+          f"{'expert does':>11} {'flips':>6}")
+    for r in sorted(rows, key=lambda r: (r["n_demos"], r["seed"])):
+        print(f"{r['n_demos']:>8,} {r['seed']:>4} {r['original_accuracy']:>12.3f} {r['accuracy']:>15.3f} {r['accuracy_swapped']:>12.3f} "
+              f"{r['follows_swapped']:>15.3f} {r['expert_follows_swapped']:>11.3f} {r['flips']:>6.3f}")
+    print(f"\ntable:  {table}")
+    print_wall_time(seconds)
+
+
 def print_comparison(result: dict, seconds: float) -> None:
     print()
     print(result["markdown"])

@@ -213,8 +213,29 @@ def diagnosis_section(doc: Document) -> list[str]:
                 rows = [[f"{int(v.n_demos):,}", mean_se(v.reward_gap, v.gap_se, ".1f"), "yes" if v.confused else "no",
                          "no worse" if v.test_loss_no_worse else "worse"] for v in verdict.itertuples()]
                 lines += table(["samples", "reward gap (original − confounded)", "confused", "confounded held-out loss"], rows, "rrll")
+        lines += reliance_lines(doc, env)
         lines += doc.figure(f"fig_3_3_{safe_name(env)}.png", f"Fig 3.3 for {env}, as its newest diagnosis run drew it")
     return lines + absent_envs("ccil diagnose --env {env}", df.env)
+
+
+def reliance_lines(doc: Document, env: str) -> list[str]:
+    """Does the confounded imitator act on the drawn previous action? Its stored reliance rows, mean ± s.e. per size."""
+    folder = doc.root / "reliance"
+    df = read_table("reliance", folder, env=env) if folder.is_dir() else pd.DataFrame()
+    if df.empty:
+        return []
+    lines = ["Does the confounded imitator act on the digit? Its greedy action on held-out states with the true previous "
+             "action drawn, and with each other action's digit drawn instead (`causalcore.studies.reliance`); "
+             "\"the expert\" is how often the expert's own action is the swapped digit's:", ""]
+    lines += doc.code(f"ccil reliance --env {env} --states {int(df.n_states.max())} --out {doc.shown_root}")
+    rows = []
+    for n, part in sorted(df.groupby("n_demos")):
+        cells = [mean_se(part[c].mean(), part[c].std(ddof=1) / math.sqrt(len(part)) if len(part) > 1 else float("nan"), ".3f")
+                 for c in ("original_accuracy", "accuracy", "accuracy_swapped", "follows_swapped", "flips")]
+        rows.append([f"{int(n):,}", str(len(part)), *cells, fixed(part.expert_follows_swapped.mean(), 3)])
+    header = ["samples", "seeds", "original: accuracy", "confounded: accuracy", "digit swapped: accuracy",
+              "answers the swapped digit", "action flips", "the expert"]
+    return lines + table(header, rows, "rrrrrrrr")
 
 
 def diagnosis_command(doc: Document, env: str, rows: pd.DataFrame, demonstrator: str, start: str) -> str:

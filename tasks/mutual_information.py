@@ -7,7 +7,11 @@ from prefect import task
 
 from causalcore.data.demonstrations import load_demos
 from causalcore.data.tables import write_rows
-from causalcore.studies.mutual_information_table import previous_action_rows, stored_action_pairs, table_4_1_rows
+from causalcore.studies.mutual_information_table import (
+    previous_action_rows,
+    stored_action_pairs,
+    table_4_1_rows,
+)
 from tasks.cache import CACHED
 
 # Beside the schema: how the rows were estimated.

@@ -123,6 +123,22 @@ SCHEMAS: dict[str, pa.Schema] = {
             ("conditional_mi", pa.float64()),
         ]
     ),
+    # Does a confounded Atari imitator act on the drawn previous action (causalcore.studies.reliance): one row
+    # per stored confounded imitator of a diagnosis, with the held-out accuracy of the original one beside it.
+    "reliance": pa.schema(
+        [
+            ("env", pa.string()),
+            ("n_demos", pa.int64()),
+            ("seed", pa.int64()),
+            ("accuracy", pa.float64()),
+            ("accuracy_swapped", pa.float64()),
+            ("follows_swapped", pa.float64()),
+            ("expert_follows_swapped", pa.float64()),
+            ("flips", pa.float64()),
+            ("original_accuracy", pa.float64()),
+            ("n_states", pa.int64()),
+        ]
+    ),
     # What a representation's latents hold (causalcore.representation.probes): one row per object coordinate
     # (r2: held-out R²) and per previous-action probe (r2: held-out accuracy; latent -1 = all latents).
     "probes": pa.schema(

@@ -11,13 +11,13 @@ from __future__ import annotations
 import argparse
 import os
 
-from flows.cli import compare, expert, intervene, mdp, mi, results, serve, study
+from flows.cli import compare, expert, intervene, mdp, mi, reliance, results, serve, study
 from flows.cli.common import Parser, UsageError
 
 __all__ = ["UsageError", "build_parser", "main"]
 
 # In the order `ccil --help` lists them.
-COMMAND_GROUPS = (study, expert, results, intervene, mdp, mi, serve, compare)
+COMMAND_GROUPS = (study, expert, results, intervene, mdp, mi, reliance, serve, compare)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -78,6 +78,9 @@ def test_an_atari_sweep_stopped_midway_resumes_with_its_finished_fits_cached(pre
     df = read_table("diagnosis", folder, extra=("bc_steps", "bc_epochs")).set_index("n_demos")
     assert (df.loc[40, "bc_steps"] == 8).all() and (df.loc[80, "bc_steps"] == 15).all()  # ceil(3 * n / 16)
     assert (df.loc[40, "bc_epochs"] == 8 * 16 / 40).all() and (df.loc[80, "bc_epochs"] == 15 * 16 / 80).all()
+    # The flow ends by swapping the digit on its held-out states, for each confounded imitator (flows.reliance).
+    reliance = read_table("reliance", tmp_path / "reliance")
+    assert sorted(zip(reliance.n_demos, reliance.seed, strict=True)) == [(40, 0), (80, 0)] and (reliance.n_states == 40).all()
 
 
 @pytest.mark.slow

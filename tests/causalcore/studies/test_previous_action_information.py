@@ -8,7 +8,11 @@ import numpy as np
 import pytest
 
 from causalcore.data.demonstrations import Demonstrations, save_demos
-from causalcore.studies.mutual_information_table import previous_action_information, previous_action_rows, stored_action_pairs
+from causalcore.studies.mutual_information_table import (
+    previous_action_information,
+    previous_action_rows,
+    stored_action_pairs,
+)
 
 
 def test_an_action_that_always_repeats_tells_everything_and_an_independent_one_nothing():

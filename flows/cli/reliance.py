@@ -1,0 +1,36 @@
+"""``ccil reliance``: does each confounded Atari imitator of a stored diagnosis act on the drawn previous action?"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from flows.cli.common import EXPERTS, OUT, positive_int, results_root_of
+from flows.report import print_reliance_run
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    reliance = sub.add_parser(
+        "reliance", parents=[OUT, EXPERTS],
+        help="the previous action's digit swapped on held-out states: does each stored confounded Atari imitator follow it?",
+    )
+    reliance.add_argument("--env", default="pong", help="pong, enduro or upndown (a stored diagnosis of it)")
+    reliance.add_argument("--states", type=positive_int, default=2000, help="held-out states per imitator")
+    reliance.set_defaults(handler=run_reliance)
+
+
+def run_reliance(args) -> int:
+    from causalcore.data.paths import experts_dir
+    from flows.api_server import prefect_api
+    from flows.reliance import check_reliance, held_out_pool, reliance_flow, stored_pairs
+
+    spec = check_reliance(args.env, args.states)
+    root = results_root_of(args, must_exist=True)
+    held_out_pool(root, spec.name, str(experts_dir(args.experts)))  # before any flow starts: one line if absent
+    if not stored_pairs(root, spec.name):
+        raise ValueError(f"{spec.name}: no stored diagnosis imitators under {root}; run `ccil diagnose --env {spec.name}` first")
+    started = time.perf_counter()
+    with prefect_api():
+        rows = reliance_flow(env=spec.name, n_states=args.states, out=str(root), experts=str(experts_dir(args.experts)))
+    print_reliance_run(spec.name, rows, root / "reliance" / f"{spec.name}.parquet", time.perf_counter() - started)
+    return 0

@@ -1,0 +1,92 @@
+"""Does each confounded Atari imitator of a stored diagnosis act on the drawn previous action? As a Prefect flow.
+
+stored diagnosis models (newest per size and seed) + its held-out demonstrations -> the digit swapped on the
+held-out states, per imitator (cached) -> reliance/ENV.parquet and a table artifact. The diagnosis flow runs it
+after its imitators on Atari; ``ccil reliance`` runs it on what a diagnosis stored.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import re
+from pathlib import Path
+
+from prefect import flow
+from prefect.artifacts import create_table_artifact
+
+from causalcore.data import seeds
+from causalcore.data.experts import verify_expert
+from causalcore.data.paths import experts_dir as default_experts_dir
+from causalcore.data.paths import safe_name
+from causalcore.envs.environments import get_spec
+from causalcore.studies.diagnosis import DiagnosisConfig
+from flows.shared import artifact_key, demos_path, expert_sha
+from tasks.cache import under
+from tasks.reliance import reliance_task, write_reliance
+
+MODEL_NAME = re.compile(r"(original|confounded)-n(\d+)-seed(\d+)-[0-9a-f]+\.pt")
+STATES = 2000  # held-out states per imitator: a swap changes the answer on a share known to about 0.01
+
+
+@flow(name="digit-reliance", flow_run_name="digit-reliance-{env}", log_prints=True)
+def reliance_flow(
+    env: str = "pong", n_states: int = STATES, out: str = "results", experts: str | None = None, test_path: str | None = None
+) -> list[dict]:
+    """One row per stored confounded imitator of ``env``'s diagnosis that has its original twin (same size, seed).
+
+    ``test_path``: the held-out demonstrations (default: the diagnosis's, of the shipped expert)."""
+    spec = check_reliance(env, n_states)
+    root = Path(out)
+    test = test_path or held_out_pool(root, spec.name, str(default_experts_dir(experts)))
+    pairs = stored_pairs(root, spec.name)
+    if not pairs:
+        raise ValueError(f"{spec.name}: no stored diagnosis imitators under {root / 'diagnosis' / safe_name(spec.name)}; run `ccil diagnose --env {spec.name}` first")
+    (task,) = under(root, reliance_task)
+    futures = [
+        task.submit(spec.name, n, seed, str(confounded), str(original), test, n_states, (digest(confounded), digest(original)))
+        for (n, seed), (original, confounded) in sorted(pairs.items())
+    ]
+    rows = [f.result() for f in futures]
+    path = write_reliance(spec.name, rows, str(root / "reliance" / f"{safe_name(spec.name)}.parquet"))
+    create_table_artifact(
+        [{k: round(v, 3) if isinstance(v, float) else v for k, v in r.items()} for r in rows],
+        key=artifact_key("reliance", spec.name),
+        description=f"{spec.name}: the confounded imitators' greedy actions with the previous action's digit swapped on {n_states} held-out states ({path})",
+    )
+    return rows
+
+
+def check_reliance(env: str, n_states: int):
+    """The study's inputs, checked once (the flow starts with it; ``ccil reliance`` calls it before any flow starts)."""
+    spec = get_spec(env)
+    if spec.state != "image":
+        raise ValueError(f"{spec.name}: the digit-reliance study swaps the drawn previous action of an Atari game's frames; use pong, enduro or upndown")
+    if n_states <= 0:
+        raise ValueError(f"--states must be positive, got {n_states}")
+    return spec
+
+
+def held_out_pool(root: Path, env: str, experts_path: str) -> str:
+    """The diagnosis's held-out demonstrations of the shipped expert (its checksum names them)."""
+    sha = expert_sha(verify_expert(env, experts_path))
+    path = demos_path(root, env, "standard", "test", seeds.HELD_OUT, DiagnosisConfig.n_test, sha)
+    if not Path(path).is_file():
+        raise ValueError(f"{path}: no held-out demonstrations of this expert; run `ccil diagnose --env {env}` first")
+    return path
+
+
+def stored_pairs(root: Path, env: str) -> dict[tuple[int, int], tuple[Path, Path]]:
+    """(size, seed) -> (original, confounded) imitator files, the newest of each, as the readers keep the newest run."""
+    newest: dict[tuple[str, int, int], Path] = {}
+    for path in (root / "diagnosis" / safe_name(env)).glob("*.pt"):
+        match = MODEL_NAME.fullmatch(path.name)
+        if match:
+            key = (match[1], int(match[2]), int(match[3]))
+            if key not in newest or path.stat().st_mtime > newest[key].stat().st_mtime:
+                newest[key] = path
+    return {(n, seed): (newest[("original", n, seed)], path)
+            for (setting, n, seed), path in newest.items() if setting == "confounded" and ("original", n, seed) in newest}
+
+
+def digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
