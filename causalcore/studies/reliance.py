@@ -5,7 +5,8 @@ of the previous action instead of the game. Whether it does is read off its gree
 states with the true digit drawn, and with each other action's digit drawn instead:
 
 - ``accuracy``: its greedy action is the expert's, true digit drawn;
-- ``accuracy_swapped``: the same with each other action's digit, averaged over those actions;
+- ``accuracy_swapped``: the same with each other action's digit drawn instead, pooled over those
+  (state, digit) pairs, as are the next three;
 - ``follows_swapped``: it answers the action the swapped digit shows, against ``expert_follows_swapped``, how
   often the expert's own action is that one on the same states (the rate a digit-blind imitator would match);
 - ``flips``: its greedy action changes when the digit is swapped.
