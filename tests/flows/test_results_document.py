@@ -193,6 +193,25 @@ def test_an_atari_games_previous_action_row_sits_beside_what_its_frames_leave_un
     assert f"at most {bits[10000]:.3f} bits at 10,000 samples, {bits[50000]:.3f} bits at 50,000 samples" in text
 
 
+def test_a_games_digit_reliance_sits_under_its_diagnosis_mean_and_se_over_seeds(tmp_path):
+    root = tmp_path / "results"
+    for seed, reward in enumerate((5.0, 7.0)):
+        for setting in ("original", "confounded"):
+            row = dict(env="pong", setting=setting, n_demos=50000, seed=seed, train_loss=0.01, test_loss=0.04, reward=reward, reward_std=1.0,
+                       expert_reward=18.4, n_eval_episodes=2, start="standard", demonstrator="greedy")
+            write_rows("diagnosis", [row], root / "diagnosis" / "pong" / f"{setting}-n50000-seed{seed}-t.parquet", extra={"demonstrator": pa.string()})
+    rows = [dict(env="pong", n_demos=50000, seed=seed, accuracy=acc, accuracy_swapped=swapped, follows_swapped=0.2, expert_follows_swapped=0.09,
+                 flips=flips, original_accuracy=0.98, n_states=2000) for seed, (acc, swapped, flips) in enumerate(((0.99, 0.70, 0.30), (0.97, 0.76, 0.20)))]
+    write_rows("reliance", rows, root / "reliance" / "pong.parquet")
+    doc = tmp_path / "RESULTS.md"
+    assert main(["results", "markdown", "--out", str(root), "--to", str(doc)]) == 0
+    text = doc.read_text()
+    assert "ccil reliance --env pong --states 2000 --out results" in text
+    # Two seeds: standard errors 0.01 (accuracy), 0.03 (swapped) and 0.05 (flips); one original accuracy, no spread.
+    assert "| 50,000 | 2 | 0.980 ± 0.000 | 0.980 ± 0.010 | 0.730 ± 0.030 | 0.200 ± 0.000 | 0.250 ± 0.050 | 0.090 |" in text
+    assert text.index("| 50,000 | 2 | 0.980 ± 0.000 |") > text.index("### pong: greedy demonstrations")  # under its diagnosis
+
+
 def test_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys):
     doc = tmp_path / "RESULTS.md"
     assert main(["results", "markdown", "--out", str(tmp_path / "missing"), "--to", str(doc)]) == 2
