@@ -7,7 +7,6 @@ after its imitators on Atari; ``ccil reliance`` runs it on what a diagnosis stor
 
 from __future__ import annotations
 
-import hashlib
 import re
 from pathlib import Path
 
@@ -17,7 +16,7 @@ from prefect.artifacts import create_table_artifact
 from causalcore.data import seeds
 from causalcore.data.experts import verify_expert
 from causalcore.data.paths import experts_dir as default_experts_dir
-from causalcore.data.paths import safe_name
+from causalcore.data.paths import file_sha256, safe_name
 from causalcore.envs.environments import get_spec
 from causalcore.studies.diagnosis import DiagnosisConfig
 from flows.shared import artifact_key, demos_path, expert_sha
@@ -39,11 +38,9 @@ def reliance_flow(
     root = Path(out)
     test = test_path or held_out_pool(root, spec.name, str(default_experts_dir(experts)))
     pairs = stored_pairs(root, spec.name)
-    if not pairs:
-        raise ValueError(f"{spec.name}: no stored diagnosis imitators under {root / 'diagnosis' / safe_name(spec.name)}; run `ccil diagnose --env {spec.name}` first")
     (task,) = under(root, reliance_task)
     futures = [
-        task.submit(spec.name, n, seed, str(confounded), str(original), test, n_states, (digest(confounded), digest(original)))
+        task.submit(spec.name, n, seed, str(confounded), str(original), test, n_states, (file_sha256(confounded), file_sha256(original)))
         for (n, seed), (original, confounded) in sorted(pairs.items())
     ]
     rows = [f.result() for f in futures]
@@ -76,7 +73,8 @@ def held_out_pool(root: Path, env: str, experts_path: str) -> str:
 
 
 def stored_pairs(root: Path, env: str) -> dict[tuple[int, int], tuple[Path, Path]]:
-    """(size, seed) -> (original, confounded) imitator files, the newest of each, as the readers keep the newest run."""
+    """(size, seed) -> (original, confounded) imitator files, the newest of each, as the readers keep the newest run;
+    a one-line error where the diagnosis stored none."""
     newest: dict[tuple[str, int, int], Path] = {}
     for path in (root / "diagnosis" / safe_name(env)).glob("*.pt"):
         match = MODEL_NAME.fullmatch(path.name)
@@ -84,9 +82,8 @@ def stored_pairs(root: Path, env: str) -> dict[tuple[int, int], tuple[Path, Path
             key = (match[1], int(match[2]), int(match[3]))
             if key not in newest or path.stat().st_mtime > newest[key].stat().st_mtime:
                 newest[key] = path
-    return {(n, seed): (newest[("original", n, seed)], path)
-            for (setting, n, seed), path in newest.items() if setting == "confounded" and ("original", n, seed) in newest}
-
-
-def digest(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
+    pairs = {(n, seed): (newest[("original", n, seed)], path)
+             for (setting, n, seed), path in newest.items() if setting == "confounded" and ("original", n, seed) in newest}
+    if not pairs:
+        raise ValueError(f"{env}: no stored diagnosis imitators under {root / 'diagnosis' / safe_name(env)}; run `ccil diagnose --env {env}` first")
+    return pairs

@@ -220,6 +220,8 @@ def diagnosis_section(doc: Document) -> list[str]:
 
 def reliance_lines(doc: Document, env: str) -> list[str]:
     """Does the confounded imitator act on the drawn previous action? Its stored reliance rows, mean ± s.e. per size."""
+    from causalcore.studies.statistics import summarize
+
     folder = doc.root / "reliance"
     df = read_table("reliance", folder, env=env) if folder.is_dir() else pd.DataFrame()
     if df.empty:
@@ -228,11 +230,10 @@ def reliance_lines(doc: Document, env: str) -> list[str]:
              "action drawn, and with each other action's digit drawn instead (`causalcore.studies.reliance`); "
              "\"the expert\" is how often the expert's own action is the swapped digit's:", ""]
     lines += doc.code(f"ccil reliance --env {env} --states {int(df.n_states.max())} --out {doc.shown_root}")
-    rows = []
-    for n, part in sorted(df.groupby("n_demos")):
-        cells = [mean_se(part[c].mean(), part[c].std(ddof=1) / math.sqrt(len(part)) if len(part) > 1 else float("nan"), ".3f")
-                 for c in ("original_accuracy", "accuracy", "accuracy_swapped", "follows_swapped", "flips")]
-        rows.append([f"{int(n):,}", str(len(part)), *cells, fixed(part.expert_follows_swapped.mean(), 3)])
+    measures = ["original_accuracy", "accuracy", "accuracy_swapped", "follows_swapped", "flips"]
+    rows = [[f"{int(r.n_demos):,}", str(int(r.n_seeds)), *(mean_se(getattr(r, f"{m}_mean"), getattr(r, f"{m}_se"), ".3f") for m in measures),
+             fixed(r.expert_follows_swapped_mean, 3)]
+            for r in summarize(df, ["n_demos"], [*measures, "expert_follows_swapped"]).itertuples()]
     header = ["samples", "seeds", "original: accuracy", "confounded: accuracy", "digit swapped: accuracy",
               "answers the swapped digit", "action flips", "the expert"]
     return lines + table(header, rows, "rrrrrrrr")

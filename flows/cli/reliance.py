@@ -26,11 +26,11 @@ def run_reliance(args) -> int:
 
     spec = check_reliance(args.env, args.states)
     root = results_root_of(args, must_exist=True)
-    held_out_pool(root, spec.name, str(experts_dir(args.experts)))  # before any flow starts: one line if absent
-    if not stored_pairs(root, spec.name):
-        raise ValueError(f"{spec.name}: no stored diagnosis imitators under {root}; run `ccil diagnose --env {spec.name}` first")
+    # Before any flow starts, one line if the diagnosis stored nothing to score.
+    test = held_out_pool(root, spec.name, str(experts_dir(args.experts)))
+    stored_pairs(root, spec.name)
     started = time.perf_counter()
     with prefect_api():
-        rows = reliance_flow(env=spec.name, n_states=args.states, out=str(root), experts=str(experts_dir(args.experts)))
+        rows = reliance_flow(env=spec.name, n_states=args.states, out=str(root), experts=str(experts_dir(args.experts)), test_path=test)
     print_reliance_run(spec.name, rows, root / "reliance" / f"{spec.name}.parquet", time.perf_counter() - started)
     return 0
