@@ -39,29 +39,12 @@ from causalcore.data.atari_demos import load_view, write_atari_demos
 from causalcore.data.demonstrations import Demonstrations, load_demos
 from causalcore.data.experts import load_expert
 from causalcore.data.paths import PROJECT_ROOT
-from causalcore.envs.atari import imitator_states, n_actions
-from causalcore.envs.atari_rollout import AtariObs, run_atari_episodes
 from causalcore.envs.frame_views import IMITATOR_VIEW, frames_label, parse_view
-from causalcore.imitation.atari_cnn import AtariCNN
-from causalcore.imitation.bc import atari_dataset_loss, train_atari_bc
 from causalcore.studies.defaults import bc_config
-from causalcore.studies.diagnosis import eval_seed
+from causalcore.studies.diagnosis import clone_and_score_atari
 from causalcore.studies.statistics import standard_error
 
 HELD_OUT_SAMPLES = 5000  # the diagnosis's held-out pool
-
-
-class ViewPolicy:
-    """Greedy actions of an imitator on its state in one view, the digit of its own previous action drawn if confounded."""
-
-    def __init__(self, model: AtariCNN, setting: str, view: tuple[int, str]):
-        self.model, self.setting, self.own_frames = model, setting, view == IMITATOR_VIEW
-
-    @torch.inference_mode()
-    def __call__(self, obs: AtariObs) -> np.ndarray:
-        frames = obs.frames if self.own_frames else obs.view  # [B, 2, 32, 32]
-        x = imitator_states(torch.from_numpy(frames), torch.from_numpy(obs.prev_action), self.setting, self.model.n_actions)
-        return self.model(x).argmax(dim=-1).numpy()  # [B]
 
 
 def in_view(demos: Demonstrations, path: Path, view: tuple[int, str]) -> Demonstrations:
@@ -74,23 +57,14 @@ def action_digest(demos: Demonstrations) -> str:
     return hashlib.sha256(np.ascontiguousarray(demos.action, dtype=np.int64).tobytes()).hexdigest()[:12]
 
 
-def write_pool(game: str, expert, n: int, seed: int, path: Path, extra: tuple[int, str] | None) -> Path:
-    return write_atari_demos(game, expert.act, n, seed=seed, path=path, view=extra)
-
-
 def clone_in_view(args, train: Demonstrations, test: Demonstrations, view: tuple[int, str], setting: str, seed: int, bc) -> dict:
-    """Clone one setting on the states of one view; its losses and its full-game returns."""
+    """The diagnosis's clone-and-score of one setting on the states of one view, as a row."""
     start = time.perf_counter()
-    result = train_atari_bc(train, setting, n_actions=n_actions(args.game), config=bc, seed=seed)
-    model = result.model.eval()
-    test_loss = atari_dataset_loss(model, test, setting)
-    returns = run_atari_episodes(
-        args.game, ViewPolicy(model, setting, view), args.eval_episodes, eval_seed(seed),
-        max_steps=args.max_steps, expert_view=False, view=None if view == IMITATOR_VIEW else view,
-    ).returns  # fmt: skip
+    score = clone_and_score_atari(args.game, setting, train, test, bc=bc, seed=seed, n_eval_episodes=args.eval_episodes,
+                                  max_steps=args.max_steps, view=view)  # fmt: skip
     return dict(game=args.game, view=frames_label(view), setting=setting, seed=seed, n_demos=len(train),
-                bc_steps=result.steps, train_loss=result.train_loss, test_loss=test_loss,
-                reward=float(np.mean(returns)), reward_std=float(np.std(returns)),
+                bc_steps=score.bc_steps, train_loss=score.train_loss, test_loss=score.test_loss,
+                reward=score.reward, reward_std=score.reward_std,
                 n_eval_episodes=args.eval_episodes, seconds=time.perf_counter() - start)  # fmt: skip
 
 
@@ -121,16 +95,16 @@ def main() -> None:
         raise SystemExit("one view besides the imitator's own per run: a pool carries one extra view")
     expert = load_expert(args.game, args.experts)
     bc = bc_config(args.game, None if args.bc_epochs is None else {"epochs": args.bc_epochs})
+    pool = max(args.samples, args.pool_samples or 0)
     rows = []
     with tempfile.TemporaryDirectory(prefix="ccil-view-") as tmp:
         start = time.perf_counter()
-        test_path = write_pool(args.game, expert, HELD_OUT_SAMPLES, seeds.HELD_OUT, Path(tmp) / "test.parquet", extra)
+        test_path = write_atari_demos(args.game, expert.act, HELD_OUT_SAMPLES, seed=seeds.HELD_OUT, path=Path(tmp) / "test.parquet", view=extra)
         test = load_demos(test_path)
         print(f"held-out pool: {len(test)} samples in {time.perf_counter() - start:.0f} s, actions {action_digest(test)}", flush=True)
         for seed in (int(s) for s in args.seeds.split(",")):
             start = time.perf_counter()
-            pool = max(args.samples, args.pool_samples or 0)
-            path = write_pool(args.game, expert, pool, seed, Path(tmp) / f"train-{seed}.parquet", extra)
+            path = write_atari_demos(args.game, expert.act, pool, seed=seed, path=Path(tmp) / f"train-{seed}.parquet", view=extra)
             train = load_demos(path, max_rows=args.samples)
             print(f"seed {seed}: {len(train)} samples in {time.perf_counter() - start:.0f} s, actions {action_digest(train)}", flush=True)
             for view in views:

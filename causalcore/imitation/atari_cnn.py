@@ -9,6 +9,7 @@ from torch import nn
 from causalcore.envs.atari import N_FRAMES, imitator_states
 from causalcore.envs.atari_rollout import AtariObs
 from causalcore.envs.environments import check_setting
+from causalcore.envs.frame_views import IMITATOR_VIEW, check_view
 
 
 class AtariCNN(nn.Module):
@@ -59,13 +60,17 @@ class ImitatorPolicy:
 
     Confounded: the digit drawn is the imitator's *own* previous action (what
     the emulator ran), not the expert's: where their choices part, the
-    imitator meets states the demonstrations never showed (ch. 3).
+    imitator meets states the demonstrations never showed (ch. 3). ``view``: the
+    frames it reads, its own 32x32 area frames or ``AtariObs.view`` (the run must
+    carry that view, ``causalcore.envs.frame_views``).
     """
 
-    def __init__(self, model: AtariCNN, setting: str):
-        self.model, self.setting = model, check_setting(setting)
+    def __init__(self, model: AtariCNN, setting: str, view: tuple[int, str] = IMITATOR_VIEW):
+        check_view(*view)
+        self.model, self.setting, self.own_frames = model, check_setting(setting), tuple(view) == IMITATOR_VIEW
 
     @torch.inference_mode()
     def __call__(self, obs: AtariObs) -> np.ndarray:
-        x = imitator_states(torch.from_numpy(obs.frames), torch.from_numpy(obs.prev_action), self.setting, self.model.n_actions)
+        frames = obs.frames if self.own_frames else obs.view  # [B, 2, 32, 32]
+        x = imitator_states(torch.from_numpy(frames), torch.from_numpy(obs.prev_action), self.setting, self.model.n_actions)
         return self.model(x).argmax(dim=-1).numpy()  # [B]

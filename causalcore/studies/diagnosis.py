@@ -18,6 +18,7 @@ from causalcore.data import seeds
 from causalcore.data.demonstrations import Demonstrations
 from causalcore.envs.atari import MAX_EPISODE_STEPS, check_image_env, check_start, n_actions
 from causalcore.envs.environments import START_DISTRIBUTIONS, check_setting, get_spec, make_env
+from causalcore.envs.frame_views import IMITATOR_VIEW
 from causalcore.imitation.bc import (
     FIXED_BUDGET,
     BCConfig,
@@ -177,12 +178,16 @@ def clone_and_score_atari(
     n_eval_episodes: int,
     start: str = "standard",
     max_steps: int = MAX_EPISODE_STEPS,
+    view: tuple[int, str] = IMITATOR_VIEW,
 ):
-    """:func:`clone_and_score` for a game: train, held-out loss, reward."""
+    """:func:`clone_and_score` for a game: train, held-out loss, reward.
+
+    ``view``: the frames the states of ``train`` and ``test`` are in (``atari_demos.load_view``), which the imitator also plays on.
+    """
     check_image_env(env)
     check_start(start)
     actions = n_actions(env)
     result = train_atari_bc(train, setting, n_actions=actions, config=bc, seed=seed)
     test_loss = atari_dataset_loss(result.model, test, setting)
-    returns = evaluate_atari_imitator(result.model, env, setting, n_eval_episodes, eval_seed(seed), start, max_steps=max_steps)
+    returns = evaluate_atari_imitator(result.model, env, setting, n_eval_episodes, eval_seed(seed), start, max_steps=max_steps, view=view)
     return imitator_score(result, test_loss, returns, bc)
