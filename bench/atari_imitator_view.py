@@ -27,7 +27,6 @@ import argparse
 import hashlib
 import tempfile
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -35,7 +34,7 @@ import pandas as pd
 import torch
 
 from causalcore.data import seeds
-from causalcore.data.atari_demos import load_view, write_atari_demos
+from causalcore.data.atari_demos import in_view, write_atari_demos
 from causalcore.data.demonstrations import Demonstrations, load_demos
 from causalcore.data.experts import load_expert
 from causalcore.data.paths import PROJECT_ROOT
@@ -45,11 +44,6 @@ from causalcore.studies.diagnosis import clone_and_score_atari
 from causalcore.studies.statistics import standard_error
 
 HELD_OUT_SAMPLES = 5000  # the diagnosis's held-out pool
-
-
-def in_view(demos: Demonstrations, path: Path, view: tuple[int, str]) -> Demonstrations:
-    """The same samples (the file's first rows) with their states in ``view`` (the imitator's own frames as stored)."""
-    return demos if view == IMITATOR_VIEW else replace(demos, obs=load_view(path, *view, max_rows=len(demos)))
 
 
 def action_digest(demos: Demonstrations) -> str:

@@ -26,7 +26,12 @@ from causalcore.data.paths import safe_name
 from causalcore.envs.environments import SETTINGS, get_spec
 from causalcore.plots.figures import diagnosis_figure, save_figure
 from causalcore.studies.defaults import bc_config, default_demonstrator
-from causalcore.studies.diagnosis import DiagnosisConfig, confusion_verdict, diagnosis_summary
+from causalcore.studies.diagnosis import (
+    DiagnosisConfig,
+    confusion_verdict,
+    diagnosis_summary,
+    imitator_view_name,
+)
 from flows.reliance import STATES as RELIANCE_STATES
 from flows.reliance import reliance_flow
 from flows.shared import (
@@ -35,7 +40,9 @@ from flows.shared import (
     demos_path,
     expert_sha,
     figure_markdown,
+    imitator_view_text,
     recorded_tag,
+    view_tag,
 )
 from tasks.bc import clone_and_score_task
 from tasks.cache import short_hash, under
@@ -66,12 +73,17 @@ def diagnosis_flow(
     out: str = "results",
     experts: str | None = None,
     demonstrator: str | None = None,
+    imitator_view: str | None = None,
 ) -> dict:
     """Clone imitators from the expert in the original and confounded settings; write the table and Fig 3.3.
 
     ``demonstrator``: "greedy" or "sampled" expert actions in the demonstrations (default per env, causalcore.data.collection).
+    ``imitator_view`` (Atari): the frames the imitators learn from and play on, "32max" for max-pooled 32x32 frames
+    (default: their own, area-averaged; causalcore.envs.frame_views). The demonstrations store them beside their own.
     """
     config, demonstrator = diagnosis_config(env, sizes, seeds, start, n_eval_episodes, n_test, bc, demonstrator)
+    view = imitator_view_name(env, imitator_view)
+    stored_view = view or None  # what the demonstration files store beside the imitator's own frames
     root = Path(out)
     experts_path = str(default_experts_dir(experts))
     demos_task, expert_eval_task, random_eval_task, clone_task = under(root, generate_demos, evaluate_expert, evaluate_random, clone_and_score_task)
@@ -87,26 +99,27 @@ def diagnosis_flow(
     largest = max(config.sizes)
     test_future = demos_task.submit(
         env, "test", n_test, HELD_OUT_SEED, start, experts_path, sha,
-        demos_path(root, env, start, "test", HELD_OUT_SEED, n_test, sha, demonstrator), demonstrator,
+        demos_path(root, env, start, "test", HELD_OUT_SEED, n_test, sha, demonstrator, view=stored_view), demonstrator, view=stored_view,
     )
     pools = {
         seed: demos_task.submit(
-            env, "train", largest, seed, start, experts_path, sha, demos_path(root, env, start, "train", seed, largest, sha, demonstrator), demonstrator
+            env, "train", largest, seed, start, experts_path, sha,
+            demos_path(root, env, start, "train", seed, largest, sha, demonstrator, view=stored_view), demonstrator, view=stored_view,
         )
         for seed in range(seeds)
     }
 
     # 3. One imitator per setting, size and seed; each writes its own row.
-    config_hash = short_hash(config.bc, n_eval_episodes, n_test, start, sha, *recorded_tag(demonstrator, env))
+    config_hash = short_hash(config.bc, n_eval_episodes, n_test, start, sha, *recorded_tag(demonstrator, env), *((view,) if view else ()))
     futures = []
     for seed in range(seeds):
         for n in config.sizes:
             for setting in SETTINGS:
-                row_path = root / "diagnosis" / safe_name(env) / f"{setting}-n{n}-seed{seed}-{config_hash}.parquet"
+                row_path = root / "diagnosis" / safe_name(env) / f"{setting}-n{n}-seed{seed}{view_tag(view)}-{config_hash}.parquet"
                 futures.append(
                     clone_task.submit(
                         env, setting, n, seed, pools[seed], test_future, bc=config.bc, n_eval_episodes=n_eval_episodes, start=start,
-                        expert_reward=expert_reward, row_path=str(row_path), demonstrator=demonstrator,
+                        expert_reward=expert_reward, row_path=str(row_path), demonstrator=demonstrator, imitator_view=view,
                     )
                 )
     progress = create_progress_artifact(0.0, key=artifact_key("diagnosis", env, "progress"), description=f"diagnosis {env}: imitators trained")
@@ -123,13 +136,18 @@ def diagnosis_flow(
 
     df = pd.DataFrame(rows).sort_values(["setting", "n_demos", "seed"]).reset_index(drop=True)
     summary = diagnosis_summary(df)
-    verdict = confusion_verdict(summary)
-    figure = save_figure(diagnosis_figure(df, title=env), root / "figures" / f"fig_3_3_{safe_name(env)}.png")
-    publish(env, summary, verdict, figure, config, root, demonstrator, expert_score)
+    verdict = confusion_verdict(summary, df)
+    figure = save_figure(diagnosis_figure(df, title=env + imitator_view_text(view)), root / "figures" / diagnosis_figure_name(env, view))
+    publish(env, summary, verdict, figure, config, root, demonstrator, expert_score, view)
     if get_spec(env).state == "image":
-        # Does the confounded imitator act on the digit? Over every stored imitator of the game (these included).
-        reliance_flow(env=env, n_states=min(n_test, RELIANCE_STATES), out=out, experts=experts, test_path=test_future.result())
+        # Does the confounded imitator act on the digit? Over every stored imitator of the game in these frames (these included).
+        reliance_flow(env=env, n_states=min(n_test, RELIANCE_STATES), out=out, experts=experts, test_path=test_future.result(), imitator_view=view)
     return {"rows": len(df), "figure": str(figure), "summary": summary, "verdict": verdict, "expert_score": expert_score}
+
+
+def diagnosis_figure_name(env: str, view: str = "") -> str:
+    """Fig 3.3's file for one game and imitator view (fig_3_3_pong.png, fig_3_3_pong_32max.png)."""
+    return f"fig_3_3_{safe_name(env)}{'_' + view if view else ''}.png"
 
 
 def diagnosis_config(
@@ -149,9 +167,10 @@ def diagnosis_config(
 
 
 def publish(
-    env: str, summary, verdict, figure: Path, config: DiagnosisConfig, root: Path, demonstrator: str, expert_score: ExpertScore
+    env: str, summary, verdict, figure: Path, config: DiagnosisConfig, root: Path, demonstrator: str, expert_score: ExpertScore,
+    view: str = "",
 ) -> None:
-    """The summary as a table artifact, the figure and the command as markdown."""
+    """The summary as a table artifact, the figure and the command as markdown (``view``: the imitators' frames, "" their own)."""
     table = [
         {
             "setting": r.setting,
@@ -166,19 +185,23 @@ def publish(
         }
         for r in summary.itertuples()
     ]
-    create_table_artifact(table, key=artifact_key("diagnosis", env), description=f"Diagnosis of {env}: mean ± standard error over seeds")
+    frames = imitator_view_text(view)
+    key = (env, view) if view else (env,)
+    create_table_artifact(table, key=artifact_key("diagnosis", *key), description=f"Diagnosis of {env}{frames}: mean ± standard error over seeds")
     confused = ", ".join(str(int(v.n_demos)) for v in verdict.itertuples() if v.confused) or "none"
+    paired = ", ".join(str(int(v.n_demos)) for v in verdict.itertuples() if v.confused_paired) or "none"
     create_markdown_artifact(
-        f"# Diagnosis: {env} ({demonstrator} demonstrations)\n\n{figure_markdown(figure, 'Fig 3.3')}"
+        f"# Diagnosis: {env} ({demonstrator} demonstrations{frames})\n\n{figure_markdown(figure, 'Fig 3.3')}"
         f"Table: `{root / 'diagnosis' / safe_name(env)}`\n\n"
-        f"Sizes where the confounded reward is more than two standard errors below the original: **{confused}**\n\n"
+        f"Sizes where the confounded reward is more than two standard errors below the original: **{confused}** "
+        f"(paired by seed: **{paired}**)\n\n"
         f"{expert_score.report()}\n\n{'**' + expert_score.warning() + '**' if expert_score.warning() else ''}\n\n"
-        f"Reproduce: `{reproduce_command(env, config, root, demonstrator)}`\n",
-        key=artifact_key("diagnosis", env, "report"),
+        f"Reproduce: `{reproduce_command(env, config, root, demonstrator, view)}`\n",
+        key=artifact_key("diagnosis", *key, "report"),
     )
 
 
-def reproduce_command(env: str, config: DiagnosisConfig, root: Path, demonstrator: str = "greedy") -> str:
+def reproduce_command(env: str, config: DiagnosisConfig, root: Path, demonstrator: str = "greedy", view: str = "") -> str:
     """The ``ccil diagnose`` command of this run, or the flow call where the CLI has no flag for a setting."""
     sizes = ",".join(str(n) for n in config.sizes)
     bc = config.bc
@@ -186,8 +209,9 @@ def reproduce_command(env: str, config: DiagnosisConfig, root: Path, demonstrato
     default_bc = bc_config(env, {name: getattr(bc, name) for name in flagged})
     if config.n_test == DiagnosisConfig.n_test and bc == default_bc and (bc.epochs or not bc_config(env).epochs):
         return (f"ccil diagnose --env {env} --sizes {sizes} --seeds {config.seeds} --start {config.start} "
-                f"--eval-episodes {config.n_eval_episodes}{bc_flags(env, bc)} --demonstrator {demonstrator} --out {root}")
+                f"--eval-episodes {config.n_eval_episodes}{bc_flags(env, bc)} --demonstrator {demonstrator}"
+                f"{' --imitator-view ' + view if view else ''} --out {root}")
     return (f"python -c \"from flows.diagnosis import diagnosis_flow; diagnosis_flow(env={env!r}, sizes={list(config.sizes)}, "
             f"seeds={config.seeds}, start={config.start!r}, n_eval_episodes={config.n_eval_episodes}, n_test={config.n_test}, "
-            f"bc={bc.to_dict()!r}, out={str(root)!r}, demonstrator={demonstrator!r})\"")
+            f"bc={bc.to_dict()!r}, out={str(root)!r}, demonstrator={demonstrator!r}{f', imitator_view={view!r}' if view else ''})\"")
 

@@ -29,10 +29,14 @@ def print_diagnosis(summary, verdict) -> None:
         print(f"BC stopping: {' | '.join(sorted(set(summary.bc_stopping)))}" + ("  (BC steps: the most; trained: taken; best: kept)" if trained else "")
               + ("; val. eps: whole training episodes held out to stop on, 0 where a contiguous tail was" if validation else ""))
     if len(verdict):
-        print("\ncausal confusion (confounded reward more than 2 standard errors below original):")
+        paired = "paired_gap" in verdict.columns
+        print("\ncausal confusion (confounded reward more than 2 standard errors below original; standard errors combined"
+              + ("; and the gap paired by seed, with the seeds that score lower confounded):" if paired else "):"))
         for v in verdict.itertuples():
-            print(f"  n={int(v.n_demos):>6}: gap {v.reward_gap:6.1f} ± {v.gap_se:4.1f}  {'YES' if v.confused else 'no'}"
-                  f"{'' if v.test_loss_no_worse else '  (but its held-out loss is worse)'}")
+            print(f"  n={int(v.n_demos):>6}: gap {v.reward_gap:6.1f} ± {v.gap_se:4.1f}  {'YES' if v.confused else 'no '}"
+                  + (f"   paired {v.paired_gap:6.1f} ± {v.paired_se:4.1f}  {'YES' if v.confused_paired else 'no '}  "
+                     f"lower on {v.seeds_lower:.0f} of {v.paired_seeds:.0f} seeds" if paired and v.paired_seeds == v.paired_seeds else "")
+                  + ("" if v.test_loss_no_worse else "  (but its held-out loss is worse)"))
 
 
 def print_expert_score(score) -> None:
@@ -77,15 +81,16 @@ def print_stale(df, what: str) -> None:
 
 
 def print_stored_diagnosis(df) -> None:
-    """``ccil results diagnosis``: one table per demonstrator, start distribution and protocol, never pooled."""
+    """``ccil results diagnosis``: one table per demonstrator, start distribution, protocol and imitator view, never pooled."""
     from causalcore.studies.diagnosis import confusion_verdict, diagnosis_summary
-    from flows.shared import protocol_text
+    from causalcore.studies.stored import DIAGNOSIS_STUDY
+    from flows.shared import imitator_view_text, protocol_text
 
     print_stale(df, "runs of the same seeds")
-    for (demonstrator, start, protocol), part in df.groupby(["demonstrator", "start", "protocol"]):
+    for (demonstrator, start, protocol, view), part in df.groupby(DIAGNOSIS_STUDY):
         summary = diagnosis_summary(part)
-        print(f"\n{demonstrator} demonstrations, {start} start{protocol_text(protocol)}:")
-        print_diagnosis(summary, confusion_verdict(summary))
+        print(f"\n{demonstrator} demonstrations, {start} start{protocol_text(protocol)}{imitator_view_text(view)}:")
+        print_diagnosis(summary, confusion_verdict(summary, part))
 
 
 def print_interventions(result: dict) -> None:

@@ -23,6 +23,7 @@ from causalcore.data.paths import PROJECT_ROOT, experts_dir, safe_name
 from causalcore.data.tables import ResultsError, read_parquet, read_table
 from causalcore.envs.environments import get_spec, name_for_protocol
 from causalcore.studies.stored import (
+    DIAGNOSIS_STUDY,
     RECORDED,
     STUDY_COLUMNS,
     reference_levels,
@@ -32,7 +33,7 @@ from causalcore.studies.stored import (
 )
 from flows.markdown import fixed, mean_se, missing, table
 from flows.results_recorded import recorded_section
-from flows.shared import protocol_text, search_tag, suspects_text
+from flows.shared import imitator_view_text, protocol_text, search_tag, suspects_text
 from tasks.mutual_information import PREVIOUS_ACTION_COLUMNS
 
 STUDY_ENVS = ("mountaincar", "hopper", "pong", "enduro", "upndown")
@@ -192,44 +193,55 @@ def mdp_section(doc: Document) -> list[str]:
 
 def diagnosis_section(doc: Document) -> list[str]:
     from causalcore.studies.diagnosis import confusion_verdict, diagnosis_summary
+    from flows.diagnosis import diagnosis_figure_name
 
     lines = ["## Diagnosis: behavioural cloning, original vs confounded (chapter 3, Fig 3.3)", ""]
     df = stored_diagnosis(doc.root)
     lines += stale_note(df)
     for env in sorted(df.env.unique()):
-        for (demonstrator, start, protocol), part in sorted(df[df.env == env].groupby(["demonstrator", "start", "protocol"])):
+        for (demonstrator, start, protocol, view), part in sorted(df[df.env == env].groupby(DIAGNOSIS_STUDY)):
             summary = diagnosis_summary(part)
-            lines += [f"### {env}: {demonstrator} demonstrations, {start} start{protocol_text(protocol)}", ""]
-            lines += doc.code(diagnosis_command(doc, name_for_protocol(env, protocol), part, demonstrator, start))
+            lines += [f"### {env}: {demonstrator} demonstrations, {start} start{protocol_text(protocol)}{imitator_view_text(view)}", ""]
+            lines += doc.code(diagnosis_command(doc, name_for_protocol(env, protocol), part, demonstrator, start, view))
             lines += [f"Expert, on the same evaluation: {part.expert_reward.mean():.1f}.", ""]
             rows = [[r.setting, f"{int(r.n_demos):,}", str(int(r.n_seeds)), mean_se(r.train_loss_mean, r.train_loss_se, ".3g", ".2g"),
                      mean_se(r.test_loss_mean, r.test_loss_se, ".3g", ".2g"), mean_se(r.reward_mean, r.reward_se, ".1f")]
                     for r in summary.sort_values(["setting", "n_demos"]).itertuples()]
             lines += table(["setting", "samples", "seeds", "train loss", "held-out loss", "reward"], rows, "lrrrrr")
-            verdict = confusion_verdict(summary)
-            if len(verdict):
-                lines += ["Causal confusion: the confounded reward more than 2 standard errors below the original's "
-                          "(standard errors combined), while its held-out loss is no worse:", ""]
-                rows = [[f"{int(v.n_demos):,}", mean_se(v.reward_gap, v.gap_se, ".1f"), "yes" if v.confused else "no",
-                         "no worse" if v.test_loss_no_worse else "worse"] for v in verdict.itertuples()]
-                lines += table(["samples", "reward gap (original − confounded)", "confused", "confounded held-out loss"], rows, "rrll")
-        lines += reliance_lines(doc, env)
-        lines += doc.figure(f"fig_3_3_{safe_name(env)}.png", f"Fig 3.3 for {env}, as its newest diagnosis run drew it")
+            lines += verdict_lines(confusion_verdict(summary, part))
+        for view in sorted(set(df[df.env == env].imitator_view)):
+            lines += reliance_lines(doc, env, view)
+            lines += doc.figure(diagnosis_figure_name(env, view), f"Fig 3.3 for {env}{imitator_view_text(view)}, as its newest diagnosis run drew it")
     return lines + absent_envs("ccil diagnose --env {env}", df.env)
 
 
-def reliance_lines(doc: Document, env: str) -> list[str]:
-    """Does the confounded imitator act on the drawn previous action? Its stored reliance rows, mean ± s.e. per size."""
+def verdict_lines(verdict: pd.DataFrame) -> list[str]:
+    """Per size, the gap by both tests: the two settings' standard errors combined, and paired by seed."""
+    if not len(verdict):
+        return []
+    lines = ["Causal confusion: the confounded reward more than 2 standard errors below the original's, while its held-out "
+             "loss is no worse. The gap's standard error two ways: the two settings' combined, and over the seeds' own gaps "
+             "(both imitators of a seed learn from the same samples and play the same games):", ""]
+    rows = [[f"{int(v.n_demos):,}", mean_se(v.reward_gap, v.gap_se, ".1f"), "yes" if v.confused else "no",
+             mean_se(v.paired_gap, v.paired_se, ".1f"), "yes" if v.confused_paired else "no",
+             f"{v.seeds_lower:.0f} of {v.paired_seeds:.0f}", "no worse" if v.test_loss_no_worse else "worse"] for v in verdict.itertuples()]
+    header = ["samples", "reward gap (original − confounded)", "confused", "paired by seed", "confused, paired", "seeds lower",
+              "confounded held-out loss"]
+    return lines + table(header, rows, "rrlrlrl")
+
+
+def reliance_lines(doc: Document, env: str, view: str = "") -> list[str]:
+    """Does the confounded imitator act on the drawn previous action? Its stored reliance rows on ``view``'s frames, mean ± s.e. per size."""
     from causalcore.studies.statistics import summarize
 
     folder = doc.root / "reliance"
-    df = read_table("reliance", folder, env=env) if folder.is_dir() else pd.DataFrame()
+    df = read_table("reliance", folder, extra={"imitator_view": ""}, env=env, imitator_view=view) if folder.is_dir() else pd.DataFrame()
     if df.empty:
         return []
-    lines = ["Does the confounded imitator act on the digit? Its greedy action on held-out states with the true previous "
-             "action drawn, and with each other action's digit drawn instead (`causalcore.studies.reliance`); "
-             "\"the expert\" is how often the expert's own action is the swapped digit's:", ""]
-    lines += doc.code(f"ccil reliance --env {env} --states {int(df.n_states.max())} --out {doc.shown_root}")
+    lines = [f"Does the confounded imitator{imitator_view_text(view).replace(', imitator', '')} act on the digit? Its greedy action on "
+             "held-out states with the true previous action drawn, and with each other action's digit drawn instead "
+             "(`causalcore.studies.reliance`); \"the expert\" is how often the expert's own action is the swapped digit's:", ""]
+    lines += doc.code(f"ccil reliance --env {env} --states {int(df.n_states.max())}{' --imitator-view ' + view if view else ''} --out {doc.shown_root}")
     measures = ["original_accuracy", "accuracy", "accuracy_swapped", "follows_swapped", "flips"]
     rows = [[f"{int(r.n_demos):,}", str(int(r.n_seeds)), *(mean_se(getattr(r, f"{m}_mean"), getattr(r, f"{m}_se"), ".3f") for m in measures),
              fixed(r.expert_follows_swapped_mean, 3)]
@@ -239,7 +251,7 @@ def reliance_lines(doc: Document, env: str) -> list[str]:
     return lines + table(header, rows, "rrrrrrrr")
 
 
-def diagnosis_command(doc: Document, env: str, rows: pd.DataFrame, demonstrator: str, start: str) -> str:
+def diagnosis_command(doc: Document, env: str, rows: pd.DataFrame, demonstrator: str, start: str, view: str = "") -> str:
     """The ``ccil diagnose`` command the rows came from: BC's settings are the environment's defaults, but for the
     stopping rule that the rows store (``bc_stopping``), where they share one."""
     from causalcore.imitation.bc import stopping_overrides
@@ -252,8 +264,8 @@ def diagnosis_command(doc: Document, env: str, rows: pd.DataFrame, demonstrator:
     rules = set(rows.bc_stopping)
     bc = bc_config(env, stopping_overrides(rules.pop()) if len(rules) == 1 else None)
     config = DiagnosisConfig(env=env, sizes=tuple(sizes), seeds=n_seeds, start=start, n_eval_episodes=n_eval, bc=bc)
-    command = reproduce_command(env, config, Path(doc.shown_root), demonstrator)
-    demo = dict(env=env, sizes=sizes, seeds=n_seeds, start=start, n_eval_episodes=n_eval) == DIAGNOSIS and demonstrator == "greedy"
+    command = reproduce_command(env, config, Path(doc.shown_root), demonstrator, view)
+    demo = dict(env=env, sizes=sizes, seeds=n_seeds, start=start, n_eval_episodes=n_eval) == DIAGNOSIS and demonstrator == "greedy" and not view
     return command + ("\n# or: ccil demo --out " + doc.shown_root + "  (its diagnosis)" if demo else "")
 
 
@@ -306,7 +318,7 @@ def previous_action_lines(doc: Document, env: str, part: pd.DataFrame) -> list[s
         "rrrrr",
     )
     diagnosis = stored_diagnosis(doc.root, env=env)
-    original = diagnosis[diagnosis.setting == "original"]
+    original = diagnosis[(diagnosis.setting == "original") & (diagnosis.imitator_view == "")]  # the imitator's own frames
     if original.empty:
         return lines
     left = original.groupby("n_demos").test_loss.mean() / math.log(2)  # nats to bits

@@ -34,6 +34,13 @@ def protocol_text(protocol: str) -> str:
     return f", protocol {protocol}" if protocol else ""
 
 
+def imitator_view_text(view: str) -> str:
+    """How a heading names an Atari imitator's frames: nothing for its own (32x32 area)."""
+    from causalcore.envs.frame_views import frames_label, parse_view
+
+    return f", imitator on {frames_label(parse_view(view))} frames" if view else ""
+
+
 def suspects_text(suspects: str, query_answer: str = "argmin") -> str:
     """How a heading names a search over named suspects (``suspects``: their indices; "" every graph: nothing)
     and an answer rule of expert query other than the thesis's argmin."""
@@ -54,6 +61,11 @@ def demos_path(
     stores a frame view (Atari, ``view``) is named for it."""
     named = "" if view is None else f"-view{view}"
     return str(Path(root) / "demos" / safe_name(env) / start / f"{role}-seed{seed}-n{n_samples}-{sha[:10]}{recorded_suffix(demonstrator, env)}{named}.parquet")
+
+
+def view_tag(view: str) -> str:
+    """The part of a diagnosis or reliance file's name that says the imitator's frames: "" for its own, "-view32max" for another view."""
+    return f"-view{view}" if view else ""
 
 
 def artifact_key(*parts: str) -> str:

@@ -7,9 +7,11 @@ from pathlib import Path
 import pyarrow as pa
 from prefect import task
 
+from causalcore.data.atari_demos import in_view
 from causalcore.data.demonstrations import load_demos
 from causalcore.data.tables import write_rows
 from causalcore.envs.environments import get_spec
+from causalcore.envs.frame_views import IMITATOR_VIEW, parse_view
 from causalcore.imitation.bc import BCConfig
 from causalcore.imitation.serialize import save_policy
 from causalcore.studies.diagnosis import ImitatorScore, clone_and_score
@@ -20,7 +22,7 @@ BC_BUDGET_EXTRA = {
     "bc_steps": pa.int64(), "bc_epochs": pa.float64(), "bc_steps_trained": pa.int64(), "bc_best_step": pa.int64(),
     "bc_stopping": pa.string(), "bc_validation_loss": pa.float64(), "bc_validation_episodes": pa.int64(),
 }
-DIAGNOSIS_EXTRA = {"demonstrator": pa.string(), "protocol": pa.string(), **BC_BUDGET_EXTRA}
+DIAGNOSIS_EXTRA = {"demonstrator": pa.string(), "protocol": pa.string(), "imitator_view": pa.string(), **BC_BUDGET_EXTRA}
 
 
 def bc_budget_fields(score: ImitatorScore) -> dict:
@@ -43,6 +45,7 @@ def clone_and_score_task(
     expert_reward: float,
     row_path: str,
     demonstrator: str = "greedy",
+    imitator_view: str = "",
 ) -> dict:
     """Writes the diagnosis row (and the imitator beside it); returns the row.
 
@@ -52,11 +55,15 @@ def clone_and_score_task(
     (``bc_steps_trained``, ``bc_best_step``), its stopping rule (``bc_stopping``, ``BCConfig.stopping``) and,
     with early stopping, its best validation loss and the whole episodes it held out (``bc_validation_loss``,
     ``bc_validation_episodes``: 0 where it held out a contiguous tail instead) beside the schema's columns.
+
+    ``imitator_view`` (Atari, a ``causalcore.envs.frame_views.view_name``; "" for the imitator's own 32x32 area
+    frames): the frames it learns from, stored beside them in both demonstration files, and plays on; in the row.
     """
-    train = load_demos(train_path, max_rows=n_demos)
-    test = load_demos(test_path)
+    view = parse_view(imitator_view) if imitator_view else IMITATOR_VIEW
+    train = in_view(load_demos(train_path, max_rows=n_demos), train_path, view)
+    test = in_view(load_demos(test_path), test_path, view)
     score = clone_and_score(
-        env, setting, train, test, bc=bc, seed=seed, n_eval_episodes=n_eval_episodes, start=start
+        env, setting, train, test, bc=bc, seed=seed, n_eval_episodes=n_eval_episodes, start=start, view=view
     )
     row = dict(
         env=env,
@@ -72,6 +79,7 @@ def clone_and_score_task(
         start=start,
         demonstrator=demonstrator,
         protocol=get_spec(env).protocol,
+        imitator_view=imitator_view,
         **bc_budget_fields(score),
     )
     row_path = Path(row_path)

@@ -13,6 +13,7 @@ the same 84x84 frame as the imitator's; ``load_view`` pairs them into states.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -37,7 +38,7 @@ from causalcore.envs.atari import (
 )
 from causalcore.envs.atari_ram import RAM_SIZE
 from causalcore.envs.atari_rollout import EpisodeTrace, _drive, _Slot
-from causalcore.envs.frame_views import pair_states, view_name
+from causalcore.envs.frame_views import IMITATOR_VIEW, pair_states, view_name
 
 RAM_TYPE = pa.list_(pa.uint8(), RAM_SIZE)
 
@@ -99,6 +100,13 @@ def load_view(path: str | Path, size: int, downsample: str, max_rows: int | None
         if read >= n:
             break
     return pair_states(frames, step)  # [n, 2, S, S]
+
+
+def in_view(demos: Demonstrations, path: str | Path, view: tuple[int, str]) -> Demonstrations:
+    """The same samples (``path``'s first rows, as loaded) with their states in ``view``; unchanged in the imitator's own frames."""
+    if tuple(view) == IMITATOR_VIEW:
+        return demos
+    return replace(demos, obs=load_view(path, *view, max_rows=len(demos)))
 
 
 def load_ram(path: str | Path, max_rows: int | None = None) -> np.ndarray:

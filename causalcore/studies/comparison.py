@@ -238,8 +238,9 @@ def stored_comparison(env: str, root, n_demos: int | None = None) -> pd.DataFram
         interventions = interventions[default].drop(columns=list(SEARCHED))
     references = current(read_table("diagnosis", root / "references", extra=unrecorded, env=env,
                                     latest=("env", "setting", "start", "n_demos", "seed", "protocol")))
-    diagnosis = current(read_table("diagnosis", root / "diagnosis", extra=unrecorded, env=env,
-                                   latest=("env", "setting", "start", "n_demos", "seed", "protocol")))
+    diagnosis = current(read_table("diagnosis", root / "diagnosis", extra={**unrecorded, "imitator_view": ""}, env=env, imitator_view="",
+                                   latest=("env", "setting", "start", "n_demos", "seed", "protocol")))  # the imitator's own frames, as BC's
+    diagnosis = diagnosis.drop(columns="imitator_view", errors="ignore")
     refits = current(stored_refits(root, env))
     return comparison_table(env, interventions, references, diagnosis, n_demos=n_demos, refits=refits)
 

@@ -18,7 +18,7 @@ from causalcore.data import seeds
 from causalcore.data.demonstrations import Demonstrations
 from causalcore.envs.atari import MAX_EPISODE_STEPS, check_image_env, check_start, n_actions
 from causalcore.envs.environments import START_DISTRIBUTIONS, check_setting, get_spec, make_env
-from causalcore.envs.frame_views import IMITATOR_VIEW
+from causalcore.envs.frame_views import IMITATOR_VIEW, parse_view, view_name
 from causalcore.imitation.bc import (
     FIXED_BUDGET,
     BCConfig,
@@ -30,7 +30,7 @@ from causalcore.imitation.bc import (
 )
 from causalcore.imitation.evaluation import evaluate_atari_imitator, evaluate_imitator
 from causalcore.imitation.losses import dataset_loss
-from causalcore.studies.statistics import summarize
+from causalcore.studies.statistics import standard_error, summarize
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -54,6 +54,19 @@ class DiagnosisConfig:
             raise ValueError("n_eval_episodes and n_test must be positive")
         if self.start not in START_DISTRIBUTIONS:
             raise ValueError(f"unknown start distribution {self.start!r}; expected one of {START_DISTRIBUTIONS}")
+
+
+def imitator_view_name(env: str, view: str | None) -> str:
+    """The frames an imitator of ``env`` learns from and plays on, as the rows name them: "" for its own (32x32
+    area; also every non-Atari environment's states), else a ``causalcore.envs.frame_views.view_name`` ("32max")."""
+    if not view:
+        return ""
+    size, downsample = parse_view(view)
+    if get_spec(env).state != "image":
+        raise ValueError(f"{get_spec(env).name}: --imitator-view chooses an Atari imitator's frames; this environment's states are not frames")
+    if size != IMITATOR_VIEW[0]:
+        raise ValueError(f"the CNN imitator reads {IMITATOR_VIEW[0]}x{IMITATOR_VIEW[0]} states; {view} frames do not fit it (32area or 32max)")
+    return view_name(size, downsample) or ""
 
 
 def n_action_outputs(demos: Demonstrations, env: str) -> int:
@@ -101,11 +114,17 @@ def clone_and_score(
     seed: int,
     n_eval_episodes: int,
     start: str,
+    view: tuple[int, str] = IMITATOR_VIEW,
 ) -> ImitatorScore:
-    """Train one imitator in one setting and measure its losses and reward."""
+    """Train one imitator in one setting and measure its losses and reward.
+
+    ``view`` (Atari): the frames the states are in and the imitator plays on (``clone_and_score_atari``).
+    """
     check_setting(setting)
     if get_spec(env).state == "image":  # 32x32 two-frame states, a CNN (causalcore.envs.atari)
-        return clone_and_score_atari(env, setting, train, test, bc=bc, seed=seed, n_eval_episodes=n_eval_episodes, start=start)
+        return clone_and_score_atari(env, setting, train, test, bc=bc, seed=seed, n_eval_episodes=n_eval_episodes, start=start, view=view)
+    if tuple(view) != IMITATOR_VIEW:
+        raise ValueError(f"{env}: a frame view is for Atari games, whose states are frames")
     result = train_bc(
         train.states(setting),
         train.action,
@@ -140,12 +159,14 @@ def diagnosis_summary(df: pd.DataFrame) -> pd.DataFrame:
     return summary
 
 
-def confusion_verdict(summary: pd.DataFrame) -> pd.DataFrame:
+def confusion_verdict(summary: pd.DataFrame, rows: pd.DataFrame | None = None) -> pd.DataFrame:
     """Per size: is the confounded reward more than two standard errors below the original's?
 
-    The gap's standard error combines both settings' standard errors.
+    The gap's standard error combines both settings' standard errors (``confused``). With the summary's ``rows``,
+    the gap paired by seed too (``paired_gaps``): both imitators of a seed learn from the same samples and play the
+    same games, so the seeds' spread, which can dwarf the settings' difference, cancels from it.
     """
-    rows = []
+    verdicts = []
     for (env, n), group in summary.groupby(["env", "n_demos"]):
         by = group.set_index("setting")
         if not {"original", "confounded"} <= set(by.index):
@@ -153,7 +174,7 @@ def confusion_verdict(summary: pd.DataFrame) -> pd.DataFrame:
         o, c = by.loc["original"], by.loc["confounded"]
         gap = o["reward_mean"] - c["reward_mean"]
         se = float(np.hypot(o["reward_se"], c["reward_se"]))
-        rows.append(
+        verdicts.append(
             dict(
                 env=env,
                 n_demos=n,
@@ -164,7 +185,28 @@ def confusion_verdict(summary: pd.DataFrame) -> pd.DataFrame:
                 test_loss_no_worse=bool(c["test_loss_mean"] <= o["test_loss_mean"] + 2 * np.nan_to_num(np.hypot(o["test_loss_se"], c["test_loss_se"]))),
             )
         )
-    return pd.DataFrame(rows)
+    verdict = pd.DataFrame(verdicts)
+    if rows is None or verdict.empty:
+        return verdict
+    verdict = verdict.merge(paired_gaps(rows), on=["env", "n_demos"], how="left")
+    verdict["confused_paired"] = verdict.confused_paired.astype("boolean").fillna(False).astype(bool)  # no pairs: not shown
+    return verdict
+
+
+def paired_gaps(rows: pd.DataFrame) -> pd.DataFrame:
+    """Per size, original minus confounded reward paired by seed: its mean and standard error over the seeds that
+    have both settings, how many seeds score lower confounded (``seeds_lower``), and ``confused_paired`` (the mean
+    gap more than two of its standard errors above zero)."""
+    out = []
+    for (env, n), group in rows.groupby(["env", "n_demos"]):
+        by = group.pivot_table(index="seed", columns="setting", values="reward")
+        if not {"original", "confounded"} <= set(by.columns):
+            continue
+        gap = (by["original"] - by["confounded"]).dropna()
+        se = standard_error(gap)
+        out.append(dict(env=env, n_demos=n, paired_gap=float(gap.mean()), paired_se=se, paired_seeds=len(gap),
+                        seeds_lower=int((gap > 0).sum()), confused_paired=bool(gap.mean() > 2 * se)))  # fmt: skip
+    return pd.DataFrame(out, columns=["env", "n_demos", "paired_gap", "paired_se", "paired_seeds", "seeds_lower", "confused_paired"])
 
 
 def clone_and_score_atari(

@@ -19,7 +19,10 @@ from causalcore.imitation.bc import FIXED_BUDGET
 # registered (""). Read with them, so that two protocols under one name (hopper, before and after its
 # default changed) are never pooled.
 RECORDED = {"demonstrator": "greedy", "protocol": ""}
-DIAGNOSIS_KEY = ("env", "setting", "start", "n_demos", "seed", "demonstrator", "protocol")
+# An Atari imitator's frames ("32max"; "" its own, as every row from before the choice existed). A study's own
+# table and heading: rows differing in any of these never pool.
+DIAGNOSIS_STUDY = ["demonstrator", "start", "protocol", "imitator_view"]
+DIAGNOSIS_KEY = ("env", "setting", "n_demos", "seed", *DIAGNOSIS_STUDY)
 INTERVENTIONS_KEY = ("env", "method", "prior", "discovery", "n_demos", "seed", "demonstrator", "protocol", "suspects", "query_answer")
 # What makes one intervention study of an environment, in the readers' tables and headings: rows differing in any of
 # these never pool (rows from before expert query's answer rule could be chosen answered by the argmin).
@@ -30,7 +33,7 @@ SEARCHED = {"suspects": "", "query_answer": "argmin"}
 def stored_diagnosis(root: str | Path, env: str | None = None, folder: str = "diagnosis") -> pd.DataFrame:
     """The ``diagnosis`` rows under ``root/folder`` (``references`` holds the intervention studies' BC levels)."""
     nan = float("nan")
-    extra = {**RECORDED, "bc_steps": nan, "bc_epochs": nan, "bc_steps_trained": nan, "bc_best_step": nan, "bc_validation_loss": nan,
+    extra = {**RECORDED, "imitator_view": "", "bc_steps": nan, "bc_epochs": nan, "bc_steps_trained": nan, "bc_best_step": nan, "bc_validation_loss": nan,
              "bc_validation_episodes": nan, "bc_stopping": FIXED_BUDGET}  # rows from before early stopping trained their whole budget
     df = read_table("diagnosis", Path(root) / folder, extra=extra, env=env, latest=DIAGNOSIS_KEY)
     for column in ("bc_steps_trained", "bc_best_step"):

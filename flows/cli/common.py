@@ -93,6 +93,8 @@ def check_recorded_flags(args, demos_only: tuple[str, ...]) -> None:
         return
     if getattr(args, "demonstrator", None) is not None or getattr(args, "start", "standard") != "standard":
         raise UsageError("--demonstrator and --start describe the built-in expert's demonstrations, not a recording given by --demos")
+    if getattr(args, "imitator_view", None) is not None:
+        raise UsageError("--imitator-view chooses the frames of an Atari game's built-in demonstrations, not of a recording given by --demos")
 
 
 def check_results_root(root: Path, must_exist: bool = False, writable: bool = True) -> Path:

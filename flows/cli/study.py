@@ -51,6 +51,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                       help=f"with --bc-validation: steps between validation losses (default: {per_env_default(lambda d: d.bc.eval_every)})")
     diag.add_argument("--bc-patience", type=positive_int, default=None, metavar="N",
                       help=f"with --bc-validation: validation losses without a new best before stopping (default: {per_env_default(lambda d: d.bc.patience)})")
+    diag.add_argument("--imitator-view", default=None, metavar="VIEW",
+                      help="Atari: the frames the imitators learn from and play on, 32max (the expert's 84x84 frames max-pooled to 32x32, "
+                           "which keeps small sprites such as Pong's ball bright) or 32area (default: the imitator's own, area-averaged)")
     diag.set_defaults(handler=run_diagnose)
 
 
@@ -88,6 +91,10 @@ def checked_params(args, params: dict) -> dict:
 
     diagnosis_config(**{k: params[k] for k in ("env", "sizes", "seeds", "start", "n_eval_episodes")},
                      bc=params.get("bc"), demonstrator=params.get("demonstrator"))
+    if "imitator_view" in params:
+        from causalcore.studies.diagnosis import imitator_view_name
+
+        params = {**params, "imitator_view": imitator_view_name(params["env"], params["imitator_view"])}
     verify_expert(params["env"], experts_dir(args.experts))
     return {**params, "out": str(results_root_of(args)), "experts": str(experts_dir(args.experts))}
 
@@ -127,6 +134,8 @@ def run_diagnose(args) -> int:
         params["bc"] = bc
     if args.demonstrator:
         params["demonstrator"] = args.demonstrator
+    if args.imitator_view:
+        params["imitator_view"] = args.imitator_view
     params = checked_params(args, params)
     check_task_runner(args.task_runner)
     started = time.perf_counter()

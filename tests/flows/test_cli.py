@@ -23,6 +23,10 @@ def test_unknown_environment_names_the_known_ones(one_line_error, tmp_path):
         (["diagnose", "--seeds", "-1"], "the number of seeds must be positive"),
         (["diagnose", "--demonstrator", "noisy"], "invalid choice: 'noisy'"),
         (["diagnose", "--env", "mountaincar", "--demonstrator", "sampled"], "needs an expert with a Gaussian policy"),
+        (["diagnose", "--env", "pong", "--imitator-view", "64max"], "the CNN imitator reads 32x32 states; 64max frames do not fit it"),
+        (["diagnose", "--env", "pong", "--imitator-view", "32big"], "unknown frame view '32big'"),
+        (["diagnose", "--env", "mountaincar", "--imitator-view", "32max"], "this environment's states are not frames"),
+        (["diagnose", "--env", "gym:CartPole-v1", "--demos", "d.parquet", "--imitator-view", "32max"], "--imitator-view chooses the frames"),
     ],
 )
 def test_bad_numbers_are_refused(one_line_error, tmp_path, argv, match):

@@ -109,3 +109,47 @@ def test_rows_state_the_stopping_rule_and_the_steps_trained(prefect_harness, tmp
     assert "--bc-validation 0.25 --bc-eval-every 10 --bc-patience 2" in command
     args = build_parser().parse_args(shlex.split(command)[1:])
     assert {k: v for k, v in bc_overrides(args).items() if k in bc} == {**bc, "steps": 500}  # the stored rows show mountaincar's default steps
+
+
+@pytest.mark.slow
+def test_an_atari_sweep_on_max_pooled_frames_learns_plays_and_is_stored_on_them(prefect_harness, tmp_path, capsys):
+    """``imitator_view="32max"``: the demonstrations store the max-pooled frames, the imitators learn from them (their
+    stored losses are those of their saved weights on those states, not on the area frames), the rows and files say so,
+    the digit swap runs on them, and `ccil results diagnosis` keeps them apart from a run on the imitator's own frames."""
+    from causalcore.data.atari_demos import in_view, load_view
+    from causalcore.data.demonstrations import load_demos
+    from causalcore.imitation.bc import atari_dataset_loss
+    from causalcore.imitation.serialize import load_policy
+    from causalcore.studies.stored import stored_diagnosis
+    from flows.cli import main
+    from flows.diagnosis import diagnosis_flow
+
+    pong = dict(env="pong", sizes=[60], seeds=1, start="standard", n_eval_episodes=1, n_test=50,
+                bc={"steps": 1, "epochs": 4.0, "batch_size": 16}, out=str(tmp_path), experts=str(experts_dir()))
+    result = diagnosis_flow(**pong, imitator_view="32max")
+    folder = tmp_path / "diagnosis" / "pong"
+    rows = sorted(folder.glob("*.parquet"))
+    assert [p.name.split("-")[0] for p in rows] == ["confounded", "original"] and all("-n60-seed0-view32max-" in p.name for p in rows)
+    (train,) = (tmp_path / "demos" / "pong" / "standard").glob("train-seed0-*-view32max.parquet")
+    (test,) = (tmp_path / "demos" / "pong" / "standard").glob("test-*-view32max.parquet")
+    df = stored_diagnosis(tmp_path)
+    assert set(df.imitator_view) == {"32max"} and len(df) == 2
+    for r in df.itertuples():
+        (model_file,) = folder.glob(f"{r.setting}-n60-seed0-view32max-*.pt")
+        model, demos = load_policy(model_file), load_demos(train, max_rows=60)
+        assert atari_dataset_loss(model, in_view(demos, train, (32, "max")), r.setting) == pytest.approx(r.train_loss, rel=1e-4)
+        assert atari_dataset_loss(model, demos, r.setting) != pytest.approx(r.train_loss, rel=1e-3)  # not the area frames'
+        assert atari_dataset_loss(model, in_view(load_demos(test), test, (32, "max")), r.setting) == pytest.approx(r.test_loss, rel=1e-4)
+    assert (load_view(train, 32, "max", max_rows=60) != load_demos(train, max_rows=60).obs).any()
+    assert (tmp_path / "figures" / "fig_3_3_pong_32max.png").is_file() and not (tmp_path / "figures" / "fig_3_3_pong.png").exists()
+    assert {"paired_gap", "paired_se", "seeds_lower", "confused_paired"} <= set(result["verdict"].columns)
+    reliance = read_table("reliance", tmp_path / "reliance", extra=("imitator_view",))
+    assert len(reliance) == 1 and (reliance.imitator_view == "32max").all() and (tmp_path / "reliance" / "pong-view32max.parquet").is_file()
+
+    # A run on the imitator's own frames beside it: two studies, never pooled.
+    diagnosis_flow(**pong)
+    both = stored_diagnosis(tmp_path)
+    assert len(both) == 4 and sorted(both.imitator_view) == ["", "", "32max", "32max"]
+    assert main(["results", "diagnosis", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert out.count("greedy demonstrations, standard start") == 2 and out.count(", imitator on 32x32 max frames:") == 1

@@ -40,6 +40,7 @@ def stored_diagnosis(root):
         save_policy(AtariCNN(6), folder / f"{name}.pt")
         os.utime(folder / f"{name}.pt", (1e9 + i, 1e9 + i))  # bbbb written last: the newest n=80 confounded imitator
     (folder / "notes.pt").write_bytes(b"not an imitator")  # a file of another name is no imitator
+    save_policy(AtariCNN(6), folder / "confounded-n80-seed0-view32max-cccc.pt")  # newest, but on other frames: another study
     return test, folder
 
 
@@ -79,4 +80,6 @@ def test_bad_input_is_one_line_before_any_flow_starts(tmp_path, capsys):
     assert main(["reliance", "--env", "pong", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip()
     assert "no held-out demonstrations of this expert; run `ccil diagnose --env pong` first" in err and len(err.splitlines()) == 1
+    assert main(["reliance", "--env", "pong", "--imitator-view", "32max", "--out", str(tmp_path)]) == 2
+    assert "run `ccil diagnose --env pong --imitator-view 32max` first" in capsys.readouterr().err
     assert not (tmp_path / "reliance").exists()

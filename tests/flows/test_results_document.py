@@ -280,3 +280,35 @@ def test_each_search_shows_its_final_answers_shared_and_refitted():
     assert "| expert-query | uniform | 2 | -130.0 ± 10.0 | -140.0 ± 30.0 |" in lines
     assert not any("dagger" in line for line in lines)
     assert refit_lines(rows, refits.iloc[:0]) == []  # no refit stored: no table
+
+
+def test_a_game_diagnosed_on_two_imitator_views_gets_two_studies_each_with_its_command_reliance_and_paired_gap(tmp_path):
+    import shlex
+
+    from flows.cli import build_parser
+
+    root = tmp_path / "results"
+    extra = {"demonstrator": pa.string(), "imitator_view": pa.string()}
+    rewards = {"": ((5.0, 7.0), (5.0, 7.0)), "32max": ((10.0, 16.0), (6.0, 13.0))}  # (original, confounded) per seed
+    for view, (original, confounded) in rewards.items():
+        for setting, values in (("original", original), ("confounded", confounded)):
+            for seed, reward in enumerate(values):
+                row = dict(env="pong", setting=setting, n_demos=50000, seed=seed, train_loss=0.01, test_loss=0.04, reward=reward, reward_std=1.0,
+                           expert_reward=18.4, n_eval_episodes=2, start="standard", demonstrator="greedy", imitator_view=view)
+                tag = f"-view{view}" if view else ""
+                write_rows("diagnosis", [row], root / "diagnosis" / "pong" / f"{setting}-n50000-seed{seed}{tag}-t.parquet", extra=extra)
+        reliance = [dict(env="pong", n_demos=50000, seed=seed, accuracy=0.9, accuracy_swapped=0.8 if view else 0.5, follows_swapped=0.2,
+                         expert_follows_swapped=0.09, flips=0.1, original_accuracy=0.98, n_states=2000, imitator_view=view) for seed in range(2)]
+        write_rows("reliance", reliance, root / "reliance" / f"pong{'-view' + view if view else ''}.parquet", extra={"imitator_view": pa.string()})
+    doc = tmp_path / "RESULTS.md"
+    assert main(["results", "markdown", "--out", str(root), "--to", str(doc)]) == 0
+    text = doc.read_text()
+    own, pooled = text.index("### pong: greedy demonstrations, standard start\n"), text.index("### pong: greedy demonstrations, standard start, imitator on 32x32 max frames")
+    assert own < pooled
+    # Gaps 4 and 3 on seeds 10 and 16 apart: 3.5 with standard errors 3.0 and 3.5 combined, 0.5 paired.
+    assert "| 50,000 | 3.5 ± 4.6 | no | 3.5 ± 0.5 | yes | 2 of 2 | no worse |" in text[pooled:]
+    assert "| 50,000 | 0.0 ± 1.4 | no | 0.0 ± 0.0 | no | 0 of 2 | no worse |" in text[own:pooled]  # equal per seed: no spread paired
+    command = next(line for line in text.splitlines() if line.startswith("ccil diagnose --env pong") and "--imitator-view 32max" in line)
+    assert build_parser().parse_args(shlex.split(command)[1:]).imitator_view == "32max"
+    assert "ccil reliance --env pong --states 2000 --imitator-view 32max --out results" in text
+    assert "| 50,000 | 2 | 0.980 ± 0.000 | 0.900 ± 0.000 | 0.800 ± 0.000 |" in text and "| 50,000 | 2 | 0.980 ± 0.000 | 0.900 ± 0.000 | 0.500 ± 0.000 |" in text
