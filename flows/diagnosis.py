@@ -96,18 +96,12 @@ def diagnosis_flow(
     expert_score = score_expert(env, expert_reward, random_eval_task(env, n_eval_episodes, HELD_OUT_SEED, start))
 
     # 2. Demonstrations: a held-out set and one training pool per seed (sizes are nested prefixes).
-    largest = max(config.sizes)
-    test_future = demos_task.submit(
-        env, "test", n_test, HELD_OUT_SEED, start, experts_path, sha,
-        demos_path(root, env, start, "test", HELD_OUT_SEED, n_test, sha, demonstrator, view=stored_view), demonstrator, view=stored_view,
-    )
-    pools = {
-        seed: demos_task.submit(
-            env, "train", largest, seed, start, experts_path, sha,
-            demos_path(root, env, start, "train", seed, largest, sha, demonstrator, view=stored_view), demonstrator, view=stored_view,
-        )
-        for seed in range(seeds)
-    }
+    def demonstrations(role: str, seed: int, n: int):
+        path = demos_path(root, env, start, role, seed, n, sha, demonstrator, view=stored_view)
+        return demos_task.submit(env, role, n, seed, start, experts_path, sha, path, demonstrator, view=stored_view)
+
+    test_future = demonstrations("test", HELD_OUT_SEED, n_test)
+    pools = {seed: demonstrations("train", seed, max(config.sizes)) for seed in range(seeds)}
 
     # 3. One imitator per setting, size and seed; each writes its own row.
     config_hash = short_hash(config.bc, n_eval_episodes, n_test, start, sha, *recorded_tag(demonstrator, env), *((view,) if view else ()))
