@@ -18,9 +18,8 @@ from causalcore.data.experts import verify_expert
 from causalcore.data.paths import experts_dir as default_experts_dir
 from causalcore.data.paths import file_sha256, safe_name
 from causalcore.envs.environments import get_spec
-from causalcore.envs.frame_views import frames_label, parse_view
 from causalcore.studies.diagnosis import DiagnosisConfig, imitator_view_name
-from flows.shared import artifact_key, demos_path, expert_sha, view_tag
+from flows.shared import artifact_key, demos_path, expert_sha, frames_text, view_tag
 from tasks.cache import under
 from tasks.reliance import reliance_task, write_reliance
 
@@ -50,11 +49,10 @@ def reliance_flow(
     ]
     rows = [f.result() for f in futures]
     path = write_reliance(spec.name, rows, str(reliance_table_path(root, spec.name, view)))
-    frames = f" on {frames_label(parse_view(view))} frames" if view else ""
     create_table_artifact(
         [{k: round(v, 3) if isinstance(v, float) else v for k, v in r.items()} for r in rows],
         key=artifact_key("reliance", spec.name, *((view,) if view else ())),
-        description=f"{spec.name}: the confounded imitators'{frames} greedy actions with the previous action's digit swapped on "
+        description=f"{spec.name}: the confounded imitators'{frames_text(view)} greedy actions with the previous action's digit swapped on "
                     f"{n_states} held-out states ({path})",
     )
     return rows

@@ -33,7 +33,7 @@ from causalcore.studies.stored import (
 )
 from flows.markdown import fixed, mean_se, missing, table
 from flows.results_recorded import recorded_section
-from flows.shared import imitator_view_text, protocol_text, search_tag, suspects_text
+from flows.shared import frames_text, imitator_view_text, protocol_text, search_tag, suspects_text
 from tasks.mutual_information import PREVIOUS_ACTION_COLUMNS
 
 STUDY_ENVS = ("mountaincar", "hopper", "pong", "enduro", "upndown")
@@ -238,7 +238,7 @@ def reliance_lines(doc: Document, env: str, view: str = "") -> list[str]:
     df = read_table("reliance", folder, extra={"imitator_view": ""}, env=env, imitator_view=view) if folder.is_dir() else pd.DataFrame()
     if df.empty:
         return []
-    lines = [f"Does the confounded imitator{imitator_view_text(view).replace(', imitator', '')} act on the digit? Its greedy action on "
+    lines = [f"Does the confounded imitator{frames_text(view)} act on the digit? Its greedy action on "
              "held-out states with the true previous action drawn, and with each other action's digit drawn instead "
              "(`causalcore.studies.reliance`); \"the expert\" is how often the expert's own action is the swapped digit's:", ""]
     lines += doc.code(f"ccil reliance --env {env} --states {int(df.n_states.max())}{' --imitator-view ' + view if view else ''} --out {doc.shown_root}")

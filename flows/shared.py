@@ -34,11 +34,16 @@ def protocol_text(protocol: str) -> str:
     return f", protocol {protocol}" if protocol else ""
 
 
-def imitator_view_text(view: str) -> str:
-    """How a heading names an Atari imitator's frames: nothing for its own (32x32 area)."""
+def frames_text(view: str) -> str:
+    """An Atari imitator's frames in words (" on 32x32 max frames"): nothing for its own (32x32 area)."""
     from causalcore.envs.frame_views import frames_label, parse_view
 
-    return f", imitator on {frames_label(parse_view(view))} frames" if view else ""
+    return f" on {frames_label(parse_view(view))} frames" if view else ""
+
+
+def imitator_view_text(view: str) -> str:
+    """How a heading names an Atari imitator's frames (", imitator on 32x32 max frames"): nothing for its own."""
+    return f", imitator{frames_text(view)}" if view else ""
 
 
 def suspects_text(suspects: str, query_answer: str = "argmin") -> str:
