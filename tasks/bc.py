@@ -11,7 +11,7 @@ from causalcore.data.atari_demos import in_view
 from causalcore.data.demonstrations import load_demos
 from causalcore.data.tables import write_rows
 from causalcore.envs.environments import get_spec
-from causalcore.envs.frame_views import IMITATOR_VIEW, parse_view
+from causalcore.envs.frame_views import named_view
 from causalcore.imitation.bc import BCConfig
 from causalcore.imitation.serialize import save_policy
 from causalcore.studies.diagnosis import ImitatorScore, clone_and_score
@@ -59,7 +59,7 @@ def clone_and_score_task(
     ``imitator_view`` (Atari, a ``causalcore.envs.frame_views.view_name``; "" for the imitator's own 32x32 area
     frames): the frames it learns from, stored beside them in both demonstration files, and plays on; in the row.
     """
-    view = parse_view(imitator_view) if imitator_view else IMITATOR_VIEW
+    view = named_view(imitator_view)
     train = in_view(load_demos(train_path, max_rows=n_demos), train_path, view)
     test = in_view(load_demos(test_path), test_path, view)
     score = clone_and_score(

@@ -9,7 +9,7 @@ from prefect import task
 from causalcore.data.atari_demos import in_view
 from causalcore.data.demonstrations import load_demos
 from causalcore.data.tables import write_rows
-from causalcore.envs.frame_views import IMITATOR_VIEW, parse_view
+from causalcore.envs.frame_views import named_view
 from causalcore.imitation.serialize import load_policy
 from causalcore.studies.reliance import digit_reliance, original_accuracy
 from tasks.cache import CACHED
@@ -28,7 +28,7 @@ def reliance_task(
     cache: a diagnosis rerun under other code rewrites its models under the same names. ``imitator_view``: the
     frames the imitators read (a ``view_name``, stored in ``test_path`` beside their own; "" their own), in the row."""
     demos = load_demos(test_path, max_rows=n_states)
-    frames = in_view(demos, test_path, parse_view(imitator_view) if imitator_view else IMITATOR_VIEW).obs
+    frames = in_view(demos, test_path, named_view(imitator_view)).obs
     prev, action = demos.prev_action[:, 0].astype(np.int64), demos.action.astype(np.int64)
     model = load_policy(confounded_model)
     row = digit_reliance(model, frames, prev, action, model.n_actions)

@@ -41,6 +41,11 @@ def parse_view(name: str) -> tuple[int, str]:
     raise ValueError(f"unknown frame view {name!r}; expected a size in {VIEW_SIZES} and a downsampling in {DOWNSAMPLES}, as '64max'")
 
 
+def named_view(name: str) -> tuple[int, str]:
+    """The view a row or file names (``view_name``), "" for the imitator's own frames: "" -> (32, "area")."""
+    return parse_view(name) if name else IMITATOR_VIEW
+
+
 def frames_label(view: tuple[int, str]) -> str:
     """A view in words for tables: (64, "max") -> "64x64 max"."""
     size, downsample = view
