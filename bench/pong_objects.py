@@ -1,0 +1,125 @@
+"""Pong's object reader as the causal variables: its probe against the RAM, and BC over it in both settings (issue 18).
+
+Per seed, on that seed's stored training pool with the 32x32 max-pooled view
+(written by `ccil diagnose --env pong --imitator-view 32max`, so the same games
+as the diagnosis rows):
+
+- the probe: each object variable of ``causalcore.representation.objects``
+  against its RAM coordinate, a linear fit on the pool's first games, R² on its
+  last whole games (25% of the states, ``probes.held_out_split``), on the
+  states where both the RAM and the reader have a ball; the digit's read-back
+  exactness;
+- BC over the variables at each size: the original setting (no digit drawn)
+  and the confounded one (the digit drawn and read back), both on the
+  all-ones graph, and the graph-conditional policy of the intervention study
+  (uniform graphs, eq. 4.1) on the confounded samples, played on the true
+  graph (the digit dropped) and on the all-ones graph. Each plays
+  ``--games`` full games from the same starts (common random numbers).
+
+Run (one at a time, the machine is shared; pools from the diagnosis sweep):
+  OMP_NUM_THREADS=1 nice -n 5 .venv/bin/python bench/pong_objects.py --pools results/demos/pong/standard \
+      --sizes 25000,50000 --seeds 0,1,2,3,4 --games 10 --out /tmp/pong_objects.parquet
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import torch
+
+from causalcore.data.atari_demos import load_ram, load_view
+from causalcore.data.demonstrations import load_demos
+from causalcore.envs.atari_ram import object_coordinates
+from causalcore.imitation.bc import BCConfig, graph_conditional, train_bc
+from causalcore.representation.latents import LatentAtari, latent_demos, latent_states
+from causalcore.representation.objects import VIEW, PongObjects, true_object_graph, variable_names
+from causalcore.representation.probes import held_out_split, r2_score, ridge_fit
+
+N_ACTIONS = 6
+EVAL_SEED = 777_000  # the games' starts, the same for every policy and seed
+
+
+def pool_path(pools: Path, seed: int, size: int) -> Path:
+    """The pool the diagnosis rows of that seed were cloned from (sizes are its prefixes)."""
+    found = sorted(pools.glob(f"train-seed{seed}-n{size}-*-view32max.parquet"))
+    if len(found) != 1:
+        raise SystemExit(f"{pools}: {len(found)} 32max training pools of seed {seed} and size {size}; "
+                         "run ccil diagnose --env pong --imitator-view 32max with that largest size first")
+    return found[0]
+
+
+def probe(reader: PongObjects, path: Path, n: int) -> dict:
+    demos = load_demos(path, max_rows=n)
+    states, ram = load_view(path, *VIEW, max_rows=n), load_ram(path, max_rows=n)
+    z = latent_demos(demos, reader, setting="confounded", n_actions=N_ACTIONS, states=states).obs
+    names = variable_names()
+    train, test = held_out_split(demos.episode)
+    has_ball = z[:, names.index("ball_present")] > 0
+    out = {"digit_exact": float(np.mean(np.rint(z[:, -1] * N_ACTIONS - 1) == demos.prev_action[:, 0]))}
+    for name, (coordinate, present) in object_coordinates("pong", ram).items():
+        ok = present.astype(bool) & (has_ball if name.startswith("ball") else True)
+        x = z[:, names.index(name), None]
+        fit = ridge_fit(x[train & ok], coordinate[train & ok])
+        out[f"r2_{name}"] = r2_score(coordinate[test & ok], fit.predict(x[test & ok]))
+    return out
+
+
+def returns(reader: PongObjects, model, setting: str, graph, games: int) -> float:
+    game = LatentAtari("pong", reader, setting=setting, view=VIEW)
+    return float(game.run(game.policy(model, graph), games, EVAL_SEED).returns.mean())
+
+
+def clone(reader: PongObjects, path: Path, n: int, seed: int, games: int, epochs: float) -> list[dict]:
+    demos = load_demos(path, max_rows=n)
+    states = load_view(path, *VIEW, max_rows=n)
+    config = BCConfig(hidden=256, batch_size=128, epochs=epochs)
+    rows = []
+    for setting, graphs in (("original", "all-ones"), ("confounded", "all-ones"), ("confounded", "uniform")):
+        z = latent_states(latent_demos(demos, reader, setting=setting, n_actions=N_ACTIONS, states=states))
+        started = time.perf_counter()
+        fit = train_bc(z, demos.action, discrete=True, n_actions=N_ACTIONS, seed=seed, episodes=demos.episode,
+                       config=graph_conditional(config) if graphs == "uniform" else config)
+        seconds = time.perf_counter() - started
+        played = {"all-ones": None, "true": true_object_graph()} if graphs == "uniform" else {"all-ones": None}
+        for graph_name, graph in played.items():
+            started = time.perf_counter()
+            rows.append(dict(seed=seed, n=n, setting=setting, trained_on=graphs, played_on=graph_name, train_loss=fit.train_loss,
+                             reward=returns(reader, fit.model, setting, graph, games), fit_s=seconds, play_s=time.perf_counter() - started))
+            print(rows[-1], flush=True)
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--pools", type=Path, default=Path("results/demos/pong/standard"))
+    parser.add_argument("--pool-size", type=int, default=100_000, help="the largest size of the diagnosis sweep whose pools to read")
+    parser.add_argument("--sizes", default="25000,50000")
+    parser.add_argument("--seeds", default="0,1,2,3,4")
+    parser.add_argument("--games", type=int, default=10)
+    parser.add_argument("--epochs", type=float, default=30.0, help="passes over the samples per BC fit")
+    parser.add_argument("--probe-states", type=int, default=30_000)
+    parser.add_argument("--out", type=Path, required=True)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    reader = PongObjects(N_ACTIONS)
+    sizes, seeds = [int(s) for s in args.sizes.split(",")], [int(s) for s in args.seeds.split(",")]
+    probes, rows = [], []
+    for seed in seeds:
+        path = pool_path(args.pools, seed, args.pool_size)
+        probes.append({"seed": seed, "pool": path.name, **probe(reader, path, args.probe_states)})
+        print(probes[-1], flush=True)
+        for n in sizes:
+            rows.extend(clone(reader, path, n, seed, args.games, args.epochs))
+            pd.DataFrame(rows).to_parquet(args.out)
+    pd.DataFrame(probes).to_parquet(args.out.with_suffix(".probe.parquet"))
+    print(pd.DataFrame(probes).describe().loc[["mean", "std", "min"]].round(3).to_string())
+    table = pd.DataFrame(rows).groupby(["n", "setting", "trained_on", "played_on"]).reward.agg(["mean", "sem", "count"])
+    print(table.round(2).to_string())
+
+
+if __name__ == "__main__":
+    main()
