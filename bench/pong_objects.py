@@ -16,9 +16,18 @@ as the diagnosis rows):
   graph (the digit dropped) and on the all-ones graph. Each plays
   ``--games`` full games from the same starts (common random numbers).
 
+``--inputs`` instead asks what the expert's movement (up, down or stay: Pong's six actions
+fold into three) depends on: an MLP of the same size per input, fitted on the
+first ``--sizes`` samples of a pool and scored on the held-out set, for the
+object variables, the objects with the two scores (RAM bytes 13 and 14, an
+oracle), the objects with the sprites' details the variables leave out
+(``sprite_details``), the field's pixels (rows 6-28 of both frames) and every pixel.
+
 Run (one at a time, the machine is shared; pools from the diagnosis sweep):
   OMP_NUM_THREADS=1 nice -n 5 .venv/bin/python bench/pong_objects.py --pools results/demos/pong/standard \
       --sizes 25000,50000 --seeds 0,1,2,3,4 --games 10 --out /tmp/pong_objects.parquet
+  OMP_NUM_THREADS=1 nice -n 5 .venv/bin/python bench/pong_objects.py --pools results/demos/pong/standard \
+      --inputs --sizes 50000 --seeds 0 --out /tmp/pong_inputs.parquet
 """
 
 from __future__ import annotations
@@ -36,7 +45,16 @@ from causalcore.data.demonstrations import load_demos
 from causalcore.envs.atari_ram import object_coordinates
 from causalcore.imitation.bc import BCConfig, graph_conditional, train_bc
 from causalcore.representation.latents import LatentAtari, latent_demos, latent_states
-from causalcore.representation.objects import VIEW, PongObjects, true_object_graph, variable_names
+from causalcore.representation.objects import (
+    BACKGROUND,
+    ENEMY_COLUMNS,
+    FIELD_ROWS,
+    PLAYER_COLUMNS,
+    VIEW,
+    PongObjects,
+    true_object_graph,
+    variable_names,
+)
 from causalcore.representation.probes import held_out_split, r2_score, ridge_fit
 
 N_ACTIONS = 6
@@ -93,6 +111,69 @@ def clone(reader: PongObjects, path: Path, n: int, seed: int, games: int, epochs
     return rows
 
 
+MOVEMENT = np.array([0, 0, 1, 2, 1, 2])  # NOOP, FIRE -> stay; RIGHT, RIGHTFIRE -> up; LEFT, LEFTFIRE -> down
+
+
+def movement_accuracy(x: np.ndarray, y: np.ndarray, x_test: np.ndarray, y_test: np.ndarray, epochs: int, seed: int) -> dict:
+    """Held-out accuracy and loss of a 2x256 MLP (standardized inputs, Adam 1e-3, batch 128) predicting the movement."""
+    mean, std = x.mean(0), x.std(0) + 1e-6
+    xs, xt = (torch.tensor((a - mean) / std, dtype=torch.float32) for a in (x, x_test))
+    ys, yt = torch.tensor(MOVEMENT[y]), torch.tensor(MOVEMENT[y_test])
+    torch.manual_seed(seed)
+    net = torch.nn.Sequential(torch.nn.Linear(x.shape[1], 256), torch.nn.ReLU(), torch.nn.Linear(256, 256), torch.nn.ReLU(), torch.nn.Linear(256, 3))
+    optimizer = torch.optim.Adam(net.parameters(), 1e-3)
+    for _ in range(epochs):
+        for idx in torch.randperm(len(xs)).split(128):
+            loss = torch.nn.functional.cross_entropy(net(xs[idx]), ys[idx])
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+    with torch.no_grad():
+        logits = net(xt)
+        return {"test_accuracy": float((logits.argmax(1) == yt).float().mean()), "test_loss": float(torch.nn.functional.cross_entropy(logits, yt)),
+                "train_accuracy": float((net(xs).argmax(1) == ys).float().mean())}
+
+
+def sprite_details(states: np.ndarray) -> np.ndarray:
+    """What the object variables leave out, per frame: each paddle's top and bottom rows and summed brightness, the
+    ball's brightest pixel and pixel count between the paddles (its coverage of the pooled cells): [n, 16]."""
+    out = []
+    for k in range(states.shape[1]):
+        field = states[:, k, FIELD_ROWS[0] : FIELD_ROWS[1]].astype(np.float32) - BACKGROUND
+        for lo, hi in (PLAYER_COLUMNS, ENEMY_COLUMNS):
+            drawn = (field[:, :, lo:hi] > 0).any(axis=2)  # [n, R]
+            top = np.where(drawn.any(1), drawn.argmax(1), -1)
+            bottom = np.where(drawn.any(1), drawn.shape[1] - 1 - drawn[:, ::-1].argmax(1), -1)
+            out += [top, bottom, field[:, :, lo:hi].clip(min=0).sum(axis=(1, 2))]
+        between = field[:, :, ENEMY_COLUMNS[1] : PLAYER_COLUMNS[0]].clip(min=0)
+        out += [between.max(axis=(1, 2)), (between > 0).sum(axis=(1, 2))]
+    return np.stack(out, axis=1).astype(np.float32)
+
+
+def inputs_check(reader: PongObjects, pools: Path, path: Path, n: int, seed: int, epochs: int) -> list[dict]:
+    test_path = next(iter(sorted(pools.glob("test-*-view32max.parquet"))))
+    sets = {}
+    for name, p, rows in (("train", path, n), ("test", test_path, None)):
+        demos = load_demos(p, max_rows=rows)
+        states, ram = load_view(p, *VIEW, max_rows=rows), load_ram(p, max_rows=rows).astype(np.float32)
+        objects = latent_demos(demos, reader, setting="original", n_actions=N_ACTIONS, states=states).obs[:, :-1]  # no digit drawn
+        pixels = states.astype(np.float32) / 255
+        sets[name] = (demos.action, {
+            "objects": objects,
+            "objects + scores (RAM)": np.c_[objects, ram[:, [13, 14]]],
+            "objects + sprite details": np.c_[objects, sprite_details(states)],
+            "objects + sprite details + scores (RAM)": np.c_[objects, sprite_details(states), ram[:, [13, 14]]],
+            "field pixels": pixels[:, :, 6:29].reshape(len(pixels), -1),
+            "all pixels": pixels.reshape(len(pixels), -1),
+        })  # fmt: skip
+    (y, train), (y_test, test) = sets["train"], sets["test"]
+    rows = []
+    for name in train:
+        rows.append({"seed": seed, "n": n, "inputs": name, **movement_accuracy(train[name], y, test[name], y_test, epochs, seed)})
+        print(rows[-1], flush=True)
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--pools", type=Path, default=Path("results/demos/pong/standard"))
@@ -102,11 +183,17 @@ def main() -> None:
     parser.add_argument("--games", type=int, default=10)
     parser.add_argument("--epochs", type=float, default=30.0, help="passes over the samples per BC fit")
     parser.add_argument("--probe-states", type=int, default=30_000)
+    parser.add_argument("--inputs", action="store_true", help="what the expert's movement depends on, instead of the games")
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
     torch.set_num_threads(1)
     reader = PongObjects(N_ACTIONS)
     sizes, seeds = [int(s) for s in args.sizes.split(",")], [int(s) for s in args.seeds.split(",")]
+    if args.inputs:
+        rows = [r for seed in seeds for n in sizes for r in inputs_check(reader, args.pools, pool_path(args.pools, seed, args.pool_size), n, seed, 15)]
+        pd.DataFrame(rows).to_parquet(args.out)
+        print(pd.DataFrame(rows).groupby("inputs")[["test_accuracy", "test_loss", "train_accuracy"]].agg(["mean", "sem"]).round(3).to_string())
+        return
     probes, rows = [], []
     for seed in seeds:
         path = pool_path(args.pools, seed, args.pool_size)
