@@ -96,8 +96,11 @@ def clone(reader: PongObjects, path: Path, n: int, seed: int, games: int, epochs
     states = load_view(path, *VIEW, max_rows=n)
     config = BCConfig(hidden=256, batch_size=128, epochs=epochs)
     rows = []
+    # Each setting's variables once: the two confounded fits read the same ones.
+    variables = {setting: latent_states(latent_demos(demos, reader, setting=setting, n_actions=N_ACTIONS, states=states))
+                 for setting in ("original", "confounded")}
     for setting, graphs in (("original", "all-ones"), ("confounded", "all-ones"), ("confounded", "uniform")):
-        z = latent_states(latent_demos(demos, reader, setting=setting, n_actions=N_ACTIONS, states=states))
+        z = variables[setting]
         started = time.perf_counter()
         fit = train_bc(z, demos.action, discrete=True, n_actions=N_ACTIONS, seed=seed, episodes=demos.episode,
                        config=graph_conditional(config) if graphs == "uniform" else config)

@@ -92,6 +92,7 @@ def read_frame_objects(frames: torch.Tensor) -> torch.Tensor:
 
 def read_digit(frames: torch.Tensor, n_actions: int) -> torch.Tensor:
     """frames: uint8 [B, H, W] -> float32 [B]: (a + 1) / n_actions where the corner shows action a's patch exactly, else 0."""
+    # digits.read_action's exact match, batched (it reads one frame); moving this there would re-key every Atari cache.
     rows, cols = patch_shape(n_actions)
     corner = frames[:, :rows, :cols]  # [B, rows, cols]
     table = torch.from_numpy(patches(n_actions))  # [A, rows, cols]

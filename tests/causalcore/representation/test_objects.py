@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 import torch
 
+from causalcore.data.atari_demos import load_ram, load_view, write_atari_demos
+from causalcore.envs.atari_ram import object_coordinates
 from causalcore.envs.digits import draw_actions
 from causalcore.representation.objects import (
     BACKGROUND,
@@ -16,7 +18,9 @@ from causalcore.representation.objects import (
     true_object_graph,
     variable_names,
 )
+from causalcore.representation.probes import r2_score, ridge_fit
 from causalcore.representation.vae import encode
+from causalcore.representation.vae_serialize import load_vae, save_vae
 
 N_ACTIONS = 6
 WALL, PADDLE, BALL = 236, 147, 236
@@ -95,8 +99,6 @@ def test_a_state_of_another_shape_is_refused():
 
 
 def test_the_reader_round_trips_through_the_representation_file(tmp_path):
-    from causalcore.representation.vae_serialize import load_vae, save_vae
-
     path = save_vae(PongObjects(N_ACTIONS), tmp_path / "objects.pt")
     loaded = load_vae(path)
     assert isinstance(loaded, PongObjects) and loaded.n_actions == N_ACTIONS
@@ -108,17 +110,11 @@ def test_the_objects_follow_the_emulators_ram_in_real_games(tmp_path):
 
     A game's first frames draw no paddles (the RAM holds placeholders then) and between points no ball.
     """
-    from causalcore.data.atari_demos import load_ram, load_view
-    from causalcore.envs.atari_ram import object_coordinates
-    from causalcore.representation.probes import r2_score, ridge_fit
-
     calls = {"n": -1}
 
     def sweep(frames84: np.ndarray) -> np.ndarray:  # up for 15 steps, down for 15
         calls["n"] += 1
         return np.full(len(frames84), 2 if (calls["n"] // 15) % 2 == 0 else 3)
-
-    from causalcore.data.atari_demos import write_atari_demos
 
     path = write_atari_demos("pong", sweep, 1500, seed=3, path=tmp_path / "p.parquet", max_steps=1500, view=(32, "max"))
     states, ram = load_view(path, 32, "max"), load_ram(path)
