@@ -9,19 +9,20 @@ as the diagnosis rows):
   last whole games (25% of the states, ``probes.held_out_split``), on the
   states where both the RAM and the reader have a ball; the digit's read-back
   exactness;
-- BC over the variables at each size: the original setting (no digit drawn)
-  and the confounded one (the digit drawn and read back), both on the
+- BC over the reader's numbers at each size: the original setting (no digit
+  drawn) and the confounded one (the digit drawn and read back), both on the
   all-ones graph, and the graph-conditional policy of the intervention study
-  (uniform graphs, eq. 4.1) on the confounded samples, played on the true
-  graph (the digit dropped) and on the all-ones graph. Each plays
-  ``--games`` full games from the same starts (common random numbers).
+  (uniform graphs over the five objects, eq. 4.1) on the confounded samples,
+  played on the true graph (the digit dropped) and on the all-ones graph. Each
+  plays ``--games`` full games from the same starts (common random numbers).
 
 ``--inputs`` instead asks what the expert's movement (up, down or stay: Pong's six actions
 fold into three) depends on: an MLP of the same size per input, fitted on the
 first ``--sizes`` samples of a pool and scored on the held-out set, for the
-object variables, the objects with the two scores (RAM bytes 13 and 14, an
-oracle), the objects with the sprites' details the variables leave out
-(``sprite_details``), the field's pixels (rows 6-28 of both frames) and every pixel.
+objects' positions alone (the first reader's numbers), the objects with their
+extents and the ball's cells, those with the two scores (RAM bytes 13 and 14,
+an oracle) or with the score band's pixels, the reader's numbers (objects and
+each score's brightness), the field's pixels (rows 6-28 of both frames) and every pixel.
 
 Run (one at a time, the machine is shared; pools from the diagnosis sweep):
   OMP_NUM_THREADS=1 nice -n 5 .venv/bin/python bench/pong_objects.py --pools results/demos/pong/standard \
@@ -46,12 +47,9 @@ from causalcore.envs.atari_ram import object_coordinates
 from causalcore.imitation.bc import BCConfig, graph_conditional, train_bc
 from causalcore.representation.latents import LatentAtari, latent_demos, latent_states
 from causalcore.representation.objects import (
-    BACKGROUND,
-    ENEMY_COLUMNS,
-    FIELD_ROWS,
-    PLAYER_COLUMNS,
     VIEW,
     PongObjects,
+    object_of,
     true_object_graph,
     variable_names,
 )
@@ -102,7 +100,7 @@ def clone(reader: PongObjects, path: Path, n: int, seed: int, games: int, epochs
     for setting, graphs in (("original", "all-ones"), ("confounded", "all-ones"), ("confounded", "uniform")):
         z = variables[setting]
         started = time.perf_counter()
-        fit = train_bc(z, demos.action, discrete=True, n_actions=N_ACTIONS, seed=seed, episodes=demos.episode,
+        fit = train_bc(z, demos.action, discrete=True, n_actions=N_ACTIONS, seed=seed, episodes=demos.episode, groups=reader.groups,
                        config=graph_conditional(config) if graphs == "uniform" else config)
         seconds = time.perf_counter() - started
         played = {"all-ones": None, "true": true_object_graph()} if graphs == "uniform" else {"all-ones": None}
@@ -137,35 +135,26 @@ def movement_accuracy(x: np.ndarray, y: np.ndarray, x_test: np.ndarray, y_test: 
                 "train_accuracy": float((net(xs).argmax(1) == ys).float().mean())}
 
 
-def sprite_details(states: np.ndarray) -> np.ndarray:
-    """What the object variables leave out, per frame: each paddle's top and bottom rows and summed brightness, the
-    ball's brightest pixel and pixel count between the paddles (its coverage of the pooled cells): [n, 16]."""
-    out = []
-    for k in range(states.shape[1]):
-        field = states[:, k, FIELD_ROWS[0] : FIELD_ROWS[1]].astype(np.float32) - BACKGROUND
-        for lo, hi in (PLAYER_COLUMNS, ENEMY_COLUMNS):
-            drawn = (field[:, :, lo:hi] > 0).any(axis=2)  # [n, R]
-            top = np.where(drawn.any(1), drawn.argmax(1), -1)
-            bottom = np.where(drawn.any(1), drawn.shape[1] - 1 - drawn[:, ::-1].argmax(1), -1)
-            out += [top, bottom, field[:, :, lo:hi].clip(min=0).sum(axis=(1, 2))]
-        between = field[:, :, ENEMY_COLUMNS[1] : PLAYER_COLUMNS[0]].clip(min=0)
-        out += [between.max(axis=(1, 2)), (between > 0).sum(axis=(1, 2))]
-    return np.stack(out, axis=1).astype(np.float32)
+POSITIONS = ("ball_x", "ball_y", "ball_present", "player_y", "enemy_y")  # the first reader's numbers (positions alone)
 
 
 def inputs_check(reader: PongObjects, pools: Path, path: Path, n: int, seed: int, epochs: int) -> list[dict]:
     test_path = next(iter(sorted(pools.glob("test-*-view32max.parquet"))))
+    names = variable_names()
+    positions = [names.index(f"{prefix}{v}") for prefix in ("prev_", "") for v in POSITIONS]
+    frame_objects = [i for i, name in enumerate(names) if object_of(name) in ("ball", "player", "enemy")]
     sets = {}
     for name, p, rows in (("train", path, n), ("test", test_path, None)):
         demos = load_demos(p, max_rows=rows)
         states, ram = load_view(p, *VIEW, max_rows=rows), load_ram(p, max_rows=rows).astype(np.float32)
-        objects = latent_demos(demos, reader, setting="original", n_actions=N_ACTIONS, states=states).obs[:, :-1]  # no digit drawn
+        z = latent_demos(demos, reader, setting="original", n_actions=N_ACTIONS, states=states).obs[:, :-1]  # no digit drawn
         pixels = states.astype(np.float32) / 255
         sets[name] = (demos.action, {
-            "objects": objects,
-            "objects + scores (RAM)": np.c_[objects, ram[:, [13, 14]]],
-            "objects + sprite details": np.c_[objects, sprite_details(states)],
-            "objects + sprite details + scores (RAM)": np.c_[objects, sprite_details(states), ram[:, [13, 14]]],
+            "object positions": z[:, positions],
+            "objects (positions, extents, ball's cells)": z[:, frame_objects],
+            "objects + scores (RAM bytes 13, 14: an oracle)": np.c_[z[:, frame_objects], ram[:, [13, 14]]],
+            "objects + the score band's pixels": np.c_[z[:, frame_objects], pixels[:, 1, 0:3, 4:].reshape(len(pixels), -1)],
+            "the reader (objects + each score's brightness)": z,
             "field pixels": pixels[:, :, 6:29].reshape(len(pixels), -1),
             "all pixels": pixels.reshape(len(pixels), -1),
         })  # fmt: skip

@@ -86,8 +86,10 @@ class LatentGraphPolicy:
     """
 
     def __init__(self, vae: FrameVAE, model: GraphConditionalMLP, graph=None, *, setting: str = "confounded", view: bool = False):
-        if model.n_vars != vae.latent_dim:
-            raise ValueError(f"the policy takes {model.n_vars} state variables, the VAE gives {vae.latent_dim} latents")
+        groups = getattr(vae, "groups", tuple(range(vae.latent_dim)))  # a VAE's latents are one variable each
+        if model.groups != groups:
+            raise ValueError(f"the policy takes {model.n_inputs} numbers in {model.n_vars} variables, the representation gives "
+                             f"{len(groups)} in {len(set(groups))}")
         if not model.discrete:
             raise ValueError("an Atari policy has discrete actions")
         self.vae, self.model, self.setting, self.view = vae, model, check_setting(setting), view
@@ -192,6 +194,12 @@ class LatentAtari:
             raise ValueError(f"the VAE takes {self.vae.size}x{self.vae.size} frames, the view {frames_label(self.view)} gives {self.view[0]}")
         if self.max_steps <= 0:
             raise ValueError(f"max_steps must be positive, got {self.max_steps}")
+
+    @property
+    def truth(self) -> np.ndarray | None:
+        """The expert's graph over the representation's variables where it is known (an object reader's), else None."""
+        true_graph = getattr(self.vae, "true_graph", None)
+        return None if true_graph is None else true_graph()
 
     def policy(self, model: GraphConditionalMLP, graph=None) -> LatentGraphPolicy:
         return LatentGraphPolicy(self.vae, model, graph, setting=self.setting, view=self.view != IMITATOR_VIEW)

@@ -11,13 +11,24 @@ previous action is read back from the corner patch it is drawn in
 (``causalcore.envs.digits``). Nothing is learned; the constants below were
 measured on the shipped expert's frames (30,000 states of seed 0's pool).
 
-Variables, per frame of a state (previous, then current): ball x, ball y,
-ball present (0/1; between points there is no ball, and its coordinates are
-then 0), player paddle y, enemy paddle y; then one variable for the digit.
-Coordinates are in [-1, 1] over the 32-pixel frame. The digit is
-(a + 1) / n_actions for a drawn action a, 0 where none is drawn (the original
-setting), so the previous action is one variable, and the true graph keeps
-the ten object variables and drops the digit.
+The causal variables are the game's objects, each a group of numbers (one
+graph bit masks a whole object, as ``causalcore.data.variables`` groups a
+user's dimensions): the ball, the player's paddle, the enemy's paddle, the
+score, and the digit. Per frame of a state (previous, then current): the
+ball's x, y, whether one is drawn (between points there is none, and its
+numbers are then 0), its brightest pixel and the number of pooled cells it
+lights (where it sits inside its cells: max-pooling keeps the brightest of
+its anti-aliased pixels); each paddle's y, top and bottom row (a paddle
+half under a wall has its centroid off its middle). Coordinates are in
+[-1, 1] over the 32-pixel frame. The score is, per side, the summed brightness
+of the current frame's score digits: three rows of 32x32 are too coarse to read
+them as numbers, but the expert's actions depend on the score
+(docs/representation.md). Not the band's pixels themselves: the policy
+standardizes each input by its spread in the demonstrations, so a pixel that no
+demonstrated score lights (an enemy's second digit) is a huge input when a
+game reaches that score. The digit is (a + 1) / n_actions for a drawn
+action a, 0 where none is drawn (the original setting), so the previous
+action is one number, and the true graph keeps every object and drops the digit.
 
 The reader is a ``torch.nn.Module`` with the VAE's encoding interface
 (``state_shape``, ``latent_dim``, ``size``, ``encode``), so
@@ -44,13 +55,35 @@ ENEMY_COLUMNS = (2, 5)  # the enemy's paddle (left)
 BALL_IN_PADDLE_LEVEL = 200
 BALL_MIN_WEIGHT = 20.0  # the least summed brightness above the background that is a ball (a sprite edge is less)
 
-FRAME_VARIABLES = ("ball_x", "ball_y", "ball_present", "player_y", "enemy_y")
+SCORE_ROWS = (0, 3)  # the score band, above the top wall
+# The enemy's score (left) and the player's (right); the digit's patch is the corner left of them (rows 0-5, columns 0-3).
+SCORE_COLUMNS = {"enemy": (4, 16), "player": (16, 32)}
+BRIGHTEST = 255 - BACKGROUND
+
+FRAME_VARIABLES = (
+    "ball_x", "ball_y", "ball_present", "ball_peak", "ball_cells",
+    "player_y", "player_top", "player_bottom",
+    "enemy_y", "enemy_top", "enemy_bottom",
+)  # fmt: skip
 N_FRAMES = 2
+OBJECTS = ("ball", "player", "enemy", "score", "digit")  # the causal variables, each a group of the numbers
 
 
 def variable_names() -> tuple[str, ...]:
-    """The reader's variables in order: each frame's objects (``prev_`` for the state's first frame), then ``digit``."""
-    return tuple(f"prev_{v}" for v in FRAME_VARIABLES) + FRAME_VARIABLES + ("digit",)
+    """The reader's numbers in order: each frame's objects (``prev_`` for the state's first frame), each side's
+    score (``score_enemy``, ``score_player``), then ``digit``."""
+    per_frame = tuple(f"prev_{v}" for v in FRAME_VARIABLES) + FRAME_VARIABLES
+    return per_frame + tuple(f"score_{side}" for side in SCORE_COLUMNS) + ("digit",)
+
+
+def object_of(name: str) -> str:
+    """The object (causal variable) a number belongs to: "prev_ball_x" -> "ball"."""
+    return name.removeprefix("prev_").split("_")[0]
+
+
+def object_groups() -> tuple[int, ...]:
+    """For each number of ``variable_names``, the index of its object in ``OBJECTS`` (the policy's ``groups``)."""
+    return tuple(OBJECTS.index(object_of(name)) for name in variable_names())
 
 
 def _coordinate(pixels: torch.Tensor) -> torch.Tensor:
@@ -59,18 +92,22 @@ def _coordinate(pixels: torch.Tensor) -> torch.Tensor:
 
 
 def read_frame_objects(frames: torch.Tensor) -> torch.Tensor:
-    """frames: uint8 [B, 32, 32] max-pooled Pong frames -> float32 [B, 5] (``FRAME_VARIABLES``)."""
+    """frames: uint8 [B, 32, 32] max-pooled Pong frames -> float32 [B, 11] (``FRAME_VARIABLES``)."""
     top, bottom = FIELD_ROWS
     field = (frames[:, top:bottom].float() - BACKGROUND).clamp(min=0)  # [B, R, 32] brightness above the grey
     rows = torch.arange(top, bottom, dtype=torch.float32)  # [R]
     cols = torch.arange(SIZE, dtype=torch.float32)  # [32]
 
-    def paddle_y(band: tuple[int, int]) -> torch.Tensor:
+    def paddle(band: tuple[int, int]) -> list[torch.Tensor]:
         pixels = field[:, :, band[0] : band[1]]
         w = torch.where(pixels <= BALL_IN_PADDLE_LEVEL - BACKGROUND, pixels, torch.zeros_like(pixels)).sum(dim=2)  # [B, R]: not the ball
         total = w.sum(dim=1)
+        drawn = w > 0
         y = (w * rows).sum(dim=1) / total.clamp(min=1e-6)
-        return torch.where(total > 0, _coordinate(y), torch.zeros_like(y))  # no paddle drawn: the centre
+        first = torch.where(drawn, rows, torch.full_like(rows, float(bottom))).amin(dim=1)
+        last = torch.where(drawn, rows, torch.full_like(rows, float(top - 1))).amax(dim=1)
+        some = total > 0
+        return [torch.where(some, _coordinate(v), torch.zeros_like(v)) for v in (y, first, last)]  # none drawn: the centre
 
     ball = field.clone()
     for lo, hi in (PLAYER_COLUMNS, ENEMY_COLUMNS):  # in a paddle's columns only what is brighter than a paddle
@@ -80,14 +117,25 @@ def read_frame_objects(frames: torch.Tensor) -> torch.Tensor:
     present = weight > BALL_MIN_WEIGHT
     x = (ball.sum(dim=1) * cols).sum(dim=1) / weight.clamp(min=1e-6)
     y = (ball.sum(dim=2) * rows).sum(dim=1) / weight.clamp(min=1e-6)
+    peak = ball.amax(dim=(1, 2)) / BRIGHTEST
+    cells = (ball > 0).sum(dim=(1, 2)).float() / 4  # about 1 where the ball's pixels fall in 2-4 cells
     zero = torch.zeros_like(x)
     return torch.stack([
         torch.where(present, _coordinate(x), zero),
         torch.where(present, _coordinate(y), zero),
         present.float(),
-        paddle_y(PLAYER_COLUMNS),
-        paddle_y(ENEMY_COLUMNS),
+        torch.where(present, peak, zero),
+        torch.where(present, cells, zero),
+        *paddle(PLAYER_COLUMNS),
+        *paddle(ENEMY_COLUMNS),
     ], dim=1)  # fmt: skip
+
+
+def read_score(frames: torch.Tensor) -> torch.Tensor:
+    """frames: uint8 [B, 32, 32] -> float32 [B, 2]: per side (enemy, player), the summed brightness above the grey
+    of its score band, in units of a full-brightness pixel."""
+    band = (frames[:, SCORE_ROWS[0] : SCORE_ROWS[1]].float() - BACKGROUND).clamp(min=0) / BRIGHTEST  # [B, 3, 32]
+    return torch.stack([band[:, :, lo:hi].sum(dim=(1, 2)) for lo, hi in SCORE_COLUMNS.values()], dim=1)
 
 
 def read_digit(frames: torch.Tensor, n_actions: int) -> torch.Tensor:
@@ -103,10 +151,11 @@ def read_digit(frames: torch.Tensor, n_actions: int) -> torch.Tensor:
 
 
 class PongObjects(torch.nn.Module):
-    """The reader as a representation: uint8 states [B, 2, 32, 32] (max-pooled, digit drawn or not) -> [B, 11] variables.
+    """The reader as a representation: uint8 states [B, 2, 32, 32] (max-pooled, digit drawn or not) -> [B, 25] numbers.
 
-    ``encode`` returns (variables, zeros) like the VAE's (mean, log-variance), so the
-    library's encoders and latent policies take it in the VAE's place. It has no weights.
+    ``encode`` returns (numbers, zeros) like the VAE's (mean, log-variance), so the
+    library's encoders and latent policies take it in the VAE's place; ``groups`` says which
+    object (causal variable, one graph bit) each number belongs to. It has no weights.
     """
 
     kind = OBJECTS_KIND
@@ -115,18 +164,25 @@ class PongObjects(torch.nn.Module):
 
     def __init__(self, n_actions: int):
         super().__init__()
-        patch_shape(n_actions)  # checks the range
+        if patch_shape(n_actions)[1] > SCORE_COLUMNS["enemy"][0]:  # patch_shape checks the range
+            raise ValueError(f"the digit of {n_actions} actions is wider than the corner left of Pong's score band")
         self.n_actions = n_actions
         self.latent_dim = len(variable_names())
+        self.groups = object_groups()
+        self.objects = OBJECTS
 
     @torch.no_grad()
     def encode(self, frames: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         if tuple(frames.shape[1:]) != self.state_shape:
             raise ValueError(f"the Pong object reader takes states {list(self.state_shape)}, got {list(frames.shape[1:])}")
         frames = torch.as_tensor(frames)
-        objects = [read_frame_objects(frames[:, k]) for k in range(N_FRAMES)]  # 2 x [B, 5]
-        z = torch.cat([*objects, read_digit(frames[:, -1], self.n_actions)[:, None]], dim=1)
+        objects = [read_frame_objects(frames[:, k]) for k in range(N_FRAMES)]  # 2 x [B, 11]
+        z = torch.cat([*objects, read_score(frames[:, -1]), read_digit(frames[:, -1], self.n_actions)[:, None]], dim=1)
         return z, torch.zeros_like(z)
+
+    def true_graph(self) -> np.ndarray:
+        """The expert's graph over the objects (``true_object_graph``): known here, unlike over a VAE's latents."""
+        return true_object_graph()
 
     def config(self) -> dict:
         return {"kind": OBJECTS_KIND, "n_actions": self.n_actions}
@@ -139,5 +195,5 @@ class PongObjects(torch.nn.Module):
 
 
 def true_object_graph() -> np.ndarray:
-    """The graph that keeps every object variable and drops the digit: [11] of 0/1."""
-    return np.array([name != "digit" for name in variable_names()], dtype=np.float32)
+    """The graph over ``OBJECTS`` that keeps every object and drops the digit: [5] of 0/1."""
+    return np.array([name != "digit" for name in OBJECTS], dtype=np.float32)

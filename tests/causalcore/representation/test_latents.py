@@ -17,6 +17,7 @@ from causalcore.representation.latents import (
     latent_demos,
     latent_states,
 )
+from causalcore.representation.objects import PongObjects
 from causalcore.representation.vae import encode
 from causalcore.representation.vae_training import VAEConfig, train_vae
 from causalcore.search.disagreement import select_queries
@@ -58,8 +59,18 @@ def test_the_policy_and_the_vae_must_agree_on_the_latents(pong):
     _, vae, _, model = pong
     other = train_bc(np.zeros((4, 3), np.float32), np.zeros(4, np.int64), discrete=True, n_actions=6,
                      config=BCConfig(steps=1), seed=0).model
-    with pytest.raises(ValueError, match="takes 3 state variables, the VAE gives 16 latents"):
+    with pytest.raises(ValueError, match="takes 3 numbers in 3 variables, the representation gives 16 in 16"):
         LatentGraphPolicy(vae, other)
+    # The object reader's values come in objects: a network over them one by one is refused too.
+    reader = PongObjects(6)
+    flat = train_bc(np.zeros((4, reader.latent_dim), np.float32), np.zeros(4, np.int64), discrete=True, n_actions=6,
+                    config=BCConfig(steps=1), seed=0).model
+    with pytest.raises(ValueError, match=f"takes {reader.latent_dim} numbers in {reader.latent_dim} variables, the representation gives "
+                                         f"{reader.latent_dim} in 5"):
+        LatentGraphPolicy(reader, flat)
+    grouped = train_bc(np.zeros((4, reader.latent_dim), np.float32), np.zeros(4, np.int64), discrete=True, n_actions=6,
+                       config=BCConfig(steps=1), seed=0, groups=reader.groups).model
+    assert LatentGraphPolicy(reader, grouped, np.ones(5)).graph.shape == (5,)
     with pytest.raises(ValueError, match=r"one per episode \[E, 16\]"):
         LatentGraphPolicy(vae, model, np.ones(5))
     with pytest.raises(ValueError, match="vector states"):

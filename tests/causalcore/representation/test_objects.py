@@ -11,10 +11,14 @@ from causalcore.representation.objects import (
     BACKGROUND,
     ENEMY_COLUMNS,
     FIELD_ROWS,
+    FRAME_VARIABLES,
+    OBJECTS,
     PLAYER_COLUMNS,
     PongObjects,
+    object_groups,
     read_digit,
     read_frame_objects,
+    read_score,
     true_object_graph,
     variable_names,
 )
@@ -44,7 +48,7 @@ def field(player_rows=(10, 14), enemy_rows=(20, 23), ball=((15, 10), (15, 11))) 
 
 def read(frame: np.ndarray) -> dict:
     values = read_frame_objects(torch.from_numpy(frame[None]))[0].numpy()
-    return dict(zip(("ball_x", "ball_y", "ball_present", "player_y", "enemy_y"), values.tolist(), strict=True))
+    return dict(zip(FRAME_VARIABLES, values.tolist(), strict=True))
 
 
 def test_each_object_is_the_centroid_of_its_pixels():
@@ -52,8 +56,21 @@ def test_each_object_is_the_centroid_of_its_pixels():
     assert got["ball_x"] == pytest.approx(coordinate(10.5))
     assert got["ball_y"] == pytest.approx(coordinate(15.0))
     assert got["ball_present"] == 1.0
+    assert got["ball_peak"] == pytest.approx((BALL - BACKGROUND) / (255 - BACKGROUND))
+    assert got["ball_cells"] == pytest.approx(2 / 4)
     assert got["player_y"] == pytest.approx(coordinate(11.5))  # rows 10-13
+    assert (got["player_top"], got["player_bottom"]) == pytest.approx((coordinate(10), coordinate(13)))
     assert got["enemy_y"] == pytest.approx(coordinate(21.0))  # rows 20-22
+    assert (got["enemy_top"], got["enemy_bottom"]) == pytest.approx((coordinate(20), coordinate(22)))
+
+
+def test_a_paddle_under_the_top_wall_keeps_its_ends_and_no_paddle_reads_the_centre():
+    got = read(field(player_rows=(6, 8)))  # only the paddle's lowest rows show below the wall
+    assert (got["player_y"], got["player_top"], got["player_bottom"]) == pytest.approx((coordinate(6.5), coordinate(6), coordinate(7)))
+    frame = field()
+    frame[FIELD_ROWS[0] : FIELD_ROWS[1], slice(*ENEMY_COLUMNS)] = BACKGROUND
+    got = read(frame)
+    assert (got["enemy_y"], got["enemy_top"], got["enemy_bottom"]) == (0.0, 0.0, 0.0)
 
 
 def test_the_ball_in_a_paddle_column_counts_as_the_ball_not_the_paddle():
@@ -66,7 +83,7 @@ def test_the_ball_in_a_paddle_column_counts_as_the_ball_not_the_paddle():
 
 def test_no_ball_reads_absent_with_its_coordinates_at_zero():
     got = read(field(ball=()))
-    assert (got["ball_x"], got["ball_y"], got["ball_present"]) == (0.0, 0.0, 0.0)
+    assert [got[f"ball_{v}"] for v in ("x", "y", "present", "peak", "cells")] == [0.0] * 5
     assert got["player_y"] == pytest.approx(coordinate(11.5))
 
 
@@ -80,17 +97,36 @@ def test_the_digit_reads_back_each_action_and_zero_where_none_is_drawn():
     np.testing.assert_array_equal(read_frame_objects(torch.from_numpy(drawn)), read_frame_objects(torch.from_numpy(frames)))
 
 
-def test_encode_gives_both_frames_then_the_digit_through_the_vae_interface():
+def test_each_score_is_its_sides_summed_brightness_and_the_digit_left_of_them_is_not():
+    frame = field()
+    frame[0:3, 7:10] = 148  # the enemy's "0": 9 cells
+    frame[0:3, 22:24] = 148  # the player's "1": 6 cells
+    frame[1, 23] = 141  # anti-aliased, as Pong's digits are
+    got = read_score(torch.from_numpy(frame[None]))[0].numpy()
+    unit = (148 - BACKGROUND) / (255 - BACKGROUND)
+    np.testing.assert_allclose(got, [9 * unit, 5 * unit + (141 - BACKGROUND) / (255 - BACKGROUND)], rtol=1e-6)
+    drawn = draw_actions(frame[None], np.array([5]), N_ACTIONS)
+    np.testing.assert_array_equal(read_score(torch.from_numpy(drawn)), read_score(torch.from_numpy(frame[None])))
+
+
+def test_encode_gives_both_frames_the_score_then_the_digit_grouped_by_object():
     previous, current = field(ball=((15, 10),)), field(player_rows=(12, 16), ball=((16, 12),))
+    current[0:3, 20:22] = 148
     states = np.stack([previous, current])[None].repeat(2, axis=0)  # [2, 2, 32, 32]
-    z = encode(PongObjects(N_ACTIONS), states, prev_action=np.array([2, 5]), n_actions=N_ACTIONS)
+    reader = PongObjects(N_ACTIONS)
+    z = encode(reader, states, prev_action=np.array([2, 5]), n_actions=N_ACTIONS)
     names = variable_names()
-    assert z.shape == (2, len(names)) == (2, 11)
+    assert z.shape == (2, len(names)) == (2, 2 * 11 + 2 + 1) == (2, reader.latent_dim)
     assert z[0, names.index("prev_ball_x")] == pytest.approx(coordinate(10.0))
     assert z[0, names.index("ball_x")] == pytest.approx(coordinate(12.0))
     assert z[0, names.index("player_y")] == pytest.approx(coordinate(13.5))
+    assert z[0, names.index("score_player")] == pytest.approx(6 * 61 / 168) and z[0, names.index("score_enemy")] == 0
     np.testing.assert_allclose(z[:, names.index("digit")], [3 / 6, 6 / 6])
-    assert true_object_graph().tolist() == [1.0] * 10 + [0.0]
+    groups = object_groups()
+    assert reader.groups == groups and len(groups) == reader.latent_dim
+    assert [sum(g == i for g in groups) for i in range(len(OBJECTS))] == [10, 6, 6, 2, 1]  # ball, paddles, score, digit
+    assert groups[names.index("prev_enemy_top")] == OBJECTS.index("enemy")
+    assert dict(zip(OBJECTS, true_object_graph().tolist(), strict=True)) == {"ball": 1, "player": 1, "enemy": 1, "score": 1, "digit": 0}
 
 
 def test_a_state_of_another_shape_is_refused():
