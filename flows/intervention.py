@@ -8,7 +8,9 @@ the expert, original-BC and confounded-BC levels from the same demonstrations.
 
 Atari (thesis 4.4): a VAE per game and setting, trained once on its own expert
 games, turns the confounded frames into latents; the graph-conditional policy,
-policy execution, expert query and dropout then run over the latents.
+policy execution, expert query and dropout then run over the latents. On Pong
+``representation="objects"`` reads the game's objects off the frames instead
+(``causalcore.representation.objects``): five variables, one graph bit each, with a known true graph.
 """
 
 from __future__ import annotations
@@ -33,6 +35,8 @@ from causalcore.data.tables import SCHEMAS, read_parquet
 from causalcore.envs.environments import get_spec, state_dims, true_graph
 from causalcore.envs.frame_views import frames_label, parse_view, view_name
 from causalcore.plots.figures import discovery_figure, intervention_figure, save_figure
+from causalcore.representation.objects import VIEW as OBJECTS_VIEW
+from causalcore.representation.objects import object_groups
 from causalcore.representation.probes import summary_text
 from causalcore.representation.vae_training import VAEConfig, parse_vae_settings, vae_settings_text
 from causalcore.search.discovery import DiscoveryConfig
@@ -50,7 +54,7 @@ from causalcore.studies.defaults import (
 from causalcore.studies.final_answers import final_answers, refit_summary
 from causalcore.studies.methods import BY_NAME, DEFAULT_METHODS, METHODS, NO_BUDGET, REFIT_METHODS
 from flows.gail import submit_gail
-from flows.intervention_checks import check_study, check_suspects
+from flows.intervention_checks import check_representation, check_study, check_suspects
 from flows.shared import (
     artifact_key,
     demos_path,
@@ -65,6 +69,8 @@ from tasks.demos import generate_demos
 from tasks.experts import evaluate_expert, verify_expert
 from tasks.graph_policy import fit_discovery, train_graph_policy
 from tasks.interventions import intervention_rows
+from tasks.latent_bc import latent_bc_reference
+from tasks.objects import object_reader
 from tasks.probes import probe_vae
 from tasks.random_level import random_return
 from tasks.refits import refit_graph_policy
@@ -92,6 +98,7 @@ def intervention_flow(
     discovery: dict | None = None,
     latent_dim: int = 30,
     vae: dict | None = None,
+    representation: str = "vae",
     demonstrator: str | None = None,
     suspects: str | None = None,
     query_answer: str | None = None,
@@ -100,7 +107,8 @@ def intervention_flow(
 
     "gail" runs GAIL in both settings for ``gail_steps`` environment steps (``gail``: GAILConfig overrides).
     ``prior="disc"``: the policy and q(G), the searches' prior, from causal discovery (eq. 4.2; ``discovery``: its overrides).
-    Atari: the state variables are ``latent_dim`` VAE latents (``vae``: VAEConfig overrides).
+    Atari: the state variables are ``latent_dim`` VAE latents (``vae``: VAEConfig overrides), or with
+    ``representation="objects"`` (Pong) the objects read off the 32x32 max-pooled frames.
     ``demonstrator``: "greedy" or "sampled" expert actions in the demonstrations (default per env,
     causalcore.data.collection); the expert's labels for queries and DAgger are always its greedy actions.
     ``suspects``: "all" graphs (the thesis's search), "previous-action" or variable indices: the policy trains on and the
@@ -108,6 +116,7 @@ def intervention_flow(
     answer rule (``ExpertQueryConfig.answer``). Both default per env.
     """
     demonstrator = check_study(env, methods, prior, start, demonstrator)
+    check_representation(env, representation)
     suspect_vars = check_suspects(env, suspects := suspects or default_suspects(env), prior, query_answer, methods)
     defaults = study_defaults(env, budget, query_answer, suspects)
     n_demos = n_demos or defaults["n_demos"]
@@ -117,7 +126,7 @@ def intervention_flow(
     expert_reward, random_reward = run.score_ends(seeds)
 
     # 1b. Atari: the representation, one VAE for the game's confounded frames (every seed shares it).
-    representation = run.representation(vae, latent_dim) if run.image else None
+    representation = run.representation(representation, vae, latent_dim) if run.image else None
 
     # 2. Per seed: demonstrations, the two BC references, and the graph-conditional policy (or q(G) with it).
     seeded = run.per_seed(seeds, n_demos, methods, expert_reward, discovery_config(env, discovery) if prior == "disc" else None)
@@ -137,6 +146,13 @@ def intervention_flow(
         "BC confounded": float(refs[refs.setting == "confounded"].reward.mean()),
         "random": random_reward,
     }
+    if seeded.latent_references:  # over objects the methods are held to BC over the same variables; the CNN's levels beside
+        latent_refs = pd.DataFrame([f.result() for f in seeded.latent_references])
+        levels = {"expert": expert_reward,
+                  "BC original": float(latent_refs[latent_refs.setting == "original"].reward.mean()),
+                  "BC confounded": float(latent_refs[latent_refs.setting == "confounded"].reward.mean()),
+                  "CNN BC original (frames)": levels["BC original"], "CNN BC confounded (frames)": levels["BC confounded"],
+                  "random": random_reward}
     curve = curves(df, random_reward, expert_reward)
     target = 0.95 * (levels["BC original"] - random_reward) / (expert_reward - random_reward)
     answered = [x for m in methods if m not in NO_BUDGET for x in BY_NAME[m].written_as]
@@ -144,13 +160,14 @@ def intervention_flow(
     figures = run.figures(curve, levels, methods, prior)
     if representation is not None:
         record, report, probes = representation
-        representation = {**record.result(), **report.result(), "probes": probes.result()}
+        representation = {**record.result(), **(report.result() if report is not None else {"figures": []}), "probes": probes.result()}
         figures += [Path(f) for f in representation["figures"]] + [Path(representation["probes"]["figure"])]
     learned = run.learned(seeded, n_demos, figures)
     command = reproduce_command(
         env=env, methods=methods, seeds=seeds, budget=budget, n_demos=n_demos, prior=prior, start=start, n_eval_episodes=n_eval_episodes,
-        out=str(run.root), gail_steps=gail_steps, gail=gail, discovery=discovery, latent_dim=latent_dim if run.image else None, vae=vae,
-        demonstrator=demonstrator, suspects=suspects, query_answer=query_answer,
+        out=str(run.root), gail_steps=gail_steps, gail=gail, discovery=discovery,
+        latent_dim=latent_dim if run.image and run.objects is None else None, vae=vae, demonstrator=demonstrator, suspects=suspects,
+        query_answer=query_answer, representation=representation_flag(run),
     )
     refit = refit_summary(df, refits)
     publish(env, curve, levels, reach, target, figures, command, representation, learned, prior, refit)
@@ -168,6 +185,7 @@ class Seeded:
     discovery_rows: list = field(default_factory=list)
     run_tag: str = ""
     candidates: dict = field(default_factory=dict)  # seed -> (refit futures, {graph: refit .pt}) for REFIT_METHODS
+    latent_references: list = field(default_factory=list)  # representation "objects": BC over its variables, both settings
 
 
 class StudyRun:
@@ -180,11 +198,12 @@ class StudyRun:
         self.recorded = recorded_tag(demonstrator, env)
         self.image = get_spec(env).state == "image"
         (self.demos_task, self.expert_eval_task, self.clone_task, self.policy_task, self.rows_task, self.random_task,
-         self.discovery_task, self.refit_task) = under(
+         self.discovery_task, self.refit_task, self.latent_bc_task) = under(
             root, generate_demos, evaluate_expert, clone_and_score_task, train_graph_policy, intervention_rows, random_return, fit_discovery,
-            refit_graph_policy,
+            refit_graph_policy, latent_bc_reference,
         )
-        self.vae_task, self.vae_figures_task, self.encode_task, self.probe_task = under(root, fit_vae, vae_figures, encode_demos, probe_vae)
+        self.vae_task, self.vae_figures_task, self.encode_task, self.probe_task, self.objects_task = under(
+            root, fit_vae, vae_figures, encode_demos, probe_vae, object_reader)
         self.sha = expert_sha(verify_expert(env, experts_path))
         self.bc = bc_config(env)
         self.graph_bc = replace(self.bc, **defaults["graph_bc"])  # every graph at once needs more capacity and steps
@@ -192,6 +211,7 @@ class StudyRun:
         if self.space is not None:  # the network trains on the search's candidates alone (issue 16: it acts well on those)
             self.graph_bc = replace(self.graph_bc, graphs="listed", listed=self.space.bit_strings(), keep=None)
         self.vae_record, self.vae_tag, self.view = None, "", None
+        self.objects: tuple[int, ...] | None = None  # representation "objects": each value's object (the policy's groups)
 
     def demos(self, kind: str, n: int, seed: int, *, demonstrator: bool = True, view: str | None = None):
         """One demonstration set; ``view`` (Atari): its states also stored in that frame view, in a file of its own."""
@@ -213,9 +233,19 @@ class StudyRun:
             raise ValueError(f"{env}: the expert ({expert_reward:.1f}) does not beat a random policy ({random_reward:.1f}); scores cannot be normalized")
         return expert_reward, random_reward
 
-    def representation(self, vae: dict | None, latent_dim: int):
-        """Atari: the VAE over the game's confounded frames, its report, and its probes against the RAM (futures)."""
+    def representation(self, kind: str, vae: dict | None, latent_dim: int):
+        """Atari: the VAE over the game's confounded frames, its report, and its probes against the RAM (futures);
+        ``kind`` "objects": Pong's object reader, its probes, no report (it has no decoder to draw)."""
         n_frames = self.defaults["vae"]["n_frames"]
+        if kind == "objects":
+            self.vae_tag = short_hash(kind, self.start, self.sha)
+            self.view, self.objects = view_name(*OBJECTS_VIEW), object_groups()
+            frames = self.demos("vae", n_frames, VAE_SEED, demonstrator=False, view=self.view)
+            self.vae_record = self.objects_task.submit(self.env, model_path=str(self.root / "models" / self.env / f"objects-{self.vae_tag}.pt"))
+            probes = self.probe_task.submit(self.env, "confounded", self.vae_record, config=None, frames_path=frames, n_frames=n_frames,
+                                            out_path=str(self.root / "probes" / self.env / f"objects-confounded-{self.vae_tag}.parquet"),
+                                            figures_dir=str(self.root / "figures"))  # fmt: skip
+            return self.vae_record, None, probes
         vae_cfg = VAEConfig(**{**self.defaults["vae"]["config"], **(vae or {}), "latent_dim": latent_dim})
         vae_cfg.check_study_frames()
         self.vae_tag = short_hash(vae_cfg, n_frames, self.start, self.sha)
@@ -244,9 +274,32 @@ class StudyRun:
                     self.clone_task.submit(env, setting, n_demos, seed, pool, test, bc=self.bc, n_eval_episodes=self.n_eval_episodes, start=self.start,
                                            expert_reward=expert_reward, row_path=str(path), demonstrator=self.demonstrator)
                 )
+            if self.objects is not None:  # the levels over the objects: BC on them in both settings
+                out.latent_references += self.latent_references(seed, n_demos, expert_reward)
             if set(methods) - {"gail"}:  # GAIL needs no graph-conditional policy
                 out.policies[seed] = self.graph_policy(seed, n_demos, pool, disc, out, model_tag)
         return out
+
+    def latent_pool(self, setting: str, kind: str, n: int, seed: int):
+        """A demonstration set encoded by the representation in ``setting`` (a future): its states in the representation's view."""
+        viewed = self.demos(kind, n, seed, **({} if self.view is None else {"view": self.view}))
+        path = self.root / "latents" / self.env / f"{kind}-{setting}-n{n}-seed{seed}-{self.vae_tag}.parquet"
+        if kind == "train" and setting == "confounded":  # the graph-conditional policy's pool, under its own name
+            path = self.root / "latents" / self.env / f"train-n{n}-seed{seed}-{self.vae_tag}.parquet"
+        return self.encode_task.submit(self.env, setting, n, seed, viewed, self.vae_record, str(path))
+
+    def latent_references(self, seed: int, n_demos: int, expert_reward: float) -> list:
+        """BC (all-ones graph) over the representation's variables in both settings: the levels its methods are held to."""
+        tag = short_hash(self.graph_bc, self.n_eval_episodes, self.defaults["budget"].max_steps, self.sha, self.vae_tag)
+        return [
+            self.latent_bc_task.submit(
+                self.env, setting, n_demos, seed, self.latent_pool(setting, "train", n_demos, seed), self.latent_pool(setting, "test", 5000, HELD_OUT_SEED),
+                self.vae_record, bc=self.graph_bc, n_eval_episodes=self.n_eval_episodes, max_steps=self.defaults["budget"].max_steps,
+                expert_reward=expert_reward, demonstrator=self.demonstrator,
+                row_path=str(self.root / "latent_references" / self.env / f"{setting}-n{n_demos}-seed{seed}-{tag}.parquet"),
+            )
+            for setting in ("original", "confounded")
+        ]
 
     def graph_policy(self, seed: int, n_demos: int, pool, disc: DiscoveryConfig | None, out: Seeded, model_tag: str):
         env, models = self.env, self.root / "models" / self.env
@@ -258,13 +311,13 @@ class StudyRun:
                 row_path=str(out.discovery_rows[-1]), demonstrator=self.demonstrator,
             )
         if self.image:  # the policy over the latents of the confounded frames
-            latent_path = self.root / "latents" / env / f"train-n{n_demos}-seed{seed}-{self.vae_tag}.parquet"
             # The same games as ``pool`` (same seeds), their states also in the VAE's view where it has its own;
             # the BC references keep the plain pool, so their files and caches are the same either way.
-            view_pool = pool if self.view is None else self.demos("train", n_demos, seed, view=self.view)
-            latent_pool = self.encode_task.submit(env, "confounded", n_demos, seed, view_pool, self.vae_record, str(latent_path))
+            latent_pool = self.latent_pool("confounded", "train", n_demos, seed)
+            grouped = {} if self.objects is None else {"groups": self.objects}
             return self.policy_task.submit(env, n_demos, seed, latent_pool, bc=self.graph_bc,
-                                           model_path=str(models / f"latent-graph-policy-n{n_demos}-seed{seed}-{model_tag}.pt"), latent=True)
+                                           model_path=str(models / f"latent-graph-policy-n{n_demos}-seed{seed}-{model_tag}.pt"), latent=True,
+                                           **grouped)
         return self.policy_task.submit(env, n_demos, seed, pool, bc=self.graph_bc, model_path=str(models / f"graph-policy-n{n_demos}-seed{seed}-{model_tag}.pt"))
 
     def method_rows(self, methods: list[str], prior: str, n_seeds: int, n_demos: int, seeded: Seeded, gail_steps, gail) -> list[dict]:
@@ -366,7 +419,7 @@ def true_graph_text(share: float) -> str:
 
 
 def reproduce_command(*, env, methods, seeds, budget, n_demos, prior, start, n_eval_episodes, out, gail_steps, gail, discovery,
-                      latent_dim, vae, demonstrator, suspects="all", query_answer=None) -> str:
+                      latent_dim, vae, demonstrator, suspects="all", query_answer=None, representation=None) -> str:
     """The ``ccil intervene`` command of this run, or the flow call where the CLI has no flag for a setting."""
     discovery = dict(discovery or {})
     flags = {"--likelihood-weight": discovery.pop("likelihood_weight", None), "--discovery-variant": discovery.pop("variant", None)}
@@ -378,14 +431,19 @@ def reproduce_command(*, env, methods, seeds, budget, n_demos, prior, start, n_e
                 f"seeds={seeds}, budget={budget!r}, n_demos={n_demos}, prior={prior!r}, start={start!r}, n_eval_episodes={n_eval_episodes}, "
                 f"out={out!r}, gail_steps={gail_steps!r}, gail={gail!r}, discovery={discovery or None!r}, "
                 f"{'' if latent_dim is None else f'latent_dim={latent_dim}, '}vae={vae!r}, demonstrator={demonstrator!r}, suspects={suspects!r}, "
-                f"query_answer={query_answer!r})\"")
+                f"query_answer={query_answer!r}{'' if representation is None else f', representation={representation!r}'})\"")
     flags.update({"--budget": budget, "--gail-steps": gail_steps, "--latent-dim": latent_dim, "--suspect": suspects_flag(env, suspects),
-                  "--query-answer": query_answer_flag(env, query_answer)})
+                  "--query-answer": query_answer_flag(env, query_answer), "--representation": representation})
     if list(methods) == ["gail"] and gail_steps is not None:  # GAIL alone takes its steps as --budget
         flags.update({"--budget": gail_steps, "--gail-steps": None})
     extra = "".join(f" {flag} {value}" for flag, value in flags.items() if value is not None)
     return (f"ccil intervene --env {env} --method {','.join(methods)} --seeds {seeds} --n-demos {n_demos} --prior {prior} "
             f"--start {start} --eval-episodes {n_eval_episodes} --demonstrator {demonstrator}{extra} --out {out}")
+
+
+def representation_flag(run: StudyRun) -> str | None:
+    """``--representation``'s value where it is not the default (the VAE), else None."""
+    return None if run.objects is None else "objects"
 
 
 def suspects_flag(env: str, suspects: str) -> str | None:
@@ -440,7 +498,14 @@ def publish(env, curve, levels, reach, target, figures, command, representation=
     reached = "\n".join(f"- {m}: {'not within the budget' if np.isnan(b) else int(b)}" for m, b in reach.items())
     images = "".join(figure_markdown(f, f.stem) for f in figures)
     latents, how = "", "with the true graph"
-    if representation is not None:
+    if representation is not None and "objects" in representation:
+        r = representation
+        latents = (
+            f"State variables: Pong's objects ({', '.join(r['objects'])}) read off the {frames_label(parse_view(r['view']))} frames, "
+            f"{r['latent_dim']} values (causalcore.representation.objects; the BC references see the imitator's 32x32 area frames).\n\n"
+            f"Probes against the emulator's RAM (held-out episodes): {summary_text(r['probes']['summary'][0])}.\n\n"
+        )
+    elif representation is not None:
         how = "by the score alone (no true graph over latents)"
         r = representation
         seen = "" if "view" not in r else f" of the {frames_label(parse_view(r['view']))} frames (the BC references see the imitator's 32x32 area frames)"

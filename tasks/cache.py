@@ -167,6 +167,7 @@ CACHED = dict(cache_policy=CACHE_POLICY, persist_result=True, cache_result_in_me
 WRITTEN_BESIDE: dict[str, tuple[str, ...]] = {
     "clone-and-score": (".pt",),
     "clone-and-score-recorded": (".pt",),
+    "latent-bc": (".pt",),
     "refit-graph-policy": (".pt",),
     "refit-recorded": (".pt",),
 }

@@ -27,16 +27,20 @@ from tasks.cache import cached
 
 
 @task(name="train-graph-policy", task_run_name="graph-policy-{env}-n{n_demos}-seed{seed}", **cached("model_path"))
-def train_graph_policy(env: str, n_demos: int, seed: int, train_path: str, *, bc: BCConfig, model_path: str, latent: bool = False) -> dict:
+def train_graph_policy(
+    env: str, n_demos: int, seed: int, train_path: str, *, bc: BCConfig, model_path: str, latent: bool = False,
+    groups: tuple[int, ...] | None = None,
+) -> dict:
     """f([X * G, G]) on the confounded demonstrations, one graph per sample (eq. 4.1): uniform, or ``bc``'s own ``graphs``.
 
     ``latent``: the demonstrations are VAE latents of the confounded frames (``tasks.vae.encode_demos``),
-    the digit already inside them: the policy sees the latents alone.
+    the digit already inside them: the policy sees the latents alone. ``groups``: each value's variable, where
+    one graph bit masks several (Pong's objects, ``causalcore.representation.objects``); None: one each.
     """
     demos = load_demos(train_path, max_rows=n_demos)
     result = train_bc(
         latent_states(demos) if latent else demos.states("confounded"), demos.action, discrete=demos.discrete, n_actions=n_action_outputs(demos, env),
-        config=graph_conditional(bc), seed=seed, episodes=demos.episode,
+        config=graph_conditional(bc), seed=seed, episodes=demos.episode, groups=None if groups is None else tuple(groups),
     )
     Path(model_path).parent.mkdir(parents=True, exist_ok=True)
     save_policy(result.model, model_path)

@@ -88,7 +88,7 @@ def intervention_rows(
     # Beside the schema: how the demonstrations were recorded, and which q(G) a disc run used ("" for uniform).
     learned = "" if discovery is None else discovery_label(policy["variant"], policy["likelihood_weight"], policy["sparsity"])
     # ``representation``: what the policy's variables are made of ("" for the environment's own state variables).
-    seen = "" if vae is None else f"vae latents of {frames_label(vae_view(vae))} frames"
+    seen = "" if vae is None else f"{vae.get('representation', 'vae latents')} of {frames_label(vae_view(vae))} frames"
     # ``suspects``: the search's hypotheses ("" every graph, else the suspects' indices; causalcore.search.suspects).
     # ``query_answer``: the study's rule for expert query's answer (every method's rows carry it: one study, one rule).
     rows = [{**row, "demonstrator": demonstrator, "protocol": get_spec(env).protocol, "discovery": learned, "representation": seen,

@@ -154,8 +154,11 @@ class StudyContext:
 
     @property
     def truth(self) -> np.ndarray | None:
-        """The expert's graph; None over latents and on recorded demonstrations (unknown)."""
-        return None if self.latents is not None or self.recorded else true_graph(self.env, "confounded")
+        """The expert's graph; over Atari variables the representation's (None over a VAE's latents), None on
+        recorded demonstrations (unknown)."""
+        if self.latents is not None:
+            return self.latents.truth
+        return None if self.recorded else true_graph(self.env, "confounded")
 
     def row(self, method: str, n_episodes: int, n_queries: int, reward: float, graph: np.ndarray | None) -> dict:
         bits = "" if graph is None else to_bits(graph)

@@ -76,6 +76,9 @@ def test_atari_interventions_need_an_expert(one_line_error, tmp_path, env):
         (["--env", "pong", "--vae", "decoder=broadcast,beta=much"], "--vae: VAE setting beta: 'much' is not a float"),
         (["--env", "pong", "--vae", "frame_diff=true"], "--vae: the intervention study's VAE reconstructs the two frames as they are"),
         (["--env", "mountaincar", "--demonstrator", "sampled"], "needs an expert with a Gaussian policy"),
+        (["--env", "mountaincar", "--representation", "objects"], "--representation applies to Atari games"),
+        (["--env", "enduro", "--representation", "objects"], "reads Pong's objects; enduro has no reader"),
+        (["--env", "pong", "--representation", "objects", "--latent-dim", "8"], "--latent-dim and --vae set the VAE"),
     ],
 )
 def test_latent_interventions_refuse_what_they_cannot_run(one_line_error, tmp_path, argv, match):
@@ -267,6 +270,12 @@ def test_the_interventions_report_command_parses_back_to_the_run():
                                 n_eval_episodes=3, out="/r", gail_steps=None, gail=None, discovery=None, latent_dim=50, vae=vae, demonstrator="greedy")
     args = build_parser().parse_args(shlex.split(command)[1:])
     assert parse_vae_settings(args.vae) == vae and args.latent_dim == 50
+    # Pong's object reader as --representation (no VAE flags beside it).
+    command = reproduce_command(env="pong", methods=["dropout"], seeds=2, budget=None, n_demos=100, prior="uniform", start="standard",
+                                n_eval_episodes=3, out="/r", gail_steps=None, gail=None, discovery=None, latent_dim=None, vae=None,
+                                demonstrator="greedy", representation="objects")
+    args = build_parser().parse_args(shlex.split(command)[1:])
+    assert args.representation == "objects" and args.latent_dim is None and args.vae is None
     # A setting the CLI has no flag for: the flow call instead.
     assert reproduce_command(env="pong", methods=["dropout"], seeds=2, budget=None, n_demos=100, prior="uniform", start="standard", n_eval_episodes=3,
                              out="/r", gail_steps=None, gail=None, discovery=None, latent_dim=30, vae={"focus_columns": (0.8, 0.9)},
