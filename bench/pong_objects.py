@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -47,6 +48,7 @@ from causalcore.envs.atari_ram import object_coordinates
 from causalcore.imitation.bc import BCConfig, graph_conditional, train_bc
 from causalcore.representation.latents import LatentAtari, latent_demos, latent_states
 from causalcore.representation.objects import (
+    OBJECTS,
     VIEW,
     PongObjects,
     object_of,
@@ -54,6 +56,7 @@ from causalcore.representation.objects import (
     variable_names,
 )
 from causalcore.representation.probes import held_out_split, r2_score, ridge_fit
+from causalcore.search.suspects import SuspectSubsets
 
 N_ACTIONS = 6
 EVAL_SEED = 777_000  # the games' starts, the same for every policy and seed
@@ -89,7 +92,7 @@ def returns(reader: PongObjects, model, setting: str, graph, games: int) -> floa
     return float(game.run(game.policy(model, graph), games, EVAL_SEED).returns.mean())
 
 
-def clone(reader: PongObjects, path: Path, n: int, seed: int, games: int, epochs: float) -> list[dict]:
+def clone(reader: PongObjects, path: Path, n: int, seed: int, games: int, epochs: float, suspects: tuple[int, ...] | None = None) -> list[dict]:
     demos = load_demos(path, max_rows=n)
     states = load_view(path, *VIEW, max_rows=n)
     config = BCConfig(hidden=256, batch_size=128, epochs=epochs)
@@ -97,13 +100,19 @@ def clone(reader: PongObjects, path: Path, n: int, seed: int, games: int, epochs
     # Each setting's variables once: the two confounded fits read the same ones.
     variables = {setting: latent_states(latent_demos(demos, reader, setting=setting, n_actions=N_ACTIONS, states=states))
                  for setting in ("original", "confounded")}
-    for setting, graphs in (("original", "all-ones"), ("confounded", "all-ones"), ("confounded", "uniform")):
+    fits = [("original", "all-ones"), ("confounded", "all-ones"), ("confounded", "uniform")]
+    if suspects is not None:  # the network trained on the suspects' subsets alone, as the study's --suspect does
+        fits = [("confounded", "suspects " + ",".join(OBJECTS[i] for i in suspects))]
+    for setting, graphs in fits:
         z = variables[setting]
         started = time.perf_counter()
+        trained_on = config if graphs == "all-ones" else graph_conditional(config)
+        if suspects is not None:
+            trained_on = replace(trained_on, graphs="listed", listed=SuspectSubsets(len(OBJECTS), suspects).bit_strings(), keep=None)
         fit = train_bc(z, demos.action, discrete=True, n_actions=N_ACTIONS, seed=seed, episodes=demos.episode, groups=reader.groups,
-                       config=graph_conditional(config) if graphs == "uniform" else config)
+                       config=trained_on)
         seconds = time.perf_counter() - started
-        played = {"all-ones": None, "true": true_object_graph()} if graphs == "uniform" else {"all-ones": None}
+        played = {"all-ones": None} if graphs == "all-ones" else {"all-ones": None, "true": true_object_graph()}
         for graph_name, graph in played.items():
             started = time.perf_counter()
             rows.append(dict(seed=seed, n=n, setting=setting, trained_on=graphs, played_on=graph_name, train_loss=fit.train_loss,
@@ -176,11 +185,14 @@ def main() -> None:
     parser.add_argument("--epochs", type=float, default=30.0, help="passes over the samples per BC fit")
     parser.add_argument("--probe-states", type=int, default=30_000)
     parser.add_argument("--inputs", action="store_true", help="what the expert's movement depends on, instead of the games")
+    parser.add_argument("--suspects", default=None, help="object indices (0 ball .. 4 digit), comma-separated: instead of the three "
+                        "fits, the graph-conditional network trained on these objects' subsets alone (the others kept), as --suspect does")
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
     torch.set_num_threads(1)
     reader = PongObjects(N_ACTIONS)
     sizes, seeds = [int(s) for s in args.sizes.split(",")], [int(s) for s in args.seeds.split(",")]
+    suspects = None if args.suspects is None else tuple(int(i) for i in args.suspects.split(","))
     if args.inputs:
         rows = [r for seed in seeds for n in sizes for r in inputs_check(reader, args.pools, pool_path(args.pools, seed, args.pool_size), n, seed, 15)]
         pd.DataFrame(rows).to_parquet(args.out)
@@ -192,7 +204,7 @@ def main() -> None:
         probes.append({"seed": seed, "pool": path.name, **probe(reader, path, args.probe_states)})
         print(probes[-1], flush=True)
         for n in sizes:
-            rows.extend(clone(reader, path, n, seed, args.games, args.epochs))
+            rows.extend(clone(reader, path, n, seed, args.games, args.epochs, suspects))
             pd.DataFrame(rows).to_parquet(args.out)
     pd.DataFrame(probes).to_parquet(args.out.with_suffix(".probe.parquet"))
     print(pd.DataFrame(probes).describe().loc[["mean", "std", "min"]].round(3).to_string())

@@ -35,8 +35,8 @@ from causalcore.data.tables import SCHEMAS, read_parquet
 from causalcore.envs.environments import get_spec, state_dims, true_graph
 from causalcore.envs.frame_views import frames_label, parse_view, view_name
 from causalcore.plots.figures import discovery_figure, intervention_figure, save_figure
+from causalcore.representation.objects import OBJECTS, object_groups
 from causalcore.representation.objects import VIEW as OBJECTS_VIEW
-from causalcore.representation.objects import object_groups
 from causalcore.representation.probes import summary_text
 from causalcore.representation.vae_training import VAEConfig, parse_vae_settings, vae_settings_text
 from causalcore.search.discovery import DiscoveryConfig
@@ -117,10 +117,11 @@ def intervention_flow(
     """
     demonstrator = check_study(env, methods, prior, start, demonstrator)
     check_representation(env, representation)
-    suspect_vars = check_suspects(env, suspects := suspects or default_suspects(env), prior, query_answer, methods)
-    defaults = study_defaults(env, budget, query_answer, suspects)
+    suspect_vars = check_suspects(env, suspects := suspects or default_suspects(env), prior, query_answer, methods, representation)
+    defaults = study_defaults(env, budget, query_answer, suspects, representation)
     n_demos = n_demos or defaults["n_demos"]
-    run = StudyRun(env, Path(out), str(default_experts_dir(experts)), start, n_eval_episodes, demonstrator, defaults, suspect_vars)
+    run = StudyRun(env, Path(out), str(default_experts_dir(experts)), start, n_eval_episodes, demonstrator, defaults, suspect_vars,
+                   n_vars=len(OBJECTS) if representation == "objects" else None)
 
     # 1. The expert and the random policy: the two ends of the normalized score.
     expert_reward, random_reward = run.score_ends(seeds)
@@ -192,7 +193,7 @@ class StudyRun:
     """The steps of one intervention study: its tasks (results under ``root``) and the names of their files."""
 
     def __init__(self, env: str, root: Path, experts_path: str, start: str, n_eval_episodes: int, demonstrator: str, defaults: dict,
-                 suspects: tuple[int, ...] | None = None):
+                 suspects: tuple[int, ...] | None = None, n_vars: int | None = None):
         self.env, self.root, self.experts_path, self.start, self.suspects = env, root, experts_path, start, suspects
         self.n_eval_episodes, self.demonstrator, self.defaults = n_eval_episodes, demonstrator, defaults
         self.recorded = recorded_tag(demonstrator, env)
@@ -207,7 +208,8 @@ class StudyRun:
         self.sha = expert_sha(verify_expert(env, experts_path))
         self.bc = bc_config(env)
         self.graph_bc = replace(self.bc, **defaults["graph_bc"])  # every graph at once needs more capacity and steps
-        self.space = None if suspects is None else SuspectSubsets(state_dims(env, "confounded")[0], suspects)
+        # ``n_vars``: the representation's variables where they are not the state's (Pong's objects)
+        self.space = None if suspects is None else SuspectSubsets(n_vars or state_dims(env, "confounded")[0], suspects)
         if self.space is not None:  # the network trains on the search's candidates alone (issue 16: it acts well on those)
             self.graph_bc = replace(self.graph_bc, graphs="listed", listed=self.space.bit_strings(), keep=None)
         self.vae_record, self.vae_tag, self.view = None, "", None
@@ -432,7 +434,8 @@ def reproduce_command(*, env, methods, seeds, budget, n_demos, prior, start, n_e
                 f"out={out!r}, gail_steps={gail_steps!r}, gail={gail!r}, discovery={discovery or None!r}, "
                 f"{'' if latent_dim is None else f'latent_dim={latent_dim}, '}vae={vae!r}, demonstrator={demonstrator!r}, suspects={suspects!r}, "
                 f"query_answer={query_answer!r}{'' if representation is None else f', representation={representation!r}'})\"")
-    flags.update({"--budget": budget, "--gail-steps": gail_steps, "--latent-dim": latent_dim, "--suspect": suspects_flag(env, suspects),
+    flags.update({"--budget": budget, "--gail-steps": gail_steps, "--latent-dim": latent_dim,
+                  "--suspect": suspects_flag(env, suspects, representation or "vae"),
                   "--query-answer": query_answer_flag(env, query_answer), "--representation": representation})
     if list(methods) == ["gail"] and gail_steps is not None:  # GAIL alone takes its steps as --budget
         flags.update({"--budget": gail_steps, "--gail-steps": None})
@@ -446,9 +449,9 @@ def representation_flag(run: StudyRun) -> str | None:
     return None if run.objects is None else "objects"
 
 
-def suspects_flag(env: str, suspects: str) -> str | None:
+def suspects_flag(env: str, suspects: str, representation: str = "vae") -> str | None:
     """``--suspect``'s value where ``suspects`` is not what the environment searches by default (None where it is)."""
-    return None if env_suspects(env, suspects) == env_suspects(env) else suspects
+    return None if env_suspects(env, suspects, representation) == env_suspects(env, None, representation) else suspects
 
 
 def query_answer_flag(env: str, answer: str | None) -> str | None:

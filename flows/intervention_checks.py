@@ -41,10 +41,11 @@ def check_representation(env: str, representation: str) -> None:
         raise ValueError(f"the object reader reads Pong's objects; {spec.name} has none (use representation 'vae')")
 
 
-def check_suspects(env: str, suspects: str, prior: str, query_answer: str | None = None, methods=()) -> tuple[int, ...] | None:
+def check_suspects(env: str, suspects: str, prior: str, query_answer: str | None = None, methods=(),
+                   representation: str = "vae") -> tuple[int, ...] | None:
     """``suspects`` read against the environment's confounded state (``env_suspects``), checked against the prior,
     expert query's answer rule and the ``methods`` that refit a BC per candidate."""
-    indices = env_suspects(env, suspects)
+    indices = env_suspects(env, suspects, representation)
     if indices is not None and prior != "uniform":
         raise ValueError(UNIFORM_PRIOR_ONLY)
     check_query_answer(env, query_answer, indices, prior)

@@ -194,6 +194,29 @@ class PongObjects(torch.nn.Module):
         return cls(int(config["n_actions"]))
 
 
+def object_suspects(text: str) -> tuple[int, ...] | None:
+    """``--suspect`` over the objects: None for "all", the digit for "previous-action", else objects by name or
+    0-based index, comma-separated ("score,digit" or "3,4")."""
+    from causalcore.search.suspects import SUSPECT_CHOICES, SuspectSubsets
+
+    text = str(text).strip()
+    if text == "all":
+        return None
+    if text == "previous-action":
+        return (OBJECTS.index("digit"),)
+    indices = []
+    for part in filter(None, (p.strip() for p in text.split(","))):
+        if part in OBJECTS:
+            indices.append(OBJECTS.index(part))
+            continue
+        try:
+            indices.append(int(part))
+        except ValueError:
+            raise ValueError(f"--suspect over Pong's objects is {' or '.join(SUSPECT_CHOICES)} or objects by name or index "
+                             f"({', '.join(f'{i} {name}' for i, name in enumerate(OBJECTS))}), got {part!r}") from None
+    return SuspectSubsets(len(OBJECTS), indices).suspects  # checks range and count
+
+
 def true_object_graph() -> np.ndarray:
     """The graph over ``OBJECTS`` that keeps every object and drops the digit: [5] of 0/1."""
     return np.array([name != "digit" for name in OBJECTS], dtype=np.float32)

@@ -282,24 +282,30 @@ def default_suspects(env: str) -> str:
     return env_defaults(get_spec(env).name).suspects
 
 
-def env_suspects(env: str, text: str | None = None) -> tuple[int, ...] | None:
+def env_suspects(env: str, text: str | None = None, representation: str = "vae") -> tuple[int, ...] | None:
     """``--suspect`` ``text`` (default: the environment's) read against its confounded state: None for every
-    graph, else the suspects' indices. Atari's variables are VAE latents, which hold no named suspect."""
+    graph, else the suspects' indices. Atari's variables are VAE latents, which hold no named suspect, or
+    (``representation`` "objects") Pong's objects, named as ``causalcore.representation.objects.object_suspects`` reads them."""
     text = text or default_suspects(env)
     spec = get_spec(env)
     if spec.state == "image":
+        if representation == "objects":
+            from causalcore.representation.objects import object_suspects
+
+            return object_suspects(text)
         if text != "all":
             raise ValueError(f"{spec.name}: the variables over Atari frames are VAE latents, which hold no named suspect; use --suspect all")
         return None
     return parse_suspects(text, *state_dims(spec.name, "confounded"))
 
 
-def study_defaults(env: str, budget: int | None = None, query_answer: str | None = None, suspects: str | None = None) -> dict:
+def study_defaults(env: str, budget: int | None = None, query_answer: str | None = None, suspects: str | None = None,
+                   representation: str = "vae") -> dict:
     """The intervention study's defaults as the flow hands them to tasks; ``budget`` caps them (``StudyBudget.capped``);
     ``query_answer`` replaces expert query's answer rule (``ExpertQueryConfig.answer``; None: the environment's);
     ``suspects`` (``--suspect``; None: the environment's) decides whether policy execution runs as ``few_candidates`` says."""
     d = env_defaults(env)
-    searched = d.budget if d.few_candidates is None else with_few_candidates(d, env_suspects(env, suspects))
+    searched = d.budget if d.few_candidates is None else with_few_candidates(d, env_suspects(env, suspects, representation))
     out = dict(n_demos=d.n_demos, budget=with_query_answer(searched.capped(budget), query_answer), graph_bc=dict(d.graph_bc))
     if d.vae_frames is not None:
         out["vae"] = dict(n_frames=d.vae_frames, config=dict(d.vae))

@@ -79,6 +79,8 @@ def test_atari_interventions_need_an_expert(one_line_error, tmp_path, env):
         (["--env", "mountaincar", "--representation", "objects"], "--representation applies to Atari games"),
         (["--env", "enduro", "--representation", "objects"], "reads Pong's objects; enduro has no reader"),
         (["--env", "pong", "--representation", "objects", "--latent-dim", "8"], "--latent-dim and --vae set the VAE"),
+        (["--env", "pong", "--representation", "objects", "--suspect", "paddle"], "objects by name or index"),
+        (["--env", "pong", "--suspect", "3"], "VAE latents, which hold no named suspect"),
     ],
 )
 def test_latent_interventions_refuse_what_they_cannot_run(one_line_error, tmp_path, argv, match):
@@ -273,9 +275,9 @@ def test_the_interventions_report_command_parses_back_to_the_run():
     # Pong's object reader as --representation (no VAE flags beside it).
     command = reproduce_command(env="pong", methods=["dropout"], seeds=2, budget=None, n_demos=100, prior="uniform", start="standard",
                                 n_eval_episodes=3, out="/r", gail_steps=None, gail=None, discovery=None, latent_dim=None, vae=None,
-                                demonstrator="greedy", representation="objects")
+                                demonstrator="greedy", representation="objects", suspects="score,digit")
     args = build_parser().parse_args(shlex.split(command)[1:])
-    assert args.representation == "objects" and args.latent_dim is None and args.vae is None
+    assert args.representation == "objects" and args.latent_dim is None and args.vae is None and args.suspect == "score,digit"
     # A setting the CLI has no flag for: the flow call instead.
     assert reproduce_command(env="pong", methods=["dropout"], seeds=2, budget=None, n_demos=100, prior="uniform", start="standard", n_eval_episodes=3,
                              out="/r", gail_steps=None, gail=None, discovery=None, latent_dim=30, vae={"focus_columns": (0.8, 0.9)},

@@ -33,7 +33,7 @@ def test_a_tiny_pong_study_over_its_objects(tmp_path, monkeypatch):
     monkeypatch.setitem(defaults.DEFAULTS, "pong", tiny)
     methods = ["dropout", "policy-execution", "expert-query"]
     result = intervention_flow(env="pong", methods=methods, seeds=1, n_eval_episodes=1, out=str(tmp_path), experts=str(experts_dir()),
-                               representation="objects")  # fmt: skip
+                               representation="objects", suspects="score,digit")  # fmt: skip
     reader = load_vae(result["vae"]["vae_path"])
     assert isinstance(reader, PongObjects) and result["vae"]["view"] == "32max" and result["vae"]["objects"] == list(OBJECTS)
 
@@ -65,6 +65,8 @@ def test_a_tiny_pong_study_over_its_objects(tmp_path, monkeypatch):
     truth = np.array([1, 1, 1, 1, 0])
     for graph, distance in zip(rows.graph, rows.graph_hamming, strict=True):
         assert len(graph) == len(OBJECTS) and distance == int(np.abs(from_bits(graph) - truth).sum())
+        assert graph.startswith("111")  # the suspects are the score and the digit: the ball and the paddles stay causes
+    assert set(rows.suspects) == {"3,4"}
 
 
 def pd_rows(root):

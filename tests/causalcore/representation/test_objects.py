@@ -16,6 +16,7 @@ from causalcore.representation.objects import (
     PLAYER_COLUMNS,
     PongObjects,
     object_groups,
+    object_suspects,
     read_digit,
     read_frame_objects,
     read_score,
@@ -127,6 +128,16 @@ def test_encode_gives_both_frames_the_score_then_the_digit_grouped_by_object():
     assert [sum(g == i for g in groups) for i in range(len(OBJECTS))] == [10, 6, 6, 2, 1]  # ball, paddles, score, digit
     assert groups[names.index("prev_enemy_top")] == OBJECTS.index("enemy")
     assert dict(zip(OBJECTS, true_object_graph().tolist(), strict=True)) == {"ball": 1, "player": 1, "enemy": 1, "score": 1, "digit": 0}
+
+
+def test_suspects_are_named_objects_or_their_indices():
+    assert object_suspects("all") is None
+    assert object_suspects("previous-action") == (OBJECTS.index("digit"),)
+    assert object_suspects("digit, score") == object_suspects("3,4") == (3, 4)
+    with pytest.raises(ValueError, match="objects by name or index .*0 ball.*got 'paddle'"):
+        object_suspects("ball,paddle")
+    with pytest.raises(ValueError, match="must lie in 0..4"):
+        object_suspects("7")
 
 
 def test_a_state_of_another_shape_is_refused():
