@@ -140,20 +140,7 @@ def intervention_flow(
     refits = run.refits(df, seeded, n_demos) if not run.image else pd.DataFrame(columns=SCHEMAS["refits"].names)
 
     # 4. Summary, goal check, figures and artifacts.
-    refs = pd.DataFrame([f.result() for f in seeded.references])
-    levels = {
-        "expert": expert_reward,
-        "BC original": float(refs[refs.setting == "original"].reward.mean()),
-        "BC confounded": float(refs[refs.setting == "confounded"].reward.mean()),
-        "random": random_reward,
-    }
-    if seeded.latent_references:  # over objects the methods are held to BC over the same variables; the CNN's levels beside
-        latent_refs = pd.DataFrame([f.result() for f in seeded.latent_references])
-        levels = {"expert": expert_reward,
-                  "BC original": float(latent_refs[latent_refs.setting == "original"].reward.mean()),
-                  "BC confounded": float(latent_refs[latent_refs.setting == "confounded"].reward.mean()),
-                  "CNN BC original (frames)": levels["BC original"], "CNN BC confounded (frames)": levels["BC confounded"],
-                  "random": random_reward}
+    levels = study_levels(seeded, expert_reward, random_reward)
     curve = curves(df, random_reward, expert_reward)
     target = 0.95 * (levels["BC original"] - random_reward) / (expert_reward - random_reward)
     answered = [x for m in methods if m not in NO_BUDGET for x in BY_NAME[m].written_as]
@@ -174,6 +161,21 @@ def intervention_flow(
     publish(env, curve, levels, reach, target, figures, command, representation, learned, prior, refit)
     return {"rows": len(df), "curve": curve, "levels": levels, "reach": reach, "target": target, "figures": [str(f) for f in figures],
             "vae": representation, "discovery": learned, "refit": refit}
+
+
+def study_levels(seeded: Seeded, expert_reward: float, random_reward: float) -> dict[str, float]:
+    """The reference levels: the expert, BC in both settings, the random policy. Over Pong's objects the methods are
+    held to BC over the same variables; the CNN's on the frames stand beside them."""
+
+    def mean_reward(futures: list, setting: str) -> float:
+        refs = pd.DataFrame([f.result() for f in futures])
+        return float(refs[refs.setting == setting].reward.mean())
+
+    bc = {f"BC {setting}": mean_reward(seeded.references, setting) for setting in ("original", "confounded")}
+    if not seeded.latent_references:
+        return {"expert": expert_reward, **bc, "random": random_reward}
+    over = {f"BC {setting}": mean_reward(seeded.latent_references, setting) for setting in ("original", "confounded")}
+    return {"expert": expert_reward, **over, **{f"CNN {name} (frames)": value for name, value in bc.items()}, "random": random_reward}
 
 
 @dataclass
