@@ -210,6 +210,7 @@ class StudyRun:
         self.sha = expert_sha(verify_expert(env, experts_path))
         self.bc = bc_config(env)
         self.graph_bc = replace(self.bc, **defaults["graph_bc"])  # every graph at once needs more capacity and steps
+        self.latent_bc = self.graph_bc  # BC over a representation's variables: that network on the all-ones graph alone
         # ``n_vars``: the representation's variables where they are not the state's (Pong's objects)
         self.space = None if suspects is None else SuspectSubsets(n_vars or state_dims(env, "confounded")[0], suspects)
         if self.space is not None:  # the network trains on the search's candidates alone (issue 16: it acts well on those)
@@ -294,11 +295,11 @@ class StudyRun:
 
     def latent_references(self, seed: int, n_demos: int, expert_reward: float) -> list:
         """BC (all-ones graph) over the representation's variables in both settings: the levels its methods are held to."""
-        tag = short_hash(self.graph_bc, self.n_eval_episodes, self.defaults["budget"].max_steps, self.sha, self.vae_tag)
+        tag = short_hash(self.latent_bc, self.n_eval_episodes, self.defaults["budget"].max_steps, self.sha, self.vae_tag)
         return [
             self.latent_bc_task.submit(
                 self.env, setting, n_demos, seed, self.latent_pool(setting, "train", n_demos, seed), self.latent_pool(setting, "test", 5000, HELD_OUT_SEED),
-                self.vae_record, bc=self.graph_bc, n_eval_episodes=self.n_eval_episodes, max_steps=self.defaults["budget"].max_steps,
+                self.vae_record, bc=self.latent_bc, n_eval_episodes=self.n_eval_episodes, max_steps=self.defaults["budget"].max_steps,
                 expert_reward=expert_reward, demonstrator=self.demonstrator,
                 row_path=str(self.root / "latent_references" / self.env / f"{setting}-n{n_demos}-seed{seed}-{tag}.parquet"),
             )

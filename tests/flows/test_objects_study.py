@@ -5,6 +5,7 @@ from dataclasses import replace
 import numpy as np
 import pandas as pd
 import pytest
+import torch
 
 from causalcore.data.atari_demos import load_view
 from causalcore.data.demonstrations import load_demos
@@ -52,6 +53,9 @@ def test_a_tiny_pong_study_over_its_objects(tmp_path, monkeypatch):
     assert sorted(refs.setting) == ["confounded", "original"] and set(refs.imitator_view) == {"pong-objects"}
     assert result["levels"]["BC original"] == refs[refs.setting == "original"].reward.iloc[0]
     assert {"CNN BC original (frames)", "CNN BC confounded (frames)"} <= set(result["levels"])
+    # BC, not the graph-conditional network: trained on the all-ones graph alone, where the network trains on the suspects' subsets.
+    bc = load_policy(next((tmp_path / "latent_references" / "pong").glob("confounded-*.pt")))
+    assert any(not torch.equal(a, b) for a, b in zip(bc.state_dict().values(), policy.state_dict().values(), strict=True))
     original = load_demos(next((tmp_path / "latents" / "pong").glob("train-original-*.parquet")))
     assert (original.obs[:, -1] == 0).all() and (latents.obs[:, -1] > 0).all()
 
