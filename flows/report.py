@@ -52,13 +52,13 @@ def print_stored_interventions(root: Path, df, refs) -> None:
     from causalcore.data.paths import safe_name
     from causalcore.plots.figures import prior_figure, save_figure
     from causalcore.studies.curves import curves, paired_by_prior
-    from causalcore.studies.stored import STUDY_COLUMNS, reference_levels
+    from causalcore.studies.stored import STUDY_COLUMNS, study_levels
     from flows.intervention import true_graph_text
     from flows.shared import protocol_text, suspects_text
 
     print_stale(df, "runs of the same seeds")
-    for (name, demonstrator, protocol, n_demos, suspects, answer), part in df.groupby(["env", *STUDY_COLUMNS]):
-        levels = reference_levels(refs, name, demonstrator, n_demos, protocol)
+    for (name, demonstrator, protocol, n_demos, suspects, answer, representation), part in df.groupby(["env", *STUDY_COLUMNS]):
+        levels = study_levels(root, refs, name, demonstrator, n_demos, protocol, representation)
         print(f"\n{name} ({demonstrator} demonstrations{protocol_text(protocol)}, {n_demos} samples{suspects_text(suspects, answer)}): "
               f"{', '.join(f'{k} {v:.1f}' for k, v in levels.items())}")
         width = max(9, part.prior.str.len().max() + 2)

@@ -26,10 +26,11 @@ from causalcore.studies.stored import (
     DIAGNOSIS_STUDY,
     RECORDED,
     STUDY_COLUMNS,
-    reference_levels,
+    over_objects,
     stored_diagnosis,
     stored_interventions,
     stored_refits,
+    study_levels,
 )
 from flows.markdown import fixed, mean_se, missing, table
 from flows.results_recorded import recorded_section
@@ -340,9 +341,10 @@ def interventions_section(doc: Document) -> list[str]:
     refits = stored_refits(doc.root)
     for env in sorted(df.env.unique()):
         lines += [f"### {env}", ""]
-        for (demonstrator, protocol, n_demos, suspects, answer), part in sorted(df[df.env == env].groupby(STUDY_COLUMNS)):
-            levels = reference_levels(refs, env, demonstrator, n_demos, protocol)
-            lines += [f"#### {demonstrator} demonstrations{protocol_text(protocol)}, {int(n_demos):,} samples{suspects_text(suspects, answer)}", ""]
+        for (demonstrator, protocol, n_demos, suspects, answer, representation), part in sorted(df[df.env == env].groupby(STUDY_COLUMNS)):
+            levels = study_levels(doc.root, refs, env, demonstrator, n_demos, protocol, representation)
+            over = f", over {representation}" if representation else ""
+            lines += [f"#### {demonstrator} demonstrations{protocol_text(protocol)}, {int(n_demos):,} samples{suspects_text(suspects, answer)}{over}", ""]
             lines += doc.code("\n".join(intervention_command(doc, env, p, refs, demonstrator, int(n_demos), prior, name_for_protocol(env, protocol))
                                          for prior, p in sorted(part.groupby("prior"))))
             if levels:
@@ -355,7 +357,7 @@ def interventions_section(doc: Document) -> list[str]:
                       "ran out) is left out.", ""]
             lines += table(["method", "prior", "budget", "seeds", "reward", "true graph"], rows, "llrrrr")
             lines += refit_lines(part, refits[(refits.env == env) & (refits.protocol == protocol) & (refits.n_demos == n_demos)])
-            study = f"{demonstrator}{'_' + protocol if protocol else ''}_n{int(n_demos)}{search_tag(suspects, answer)}"
+            study = f"{demonstrator}{'_' + protocol if protocol else ''}_n{int(n_demos)}{search_tag(suspects, answer)}{'_objects' if over_objects(representation) else ''}"
             lines += stored_intervention_figures(doc, env, study, part, levels)
             if discovery is not None:
                 fits = discovery[(discovery.env == env) & (discovery.demonstrator == demonstrator) & (discovery.n_demos == n_demos)]
@@ -429,6 +431,7 @@ def intervention_command(doc: Document, env: str, rows: pd.DataFrame, refs: pd.D
 
     stored = set(rows.method)
     methods = [m.name for m in REGISTRY if set(m.written_as) & stored]
+    objects = "representation" in rows and over_objects(rows.representation.iloc[0])
     protocol = rows.protocol.iloc[0]  # one protocol's rows (stored readers fill "" for rows from before protocols)
     ref = refs[(refs.env == env) & (refs.demonstrator == demonstrator) & (refs.n_demos == n_demos) & (refs.protocol == protocol)]
     env = command_env or env
@@ -445,9 +448,10 @@ def intervention_command(doc: Document, env: str, rows: pd.DataFrame, refs: pd.D
     command = reproduce_command(
         env=env, methods=methods, seeds=int(rows.seed.max()) + 1, budget=budget, n_demos=n_demos, prior=base,
         start=ref.start.iloc[0] if len(ref) else "standard", n_eval_episodes=int(ref.n_eval_episodes.max()) if len(ref) else 20,
-        out=doc.shown_root, gail_steps=None, gail=None, discovery=discovery, latent_dim=30 if get_spec(env).state == "image" else None,
+        out=doc.shown_root, gail_steps=None, gail=None, discovery=discovery,
+        latent_dim=30 if get_spec(env).state == "image" and not objects else None,
         vae=None, demonstrator=demonstrator, suspects=(rows.suspects.iloc[0] if "suspects" in rows else "") or "all",
-        query_answer=rows.query_answer.iloc[0] if "query_answer" in rows else None,
+        query_answer=rows.query_answer.iloc[0] if "query_answer" in rows else None, representation="objects" if objects else None,
     )
     demo = (env == INTERVENTION["env"] and set(methods) == set(INTERVENTION["methods"]) and int(rows.seed.max()) + 1 == INTERVENTION["seeds"]
             and prior == "uniform" and budget is None and n_demos == study_defaults(env)["n_demos"] and len(ref) and ref.start.iloc[0] == "standard"

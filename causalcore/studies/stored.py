@@ -26,8 +26,9 @@ DIAGNOSIS_KEY = ("env", "setting", "n_demos", "seed", *DIAGNOSIS_STUDY)
 INTERVENTIONS_KEY = ("env", "method", "prior", "discovery", "n_demos", "seed", "demonstrator", "protocol", "suspects", "query_answer")
 # What makes one intervention study of an environment, in the readers' tables and headings: rows differing in any of
 # these never pool (rows from before expert query's answer rule could be chosen answered by the argmin).
-STUDY_COLUMNS = ["demonstrator", "protocol", "n_demos", "suspects", "query_answer"]
-SEARCHED = {"suspects": "", "query_answer": "argmin"}
+# ``representation``: what an Atari study's variables are ("" the state's own, rows from before it was written).
+STUDY_COLUMNS = ["demonstrator", "protocol", "n_demos", "suspects", "query_answer", "representation"]
+SEARCHED = {"suspects": "", "query_answer": "argmin", "representation": ""}
 
 
 def stored_diagnosis(root: str | Path, env: str | None = None, folder: str = "diagnosis") -> pd.DataFrame:
@@ -56,6 +57,23 @@ def stored_refits(root: str | Path, env: str | None = None) -> pd.DataFrame:
     """The ``refits`` rows (a fresh BC on each seed's final graph, ``causalcore.studies.refit``), newest run of each
     seed and graph, protocols apart (rows from before protocols: "")."""
     return read_table("refits", Path(root) / "refits", extra={"protocol": ""}, env=env, latest=("env", "n_demos", "seed", "graph", "protocol"))
+
+
+def over_objects(representation: str) -> bool:
+    """Whether a study's rows (their ``representation``) ran over Pong's object reader, not a VAE's latents."""
+    from causalcore.representation.objects import OBJECTS_KIND
+
+    return representation.startswith(OBJECTS_KIND)
+
+
+def study_levels(root: str | Path, refs: pd.DataFrame, env: str, demonstrator: str, n_demos: int, protocol: str = "",
+                 representation: str = "") -> dict[str, float]:
+    """``reference_levels``; over Pong's objects the BC over the objects (``latent_references``), the CNN's on the frames beside."""
+    levels = reference_levels(refs, env, demonstrator, n_demos, protocol)
+    if not over_objects(representation):
+        return levels
+    over = reference_levels(stored_diagnosis(root, env, folder="latent_references"), env, demonstrator, n_demos, protocol)
+    return {**over, **{f"CNN {name} (frames)": value for name, value in levels.items() if name.startswith("BC ")}}
 
 
 def reference_levels(refs: pd.DataFrame, env: str, demonstrator: str, n_demos: int, protocol: str = "") -> dict[str, float]:
