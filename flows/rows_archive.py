@@ -29,7 +29,8 @@ from causalcore.data.tables import ResultsError, read_parquet
 # The folders of row tables that RESULTS.md's readers open (flows/results_document.py, flows/results_recorded.py,
 # causalcore/studies/stored.py and comparison.py), relative to the results root.
 ROW_TABLES = (
-    "confusing_mdp", "diagnosis", "references", "interventions", "refits", "discovery", "mutual_information", "probes", "reliance",
+    "confusing_mdp", "diagnosis", "references", "latent_references", "interventions", "refits", "discovery", "mutual_information", "probes",
+    "reliance",
     "recorded/diagnosis", "recorded/interventions", "recorded/refits",
 )
 MANIFEST = "MANIFEST.json"
