@@ -23,7 +23,8 @@ RECORDED = {"demonstrator": "greedy", "protocol": ""}
 # table and heading: rows differing in any of these never pool.
 DIAGNOSIS_STUDY = ["demonstrator", "start", "protocol", "imitator_view"]
 DIAGNOSIS_KEY = ("env", "setting", "n_demos", "seed", *DIAGNOSIS_STUDY)
-INTERVENTIONS_KEY = ("env", "method", "prior", "discovery", "n_demos", "seed", "demonstrator", "protocol", "suspects", "query_answer")
+INTERVENTIONS_KEY = ("env", "method", "prior", "discovery", "n_demos", "seed", "demonstrator", "protocol", "suspects", "query_answer",
+                     "representation")
 # What makes one intervention study of an environment, in the readers' tables and headings: rows differing in any of
 # these never pool (rows from before expert query's answer rule could be chosen answered by the argmin).
 # ``representation``: what an Atari study's variables are ("" the state's own, rows from before it was written).
