@@ -41,7 +41,6 @@ import numpy as np
 import torch
 
 from causalcore.envs.digits import patch_shape, patches
-from causalcore.search.suspects import SUSPECT_CHOICES, SuspectSubsets
 
 OBJECTS_KIND = "pong-objects"
 VIEW = (32, "max")  # the frames the reader reads: 84x84 max-pooled to 32x32
@@ -198,6 +197,8 @@ class PongObjects(torch.nn.Module):
 def object_suspects(text: str) -> tuple[int, ...] | None:
     """``--suspect`` over the objects: None for "all", the digit for "previous-action", else objects by name or
     0-based index, comma-separated ("score,digit" or "3,4")."""
+    from causalcore.search.suspects import SUSPECT_CHOICES, SuspectSubsets
+
     text = str(text).strip()
     if text == "all":
         return None
