@@ -53,6 +53,7 @@ from causalcore.studies.defaults import (
 )
 from causalcore.studies.final_answers import final_answers, refit_summary
 from causalcore.studies.methods import BY_NAME, DEFAULT_METHODS, METHODS, NO_BUDGET, REFIT_METHODS
+from causalcore.studies.stored import with_frames_levels
 from flows.gail import submit_gail
 from flows.intervention_checks import check_representation, check_study, check_suspects
 from flows.shared import (
@@ -175,7 +176,7 @@ def study_levels(seeded: Seeded, expert_reward: float, random_reward: float) -> 
     if not seeded.latent_references:
         return {"expert": expert_reward, **bc, "random": random_reward}
     over = {f"BC {setting}": mean_reward(seeded.latent_references, setting) for setting in ("original", "confounded")}
-    return {"expert": expert_reward, **over, **{f"CNN {name} (frames)": value for name, value in bc.items()}, "random": random_reward}
+    return {**with_frames_levels({"expert": expert_reward, **over}, bc), "random": random_reward}
 
 
 @dataclass

@@ -11,11 +11,11 @@ from prefect import task
 
 from causalcore.envs.atari import n_actions
 from causalcore.envs.frame_views import view_name
-from causalcore.representation.objects import OBJECTS, VIEW, PongObjects
+from causalcore.representation.objects import OBJECTS, OBJECTS_KIND, VIEW, PongObjects
 from causalcore.representation.vae_serialize import save_vae
 from tasks.cache import cached
 
-LABEL = "pong-objects"  # the ``representation`` name in the probes and interventions tables
+LABEL = OBJECTS_KIND  # the ``representation`` name in the probes and interventions tables
 
 
 @task(name="object-reader", task_run_name="objects-{env}", **cached("model_path"))

@@ -74,7 +74,12 @@ def study_levels(root: str | Path, refs: pd.DataFrame, env: str, demonstrator: s
     if not over_objects(representation):
         return levels
     over = reference_levels(stored_diagnosis(root, env, folder="latent_references"), env, demonstrator, n_demos, protocol)
-    return {**over, **{f"CNN {name} (frames)": value for name, value in levels.items() if name.startswith("BC ")}}
+    return with_frames_levels(over, levels)
+
+
+def with_frames_levels(over: dict[str, float], frames: dict[str, float]) -> dict[str, float]:
+    """The levels over a representation's variables, the CNN's BC levels on the frames beside them ("CNN BC original (frames)")."""
+    return {**over, **{f"CNN {name} (frames)": value for name, value in frames.items() if name.startswith("BC ")}}
 
 
 def reference_levels(refs: pd.DataFrame, env: str, demonstrator: str, n_demos: int, protocol: str = "") -> dict[str, float]:

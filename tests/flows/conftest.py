@@ -1,8 +1,25 @@
 """Fixtures of the flow and CLI tests."""
 
 import time
+from dataclasses import replace
 
 import pytest
+
+
+@pytest.fixture
+def tiny_pong_study(monkeypatch):
+    """Pong's study defaults on a tiny budget (BC, pools, searches, graph policy), with ``overrides`` on top."""
+    from causalcore.imitation.bc import BCConfig
+    from causalcore.studies import defaults
+
+    def install(**overrides) -> None:
+        tiny = dict(
+            bc=BCConfig(steps=2, batch_size=16), n_demos=60, vae_frames=80,
+            budget=defaults.StudyBudget(episodes=1, query_counts=(2,), mix_episodes=1, max_steps=30), graph_bc=dict(steps=3, hidden=16),
+        )  # fmt: skip
+        monkeypatch.setitem(defaults.DEFAULTS, "pong", replace(defaults.ATARI, **{**tiny, **overrides}))
+
+    return install
 
 
 @pytest.fixture

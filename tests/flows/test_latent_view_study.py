@@ -1,6 +1,5 @@
 """The latent intervention study on Pong with a VAE that sees 64x64 max-pooled frames: end to end on a tiny budget."""
 
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -9,24 +8,17 @@ from causalcore.data.atari_demos import load_view
 from causalcore.data.demonstrations import load_demos
 from causalcore.data.paths import experts_dir
 from causalcore.data.tables import read_parquet
-from causalcore.imitation.bc import BCConfig
 from causalcore.representation.vae import encode
 from causalcore.representation.vae_serialize import load_vae
-from causalcore.studies import defaults
 
 pytestmark = pytest.mark.slow  # Pong emulators and the expert: minutes
 
 
 @pytest.mark.usefixtures("prefect_harness")
-def test_a_tiny_pong_study_over_latents_of_64x64_max_frames(tmp_path, monkeypatch):
+def test_a_tiny_pong_study_over_latents_of_64x64_max_frames(tmp_path, tiny_pong_study):
     from flows.intervention import intervention_flow
 
-    tiny = replace(
-        defaults.ATARI, bc=BCConfig(steps=2, batch_size=16), n_demos=60, vae_frames=80,
-        budget=defaults.StudyBudget(episodes=1, query_counts=(2,), mix_episodes=1, max_steps=30),
-        graph_bc=dict(steps=3, hidden=16), vae=dict(steps=3, batch_size=16, channels=(8, 16, 16), hidden=32),
-    )  # fmt: skip
-    monkeypatch.setitem(defaults.DEFAULTS, "pong", tiny)
+    tiny_pong_study(vae=dict(steps=3, batch_size=16, channels=(8, 16, 16), hidden=32))
     result = intervention_flow(env="pong", methods=["dropout"], seeds=1, n_eval_episodes=1, out=str(tmp_path), experts=str(experts_dir()),
                                latent_dim=4, vae=dict(size=64, downsample="max", decoder="broadcast"))  # fmt: skip
     assert load_vae(result["vae"]["vae_path"]).size == 64 and result["vae"]["view"] == "64max"

@@ -1,6 +1,5 @@
 """The intervention study on Pong over the object reader's variables: end to end on a tiny budget."""
 
-from dataclasses import replace
 
 import numpy as np
 import pandas as pd
@@ -11,7 +10,6 @@ from causalcore.data.atari_demos import load_view
 from causalcore.data.demonstrations import load_demos
 from causalcore.data.paths import experts_dir
 from causalcore.data.tables import read_parquet
-from causalcore.imitation.bc import BCConfig
 from causalcore.imitation.serialize import load_policy
 from causalcore.representation.objects import OBJECTS, PongObjects, object_groups
 from causalcore.representation.vae import encode
@@ -23,15 +21,10 @@ pytestmark = pytest.mark.slow  # Pong emulators and the expert: minutes
 
 
 @pytest.mark.usefixtures("prefect_harness")
-def test_a_tiny_pong_study_over_its_objects(tmp_path, monkeypatch):
+def test_a_tiny_pong_study_over_its_objects(tmp_path, tiny_pong_study):
     from flows.intervention import intervention_flow
 
-    tiny = replace(
-        defaults.ATARI, bc=BCConfig(steps=2, batch_size=16), n_demos=60, vae_frames=80,
-        budget=defaults.StudyBudget(episodes=2, query_counts=(2,), mix_episodes=1, max_steps=30),
-        graph_bc=dict(steps=3, hidden=16),
-    )  # fmt: skip
-    monkeypatch.setitem(defaults.DEFAULTS, "pong", tiny)
+    tiny_pong_study(budget=defaults.StudyBudget(episodes=2, query_counts=(2,), mix_episodes=1, max_steps=30))
     methods = ["dropout", "policy-execution", "expert-query"]
     result = intervention_flow(env="pong", methods=methods, seeds=1, n_eval_episodes=1, out=str(tmp_path), experts=str(experts_dir()),
                                representation="objects", suspects="score,digit")  # fmt: skip
