@@ -44,7 +44,7 @@ from flows.shared import (
     recorded_tag,
     view_tag,
 )
-from tasks.bc import clone_and_score_task
+from tasks.bc import clone_and_score_task, reusable_row
 from tasks.cache import short_hash, under
 from tasks.demos import generate_demos
 from tasks.experts import evaluate_expert, evaluate_random, verify_expert
@@ -74,12 +74,16 @@ def diagnosis_flow(
     experts: str | None = None,
     demonstrator: str | None = None,
     imitator_view: str | None = None,
+    reuse_rows: bool = False,
 ) -> dict:
     """Clone imitators from the expert in the original and confounded settings; write the table and Fig 3.3.
 
     ``demonstrator``: "greedy" or "sampled" expert actions in the demonstrations (default per env, causalcore.data.collection).
     ``imitator_view`` (Atari): the frames the imitators learn from and play on, "32max" for max-pooled 32x32 frames
     (default: their own, area-averaged; causalcore.envs.frame_views). The demonstrations store them beside their own.
+    ``reuse_rows``: a cell whose row is already under ``out``, written by this code with this config, is read back,
+    not recomputed (tasks.bc.reusable_row): a sweep resumes on a new machine from rows put back by
+    ``ccil results restore``. Its imitator is not archived, so the reliance study covers the cells computed here.
     """
     config, demonstrator = diagnosis_config(env, sizes, seeds, start, n_eval_episodes, n_test, bc, demonstrator)
     view = imitator_view_name(env, imitator_view)
@@ -101,29 +105,29 @@ def diagnosis_flow(
         return demos_task.submit(env, role, n, seed, start, experts_path, sha, path, demonstrator, view=stored_view)
 
     test_future = demonstrations("test", HELD_OUT_SEED, n_test)
-    pools = {seed: demonstrations("train", seed, max(config.sizes)) for seed in range(seeds)}
+    pools = {}  # a seed's pool is only drawn for the cells that run
 
     # 3. One imitator per setting, size and seed; each writes its own row.
     config_hash = short_hash(config.bc, n_eval_episodes, n_test, start, sha, *recorded_tag(demonstrator, env), *((view,) if view else ()))
-    futures = []
+    futures, rows = [], []
     for seed in range(seeds):
         for n in config.sizes:
             for setting in SETTINGS:
                 row_path = root / "diagnosis" / safe_name(env) / f"{setting}-n{n}-seed{seed}{view_tag(view)}-{config_hash}.parquet"
+                if reuse_rows and (row := reusable_row(row_path)) is not None:
+                    rows.append(row)
+                    continue
+                if seed not in pools:
+                    pools[seed] = demonstrations("train", seed, max(config.sizes))
                 futures.append(
                     clone_task.submit(
                         env, setting, n, seed, pools[seed], test_future, bc=config.bc, n_eval_episodes=n_eval_episodes, start=start,
                         expert_reward=expert_reward, row_path=str(row_path), demonstrator=demonstrator, imitator_view=view,
                     )
                 )
-    progress = create_progress_artifact(0.0, key=artifact_key("diagnosis", env, "progress"), description=f"diagnosis {env}: imitators trained")
-    rows = []
-    # In the UI a progress artifact; in a terminal a bar (tqdm draws nothing when stderr is not a terminal).
-    with tqdm(total=len(futures), desc=f"diagnosis {env}", unit="imitator", disable=None) as bar:
-        for done, future in enumerate(as_completed(futures), start=1):
-            rows.append(future.result())
-            update_progress_artifact(progress, 100.0 * done / len(futures))
-            bar.update()
+    if rows:
+        print(f"diagnosis {env}: {len(rows)} of {len(rows) + len(futures)} cells read back from their stored rows (reuse_rows)")
+    rows += finished_rows(env, futures)
 
     # 4. The table, read back from Parquet, its summary and its figure.
     import pandas as pd
@@ -137,6 +141,21 @@ def diagnosis_flow(
         # Does the confounded imitator act on the digit? Over every stored imitator of the game in these frames (these included).
         reliance_flow(env=env, n_states=min(n_test, RELIANCE_STATES), out=out, experts=experts, test_path=test_future.result(), imitator_view=view)
     return {"rows": len(df), "figure": str(figure), "summary": summary, "verdict": verdict, "expert_score": expert_score}
+
+
+def finished_rows(env: str, futures: list) -> list[dict]:
+    """The rows of the imitators trained here, as they finish: in the UI a progress artifact, in a terminal a bar
+    (tqdm draws nothing when stderr is not a terminal)."""
+    progress = create_progress_artifact(0.0, key=artifact_key("diagnosis", env, "progress"), description=f"diagnosis {env}: imitators trained")
+    rows = []
+    with tqdm(total=len(futures), desc=f"diagnosis {env}", unit="imitator", disable=None) as bar:
+        for done, future in enumerate(as_completed(futures), start=1):
+            rows.append(future.result())
+            update_progress_artifact(progress, 100.0 * done / len(futures))
+            bar.update()
+    if not futures:  # every cell read back from its row
+        update_progress_artifact(progress, 100.0)
+    return rows
 
 
 def diagnosis_figure_name(env: str, view: str = "") -> str:

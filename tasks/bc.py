@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pyarrow as pa
+import pyarrow.parquet as pq
 from prefect import task
 
 from causalcore.data.atari_demos import in_view
@@ -15,7 +16,7 @@ from causalcore.envs.frame_views import named_view
 from causalcore.imitation.bc import BCConfig
 from causalcore.imitation.serialize import save_policy
 from causalcore.studies.diagnosis import ImitatorScore, clone_and_score
-from tasks.cache import cached
+from tasks.cache import cached, code_key, readable
 
 # How each imitator's training went, beside the diagnosis schema's columns (recorded demonstrations' rows too).
 BC_BUDGET_EXTRA = {
@@ -23,6 +24,8 @@ BC_BUDGET_EXTRA = {
     "bc_stopping": pa.string(), "bc_validation_loss": pa.float64(), "bc_validation_episodes": pa.int64(),
 }
 DIAGNOSIS_EXTRA = {"demonstrator": pa.string(), "protocol": pa.string(), "imitator_view": pa.string(), **BC_BUDGET_EXTRA}
+# The diagnosis rows also name the code that computed them (tasks.cache.code_key): ``reusable_row`` reads one back.
+CLONE_EXTRA = {**DIAGNOSIS_EXTRA, "code_key": pa.string()}
 
 
 def bc_budget_fields(score: ImitatorScore) -> dict:
@@ -81,9 +84,25 @@ def clone_and_score_task(
         protocol=get_spec(env).protocol,
         imitator_view=imitator_view,
         **bc_budget_fields(score),
+        code_key=code_key(clone_and_score_task),
     )
     row_path = Path(row_path)
     row_path.parent.mkdir(parents=True, exist_ok=True)
     save_policy(score.model, row_path.with_suffix(".pt"))
-    write_rows("diagnosis", [row], row_path, extra=DIAGNOSIS_EXTRA)
+    write_rows("diagnosis", [row], row_path, extra=CLONE_EXTRA)
     return row
+
+
+def reusable_row(row_path: str | Path) -> dict | None:
+    """The diagnosis row stored at ``row_path`` if today's ``clone_and_score_task`` wrote it (same code key), else None.
+
+    A row's file name holds its config's hash (flows.diagnosis); its ``code_key`` the code's. A row put back on a
+    new machine by ``ccil results restore`` thus stands for its cell as a cache hit would, but for its imitator,
+    which is not archived. Rows from before the key, from other code or unreadable are None: their cells run again.
+    """
+    if not readable(row_path):
+        return None
+    rows = pq.read_table(row_path).to_pylist()
+    if len(rows) != 1 or rows[0].get("code_key") != code_key(clone_and_score_task):
+        return None
+    return rows[0]

@@ -114,6 +114,15 @@ class LibrarySource(CachePolicy):
         return library_digest(importlib.util.find_spec(task_ctx.task.fn.__module__).origin)
 
 
+def code_key(task: Task) -> str:
+    """The code that a task's result comes from, as its cache key covers it (``TASK_SOURCE`` + ``LibrarySource``):
+    its own lines and the causalcore modules its module reaches. Written into a task's row, it tells a row put back
+    on a new machine (``ccil results restore``) that today's code would compute it again the same way."""
+    import inspect
+
+    return short_hash(inspect.getsource(task.fn), library_digest(importlib.util.find_spec(task.fn.__module__).origin))
+
+
 def readable(path: str | Path) -> bool:
     """True if ``path`` is a whole file: Parquet with its footer, a torch or zip archive whose members check out."""
     path = Path(path)

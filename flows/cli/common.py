@@ -95,6 +95,8 @@ def check_recorded_flags(args, demos_only: tuple[str, ...]) -> None:
         raise UsageError("--demonstrator and --start describe the built-in expert's demonstrations, not a recording given by --demos")
     if getattr(args, "imitator_view", None) is not None:
         raise UsageError("--imitator-view chooses the frames of an Atari game's built-in demonstrations, not of a recording given by --demos")
+    if getattr(args, "reuse_rows", False):
+        raise UsageError("--reuse-rows resumes a sweep of the built-in expert's demonstrations; a recording given by --demos resumes from its cache")
 
 
 def check_results_root(root: Path, must_exist: bool = False, writable: bool = True) -> Path:

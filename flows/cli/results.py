@@ -23,7 +23,8 @@ ARCHIVE_HELP = (
     "restore: copy them back into --out from --from, never overwriting a file already there; then `ccil results markdown` "
     "regenerates RESULTS.md (the flows' figures: the copies already in docs/figures/). Restored rows are not a cache: "
     "a study rerun on that root computes its tasks again (their .prefect records and models are not archived) and "
-    "rewrites its rows; where .prefect survives, a cached task whose imitator beside its row is gone runs again."
+    "rewrites its rows; where .prefect survives, a cached task whose imitator beside its row is gone runs again. "
+    "A diagnosis sweep resumes from them: `ccil diagnose ... --reuse-rows` computes only the cells whose rows this code did not write."
 )
 
 

@@ -54,6 +54,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     diag.add_argument("--imitator-view", default=None, metavar="VIEW",
                       help="Atari: the frames the imitators learn from and play on, 32max (the expert's 84x84 frames max-pooled to 32x32, "
                            "which keeps small sprites such as Pong's ball bright) or 32area (default: the imitator's own, area-averaged)")
+    diag.add_argument("--reuse-rows", action="store_true",
+                      help="read back each cell whose row is already under --out, written by this code with this config, instead of "
+                           "computing it again: a sweep resumes on a new machine from the rows `ccil results restore` put back "
+                           "(their imitators are not archived, so the reliance study covers only the cells computed here)")
     diag.set_defaults(handler=run_diagnose)
 
 
@@ -136,6 +140,8 @@ def run_diagnose(args) -> int:
         params["demonstrator"] = args.demonstrator
     if args.imitator_view:
         params["imitator_view"] = args.imitator_view
+    if args.reuse_rows:
+        params["reuse_rows"] = True
     params = checked_params(args, params)
     check_task_runner(args.task_runner)
     started = time.perf_counter()

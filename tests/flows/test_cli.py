@@ -27,6 +27,7 @@ def test_unknown_environment_names_the_known_ones(one_line_error, tmp_path):
         (["diagnose", "--env", "pong", "--imitator-view", "32big"], "unknown frame view '32big'"),
         (["diagnose", "--env", "mountaincar", "--imitator-view", "32max"], "this environment's states are not frames"),
         (["diagnose", "--env", "gym:CartPole-v1", "--demos", "d.parquet", "--imitator-view", "32max"], "--imitator-view chooses the frames"),
+        (["diagnose", "--env", "gym:CartPole-v1", "--demos", "d.parquet", "--reuse-rows"], "--reuse-rows resumes a sweep"),
     ],
 )
 def test_bad_numbers_are_refused(one_line_error, tmp_path, argv, match):

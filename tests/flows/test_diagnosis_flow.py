@@ -48,6 +48,36 @@ def test_second_run_comes_from_the_cache(tiny_run):
     pd.testing.assert_frame_equal(again["summary"], first["summary"])
 
 
+def test_a_sweep_restored_on_a_new_machine_resumes_from_its_rows(tiny_run, tmp_path):
+    """Rows archived, put back on a fresh root (no cache, no imitators, no demonstrations) with one cell missing and
+    one written by other code: ``reuse_rows`` reads the rest back and computes those two again, to the same numbers."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from flows.cli import main
+    from flows.diagnosis import diagnosis_flow
+
+    out, first = tiny_run
+    assert main(["results", "archive", "--out", str(out), "--to", str(tmp_path / "rows")]) == 0
+    fresh = tmp_path / "fresh"
+    assert main(["results", "restore", "--from", str(tmp_path / "rows"), "--out", str(fresh)]) == 0
+    rows = sorted((fresh / "diagnosis" / "mountaincar").glob("*.parquet"))
+    assert len(rows) == 8 and not list(fresh.rglob("*.pt"))
+    missing = next(p for p in rows if p.name.startswith("original-n80-seed0-"))
+    missing.unlink()
+    older = next(p for p in rows if p.name.startswith("confounded-n40-seed0-"))
+    table = pq.read_table(older)
+    pq.write_table(table.set_column(table.schema.get_field_index("code_key"), "code_key", pa.array(["other code"])), older)
+    kept = {p: p.read_bytes() for p in rows if p not in (missing, older)}
+
+    again = diagnosis_flow(**TINY, out=str(fresh), experts=str(experts_dir()), reuse_rows=True)
+    assert {p: p.read_bytes() for p in kept} == kept, "a reusable row was computed again"
+    assert sorted(p.name.split("-seed")[0] for p in fresh.rglob("*.pt")) == ["confounded-n40", "original-n80"]
+    assert not list((fresh / "demos").rglob("train-seed1-*")), "seed 1's pool was drawn, though none of its cells ran"
+    pd.testing.assert_frame_equal(again["summary"], first["summary"])
+    assert pq.read_table(older).column("code_key")[0].as_py() != "other code"
+
+
 @pytest.mark.slow
 def test_an_atari_sweep_stopped_midway_resumes_with_its_finished_fits_cached(prefect_harness, tmp_path, monkeypatch):
     """A Pong sweep whose n=80 imitators die: the rerun trains only those, and each row states its budget."""
