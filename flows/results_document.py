@@ -329,7 +329,6 @@ def previous_action_lines(doc: Document, env: str, part: pd.DataFrame) -> list[s
 
 
 def interventions_section(doc: Document) -> list[str]:
-    from causalcore.studies.comparison import markdown_table, stored_comparison
     from causalcore.studies.curves import curves
     from flows.intervention import discovery_lines, true_graph_text
 
@@ -365,10 +364,35 @@ def interventions_section(doc: Document) -> list[str]:
                     lines += [f"Variational causal discovery (eq. 4.2), {variant} q(G), likelihood weight {weight:g}, sparsity {sparsity:g}, "
                               f"{fit.seed.nunique()} seeds:", "", *(f"- {x}" for x in discovery_lines(fit)), ""]
         lines += intervention_figures(doc, env, df[df.env == env])
-        lines += ["#### Every method in one table", "", "The comparison `ccil compare` writes: each method at its final budget.", ""]
-        lines += [markdown_table(stored_comparison(env, doc.root)), ""]
-        lines += doc.code(f"ccil compare --env {env} --out {doc.shown_root}")
+        lines += comparison_lines(doc, env, df[df.env == env])
     return lines + absent_envs("ccil intervene --env {env}", df.env)
+
+
+def comparison_lines(doc: Document, env: str, rows: pd.DataFrame) -> list[str]:
+    """Every method in one table, per study of ``env``: the default one's first (``ccil compare --env ENV``), then each
+    other search (its suspects, Pong's objects) at the default answer rule; a study with no such rows still shows the
+    default's table, its methods missing."""
+    from causalcore.studies.comparison import (
+        markdown_table,
+        stored_comparison,
+        study_suspects_label,
+    )
+    from causalcore.studies.defaults import answer_rule, study_defaults
+    from flows.compare import compare_command
+
+    searched = rows[rows.query_answer == answer_rule(study_defaults(env)["budget"])]
+    studies = {(label, over_objects(r)) for label, r in zip(searched.suspects, searched.representation, strict=True)}
+    default = (study_suspects_label(env), False)
+    lines = []
+    for label, objects in [default, *sorted(studies - {default})]:
+        suspects = None if (label, objects) == default else (label or "all")
+        representation = "objects" if objects else None
+        what = "" if suspects is None else (suspects_text(label) or ", searched over every graph") + (", over Pong's objects" if objects else "")
+        lines += [f"#### Every method in one table{what}", "", "The comparison `ccil compare` writes: each method at its final budget"
+                  + ("; its BC lines are BC over the objects." if objects else "."), ""]
+        lines += [markdown_table(stored_comparison(env, doc.root, None, suspects, representation or "vae")), ""]
+        lines += doc.code(compare_command(env, doc.shown_root, None, suspects, representation))
+    return lines
 
 
 def refit_lines(rows: pd.DataFrame, refits: pd.DataFrame) -> list[str]:

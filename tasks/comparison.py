@@ -14,13 +14,17 @@ from causalcore.studies.comparison import comparison_rows, markdown_table, store
 
 
 @task(name="compare", task_run_name="compare-{env}", cache_policy=NO_CACHE)
-def build_comparison(env: str, root: str, n_demos: int | None = None) -> dict:
-    """Never cached: the tables it reads grow between runs. Returns the paths and the markdown."""
+def build_comparison(env: str, root: str, n_demos: int | None = None, suspects: str | None = None, representation: str = "vae",
+                     name: str | None = None) -> dict:
+    """Never cached: the tables it reads grow between runs. Returns the paths and the markdown.
+
+    ``suspects``, ``representation``: which study (``stored_comparison``); ``name``: its files' (default ``env``)."""
     root = Path(root)
-    table = stored_comparison(env, root, n_demos)
-    parquet = write_rows("comparison", comparison_rows(table), root / "comparison" / f"{env}.parquet")
+    table = stored_comparison(env, root, n_demos, suspects, representation)
+    name = name or env
+    parquet = write_rows("comparison", comparison_rows(table), root / "comparison" / f"{name}.parquet")
     markdown = markdown_table(table)
-    md_path = root / "comparison" / f"{env}.md"
+    md_path = root / "comparison" / f"{name}.md"
     write_text_atomic(markdown + "\n", md_path)
     n_found = int((table.status != "missing").sum())
     return {"parquet": str(parquet), "markdown_path": str(md_path), "markdown": markdown, "n_demos": None if pd.isna(table.n_demos.iloc[0]) else int(table.n_demos.iloc[0]), "found": n_found, "methods": len(table)}

@@ -212,45 +212,53 @@ def _refit_reward(final: pd.DataFrame, refits: pd.DataFrame) -> dict:
     return dict(refit_reward_mean=mean, refit_reward_se=_nan_to_none(se))
 
 
-def stored_comparison(env: str, root, n_demos: int | None = None) -> pd.DataFrame:
+def stored_comparison(env: str, root, n_demos: int | None = None, suspects: str | None = None, representation: str = "vae") -> pd.DataFrame:
     """``comparison_table`` of the tables stored under ``root``: the newest run of each seed (a rerun with
     another expert or config writes files of its own), under ``env``'s protocol as it is now (rows of an
-    earlier default protocol under the same name are left out, not mixed in seed by seed), the searches
-    over the hypotheses ``ccil intervene --env ENV`` searches by default (``--suspect``), answered by its rule (``--query-answer``)."""
+    earlier default protocol under the same name are left out, not mixed in seed by seed), of one study: the
+    searches over ``suspects`` (``ccil intervene --suspect``; default: the environment's) answered by the default
+    rule (``--query-answer``), over Atari's ``representation`` (``--representation``: "vae" latents, or
+    "objects", whose BC lines are then BC over the objects, ``latent_references/``, not the CNN on the frames)."""
     from pathlib import Path
 
     from causalcore.data.tables import read_table
     from causalcore.envs.environments import get_spec
     from causalcore.studies.defaults import answer_rule, study_defaults
-    from causalcore.studies.stored import SEARCHED, stored_refits
+    from causalcore.studies.stored import SEARCHED, over_objects, stored_refits
 
     root = Path(root)
     protocol = get_spec(env).protocol
     unrecorded = {"protocol": ""}  # rows written before protocols: the Gymnasium environment as registered
+    objects = representation == "objects"
 
     def current(df: pd.DataFrame) -> pd.DataFrame:
         return df[df.protocol == protocol].drop(columns="protocol") if len(df) else df.drop(columns="protocol", errors="ignore")
 
     interventions = current(read_table("interventions", root / "interventions", extra={"n_steps": float("nan"), **SEARCHED, **unrecorded},
                                        env=env, latest=("env", "method", "prior", "n_demos", "seed", "protocol", *SEARCHED)))
-    if len(interventions):  # the search a default ``ccil intervene --env ENV`` runs
-        default = (interventions.suspects == default_suspects_label(env)) & (interventions.query_answer == answer_rule(study_defaults(env)["budget"]))
-        interventions = interventions[default].drop(columns=list(SEARCHED))
-    references = current(read_table("diagnosis", root / "references", extra=unrecorded, env=env,
+    if len(interventions):  # the study's search, as ``ccil intervene --env ENV --suspect ... --representation ...`` runs it
+        chosen = ((interventions.suspects == study_suspects_label(env, suspects, representation))
+                  & (interventions.query_answer == answer_rule(study_defaults(env)["budget"]))
+                  & (interventions.representation.map(over_objects) == objects))
+        interventions = interventions[chosen].drop(columns=list(SEARCHED))
+    references = current(read_table("diagnosis", root / ("latent_references" if objects else "references"), extra=unrecorded, env=env,
                                     latest=("env", "setting", "start", "n_demos", "seed", "protocol")))
     diagnosis = current(read_table("diagnosis", root / "diagnosis", extra={**unrecorded, "imitator_view": ""}, env=env, imitator_view="",
                                    latest=("env", "setting", "start", "n_demos", "seed", "protocol")))  # the imitator's own frames, as BC's
     diagnosis = diagnosis.drop(columns="imitator_view", errors="ignore")
+    if objects:  # BC over the objects has no diagnosis sweep: the CNN's would pass for it
+        diagnosis = diagnosis.iloc[0:0]
     refits = current(stored_refits(root, env))
     return comparison_table(env, interventions, references, diagnosis, n_demos=n_demos, refits=refits)
 
 
-def default_suspects_label(env: str) -> str:
-    """The ``suspects`` column of the rows a default ``ccil intervene --env ENV`` writes ("" for every graph)."""
+def study_suspects_label(env: str, suspects: str | None = None, representation: str = "vae") -> str:
+    """The ``suspects`` column of the rows ``ccil intervene --env ENV --suspect SUSPECTS`` writes ("" for every graph;
+    default: the environment's own suspects)."""
     from causalcore.search.suspects import suspects_label
     from causalcore.studies.defaults import env_suspects
 
-    return suspects_label(env_suspects(env))
+    return suspects_label(env_suspects(env, suspects, representation))
 
 
 # --- presentation -------------------------------------------------------------------------

@@ -5,13 +5,18 @@ from __future__ import annotations
 import argparse
 import time
 
-from flows.cli.common import OUT, STUDY_ENV, positive_int, results_root_of
+from flows.cli.common import OUT, STUDY_ENV, UsageError, positive_int, results_root_of
 from flows.report import print_comparison
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("compare", parents=[OUT, STUDY_ENV], help="compare every method on one environment: reward, episodes, queries, graph")
     p.add_argument("--n-demos", type=positive_int, default=None, help="demonstrations of the runs to compare (default: the study's)")
+    p.add_argument("--suspect", default=None, metavar="VARS",
+                   help="the study whose searches ran over these suspects, as `ccil intervene --suspect` names them (default: the environment's)")
+    p.add_argument("--representation", choices=["vae", "objects"], default=None,
+                   help="Atari: the study over these variables, as `ccil intervene --representation` (default: vae); over the objects "
+                        "the BC lines are BC over the objects")
     p.set_defaults(handler=run_compare)
 
 
@@ -21,9 +26,18 @@ def run_compare(args) -> int:
     from flows.compare import compare_flow
 
     spec = get_spec(args.env)
+    if args.representation is not None and spec.state != "image":
+        raise UsageError(f"--representation applies to Atari games (pong, enduro, upndown), not {spec.name}")
+    if args.suspect is not None:
+        from causalcore.studies.comparison import study_suspects_label
+
+        try:
+            study_suspects_label(spec.name, args.suspect, args.representation or "vae")
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
     root = results_root_of(args, must_exist=True)
     started = time.perf_counter()
     with prefect_api():
-        result = compare_flow(env=spec.name, out=str(root), n_demos=args.n_demos)
+        result = compare_flow(env=spec.name, out=str(root), n_demos=args.n_demos, suspects=args.suspect, representation=args.representation)
     print_comparison(result, time.perf_counter() - started)
     return 0

@@ -54,6 +54,39 @@ def test_compare_writes_every_method_and_shows_missing_runs(study_root, capsys):
     assert "| expert query (unif) | 0 | missing |" in markdown and markdown.strip() in printed
 
 
+@pytest.mark.usefixtures("prefect_harness")
+def test_each_study_has_its_own_comparison(study_root, capsys):
+    """A second study on the same pools, dropout searched over the previous action alone: `ccil compare --suspect`
+    writes its table beside the default one, and neither takes the other's rows."""
+    from flows.intervention import intervention_flow
+
+    intervention_flow(env="mountaincar", methods=["dropout"], seeds=1, budget=3, n_demos=200, n_eval_episodes=2, out=str(study_root),
+                      experts=str(experts_dir()), suspects="previous-action")  # fmt: skip
+    rows = read_table("interventions", study_root / "interventions", extra={"suspects": ""}, env="mountaincar")
+    dropout = rows[rows.method == "dropout"].set_index("suspects").reward
+    assert main(["compare", "--env", "mountaincar", "--suspect", "previous-action", "--out", str(study_root)]) == 0
+    assert "comparison/mountaincar_suspects2.md" in capsys.readouterr().out
+    own = pq.read_table(study_root / "comparison" / "mountaincar_suspects2.parquet").to_pandas().set_index("method")
+    assert own.loc["dropout", "reward_mean"] == dropout["2"] and own.loc["policy execution (unif)", "status"] == "missing"
+    assert main(["compare", "--env", "mountaincar", "--out", str(study_root)]) == 0
+    default = pq.read_table(study_root / "comparison" / "mountaincar.parquet").to_pandas().set_index("method")
+    assert default.loc["dropout", "reward_mean"] == dropout[""] and default.loc["policy execution (unif)", "status"] == "ok"
+    assert default.loc["BC original", "reward_mean"] == own.loc["BC original", "reward_mean"]  # the same pools' references
+
+
+@pytest.mark.parametrize(
+    "argv, match",
+    [
+        (["compare", "--env", "mountaincar", "--representation", "objects"], "--representation applies to Atari games"),
+        (["compare", "--env", "mountaincar", "--suspect", "7"], "7"),
+        (["compare", "--env", "pong", "--suspect", "digit"], "hold no named suspect"),
+    ],
+)
+def test_compare_refuses_a_study_that_cannot_be(one_line_error, tmp_path, argv, match):
+    tmp_path.joinpath("r").mkdir()
+    one_line_error(argv + ["--out", str(tmp_path / "r")], match)
+
+
 def test_compare_refuses_a_missing_root(tmp_path, capsys):
     assert main(["compare", "--env", "mountaincar", "--out", str(tmp_path / "none")]) == 2
     err = capsys.readouterr().err.strip()

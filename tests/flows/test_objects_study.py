@@ -65,6 +65,16 @@ def test_a_tiny_pong_study_over_its_objects(tmp_path, tiny_pong_study):
         assert graph.startswith("111")  # the suspects are the score and the digit: the ball and the paddles stay causes
     assert set(rows.suspects) == {"3,4"}
 
+    # The study's own comparison: its methods found, its BC lines the BC over the objects; the default study has none.
+    from causalcore.studies.comparison import stored_comparison
+
+    table = stored_comparison("pong", tmp_path, suspects="score,digit", representation="objects").set_index("method")
+    assert table.loc["BC original", "reward_mean"] == result["levels"]["BC original"]
+    assert table.loc["BC confounded", "reward_mean"] == result["levels"]["BC confounded"]
+    assert (table.loc[["dropout", "policy execution (unif)", "expert query (unif)"], "status"] == "ok").all()
+    assert table.loc["dropout", "reward_mean"] == rows[rows.method == "dropout"].reward.iloc[0]
+    assert (stored_comparison("pong", tmp_path).set_index("method").loc[["dropout", "policy execution (unif)"], "status"] == "missing").all()
+
 
 def pd_rows(root):
     return pd.concat([read_parquet(p).to_pandas() for p in (root / "interventions" / "pong").glob("*.parquet")], ignore_index=True)
