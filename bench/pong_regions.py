@@ -7,8 +7,9 @@ confusion, at 25,000 and 50,000 samples):
 - a training pool of ``--size`` samples (the expert's greedy games from that seed) and the held-out set,
   written into ``--pools`` unless already there;
 - BC original and BC confounded: the CNN imitator with Pong's BC settings, as the diagnosis trains it;
-- the region network, trained with the same settings on the confounded states, each sample under one of the
-  four graphs over (score, digit), drawn uniformly; its held-out loss and its reward on each graph.
+- the region network, trained with the same settings (``--region-epochs``: other passes over the data) on the
+  confounded states, each sample under one of the four graphs over (score, digit), drawn uniformly; its training and held-out
+  losses and its reward on each graph.
 
 Every policy of a seed plays the same ``--games`` full games (the diagnosis's evaluation seeds). The true graph
 keeps the score and drops the digit (10); 11 is plain BC confounded's input, 00 drops both.
@@ -22,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -53,7 +55,7 @@ def pool(folder: Path, role: str, seed: int, n: int) -> Path:
     return path
 
 
-def one_seed(seed: int, size: int, games: int, folder: Path) -> list[dict]:
+def one_seed(seed: int, size: int, games: int, folder: Path, region_epochs: float | None = None) -> list[dict]:
     train_path, test_path = pool(folder, "train", seed, size), pool(folder, "test", HELD_OUT, N_TEST)
     train = in_view(load_demos(train_path, max_rows=size), train_path, VIEW)
     test = in_view(load_demos(test_path), test_path, VIEW)
@@ -62,18 +64,22 @@ def one_seed(seed: int, size: int, games: int, folder: Path) -> list[dict]:
     for setting in ("original", "confounded"):
         start = time.perf_counter()
         score = clone_and_score_atari("pong", setting, train, test, bc=bc, seed=seed, n_eval_episodes=games, view=VIEW)
-        rows.append(dict(seed=seed, n_demos=size, policy=f"BC {setting}", graph="", test_loss=score.test_loss, reward=score.reward,
+        rows.append(dict(seed=seed, n_demos=size, policy=f"BC {setting}", graph="", epochs=score.bc_epochs, train_loss=score.train_loss,
+                         test_loss=score.test_loss, reward=score.reward,
                          seconds=time.perf_counter() - start))
         print(rows[-1], flush=True)
     start = time.perf_counter()
     regions, graphs = pong_regions(6), region_graphs()
-    model = train_region_bc(train.obs, train.prev_action[:, 0], train.action, n_actions=6, regions=regions, graphs=graphs, config=bc, seed=seed)
+    region_bc = bc if region_epochs is None else replace(bc, epochs=region_epochs)
+    model = train_region_bc(train.obs, train.prev_action[:, 0], train.action, n_actions=6, regions=regions, graphs=graphs, config=region_bc,
+                            seed=seed)
     trained = time.perf_counter() - start
     for graph in graphs:
         start = time.perf_counter()
         returns = run_atari_episodes("pong", RegionGraphPolicy(model, graph), games, eval_seed(seed), expert_view=False, view=VIEW).returns
         bits = "".join(str(int(b)) for b in graph)
-        rows.append(dict(seed=seed, n_demos=size, policy="regions", graph=bits,
+        rows.append(dict(seed=seed, n_demos=size, policy="regions", graph=bits, epochs=region_bc.epochs,
+                         train_loss=region_dataset_loss(model, train.obs, train.prev_action[:, 0], train.action, graph),
                          test_loss=region_dataset_loss(model, test.obs, test.prev_action[:, 0], test.action, graph),
                          reward=float(np.mean(returns)), seconds=time.perf_counter() - start + (trained if bits == "00" else 0.0)))
         print(rows[-1], flush=True)
@@ -87,8 +93,9 @@ def main() -> None:
     parser.add_argument("--games", type=int, default=10)
     parser.add_argument("--pools", type=Path, default=Path("/tmp/pong_region_pools"))
     parser.add_argument("--out", type=Path, default=None)
+    parser.add_argument("--region-epochs", type=float, default=None, help="the region network's passes over the data (default: BC's, 30)")
     args = parser.parse_args()
-    rows = [row for seed in (int(s) for s in args.seeds.split(",")) for row in one_seed(seed, args.size, args.games, args.pools)]
+    rows = [row for seed in (int(s) for s in args.seeds.split(",")) for row in one_seed(seed, args.size, args.games, args.pools, args.region_epochs)]
     df = pd.DataFrame(rows)
     if args.out is not None:
         df.to_parquet(args.out)
