@@ -120,7 +120,10 @@ def code_key(task: Task) -> str:
     on a new machine (``ccil results restore``) that today's code would compute it again the same way."""
     import inspect
 
-    return short_hash(inspect.getsource(task.fn), library_digest(importlib.util.find_spec(task.fn.__module__).origin))
+    # The module's own copy of the task, as ``LibrarySource`` looks it up: a task unpickled on a Dask worker
+    # has code that names no file, so its lines cannot be read from it.
+    own = getattr(importlib.import_module(task.fn.__module__), task.fn.__name__, task)
+    return short_hash(inspect.getsource(getattr(own, "fn", own)), library_digest(importlib.util.find_spec(task.fn.__module__).origin))
 
 
 def readable(path: str | Path) -> bool:
