@@ -39,7 +39,7 @@ def comparison_name(env: str, suspects: str | None = None, representation: str |
     from causalcore.studies.comparison import study_suspects_label
 
     label = "" if suspects is None else study_suspects_label(env, suspects, representation or "vae")
-    return f"{env}{search_tag(label)}{'_objects' if representation == 'objects' else ''}"
+    return f"{env}{search_tag(label, objects=representation == 'objects')}"
 
 
 def compare_command(env: str, out: str, n_demos: int | None = None, suspects: str | None = None, representation: str | None = None) -> str:

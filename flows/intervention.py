@@ -384,7 +384,7 @@ class StudyRun:
             chosen = [m for m in METHODS if m in methods and BY_NAME[m].budget == spent]
             if chosen:
                 fig = intervention_figure(curve[curve.method.isin(chosen + [m for m in NO_BUDGET if m in methods])], levels, axis, title=self.env, flat=NO_BUDGET)
-                searched = search_tag(suspects_label(self.suspects), answer_rule(self.defaults["budget"]))  # other searches keep theirs
+                searched = search_tag(suspects_label(self.suspects), answer_rule(self.defaults["budget"]), self.objects is not None)  # other searches keep theirs
                 figures.append(save_figure(fig, self.root / "figures" / f"interventions_{self.env}_{axis}_{prior}{searched}.png"))
         return figures
 

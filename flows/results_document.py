@@ -356,7 +356,7 @@ def interventions_section(doc: Document) -> list[str]:
                       "ran out) is left out.", ""]
             lines += table(["method", "prior", "budget", "seeds", "reward", "true graph"], rows, "llrrrr")
             lines += refit_lines(part, refits[(refits.env == env) & (refits.protocol == protocol) & (refits.n_demos == n_demos)])
-            study = f"{demonstrator}{'_' + protocol if protocol else ''}_n{int(n_demos)}{search_tag(suspects, answer)}{'_objects' if over_objects(representation) else ''}"
+            study = f"{demonstrator}{'_' + protocol if protocol else ''}_n{int(n_demos)}{search_tag(suspects, answer, over_objects(representation))}"
             lines += stored_intervention_figures(doc, env, study, part, levels)
             if discovery is not None:
                 fits = discovery[(discovery.env == env) & (discovery.demonstrator == demonstrator) & (discovery.n_demos == n_demos)]

@@ -53,9 +53,11 @@ def suspects_text(suspects: str, query_answer: str = "argmin") -> str:
     return searched + (f", expert query answering by {query_answer}" if query_answer != "argmin" else "")
 
 
-def search_tag(suspects: str, query_answer: str = "argmin") -> str:
-    """The part of a figure's file name that keeps searches over other hypotheses, or answered by another rule, apart."""
-    return ("_suspects" + suspects.replace(",", "-") if suspects else "") + ("_" + query_answer if query_answer != "argmin" else "")
+def search_tag(suspects: str, query_answer: str = "argmin", objects: bool = False) -> str:
+    """The part of a file's name that keeps searches over other hypotheses, answered by another rule, or over Pong's
+    objects, apart."""
+    return (("_suspects" + suspects.replace(",", "-") if suspects else "") + ("_" + query_answer if query_answer != "argmin" else "")
+            + ("_objects" if objects else ""))
 
 
 def demos_path(

@@ -12,6 +12,19 @@ from causalcore.envs.environments import check_setting
 from causalcore.envs.frame_views import IMITATOR_VIEW, check_view
 
 
+def conv_features(channels: tuple[int, ...]) -> list[nn.Module]:
+    """The imitator's four convolutions on [B, 2, 32, 32] frames scaled to [0, 1], flattened to [B, 16 * c4]
+    (``AtariCNN``; the graph-conditional CNN over regions, ``causalcore.imitation.region_cnn``, shares them)."""
+    c1, c2, c3, c4 = channels
+    return [
+        nn.Conv2d(N_FRAMES, c1, 3, stride=1, padding=1), nn.ReLU(),  # [B, c1, 32, 32]
+        nn.Conv2d(c1, c2, 3, stride=2, padding=1), nn.ReLU(),  # [B, c2, 16, 16]
+        nn.Conv2d(c2, c3, 3, stride=2, padding=1), nn.ReLU(),  # [B, c3, 8, 8]
+        nn.Conv2d(c3, c4, 3, stride=2, padding=1), nn.ReLU(),  # [B, c4, 4, 4]
+        nn.Flatten(),  # [B, 16 * c4]
+    ]  # fmt: skip
+
+
 class AtariCNN(nn.Module):
     """The thesis's "6 layer convolutional neural network" on [2, 32, 32] frames.
 
@@ -31,14 +44,9 @@ class AtariCNN(nn.Module):
             raise ValueError(f"channels must name 4 convolutions, got {channels}")
         self.n_actions, self.channels, self.hidden = n_actions, tuple(channels), hidden
         self.discrete = True
-        c1, c2, c3, c4 = channels
         self.net = nn.Sequential(
-            nn.Conv2d(N_FRAMES, c1, 3, stride=1, padding=1), nn.ReLU(),  # [B, c1, 32, 32]
-            nn.Conv2d(c1, c2, 3, stride=2, padding=1), nn.ReLU(),  # [B, c2, 16, 16]
-            nn.Conv2d(c2, c3, 3, stride=2, padding=1), nn.ReLU(),  # [B, c3, 8, 8]
-            nn.Conv2d(c3, c4, 3, stride=2, padding=1), nn.ReLU(),  # [B, c4, 4, 4]
-            nn.Flatten(),  # [B, 16 * c4]
-            nn.Linear(16 * c4, hidden), nn.ReLU(),  # [B, hidden]
+            *conv_features(channels),  # [B, 16 * c4]
+            nn.Linear(16 * channels[-1], hidden), nn.ReLU(),  # [B, hidden]
             nn.Linear(hidden, n_actions),  # [B, A]
         )  # fmt: skip
 

@@ -17,8 +17,9 @@ import numpy as np
 import torch
 from torch import nn
 
-from causalcore.envs.atari import N_FRAMES, STATE_SHAPE, imitator_states
+from causalcore.envs.atari import STATE_SHAPE, imitator_states
 from causalcore.envs.atari_rollout import AtariObs
+from causalcore.imitation.atari_cnn import conv_features
 from causalcore.imitation.init import seeded_init_
 
 SIZE = STATE_SHAPE[-1]
@@ -44,15 +45,8 @@ class RegionGraphCNN(nn.Module):
         self.n_actions, self.n_vars, self.channels, self.hidden = n_actions, len(regions), tuple(channels), hidden
         self.discrete = True
         self.register_buffer("regions", torch.from_numpy(regions).float())  # [K, 32, 32]
-        c1, c2, c3, c4 = channels
-        self.conv = nn.Sequential(
-            nn.Conv2d(N_FRAMES, c1, 3, stride=1, padding=1), nn.ReLU(),
-            nn.Conv2d(c1, c2, 3, stride=2, padding=1), nn.ReLU(),
-            nn.Conv2d(c2, c3, 3, stride=2, padding=1), nn.ReLU(),
-            nn.Conv2d(c3, c4, 3, stride=2, padding=1), nn.ReLU(),
-            nn.Flatten(),  # [B, 16 * c4]
-        )  # fmt: skip
-        self.head = nn.Sequential(nn.Linear(16 * c4 + self.n_vars, hidden), nn.ReLU(), nn.Linear(hidden, n_actions))
+        self.conv = nn.Sequential(*conv_features(channels))  # [B, 16 * c4]
+        self.head = nn.Sequential(nn.Linear(16 * channels[-1] + self.n_vars, hidden), nn.ReLU(), nn.Linear(hidden, n_actions))
 
     def pixel_mask(self, graph: torch.Tensor) -> torch.Tensor:
         """graph [B, K] in {0, 1} -> [B, 1, 32, 32]: 0 on the pixels of a dropped variable's region, else 1."""

@@ -224,7 +224,7 @@ def stored_comparison(env: str, root, n_demos: int | None = None, suspects: str 
     from causalcore.data.tables import read_table
     from causalcore.envs.environments import get_spec
     from causalcore.studies.defaults import answer_rule, study_defaults
-    from causalcore.studies.stored import SEARCHED, over_objects, stored_refits
+    from causalcore.studies.stored import SEARCHED, over_objects, references_folder, stored_refits
 
     root = Path(root)
     protocol = get_spec(env).protocol
@@ -241,7 +241,7 @@ def stored_comparison(env: str, root, n_demos: int | None = None, suspects: str 
                   & (interventions.query_answer == answer_rule(study_defaults(env)["budget"]))
                   & (interventions.representation.map(over_objects) == objects))
         interventions = interventions[chosen].drop(columns=list(SEARCHED))
-    references = current(read_table("diagnosis", root / ("latent_references" if objects else "references"), extra=unrecorded, env=env,
+    references = current(read_table("diagnosis", root / references_folder(objects), extra=unrecorded, env=env,
                                     latest=("env", "setting", "start", "n_demos", "seed", "protocol")))
     diagnosis = current(read_table("diagnosis", root / "diagnosis", extra={**unrecorded, "imitator_view": ""}, env=env, imitator_view="",
                                    latest=("env", "setting", "start", "n_demos", "seed", "protocol")))  # the imitator's own frames, as BC's

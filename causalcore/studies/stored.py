@@ -73,8 +73,14 @@ def study_levels(root: str | Path, refs: pd.DataFrame, env: str, demonstrator: s
     levels = reference_levels(refs, env, demonstrator, n_demos, protocol)
     if not over_objects(representation):
         return levels
-    over = reference_levels(stored_diagnosis(root, env, folder="latent_references"), env, demonstrator, n_demos, protocol)
+    over = reference_levels(stored_diagnosis(root, env, folder=references_folder(objects=True)), env, demonstrator, n_demos, protocol)
     return with_frames_levels(over, levels)
+
+
+def references_folder(objects: bool) -> str:
+    """Where a study's BC levels are stored: BC over Pong's objects for a study over them (``latent_references``),
+    else BC on the study's own states (``references``)."""
+    return "latent_references" if objects else "references"
 
 
 def with_frames_levels(over: dict[str, float], frames: dict[str, float]) -> dict[str, float]:
