@@ -46,7 +46,12 @@ N_TEST = 5000
 
 
 def pool(folder: Path, role: str, seed: int, n: int) -> Path:
-    """The expert's demonstrations (with the max-pooled view stored beside), generated once."""
+    """The expert's demonstrations (with the max-pooled view stored beside), generated once.
+
+    The diagnosis's pool of a seed is this call with ``n`` its sweep's largest size (``tasks.demos``): a
+    dataset is the pool's first samples, and a smaller pool's games are not those (games are written as they
+    finish, and fewer are started), so ``--pool-size`` 200000 gives the datasets of the 32max diagnosis.
+    """
     path = folder / f"{role}-seed{seed}-n{n}-view32max.parquet"
     if not path.exists():
         folder.mkdir(parents=True, exist_ok=True)
@@ -55,13 +60,14 @@ def pool(folder: Path, role: str, seed: int, n: int) -> Path:
     return path
 
 
-def one_seed(seed: int, size: int, games: int, folder: Path, region_epochs: float | None = None) -> list[dict]:
-    train_path, test_path = pool(folder, "train", seed, size), pool(folder, "test", HELD_OUT, N_TEST)
+def one_seed(seed: int, size: int, games: int, folder: Path, region_epochs: float | None = None, *, pool_size: int | None = None,
+             with_bc: bool = True) -> list[dict]:
+    train_path, test_path = pool(folder, "train", seed, pool_size or size), pool(folder, "test", HELD_OUT, N_TEST)
     train = in_view(load_demos(train_path, max_rows=size), train_path, VIEW)
     test = in_view(load_demos(test_path), test_path, VIEW)
     bc = bc_config("pong")
     rows = []
-    for setting in ("original", "confounded"):
+    for setting in ("original", "confounded") if with_bc else ():
         start = time.perf_counter()
         score = clone_and_score_atari("pong", setting, train, test, bc=bc, seed=seed, n_eval_episodes=games, view=VIEW)
         rows.append(dict(seed=seed, n_demos=size, policy=f"BC {setting}", graph="", epochs=score.bc_epochs, train_loss=score.train_loss,
@@ -93,9 +99,13 @@ def main() -> None:
     parser.add_argument("--games", type=int, default=10)
     parser.add_argument("--pools", type=Path, default=Path("/tmp/pong_region_pools"))
     parser.add_argument("--out", type=Path, default=None)
+    parser.add_argument("--pool-size", type=int, default=None,
+                        help="draw each seed's pool this large and train on its first --size samples (the diagnosis's datasets: its largest size)")
+    parser.add_argument("--no-bc", action="store_true", help="skip BC (its levels are the diagnosis's rows on the same datasets)")
     parser.add_argument("--region-epochs", type=float, default=None, help="the region network's passes over the data (default: BC's, 30)")
     args = parser.parse_args()
-    rows = [row for seed in (int(s) for s in args.seeds.split(",")) for row in one_seed(seed, args.size, args.games, args.pools, args.region_epochs)]
+    rows = [row for seed in (int(s) for s in args.seeds.split(",")) for row in one_seed(seed, args.size, args.games, args.pools, args.region_epochs,
+                                                                                  pool_size=args.pool_size, with_bc=not args.no_bc)]
     df = pd.DataFrame(rows)
     if args.out is not None:
         df.to_parquet(args.out)

@@ -9,6 +9,11 @@ BC over Pong's objects scored 5.0 at 50,000 samples, the CNN on the same max-poo
 
 It is trained like the CNN imitator (``causalcore.imitation.bc.train_atari_bc``) on the confounded states, each
 sample under a graph drawn uniformly from the candidates, so one network answers every candidate graph.
+
+The searches of chapter 5 take a graph-conditional policy over state vectors (``n_vars``, ``n_inputs``, ``groups``,
+``forward(x, graph)``, ``forward_graphs``). The network serves them on the frames flattened to [B, 2 * 32 * 32]
+(``causalcore.representation.regions.PongRegions`` hands them over so, as a VAE hands over its latents), and
+on the frames themselves alike.
 """
 
 from __future__ import annotations
@@ -43,7 +48,8 @@ class RegionGraphCNN(nn.Module):
         if not regions.reshape(len(regions), -1).any(axis=1).all():
             raise ValueError("every region must hold at least one pixel")
         self.n_actions, self.n_vars, self.channels, self.hidden = n_actions, len(regions), tuple(channels), hidden
-        self.discrete = True
+        self.discrete, self.n_outputs, self.n_inputs = True, n_actions, int(np.prod(STATE_SHAPE))
+        self.groups = region_groups(regions)
         self.register_buffer("regions", torch.from_numpy(regions).float())  # [K, 32, 32]
         self.conv = nn.Sequential(*conv_features(channels))  # [B, 16 * c4]
         self.head = nn.Sequential(nn.Linear(16 * channels[-1] + self.n_vars, hidden), nn.ReLU(), nn.Linear(hidden, n_actions))
@@ -54,11 +60,18 @@ class RegionGraphCNN(nn.Module):
         return (1.0 - dropped).unsqueeze(1)
 
     def forward(self, frames: torch.Tensor, graph: torch.Tensor) -> torch.Tensor:
-        """frames [B, 2, 32, 32] uint8 (or floats in [0, 255]); graph [B, K] or [K] -> logits [B, A]."""
-        x = frames.to(torch.float32) / 255.0
+        """frames [B, 2, 32, 32] or flattened [B, 2048], uint8 or floats in [0, 255]; graph [B, K] or [K] -> logits [B, A]."""
+        x = frames.to(torch.float32).reshape(-1, *STATE_SHAPE) / 255.0
         graph = graph.to(x.dtype).expand(x.shape[0], self.n_vars)  # [B, K]
         features = self.conv(x * self.pixel_mask(graph))  # [B, 16 * c4]
         return self.head(torch.cat([features, graph], dim=1))
+
+    def forward_graphs(self, x: torch.Tensor, graphs: torch.Tensor) -> torch.Tensor:
+        """Every graph on every state: x [B, 2048] (or [B, 2, 32, 32]), graphs [K, N] -> [K, B, A]."""
+        k, b = graphs.shape[0], x.shape[0]
+        xs = x.reshape(b, -1).unsqueeze(0).expand(k, b, -1).reshape(k * b, -1)  # [K*B, 2048]
+        gs = graphs.unsqueeze(1).expand(k, b, -1).reshape(k * b, -1)  # [K*B, N]
+        return self.forward(xs, gs).reshape(k, b, -1)
 
     def config(self) -> dict:
         return dict(kind=self.kind, n_actions=self.n_actions, regions=self.regions.bool().tolist(), channels=list(self.channels),
@@ -67,6 +80,14 @@ class RegionGraphCNN(nn.Module):
     @classmethod
     def from_config(cls, config: dict) -> RegionGraphCNN:
         return cls(config["n_actions"], np.asarray(config["regions"], dtype=bool), channels=tuple(config["channels"]), hidden=config["hidden"])
+
+
+def region_groups(regions: np.ndarray) -> tuple[int, ...]:
+    """Each number of a flattened state [2, 32, 32]: the variable whose region holds its pixel, -1 where none does
+    (always kept). Both frames of a state share the masks."""
+    regions = np.asarray(regions, dtype=bool)  # [K, 32, 32]
+    owner = np.where(regions.any(axis=0), regions.argmax(axis=0), -1)  # [32, 32]
+    return tuple(int(v) for v in np.tile(owner.reshape(-1), STATE_SHAPE[0]))
 
 
 def seeded_region_cnn(n_actions: int, regions: np.ndarray, generator: torch.Generator) -> RegionGraphCNN:

@@ -1,4 +1,4 @@
-"""Imitator files: a graph-conditional MLP or an Atari CNN as its config and state dict, written atomically.
+"""Imitator files: a graph-conditional MLP, an Atari CNN or Pong's region network as its config and state dict, written atomically.
 
 Loaded with ``weights_only=True``: a policy file holds tensors and plain values, never code.
 """
@@ -11,6 +11,7 @@ from causalcore.data.atomic import atomic_path
 from causalcore.imitation.atari_cnn import AtariCNN
 from causalcore.imitation.bc import Imitator
 from causalcore.imitation.graph_conditional import GraphConditionalMLP
+from causalcore.imitation.region_cnn import RegionGraphCNN
 
 
 def save_policy(model: Imitator, path) -> None:
@@ -20,10 +21,11 @@ def save_policy(model: Imitator, path) -> None:
 
 
 def load_policy(path) -> Imitator:
-    """The imitator saved at ``path``: the CNN where its config says ``kind: atari-cnn``, else the MLP."""
+    """The imitator saved at ``path``: the CNN or the region network where its config's ``kind`` names one, else the MLP."""
     blob = torch.load(path, map_location="cpu", weights_only=True)
-    if blob["config"].get("kind") == AtariCNN.kind:
-        model = AtariCNN.from_config(blob["config"])
+    kind = blob["config"].get("kind")
+    if kind in (AtariCNN.kind, RegionGraphCNN.kind):
+        model = (AtariCNN if kind == AtariCNN.kind else RegionGraphCNN).from_config(blob["config"])
     else:
         model = GraphConditionalMLP(**blob["config"])
     model.load_state_dict(blob["state_dict"])

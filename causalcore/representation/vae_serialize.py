@@ -1,7 +1,8 @@
 """Representation files: a VAE's config and state dict (plus metadata), written atomically, loaded with ``weights_only``.
 
-The weightless Pong object reader (``causalcore.representation.objects``) is saved and loaded the same way, so
-the study's tasks take either where they take "the VAE".
+The weightless Pong readers (the objects, ``causalcore.representation.objects``; the regions,
+``causalcore.representation.regions``) are saved and loaded the same way, so the study's tasks take any of them
+where they take "the VAE".
 """
 
 from __future__ import annotations
@@ -12,10 +13,11 @@ import torch
 
 from causalcore.data.atomic import atomic_path
 from causalcore.representation.objects import OBJECTS_KIND, PongObjects
+from causalcore.representation.regions import REGIONS_KIND, PongRegions
 from causalcore.representation.vae import MODEL_KIND, FrameVAE
 
 
-def save_vae(model: FrameVAE | PongObjects, path: str | Path, *, meta: dict | None = None) -> Path:
+def save_vae(model: FrameVAE | PongObjects | PongRegions, path: str | Path, *, meta: dict | None = None) -> Path:
     """Save atomically (a temporary file, then a rename): readers see a whole file or none.
 
     ``meta``: plain values kept beside the weights (e.g. the training config).
@@ -25,8 +27,8 @@ def save_vae(model: FrameVAE | PongObjects, path: str | Path, *, meta: dict | No
     return Path(path)
 
 
-def load_vae(path: str | Path) -> FrameVAE | PongObjects:
-    """Load a saved VAE (or object reader) in eval mode; a truncated or foreign file is a one-line ValueError."""
+def load_vae(path: str | Path) -> FrameVAE | PongObjects | PongRegions:
+    """Load a saved VAE (or reader) in eval mode; a truncated or foreign file is a one-line ValueError."""
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such VAE file")
@@ -38,6 +40,8 @@ def load_vae(path: str | Path) -> FrameVAE | PongObjects:
         raise ValueError(f"{path}: not a readable VAE file ({first}); delete it and rerun to retrain") from None
     if isinstance(blob, dict) and blob.get("config", {}).get("kind") == OBJECTS_KIND:
         return PongObjects.from_config(blob["config"]).eval()
+    if isinstance(blob, dict) and blob.get("config", {}).get("kind") == REGIONS_KIND:
+        return PongRegions.from_config(blob["config"]).eval()
     if not isinstance(blob, dict) or blob.get("config", {}).get("kind") != MODEL_KIND:
         raise ValueError(f"{path}: not a VAE file (expected kind {MODEL_KIND!r}); was it saved with causalcore.representation.vae_serialize.save_vae?")
     model = FrameVAE.from_config(blob["config"])

@@ -88,9 +88,15 @@ def test_training_learns_from_the_kept_digit_and_not_from_the_dropped_one():
     assert (x[:, :, :6, :4] > 0).any()  # the digit is drawn where the region is
 
 
-def test_a_saved_network_loads_back_the_same():
+def test_a_saved_network_loads_back_the_same(tmp_path):
+    from causalcore.imitation.serialize import load_policy, save_policy
+
     model = RegionGraphCNN(6, pong_regions(6))
     again = RegionGraphCNN.from_config(model.config())
     again.load_state_dict(model.state_dict())
+    save_policy(model, tmp_path / "region.pt")
+    loaded = load_policy(tmp_path / "region.pt")  # the study's rows task loads it as any imitator file
+    assert isinstance(loaded, RegionGraphCNN) and not loaded.training
     frames = torch.randint(0, 256, (4, 2, 32, 32), dtype=torch.uint8)
-    torch.testing.assert_close(model(frames, torch.tensor([1.0, 0.0])), again(frames, torch.tensor([1.0, 0.0])), rtol=0, atol=0)
+    for other in (again, loaded):
+        torch.testing.assert_close(model(frames, torch.tensor([1.0, 0.0])), other(frames, torch.tensor([1.0, 0.0])), rtol=0, atol=0)
