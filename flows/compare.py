@@ -9,6 +9,7 @@ from __future__ import annotations
 from prefect import flow
 from prefect.artifacts import create_markdown_artifact
 
+from causalcore.studies.stored import READERS
 from flows.shared import search_tag
 from tasks.comparison import build_comparison
 
@@ -17,7 +18,7 @@ from tasks.comparison import build_comparison
 def compare_flow(env: str = "mountaincar", out: str = "results", n_demos: int | None = None, suspects: str | None = None,
                  representation: str | None = None) -> dict:
     """Read every table of ``env`` under ``out`` and write the comparison of all methods of one study: the searches
-    over ``suspects`` (default: the environment's) over Atari's ``representation`` ("vae", the default, or "objects")."""
+    over ``suspects`` (default: the environment's) over Atari's ``representation`` ("vae", the default, "objects" or "regions")."""
     # 1. Every table, read from Parquet; one row per method, missing runs as missing.
     result = build_comparison(env, out, n_demos, suspects, representation or "vae", comparison_name(env, suspects, representation))
 
@@ -39,7 +40,7 @@ def comparison_name(env: str, suspects: str | None = None, representation: str |
     from causalcore.studies.comparison import study_suspects_label
 
     label = "" if suspects is None else study_suspects_label(env, suspects, representation or "vae")
-    return f"{env}{search_tag(label, objects=representation == 'objects')}"
+    return f"{env}{search_tag(label, reader=representation if representation in READERS else '')}"
 
 
 def compare_command(env: str, out: str, n_demos: int | None = None, suspects: str | None = None, representation: str | None = None) -> str:

@@ -10,7 +10,10 @@ Atari (thesis 4.4): a VAE per game and setting, trained once on its own expert
 games, turns the confounded frames into latents; the graph-conditional policy,
 policy execution, expert query and dropout then run over the latents. On Pong
 ``representation="objects"`` reads the game's objects off the frames instead
-(``causalcore.representation.objects``): five variables, one graph bit each, with a known true graph.
+(``causalcore.representation.objects``): five variables, one graph bit each, with a known true graph; with
+``representation="regions"`` the score and the digit are regions of the max-pooled frames, masked under the CNN
+(``causalcore.representation.regions``, ``causalcore.imitation.region_cnn``): two variables, four graphs, the
+levels those of the CNN on the same frames.
 """
 
 from __future__ import annotations
@@ -38,6 +41,7 @@ from causalcore.plots.figures import discovery_figure, intervention_figure, save
 from causalcore.representation.objects import OBJECTS, object_groups
 from causalcore.representation.objects import VIEW as OBJECTS_VIEW
 from causalcore.representation.probes import summary_text
+from causalcore.representation.regions import VIEW as REGIONS_VIEW
 from causalcore.representation.vae_training import VAEConfig, parse_vae_settings, vae_settings_text
 from causalcore.search.discovery import DiscoveryConfig
 from causalcore.search.graphs import to_bits
@@ -53,7 +57,7 @@ from causalcore.studies.defaults import (
 )
 from causalcore.studies.final_answers import final_answers, refit_summary
 from causalcore.studies.methods import BY_NAME, DEFAULT_METHODS, METHODS, NO_BUDGET, REFIT_METHODS
-from causalcore.studies.stored import with_frames_levels
+from causalcore.studies.stored import study_reader, with_frames_levels
 from flows.gail import submit_gail
 from flows.intervention_checks import check_representation, check_study, check_suspects
 from flows.shared import (
@@ -75,6 +79,7 @@ from tasks.objects import object_reader
 from tasks.probes import probe_vae
 from tasks.random_level import random_return
 from tasks.refits import refit_graph_policy
+from tasks.regions import region_reader, train_region_policy
 from tasks.vae import encode_demos, fit_vae, vae_figures
 
 HELD_OUT_SEED = seeds.HELD_OUT
@@ -109,7 +114,8 @@ def intervention_flow(
     "gail" runs GAIL in both settings for ``gail_steps`` environment steps (``gail``: GAILConfig overrides).
     ``prior="disc"``: the policy and q(G), the searches' prior, from causal discovery (eq. 4.2; ``discovery``: its overrides).
     Atari: the state variables are ``latent_dim`` VAE latents (``vae``: VAEConfig overrides), or with
-    ``representation="objects"`` (Pong) the objects read off the 32x32 max-pooled frames.
+    ``representation="objects"`` (Pong) the objects read off the 32x32 max-pooled frames, or ``"regions"`` (Pong)
+    the score and the digit as regions of those frames under the region network.
     ``demonstrator``: "greedy" or "sampled" expert actions in the demonstrations (default per env,
     causalcore.data.collection); the expert's labels for queries and DAgger are always its greedy actions.
     ``suspects``: "all" graphs (the thesis's search), "previous-action" or variable indices: the policy trains on and the
@@ -147,15 +153,12 @@ def intervention_flow(
     answered = [x for m in methods if m not in NO_BUDGET for x in BY_NAME[m].written_as]
     reach = {m: budget_to_reach(curve, m, target) for m in answered}  # GAIL: in environment steps
     figures = run.figures(curve, levels, methods, prior)
-    if representation is not None:
-        record, report, probes = representation
-        representation = {**record.result(), **(report.result() if report is not None else {"figures": []}), "probes": probes.result()}
-        figures += [Path(f) for f in representation["figures"]] + [Path(representation["probes"]["figure"])]
+    representation = representation_result(representation, figures)
     learned = run.learned(seeded, n_demos, figures)
     command = reproduce_command(
         env=env, methods=methods, seeds=seeds, budget=budget, n_demos=n_demos, prior=prior, start=start, n_eval_episodes=n_eval_episodes,
         out=str(run.root), gail_steps=gail_steps, gail=gail, discovery=discovery,
-        latent_dim=latent_dim if run.image and run.objects is None else None, vae=vae, demonstrator=demonstrator, suspects=suspects,
+        latent_dim=latent_dim if run.image and not run.reader else None, vae=vae, demonstrator=demonstrator, suspects=suspects,
         query_answer=query_answer, representation=representation_flag(run),
     )
     refit = refit_summary(df, refits)
@@ -164,15 +167,27 @@ def intervention_flow(
             "vae": representation, "discovery": learned, "refit": refit}
 
 
+def representation_result(futures: tuple | None, figures: list[Path]) -> dict | None:
+    """Atari: the representation's record, report and probes (``StudyRun.representation``'s futures) in one dict, their
+    figures added to ``figures``; None for vector states."""
+    if futures is None:
+        return None
+    record, report, probes = futures
+    out = {**record.result(), **(report.result() if report is not None else {"figures": []}), **({"probes": probes.result()} if probes is not None else {})}
+    figures += [Path(f) for f in out["figures"]] + ([Path(out["probes"]["figure"])] if probes is not None else [])
+    return out
+
+
 def study_levels(seeded: Seeded, expert_reward: float, random_reward: float) -> dict[str, float]:
-    """The reference levels: the expert, BC in both settings, the random policy. Over Pong's objects the methods are
-    held to BC over the same variables; the CNN's on the frames stand beside them."""
+    """The reference levels: the expert, BC in both settings, the random policy. Over a reader of Pong's frames the
+    methods are held to its own BC levels (over the objects; the CNN on the regions' frames); the CNN's on the area
+    frames stand beside them where the study ran it."""
 
     def mean_reward(futures: list, setting: str) -> float:
         refs = pd.DataFrame([f.result() for f in futures])
         return float(refs[refs.setting == setting].reward.mean())
 
-    bc = {f"BC {setting}": mean_reward(seeded.references, setting) for setting in ("original", "confounded")}
+    bc = {f"BC {setting}": mean_reward(seeded.references, setting) for setting in ("original", "confounded") if seeded.references}
     if not seeded.latent_references:
         return {"expert": expert_reward, **bc, "random": random_reward}
     over = {f"BC {setting}": mean_reward(seeded.latent_references, setting) for setting in ("original", "confounded")}
@@ -189,7 +204,7 @@ class Seeded:
     discovery_rows: list = field(default_factory=list)
     run_tag: str = ""
     candidates: dict = field(default_factory=dict)  # seed -> (refit futures, {graph: refit .pt}) for REFIT_METHODS
-    latent_references: list = field(default_factory=list)  # representation "objects": BC over its variables, both settings
+    latent_references: list = field(default_factory=list)  # over a reader: its own BC levels, both settings
 
 
 class StudyRun:
@@ -206,11 +221,12 @@ class StudyRun:
             root, generate_demos, evaluate_expert, clone_and_score_task, train_graph_policy, intervention_rows, random_return, fit_discovery,
             refit_graph_policy, latent_bc_reference,
         )
-        self.vae_task, self.vae_figures_task, self.encode_task, self.probe_task, self.objects_task = under(
-            root, fit_vae, vae_figures, encode_demos, probe_vae, object_reader)
+        self.vae_task, self.vae_figures_task, self.encode_task, self.probe_task, self.objects_task, self.regions_task, self.region_policy_task = under(
+            root, fit_vae, vae_figures, encode_demos, probe_vae, object_reader, region_reader, train_region_policy)
         self.sha = expert_sha(verify_expert(env, experts_path))
         self.bc = bc_config(env)
         self.graph_bc = replace(self.bc, **defaults["graph_bc"])  # every graph at once needs more capacity and steps
+        self.region_bc = replace(self.bc, **defaults.get("region_bc", {}))  # the region network: the CNN's, more passes
         self.latent_bc = self.graph_bc  # BC over a representation's variables: that network on the all-ones graph alone
         # ``n_vars``: the representation's variables where they are not the state's (Pong's objects)
         self.space = None if suspects is None else SuspectSubsets(n_vars or state_dims(env, "confounded")[0], suspects)
@@ -218,6 +234,7 @@ class StudyRun:
             self.graph_bc = replace(self.graph_bc, graphs="listed", listed=self.space.bit_strings(), keep=None)
         self.vae_record, self.vae_tag, self.view = None, "", None
         self.objects: tuple[int, ...] | None = None  # representation "objects": each value's object (the policy's groups)
+        self.reader = ""  # the reader of Pong's frames the study runs over ("objects", "regions"; "" a VAE or the state)
 
     def demos(self, kind: str, n: int, seed: int, *, demonstrator: bool = True, view: str | None = None):
         """One demonstration set; ``view`` (Atari): its states also stored in that frame view, in a file of its own."""
@@ -241,9 +258,15 @@ class StudyRun:
 
     def representation(self, kind: str, vae: dict | None, latent_dim: int):
         """Atari: the VAE over the game's confounded frames, its report, and its probes against the RAM (futures);
-        ``kind`` "objects": Pong's object reader, its probes, no report (it has no decoder to draw)."""
+        ``kind`` "objects": Pong's object reader, its probes, no report (it has no decoder to draw); "regions": the
+        region reader alone (its values are the frames' pixels, nothing to probe)."""
         n_frames = self.defaults["vae"]["n_frames"]
+        if kind == "regions":
+            self.reader, self.vae_tag, self.view = kind, short_hash(kind, self.start, self.sha), view_name(*REGIONS_VIEW)
+            self.vae_record = self.regions_task.submit(self.env, model_path=str(self.root / "models" / self.env / f"regions-{self.vae_tag}.pt"))
+            return self.vae_record, None, None
         if kind == "objects":
+            self.reader = kind
             self.vae_tag = short_hash(kind, self.start, self.sha)
             self.view, self.objects = view_name(*OBJECTS_VIEW), object_groups()
             frames = self.demos("vae", n_frames, VAE_SEED, demonstrator=False, view=self.view)
@@ -274,14 +297,16 @@ class StudyRun:
         out = Seeded(run_tag=tag if disc is None else short_hash(tag, disc))  # runs with another q(G) keep their own files
         for seed in range(n_seeds):
             pool = out.pools[seed] = self.demos("train", n_demos, seed)
-            for setting in ("original", "confounded"):
+            for setting in ("original", "confounded") if self.reader != "regions" else ():  # regions: the CNN's levels on their frames
                 path = root / "references" / env / f"{setting}-n{n_demos}-seed{seed}-{ref_tag}.parquet"
                 out.references.append(
                     self.clone_task.submit(env, setting, n_demos, seed, pool, test, bc=self.bc, n_eval_episodes=self.n_eval_episodes, start=self.start,
                                            expert_reward=expert_reward, row_path=str(path), demonstrator=self.demonstrator)
                 )
-            if self.objects is not None:  # the levels over the objects: BC on them in both settings
+            if self.reader == "objects":  # the levels over the objects: BC on them in both settings
                 out.latent_references += self.latent_references(seed, n_demos, expert_reward)
+            if self.reader == "regions":
+                out.latent_references += self.region_references(seed, n_demos, expert_reward)
             if set(methods) - {"gail"}:  # GAIL needs no graph-conditional policy
                 out.policies[seed] = self.graph_policy(seed, n_demos, pool, disc, out, model_tag)
         return out
@@ -307,6 +332,18 @@ class StudyRun:
             for setting in ("original", "confounded")
         ]
 
+    def region_references(self, seed: int, n_demos: int, expert_reward: float) -> list:
+        """The CNN imitator on the max-pooled frames the regions lie on, in both settings: the levels of a study over them
+        (the same frames, the same games as the region network's)."""
+        tag = short_hash(self.bc, self.n_eval_episodes, self.start, self.sha, *self.recorded, self.view)
+        pool, test = self.demos("train", n_demos, seed, view=self.view), self.demos("test", 5000, HELD_OUT_SEED, view=self.view)
+        return [
+            self.clone_task.submit(self.env, setting, n_demos, seed, pool, test, bc=self.bc, n_eval_episodes=self.n_eval_episodes, start=self.start,
+                                   expert_reward=expert_reward, demonstrator=self.demonstrator, imitator_view=self.view,
+                                   row_path=str(self.root / "latent_references" / self.env / f"{setting}-n{n_demos}-seed{seed}-{tag}.parquet"))
+            for setting in ("original", "confounded")
+        ]
+
     def graph_policy(self, seed: int, n_demos: int, pool, disc: DiscoveryConfig | None, out: Seeded, model_tag: str):
         env, models = self.env, self.root / "models" / self.env
         if disc is not None:  # q(G) jointly with the policy, from the demonstrations alone
@@ -316,6 +353,11 @@ class StudyRun:
                 env, n_demos, seed, pool, config=disc, model_path=f"{stem}-disc-policy.pt", discovery_path=f"{stem}-discovery.pt",
                 row_path=str(out.discovery_rows[-1]), demonstrator=self.demonstrator,
             )
+        if self.reader == "regions":  # the region network on the confounded frames themselves, every graph at once
+            tag = short_hash(self.region_bc, self.start, self.sha, *self.recorded, self.vae_tag)
+            return self.region_policy_task.submit(env, n_demos, seed, self.demos("train", n_demos, seed, view=self.view),
+                                                  self.demos("test", 5000, HELD_OUT_SEED, view=self.view), bc=self.region_bc,
+                                                  model_path=str(models / f"region-policy-n{n_demos}-seed{seed}-{tag}.pt"))
         if self.image:  # the policy over the latents of the confounded frames
             # The same games as ``pool`` (same seeds), their states also in the VAE's view where it has its own;
             # the BC references keep the plain pool, so their files and caches are the same either way.
@@ -384,7 +426,7 @@ class StudyRun:
             chosen = [m for m in METHODS if m in methods and BY_NAME[m].budget == spent]
             if chosen:
                 fig = intervention_figure(curve[curve.method.isin(chosen + [m for m in NO_BUDGET if m in methods])], levels, axis, title=self.env, flat=NO_BUDGET)
-                searched = search_tag(suspects_label(self.suspects), answer_rule(self.defaults["budget"]), self.objects is not None)  # other searches keep theirs
+                searched = search_tag(suspects_label(self.suspects), answer_rule(self.defaults["budget"]), self.reader)  # other searches keep theirs
                 figures.append(save_figure(fig, self.root / "figures" / f"interventions_{self.env}_{axis}_{prior}{searched}.png"))
         return figures
 
@@ -450,7 +492,7 @@ def reproduce_command(*, env, methods, seeds, budget, n_demos, prior, start, n_e
 
 def representation_flag(run: StudyRun) -> str | None:
     """``--representation``'s value where it is not the default (the VAE), else None."""
-    return None if run.objects is None else "objects"
+    return run.reader or None
 
 
 def suspects_flag(env: str, suspects: str, representation: str = "vae") -> str | None:
@@ -505,7 +547,13 @@ def publish(env, curve, levels, reach, target, figures, command, representation=
     reached = "\n".join(f"- {m}: {'not within the budget' if np.isnan(b) else int(b)}" for m, b in reach.items())
     images = "".join(figure_markdown(f, f.stem) for f in figures)
     latents, how = "", "with the true graph"
-    if representation is not None and "objects" in representation:
+    if representation is not None and study_reader(representation.get("representation", "")) == "regions":
+        latents = (
+            f"State variables: Pong's score and digit as regions ({', '.join(representation['objects'])}) of the "
+            f"{frames_label(parse_view(representation['view']))} frames, masked under the CNN (causalcore.imitation.region_cnn); "
+            "the BC levels are the CNN imitator's on the same frames.\n\n"
+        )
+    elif representation is not None and "objects" in representation:
         r = representation
         latents = (
             f"State variables: Pong's objects ({', '.join(r['objects'])}) read off the {frames_label(parse_view(r['view']))} frames, "

@@ -29,16 +29,17 @@ def check_study(env: str, methods: list[str], prior: str, start: str = "standard
     return check_demonstrator(demonstrator or default_demonstrator(env), env)
 
 
-REPRESENTATIONS = ("vae", "objects")  # Atari's state variables: a VAE's latents, or Pong's objects read off its frames
+# Atari's state variables: a VAE's latents, Pong's objects read off its frames, or its score and digit as regions of them
+REPRESENTATIONS = ("vae", "objects", "regions")
 
 
 def check_representation(env: str, representation: str) -> None:
-    """What an Atari study's variables are made of: known, and the object reader on the game it reads."""
+    """What an Atari study's variables are made of: known, and a reader of Pong's frames on Pong."""
     if representation not in REPRESENTATIONS:
         raise ValueError(f"unknown representation {representation!r}; expected one of {', '.join(REPRESENTATIONS)}")
     spec = get_spec(env)
-    if representation == "objects" and spec.name != "pong":
-        raise ValueError(f"the object reader reads Pong's objects; {spec.name} has none (use representation 'vae')")
+    if representation in ("objects", "regions") and spec.name != "pong":
+        raise ValueError(f"the {representation} reader reads Pong's frames; {spec.name} has none (use representation 'vae')")
 
 
 def check_suspects(env: str, suspects: str, prior: str, query_answer: str | None = None, methods=(),

@@ -26,11 +26,11 @@ from causalcore.studies.stored import (
     DIAGNOSIS_STUDY,
     RECORDED,
     STUDY_COLUMNS,
-    over_objects,
     stored_diagnosis,
     stored_interventions,
     stored_refits,
     study_levels,
+    study_reader,
 )
 from flows.markdown import fixed, mean_se, missing, table
 from flows.results_recorded import recorded_section
@@ -356,7 +356,7 @@ def interventions_section(doc: Document) -> list[str]:
                       "ran out) is left out.", ""]
             lines += table(["method", "prior", "budget", "seeds", "reward", "true graph"], rows, "llrrrr")
             lines += refit_lines(part, refits[(refits.env == env) & (refits.protocol == protocol) & (refits.n_demos == n_demos)])
-            study = f"{demonstrator}{'_' + protocol if protocol else ''}_n{int(n_demos)}{search_tag(suspects, answer, over_objects(representation))}"
+            study = f"{demonstrator}{'_' + protocol if protocol else ''}_n{int(n_demos)}{search_tag(suspects, answer, study_reader(representation))}"
             lines += stored_intervention_figures(doc, env, study, part, levels)
             if discovery is not None:
                 fits = discovery[(discovery.env == env) & (discovery.demonstrator == demonstrator) & (discovery.n_demos == n_demos)]
@@ -368,9 +368,15 @@ def interventions_section(doc: Document) -> list[str]:
     return lines + absent_envs("ccil intervene --env {env}", df.env)
 
 
+# How a heading and its comparison's note name a study over a reader of Pong's frames (``study_reader``).
+READER_TEXT = {"objects": ", over Pong's objects", "regions": ", over Pong's score and digit as regions of the frames"}
+READER_LEVELS_TEXT = {"objects": "; its BC lines are BC over the objects.",
+                      "regions": "; its BC lines are the CNN on the 32x32 max-pooled frames the regions lie on."}
+
+
 def comparison_lines(doc: Document, env: str, rows: pd.DataFrame) -> list[str]:
     """Every method in one table, per study of ``env``: the default one's first (``ccil compare --env ENV``), then each
-    other search (its suspects, Pong's objects) at the default answer rule; a study with no such rows still shows the
+    other search (its suspects, a reader of Pong's frames) at the default answer rule; a study with no such rows still shows the
     default's table, its methods missing."""
     from causalcore.studies.comparison import (
         markdown_table,
@@ -381,15 +387,15 @@ def comparison_lines(doc: Document, env: str, rows: pd.DataFrame) -> list[str]:
     from flows.compare import compare_command
 
     searched = rows[rows.query_answer == answer_rule(study_defaults(env)["budget"])]
-    studies = {(label, over_objects(r)) for label, r in zip(searched.suspects, searched.representation, strict=True)}
-    default = (study_suspects_label(env), False)
+    studies = {(label, study_reader(r)) for label, r in zip(searched.suspects, searched.representation, strict=True)}
+    default = (study_suspects_label(env), "")
     lines = []
-    for label, objects in [default, *sorted(studies - {default})]:
-        suspects = None if (label, objects) == default else (label or "all")
-        representation = "objects" if objects else None
-        what = "" if suspects is None else (suspects_text(label) or ", searched over every graph") + (", over Pong's objects" if objects else "")
+    for label, reader in [default, *sorted(studies - {default})]:
+        suspects = None if (label, reader) == default else (label or "all")
+        representation = reader or None
+        what = "" if suspects is None else (suspects_text(label) or ", searched over every graph") + READER_TEXT.get(reader, "")
         lines += [f"#### Every method in one table{what}", "", "The comparison `ccil compare` writes: each method at its final budget"
-                  + ("; its BC lines are BC over the objects." if objects else "."), ""]
+                  + READER_LEVELS_TEXT.get(reader, "."), ""]
         lines += [markdown_table(stored_comparison(env, doc.root, None, suspects, representation or "vae")), ""]
         lines += doc.code(compare_command(env, doc.shown_root, None, suspects, representation))
     return lines
@@ -455,7 +461,7 @@ def intervention_command(doc: Document, env: str, rows: pd.DataFrame, refs: pd.D
 
     stored = set(rows.method)
     methods = [m.name for m in REGISTRY if set(m.written_as) & stored]
-    objects = "representation" in rows and over_objects(rows.representation.iloc[0])
+    reader = study_reader(rows.representation.iloc[0]) if "representation" in rows else ""
     protocol = rows.protocol.iloc[0]  # one protocol's rows (stored readers fill "" for rows from before protocols)
     ref = refs[(refs.env == env) & (refs.demonstrator == demonstrator) & (refs.n_demos == n_demos) & (refs.protocol == protocol)]
     env = command_env or env
@@ -473,9 +479,9 @@ def intervention_command(doc: Document, env: str, rows: pd.DataFrame, refs: pd.D
         env=env, methods=methods, seeds=int(rows.seed.max()) + 1, budget=budget, n_demos=n_demos, prior=base,
         start=ref.start.iloc[0] if len(ref) else "standard", n_eval_episodes=int(ref.n_eval_episodes.max()) if len(ref) else 20,
         out=doc.shown_root, gail_steps=None, gail=None, discovery=discovery,
-        latent_dim=30 if get_spec(env).state == "image" and not objects else None,
+        latent_dim=30 if get_spec(env).state == "image" and not reader else None,
         vae=None, demonstrator=demonstrator, suspects=(rows.suspects.iloc[0] if "suspects" in rows else "") or "all",
-        query_answer=rows.query_answer.iloc[0] if "query_answer" in rows else None, representation="objects" if objects else None,
+        query_answer=rows.query_answer.iloc[0] if "query_answer" in rows else None, representation=reader or None,
     )
     demo = (env == INTERVENTION["env"] and set(methods) == set(INTERVENTION["methods"]) and int(rows.seed.max()) + 1 == INTERVENTION["seeds"]
             and prior == "uniform" and budget is None and n_demos == study_defaults(env)["n_demos"] and len(ref) and ref.start.iloc[0] == "standard"

@@ -53,11 +53,11 @@ def suspects_text(suspects: str, query_answer: str = "argmin") -> str:
     return searched + (f", expert query answering by {query_answer}" if query_answer != "argmin" else "")
 
 
-def search_tag(suspects: str, query_answer: str = "argmin", objects: bool = False) -> str:
-    """The part of a file's name that keeps searches over other hypotheses, answered by another rule, or over Pong's
-    objects, apart."""
+def search_tag(suspects: str, query_answer: str = "argmin", reader: str = "") -> str:
+    """The part of a file's name that keeps searches over other hypotheses, answered by another rule, or over a reader
+    of Pong's frames (``reader``: "objects", "regions"; ``causalcore.studies.stored.study_reader``), apart."""
     return (("_suspects" + suspects.replace(",", "-") if suspects else "") + ("_" + query_answer if query_answer != "argmin" else "")
-            + ("_objects" if objects else ""))
+            + (f"_{reader}" if reader else ""))
 
 
 def demos_path(

@@ -217,19 +217,27 @@ def stored_comparison(env: str, root, n_demos: int | None = None, suspects: str 
     another expert or config writes files of its own), under ``env``'s protocol as it is now (rows of an
     earlier default protocol under the same name are left out, not mixed in seed by seed), of one study: the
     searches over ``suspects`` (``ccil intervene --suspect``; default: the environment's) answered by the default
-    rule (``--query-answer``), over Atari's ``representation`` (``--representation``: "vae" latents, or
-    "objects", whose BC lines are then BC over the objects, ``latent_references/``, not the CNN on the frames)."""
+    rule (``--query-answer``), over Atari's ``representation`` (``--representation``: "vae" latents, or a reader,
+    "objects" or "regions", whose BC lines are then the reader's own, ``latent_references/``: BC over the objects,
+    the CNN on the max-pooled frames the regions lie on; not the CNN on the area frames)."""
     from pathlib import Path
 
     from causalcore.data.tables import read_table
     from causalcore.envs.environments import get_spec
     from causalcore.studies.defaults import answer_rule, study_defaults
-    from causalcore.studies.stored import SEARCHED, over_objects, references_folder, stored_refits
+    from causalcore.studies.stored import (
+        READER_LEVELS_VIEW,
+        READERS,
+        SEARCHED,
+        references_folder,
+        stored_refits,
+        study_reader,
+    )
 
     root = Path(root)
     protocol = get_spec(env).protocol
     unrecorded = {"protocol": ""}  # rows written before protocols: the Gymnasium environment as registered
-    objects = representation == "objects"
+    reader = representation if representation in READERS else ""
 
     def current(df: pd.DataFrame) -> pd.DataFrame:
         return df[df.protocol == protocol].drop(columns="protocol") if len(df) else df.drop(columns="protocol", errors="ignore")
@@ -239,14 +247,16 @@ def stored_comparison(env: str, root, n_demos: int | None = None, suspects: str 
     if len(interventions):  # the study's search, as ``ccil intervene --env ENV --suspect ... --representation ...`` runs it
         chosen = ((interventions.suspects == study_suspects_label(env, suspects, representation))
                   & (interventions.query_answer == answer_rule(study_defaults(env)["budget"]))
-                  & (interventions.representation.map(over_objects) == objects))
+                  & (interventions.representation.map(study_reader) == reader))
         interventions = interventions[chosen].drop(columns=list(SEARCHED))
-    references = current(read_table("diagnosis", root / references_folder(objects), extra=unrecorded, env=env,
-                                    latest=("env", "setting", "start", "n_demos", "seed", "protocol")))
+    levels_view = {"imitator_view": READER_LEVELS_VIEW[reader]} if reader else {}
+    references = current(read_table("diagnosis", root / references_folder(reader), extra={**unrecorded, "imitator_view": ""}, env=env,
+                                    latest=("env", "setting", "start", "n_demos", "seed", "protocol", "imitator_view"), **levels_view))
+    references = references.drop(columns="imitator_view", errors="ignore")
     diagnosis = current(read_table("diagnosis", root / "diagnosis", extra={**unrecorded, "imitator_view": ""}, env=env, imitator_view="",
                                    latest=("env", "setting", "start", "n_demos", "seed", "protocol")))  # the imitator's own frames, as BC's
     diagnosis = diagnosis.drop(columns="imitator_view", errors="ignore")
-    if objects:  # BC over the objects has no diagnosis sweep: the CNN's would pass for it
+    if reader:  # the reader's BC levels have no diagnosis sweep of their own: the CNN's on the area frames would pass for them
         diagnosis = diagnosis.iloc[0:0]
     refits = current(stored_refits(root, env))
     return comparison_table(env, interventions, references, diagnosis, n_demos=n_demos, refits=refits)

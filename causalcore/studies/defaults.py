@@ -71,6 +71,7 @@ class EnvDefaults:
     gail_steps: int = 200_000  # GAIL's budget of environment steps
     vae_frames: int | None = None  # Atari: the VAE's own expert frames
     vae: dict = field(default_factory=dict)  # Atari: VAEConfig overrides
+    region_bc: dict = field(default_factory=dict)  # Pong's regions: BC overrides of the region network (every graph at once)
     # The searches' hypotheses (causalcore.search.suspects): "all" graphs, or the subsets of named suspects.
     suspects: str = "all"
     # How policy execution spends its episodes where the hypotheses are few enough to play each several times (named
@@ -102,6 +103,10 @@ ATARI = EnvDefaults(
     graph_bc=dict(steps=10_000, hidden=256),
     vae_frames=20_000,
     vae=dict(steps=5000),
+    # The region network (causalcore.imitation.region_cnn) over Pong's four graphs of score and digit: at BC's own 30
+    # passes its held-out loss was worse than BC's (0.163 against 0.094, 25,000 samples, seed 0); at 60 it matched BC
+    # (0.036 on graphs 11 and 10 against BC's 0.045 and 0.049, 50,000 samples, seeds 0-3; bench/pong_regions.py).
+    region_bc=dict(epochs=60),
 )
 HOPPER_GYM = EnvDefaults(
     bc=BCConfig(hidden=256, steps=5000, batch_size=256),
@@ -285,7 +290,8 @@ def default_suspects(env: str) -> str:
 def env_suspects(env: str, text: str | None = None, representation: str = "vae") -> tuple[int, ...] | None:
     """``--suspect`` ``text`` (default: the environment's) read against its confounded state: None for every
     graph, else the suspects' indices. Atari's variables are VAE latents, which hold no named suspect, or
-    (``representation`` "objects") Pong's objects, named as ``causalcore.representation.objects.object_suspects`` reads them."""
+    (``representation`` "objects") Pong's objects, named as ``causalcore.representation.objects.object_suspects`` reads them;
+    over Pong's regions (score, digit) the search takes all four graphs."""
     text = text or default_suspects(env)
     spec = get_spec(env)
     if spec.state == "image":
@@ -293,6 +299,8 @@ def env_suspects(env: str, text: str | None = None, representation: str = "vae")
             from causalcore.representation.objects import object_suspects
 
             return object_suspects(text)
+        if representation == "regions" and text != "all":
+            raise ValueError(f"{spec.name}: Pong's regions are two variables (score, digit), searched over all four graphs; use --suspect all")
         if text != "all":
             raise ValueError(f"{spec.name}: the variables over Atari frames are VAE latents, which hold no named suspect; use --suspect all")
         return None
@@ -309,6 +317,8 @@ def study_defaults(env: str, budget: int | None = None, query_answer: str | None
     out = dict(n_demos=d.n_demos, budget=with_query_answer(searched.capped(budget), query_answer), graph_bc=dict(d.graph_bc))
     if d.vae_frames is not None:
         out["vae"] = dict(n_frames=d.vae_frames, config=dict(d.vae))
+    if d.region_bc:
+        out["region_bc"] = dict(d.region_bc)
     return out
 
 

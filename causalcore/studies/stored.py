@@ -60,27 +60,36 @@ def stored_refits(root: str | Path, env: str | None = None) -> pd.DataFrame:
     return read_table("refits", Path(root) / "refits", extra={"protocol": ""}, env=env, latest=("env", "n_demos", "seed", "graph", "protocol"))
 
 
-def over_objects(representation: str) -> bool:
-    """Whether a study's rows (their ``representation``) ran over Pong's object reader, not a VAE's latents."""
-    from causalcore.representation.objects import OBJECTS_KIND
+# The readers a study can run over instead of a VAE (``ccil intervene --representation``), by the ``representation``
+# label its rows carry, and the frames their BC levels (``latent_references``) see: BC over Pong's objects
+# (``imitator_view`` the reader's label), or the CNN on the 32x32 max-pooled frames the regions lie on.
+READERS = {"objects": "pong-objects", "regions": "pong-regions"}
+READER_LEVELS_VIEW = {"objects": "pong-objects", "regions": "32max"}
 
-    return representation.startswith(OBJECTS_KIND)
+
+def study_reader(representation: str) -> str:
+    """Which reader a study's rows (their ``representation``) ran over: "objects", "regions", or "" (a VAE's latents, or
+    the state's own variables)."""
+    return next((reader for reader, label in READERS.items() if representation.startswith(label)), "")
 
 
 def study_levels(root: str | Path, refs: pd.DataFrame, env: str, demonstrator: str, n_demos: int, protocol: str = "",
                  representation: str = "") -> dict[str, float]:
-    """``reference_levels``; over Pong's objects the BC over the objects (``latent_references``), the CNN's on the frames beside."""
+    """``reference_levels``; over a reader (Pong's objects or regions) its own BC levels (``latent_references``), the
+    CNN's on the imitator's area frames beside."""
     levels = reference_levels(refs, env, demonstrator, n_demos, protocol)
-    if not over_objects(representation):
+    reader = study_reader(representation)
+    if not reader:
         return levels
-    over = reference_levels(stored_diagnosis(root, env, folder=references_folder(objects=True)), env, demonstrator, n_demos, protocol)
+    stored = stored_diagnosis(root, env, folder=references_folder(reader))
+    over = reference_levels(stored[stored.imitator_view == READER_LEVELS_VIEW[reader]], env, demonstrator, n_demos, protocol)
     return with_frames_levels(over, levels)
 
 
-def references_folder(objects: bool) -> str:
-    """Where a study's BC levels are stored: BC over Pong's objects for a study over them (``latent_references``),
-    else BC on the study's own states (``references``)."""
-    return "latent_references" if objects else "references"
+def references_folder(reader: str = "") -> str:
+    """Where a study's BC levels are stored: for a study over a reader (``study_reader``) its own BC levels
+    (``latent_references``, told apart by ``imitator_view``), else BC on the study's own states (``references``)."""
+    return "latent_references" if reader else "references"
 
 
 def with_frames_levels(over: dict[str, float], frames: dict[str, float]) -> dict[str, float]:

@@ -14,9 +14,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--n-demos", type=positive_int, default=None, help="demonstrations of the runs to compare (default: the study's)")
     p.add_argument("--suspect", default=None, metavar="VARS",
                    help="the study whose searches ran over these suspects, as `ccil intervene --suspect` names them (default: the environment's)")
-    p.add_argument("--representation", choices=["vae", "objects"], default=None,
+    p.add_argument("--representation", choices=["vae", "objects", "regions"], default=None,
                    help="Atari: the study over these variables, as `ccil intervene --representation` (default: vae); over the objects "
-                        "the BC lines are BC over the objects")
+                        "the BC lines are BC over the objects, over the regions the CNN on the max-pooled frames they lie on")
     p.set_defaults(handler=run_compare)
 
 

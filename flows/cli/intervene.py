@@ -53,10 +53,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--vae", default=None, metavar="FIELD=VALUE,...",
                    help="Atari: the VAE's settings over the game's defaults (VAEConfig's numbers, words and switches), "
                         "e.g. size=64,downsample=max,decoder=broadcast: the VAE sees 64x64 max-pooled frames (docs/representation.md)")
-    p.add_argument("--representation", choices=["vae", "objects"], default=None,
+    p.add_argument("--representation", choices=["vae", "objects", "regions"], default=None,
                    help="Atari: what the state variables are: vae (the VAE's latents, the thesis's 4.4; default) or, on Pong, "
                         "objects (the ball, both paddles, the score and the digit read off 32x32 max-pooled frames, one graph bit "
-                        "each, with a known true graph: docs/representation.md)")
+                        "each, with a known true graph) or, on Pong, regions (the score and the digit as regions of those frames, "
+                        "masked under the CNN imitator: two variables, four graphs; docs/representation.md)")
     p.add_argument("--suspect", default=None, metavar="VARS",
                    help="the searches' hypotheses: all (every graph, the thesis's search), previous-action (the variables the "
                         "confounded setting adds), or 0-based variable indices, comma-separated: the graph-conditional policy trains "
@@ -124,11 +125,11 @@ def run_intervene(args) -> int:
         raise UsageError(f"{flag} applies to Atari games (pong, enduro, upndown), not {spec.name}")
     if args.representation is not None and not image:
         raise UsageError(f"--representation applies to Atari games (pong, enduro, upndown), not {spec.name}")
-    if args.representation == "objects":
+    if args.representation in ("objects", "regions"):
         if spec.name != "pong":
-            raise UsageError(f"--representation objects reads Pong's objects; {spec.name} has no reader (use --representation vae)")
+            raise UsageError(f"--representation {args.representation} reads Pong's frames; {spec.name} has no reader (use --representation vae)")
         if args.latent_dim is not None or args.vae is not None:
-            raise UsageError("--latent-dim and --vae set the VAE: they do not apply with --representation objects")
+            raise UsageError(f"--latent-dim and --vae set the VAE: they do not apply with --representation {args.representation}")
     vae = vae_settings(args.vae) if args.vae is not None else None
     if args.likelihood_weight is not None and args.prior != "disc":
         raise UsageError("--likelihood-weight weighs eq. 4.2's likelihood: it needs --prior disc")
