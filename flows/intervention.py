@@ -75,11 +75,11 @@ from tasks.experts import evaluate_expert, verify_expert
 from tasks.graph_policy import fit_discovery, train_graph_policy
 from tasks.interventions import intervention_rows
 from tasks.latent_bc import latent_bc_reference
-from tasks.objects import object_reader
 from tasks.probes import probe_vae
 from tasks.random_level import random_return
+from tasks.readers import pong_reader
 from tasks.refits import refit_graph_policy
-from tasks.regions import region_reader, train_region_policy
+from tasks.regions import train_region_policy
 from tasks.vae import encode_demos, fit_vae, vae_figures
 
 HELD_OUT_SEED = seeds.HELD_OUT
@@ -221,8 +221,8 @@ class StudyRun:
             root, generate_demos, evaluate_expert, clone_and_score_task, train_graph_policy, intervention_rows, random_return, fit_discovery,
             refit_graph_policy, latent_bc_reference,
         )
-        self.vae_task, self.vae_figures_task, self.encode_task, self.probe_task, self.objects_task, self.regions_task, self.region_policy_task = under(
-            root, fit_vae, vae_figures, encode_demos, probe_vae, object_reader, region_reader, train_region_policy)
+        self.vae_task, self.vae_figures_task, self.encode_task, self.probe_task, self.reader_task, self.region_policy_task = under(
+            root, fit_vae, vae_figures, encode_demos, probe_vae, pong_reader, train_region_policy)
         self.sha = expert_sha(verify_expert(env, experts_path))
         self.bc = bc_config(env)
         self.graph_bc = replace(self.bc, **defaults["graph_bc"])  # every graph at once needs more capacity and steps
@@ -261,16 +261,15 @@ class StudyRun:
         ``kind`` "objects": Pong's object reader, its probes, no report (it has no decoder to draw); "regions": the
         region reader alone (its values are the frames' pixels, nothing to probe)."""
         n_frames = self.defaults["vae"]["n_frames"]
+        if kind in ("objects", "regions"):  # a reader of Pong's frames: nothing to fit
+            self.reader, self.vae_tag = kind, short_hash(kind, self.start, self.sha)
+            self.view = view_name(*(OBJECTS_VIEW if kind == "objects" else REGIONS_VIEW))
+            self.vae_record = self.reader_task.submit(self.env, kind, model_path=str(self.root / "models" / self.env / f"{kind}-{self.vae_tag}.pt"))
         if kind == "regions":
-            self.reader, self.vae_tag, self.view = kind, short_hash(kind, self.start, self.sha), view_name(*REGIONS_VIEW)
-            self.vae_record = self.regions_task.submit(self.env, model_path=str(self.root / "models" / self.env / f"regions-{self.vae_tag}.pt"))
             return self.vae_record, None, None
         if kind == "objects":
-            self.reader = kind
-            self.vae_tag = short_hash(kind, self.start, self.sha)
-            self.view, self.objects = view_name(*OBJECTS_VIEW), object_groups()
+            self.objects = object_groups()
             frames = self.demos("vae", n_frames, VAE_SEED, demonstrator=False, view=self.view)
-            self.vae_record = self.objects_task.submit(self.env, model_path=str(self.root / "models" / self.env / f"objects-{self.vae_tag}.pt"))
             probes = self.probe_task.submit(self.env, "confounded", self.vae_record, config=None, frames_path=frames, n_frames=n_frames,
                                             out_path=str(self.root / "probes" / self.env / f"objects-confounded-{self.vae_tag}.parquet"),
                                             figures_dir=str(self.root / "figures"))  # fmt: skip

@@ -26,6 +26,7 @@ from causalcore.studies.stored import (
     DIAGNOSIS_STUDY,
     RECORDED,
     STUDY_COLUMNS,
+    reader_references,
     stored_diagnosis,
     stored_interventions,
     stored_refits,
@@ -453,7 +454,8 @@ def intervention_figures(doc: Document, env: str, rows: pd.DataFrame) -> list[st
 def intervention_command(doc: Document, env: str, rows: pd.DataFrame, refs: pd.DataFrame, demonstrator: str, n_demos: int, prior: str,
                          command_env: str | None = None) -> str:
     """The ``ccil intervene`` command of one prior's rows: methods, seeds, samples and budget as stored; the
-    evaluation episodes and start of its BC references. ``command_env``: the name that runs the rows' protocol now."""
+    evaluation episodes and start of its BC references (over a reader of Pong's frames, its own: a study over the
+    regions runs none on the area frames). ``command_env``: the name that runs the rows' protocol now."""
     from causalcore.studies.defaults import study_defaults
     from causalcore.studies.methods import REGISTRY
     from flows.demo import INTERVENTION
@@ -462,6 +464,8 @@ def intervention_command(doc: Document, env: str, rows: pd.DataFrame, refs: pd.D
     stored = set(rows.method)
     methods = [m.name for m in REGISTRY if set(m.written_as) & stored]
     reader = study_reader(rows.representation.iloc[0]) if "representation" in rows else ""
+    if reader:
+        refs = reader_references(doc.root, env, reader)
     protocol = rows.protocol.iloc[0]  # one protocol's rows (stored readers fill "" for rows from before protocols)
     ref = refs[(refs.env == env) & (refs.demonstrator == demonstrator) & (refs.n_demos == n_demos) & (refs.protocol == protocol)]
     env = command_env or env

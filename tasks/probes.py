@@ -28,7 +28,7 @@ def probe_vae(
 ) -> dict:
     """Probe the VAE's latent means of ``n_frames`` states (digit drawn if confounded) against the RAM recorded beside them.
 
-    ``config``: the VAE's; None for a representation that is not fitted (``tasks.objects``: its record names it and its view).
+    ``config``: the VAE's; None for a representation that is not fitted (``tasks.readers``: its record names it and its view).
     Writes the ``probes`` rows to ``out_path`` and the figure, drawn from that file, to ``figures_dir``.
     """
     frames = load_demos(frames_path, max_rows=n_frames)

@@ -1,10 +1,7 @@
-"""Tasks: Pong's score and digit as regions of the frame, the intervention study's representation
-(``causalcore.representation.regions``), and the region network every method starts from.
+"""Task: the region network every method of a study over Pong's regions starts from (``causalcore.imitation.region_cnn``).
 
-The reader learns nothing: ``region_reader`` writes it where a VAE's file would be and returns a record that the
-rows task reads as it reads ``tasks.vae.fit_vae``'s (the path, the number of values, the frame view). The network
-(``causalcore.imitation.region_cnn``) trains on the confounded demonstrations' max-pooled frames themselves, not on
-an encoding of them: the reader's values are those frames, flattened.
+It trains on the confounded demonstrations' max-pooled frames themselves, not on an encoding of them: the region
+reader's values (``tasks.readers``) are those frames, flattened.
 """
 
 from __future__ import annotations
@@ -16,33 +13,17 @@ from prefect import task
 from causalcore.data.atari_demos import in_view
 from causalcore.data.demonstrations import load_demos
 from causalcore.envs.atari import n_actions
-from causalcore.envs.frame_views import view_name
 from causalcore.imitation.bc import BCConfig
 from causalcore.imitation.region_cnn import region_dataset_loss, train_region_bc
 from causalcore.imitation.serialize import save_policy
 from causalcore.representation.regions import (
     REGIONS,
-    REGIONS_KIND,
     TRUE_GRAPH,
     VIEW,
     PongRegions,
     region_graphs,
 )
-from causalcore.representation.vae_serialize import save_vae
 from tasks.cache import cached
-
-LABEL = REGIONS_KIND  # the ``representation`` name in the interventions table
-
-
-@task(name="region-reader", task_run_name="regions-{env}", **cached("model_path"))
-def region_reader(env: str, model_path: str) -> dict:
-    """Write the region reader of ``env`` (Pong only) to ``model_path``; its record, as ``fit_vae``'s."""
-    if env != "pong":
-        raise ValueError(f"the regions are Pong's score and digit; {env} has none (use the VAE: --representation vae)")
-    reader = PongRegions(n_actions(env))
-    save_vae(reader, model_path, meta={"env": env})
-    return {"vae_path": model_path, "latent_dim": reader.latent_dim, "view": view_name(*VIEW), "representation": LABEL,
-            "objects": list(REGIONS), "groups": list(reader.groups)}
 
 
 @task(name="train-region-policy", task_run_name="region-policy-{env}-n{n_demos}-seed{seed}", **cached("model_path"))

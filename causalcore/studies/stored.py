@@ -81,9 +81,14 @@ def study_levels(root: str | Path, refs: pd.DataFrame, env: str, demonstrator: s
     reader = study_reader(representation)
     if not reader:
         return levels
-    stored = stored_diagnosis(root, env, folder=references_folder(reader))
-    over = reference_levels(stored[stored.imitator_view == READER_LEVELS_VIEW[reader]], env, demonstrator, n_demos, protocol)
+    over = reference_levels(reader_references(root, env, reader), env, demonstrator, n_demos, protocol)
     return with_frames_levels(over, levels)
+
+
+def reader_references(root: str | Path, env: str | None, reader: str) -> pd.DataFrame:
+    """The stored BC levels of the studies over ``reader`` ("objects", "regions"): ``latent_references`` rows of its view."""
+    stored = stored_diagnosis(root, env, folder=references_folder(reader))
+    return stored[stored.imitator_view == READER_LEVELS_VIEW[reader]]
 
 
 def references_folder(reader: str = "") -> str:

@@ -60,3 +60,15 @@ def test_a_tiny_pong_study_over_its_regions(tmp_path, tiny_pong_study):
     assert table.loc["dropout", "reward_mean"] == rows[rows.method == "dropout"].reward.iloc[0]
     assert (stored_comparison("pong", tmp_path).set_index("method").loc[["dropout", "policy execution (unif)"], "status"] == "missing").all()
     assert comparison_name("pong", None, "regions") == "pong_regions"
+
+    # The results document: the study under its own heading, its levels the max-pooled CNN's, its command the one that ran.
+    from flows.cli import main
+
+    assert main(["results", "markdown", "--out", str(tmp_path), "--to", str(tmp_path / "RESULTS.md")]) == 0
+    doc = (tmp_path / "RESULTS.md").read_text()
+    assert "samples, over pong-regions of 32x32 max frames" in doc
+    assert f"Reference levels on these pools: expert {result['levels']['expert']:.1f}, BC original {result['levels']['BC original']:.1f}" in doc
+    command = next(line for line in doc.splitlines() if line.startswith("ccil intervene --env pong") and "--representation regions" in line)
+    assert "--eval-episodes 1 " in command and "--n-demos 60 " in command and "--latent-dim" not in command
+    assert "#### Every method in one table, searched over every graph, over Pong's score and digit as regions of the frames" in doc
+    assert any(line.startswith("ccil compare --env pong") and "--representation regions" in line for line in doc.splitlines())
