@@ -39,3 +39,14 @@ def test_a_rows_representation_names_its_reader():
     assert study_reader("pong-objects of 32x32 max frames") == "objects"
     assert study_reader("pong-regions of 32x32 max frames") == "regions"
     assert study_reader("vae latents of 64x64 max frames") == "" and study_reader("") == ""
+
+
+def test_the_readers_labels_are_the_readers_own_kinds():
+    # stored.py names them as strings (it reads tables and imports no network); the rows carry the readers' kinds.
+    from causalcore.envs.frame_views import view_name
+    from causalcore.representation.objects import OBJECTS_KIND
+    from causalcore.representation.regions import REGIONS_KIND, VIEW
+    from causalcore.studies.stored import READER_LEVELS_VIEW, READERS
+
+    assert READERS == {"objects": OBJECTS_KIND, "regions": REGIONS_KIND}
+    assert READER_LEVELS_VIEW == {"objects": OBJECTS_KIND, "regions": view_name(*VIEW)}
