@@ -122,7 +122,7 @@ def intervention_flow(
     searches choose among their subsets, the rest kept (causalcore.search.suspects). ``query_answer``: expert query's
     answer rule (``ExpertQueryConfig.answer``). Both default per env.
     """
-    demonstrator = check_study(env, methods, prior, start, demonstrator)
+    demonstrator = check_study(env, methods, prior, start, demonstrator, representation)
     check_representation(env, representation)
     suspect_vars = check_suspects(env, suspects := suspects or default_suspects(env), prior, query_answer, methods, representation)
     defaults = study_defaults(env, budget, query_answer, suspects, representation)

@@ -12,10 +12,12 @@ from causalcore.studies.interventions import EXACT_MAX_VARS, PRIORS
 from causalcore.studies.methods import LATENT_METHODS, MAX_REFIT_CANDIDATES, METHODS, REFIT_METHODS
 
 
-def check_study(env: str, methods: list[str], prior: str, start: str = "standard", demonstrator: str | None = None) -> str:
+def check_study(env: str, methods: list[str], prior: str, start: str = "standard", demonstrator: str | None = None,
+                representation: str = "vae") -> str:
     """The study's inputs, checked once, here (the flow starts with it, ``ccil intervene`` calls it before
-    any flow starts): known methods and prior, over Atari latents what can run there; returns the
-    demonstrator, the environment's default where none is given."""
+    any flow starts): known methods and prior, over Atari latents what can run there (over a reader of Pong's
+    frames, ``representation``, the true graph's policy too); returns the demonstrator, the environment's default
+    where none is given."""
     unknown = sorted(set(methods) - set(METHODS))
     if unknown:
         raise ValueError(f"unknown methods {unknown}; expected some of {', '.join(METHODS)}")
@@ -23,7 +25,7 @@ def check_study(env: str, methods: list[str], prior: str, start: str = "standard
         raise ValueError(f"unknown prior {prior!r}; expected one of {', '.join(PRIORS)}")
     spec = get_spec(env)
     if spec.state == "image":
-        check_latent_study(spec.name, methods, prior)
+        check_latent_study(spec.name, methods, prior, representation)
         if start != "standard":
             raise ValueError(f"{spec.name}: Atari games start with random no-ops only; use --start standard")
     return check_demonstrator(demonstrator or default_demonstrator(env), env)
@@ -94,10 +96,12 @@ def check_query_answer(env: str, answer: str | None, suspects: tuple[int, ...] |
                          "variables); over more, expert query runs Algorithm 2, which answers with its mode: use --query-answer argmin")
 
 
-def check_latent_study(env: str, methods: list[str], prior: str) -> None:
-    """Atari runs over VAE latents: the methods that can, with the uniform prior."""
-    other = [m for m in methods if m not in LATENT_METHODS]
+def check_latent_study(env: str, methods: list[str], prior: str, representation: str = "vae") -> None:
+    """Atari runs over VAE latents: the methods that can, with the uniform prior; over a reader of Pong's frames
+    (objects, regions) the expert's graph is known, so its policy (``true-graph``) runs too."""
+    can = LATENT_METHODS + (("true-graph",) if representation in ("objects", "regions") else ())
+    other = [m for m in methods if m not in can]
     if other:
-        raise ValueError(f"{env}: {', '.join(other)} cannot run over Atari latents; choose from {', '.join(LATENT_METHODS)}")
+        raise ValueError(f"{env}: {', '.join(other)} cannot run over Atari latents; choose from {', '.join(can)}")
     if prior != "uniform":
         raise ValueError(f"{env}: prior {prior!r} is not available over Atari latents; use the uniform prior")

@@ -136,7 +136,7 @@ def run_intervene(args) -> int:
     if args.discovery_variant is not None and args.prior != "disc":
         raise UsageError("--discovery-variant chooses the family of the learned q(G): it needs --prior disc")
     discovery = {k: v for k, v in (("likelihood_weight", args.likelihood_weight), ("variant", args.discovery_variant)) if v is not None}
-    check_study(spec.name, methods, args.prior, args.start, args.demonstrator)  # what the flow checks, before it starts
+    check_study(spec.name, methods, args.prior, args.start, args.demonstrator, args.representation or "vae")  # what the flow checks, before it starts
     check_suspects(spec.name, args.suspect or default_suspects(spec.name), args.prior, args.query_answer, methods, args.representation or "vae")
     check_task_runner(args.task_runner)
     verify_expert(spec.name, experts_dir(args.experts))

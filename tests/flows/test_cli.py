@@ -68,6 +68,7 @@ def test_atari_interventions_need_an_expert(one_line_error, tmp_path, env):
     "argv, match",
     [
         (["--env", "pong", "--method", "dagger"], "dagger cannot run over Atari latents"),
+        (["--env", "pong", "--method", "true-graph"], "true-graph cannot run over Atari latents"),  # a VAE's latents have no known graph
         (["--env", "pong", "--method", "policy-execution", "--prior", "disc"], "not available over Atari latents"),
         (["--env", "pong", "--method", "dropout", "--start", "wide"], "use --start standard"),
         (["--env", "mountaincar", "--latent-dim", "30"], "--latent-dim applies to Atari games"),

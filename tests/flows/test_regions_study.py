@@ -25,7 +25,7 @@ def test_a_tiny_pong_study_over_its_regions(tmp_path, tiny_pong_study):
     from flows.intervention import intervention_flow
 
     tiny_pong_study(budget=defaults.StudyBudget(episodes=2, query_counts=(2,), mix_episodes=1, max_steps=30), region_bc=dict(epochs=2))
-    methods = ["dropout", "policy-execution", "expert-query"]
+    methods = ["dropout", "policy-execution", "expert-query", "true-graph"]  # the true graph is known over a reader
     result = intervention_flow(env="pong", methods=methods, seeds=1, n_eval_episodes=1, out=str(tmp_path), experts=str(experts_dir()),
                                representation="regions")
     assert isinstance(load_vae(result["vae"]["vae_path"]), PongRegions)
@@ -56,7 +56,8 @@ def test_a_tiny_pong_study_over_its_regions(tmp_path, tiny_pong_study):
     # The study's own comparison: its methods found, its BC lines the max-pooled CNN's; the default study sees none of it.
     table = stored_comparison("pong", tmp_path, representation="regions").set_index("method")
     assert table.loc["BC original", "reward_mean"] == result["levels"]["BC original"]
-    assert (table.loc[["dropout", "policy execution (unif)", "expert query (unif)"], "status"] == "ok").all()
+    assert (table.loc[["dropout", "policy execution (unif)", "expert query (unif)", "true graph (target)"], "status"] == "ok").all()
+    assert table.loc["true graph (target)", "reward_mean"] == rows[rows.method == "true-graph"].reward.iloc[0]
     assert table.loc["dropout", "reward_mean"] == rows[rows.method == "dropout"].reward.iloc[0]
     assert (stored_comparison("pong", tmp_path).set_index("method").loc[["dropout", "policy execution (unif)"], "status"] == "missing").all()
     assert comparison_name("pong", None, "regions") == "pong_regions"
