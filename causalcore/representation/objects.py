@@ -150,7 +150,25 @@ def read_digit(frames: torch.Tensor, n_actions: int) -> torch.Tensor:
     return torch.where(drawn, (action + 1).float() / n_actions, torch.zeros(len(frames)))
 
 
-class PongObjects(torch.nn.Module):
+class PongReader(torch.nn.Module):
+    """A weightless reader of Pong's 32x32 max-pooled states (the objects here, the regions in
+    ``causalcore.representation.regions``): its file is its ``kind`` and the game's number of actions."""
+
+    kind = ""
+    size = SIZE
+    state_shape = (N_FRAMES, SIZE, SIZE)
+
+    def config(self) -> dict:
+        return {"kind": self.kind, "n_actions": self.n_actions}
+
+    @classmethod
+    def from_config(cls, config: dict) -> PongReader:
+        if config.get("kind") != cls.kind:
+            raise ValueError(f"not a {cls.kind} reader's config (kind {config.get('kind')!r})")
+        return cls(int(config["n_actions"]))
+
+
+class PongObjects(PongReader):
     """The reader as a representation: uint8 states [B, 2, 32, 32] (max-pooled, digit drawn or not) -> [B, 25] numbers.
 
     ``encode`` returns (numbers, zeros) like the VAE's (mean, log-variance), so the
@@ -159,8 +177,6 @@ class PongObjects(torch.nn.Module):
     """
 
     kind = OBJECTS_KIND
-    size = SIZE
-    state_shape = (N_FRAMES, SIZE, SIZE)
 
     def __init__(self, n_actions: int):
         super().__init__()
@@ -183,15 +199,6 @@ class PongObjects(torch.nn.Module):
     def true_graph(self) -> np.ndarray:
         """The expert's graph over the objects (``true_object_graph``): known here, unlike over a VAE's latents."""
         return true_object_graph()
-
-    def config(self) -> dict:
-        return {"kind": OBJECTS_KIND, "n_actions": self.n_actions}
-
-    @classmethod
-    def from_config(cls, config: dict) -> PongObjects:
-        if config.get("kind") != OBJECTS_KIND:
-            raise ValueError(f"not an object reader's config (kind {config.get('kind')!r})")
-        return cls(int(config["n_actions"]))
 
 
 def object_suspects(text: str) -> tuple[int, ...] | None:

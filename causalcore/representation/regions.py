@@ -14,10 +14,9 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from causalcore.envs.atari import N_FRAMES
 from causalcore.envs.digits import patch_shape
 from causalcore.imitation.region_cnn import region_groups
-from causalcore.representation.objects import SCORE_COLUMNS, SCORE_ROWS, SIZE
+from causalcore.representation.objects import SCORE_COLUMNS, SCORE_ROWS, SIZE, PongReader
 
 REGIONS_KIND = "pong-regions"
 VIEW = (32, "max")  # the frames the regions are laid on: 84x84 max-pooled to 32x32, as the object reader's
@@ -40,7 +39,7 @@ def region_graphs(n_vars: int = len(REGIONS)) -> np.ndarray:
     return np.array([[(g >> (n_vars - 1 - k)) & 1 for k in range(n_vars)] for g in range(2**n_vars)], dtype=np.float32)
 
 
-class PongRegions(torch.nn.Module):
+class PongRegions(PongReader):
     """The regions as a representation: uint8 states [B, 2, 32, 32] (max-pooled, digit drawn or not) -> [B, 2048] values.
 
     ``encode`` returns (the pixels as floats in [0, 255], zeros) like the VAE's (mean, log-variance); ``groups``
@@ -48,8 +47,6 @@ class PongRegions(torch.nn.Module):
     """
 
     kind = REGIONS_KIND
-    size = SIZE
-    state_shape = (N_FRAMES, SIZE, SIZE)
 
     def __init__(self, n_actions: int):
         super().__init__()
@@ -69,12 +66,3 @@ class PongRegions(torch.nn.Module):
     def true_graph(self) -> np.ndarray:
         """The expert's graph over the regions: the score kept, the digit dropped."""
         return TRUE_GRAPH.copy()
-
-    def config(self) -> dict:
-        return {"kind": REGIONS_KIND, "n_actions": self.n_actions}
-
-    @classmethod
-    def from_config(cls, config: dict) -> PongRegions:
-        if config.get("kind") != REGIONS_KIND:
-            raise ValueError(f"not a region reader's config (kind {config.get('kind')!r})")
-        return cls(int(config["n_actions"]))

@@ -12,9 +12,11 @@ from pathlib import Path
 import torch
 
 from causalcore.data.atomic import atomic_path
-from causalcore.representation.objects import OBJECTS_KIND, PongObjects
-from causalcore.representation.regions import REGIONS_KIND, PongRegions
+from causalcore.representation.objects import PongObjects
+from causalcore.representation.regions import PongRegions
 from causalcore.representation.vae import MODEL_KIND, FrameVAE
+
+READERS = {reader.kind: reader for reader in (PongObjects, PongRegions)}  # the weightless readers, by their file's kind
 
 
 def save_vae(model: FrameVAE | PongObjects | PongRegions, path: str | Path, *, meta: dict | None = None) -> Path:
@@ -38,10 +40,9 @@ def load_vae(path: str | Path) -> FrameVAE | PongObjects | PongRegions:
     except Exception as exc:  # truncated zip, foreign pickle, ...
         first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise ValueError(f"{path}: not a readable VAE file ({first}); delete it and rerun to retrain") from None
-    if isinstance(blob, dict) and blob.get("config", {}).get("kind") == OBJECTS_KIND:
-        return PongObjects.from_config(blob["config"]).eval()
-    if isinstance(blob, dict) and blob.get("config", {}).get("kind") == REGIONS_KIND:
-        return PongRegions.from_config(blob["config"]).eval()
+    reader = READERS.get(blob.get("config", {}).get("kind")) if isinstance(blob, dict) else None
+    if reader is not None:
+        return reader.from_config(blob["config"]).eval()
     if not isinstance(blob, dict) or blob.get("config", {}).get("kind") != MODEL_KIND:
         raise ValueError(f"{path}: not a VAE file (expected kind {MODEL_KIND!r}); was it saved with causalcore.representation.vae_serialize.save_vae?")
     model = FrameVAE.from_config(blob["config"])
