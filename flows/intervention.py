@@ -57,7 +57,7 @@ from causalcore.studies.defaults import (
 )
 from causalcore.studies.final_answers import final_answers, refit_summary
 from causalcore.studies.methods import BY_NAME, DEFAULT_METHODS, METHODS, NO_BUDGET, REFIT_METHODS
-from causalcore.studies.stored import study_reader, with_frames_levels
+from causalcore.studies.stored import READERS, study_reader, with_frames_levels
 from flows.gail import submit_gail
 from flows.intervention_checks import check_representation, check_study, check_suspects
 from flows.shared import (
@@ -261,7 +261,7 @@ class StudyRun:
         ``kind`` "objects": Pong's object reader, its probes, no report (it has no decoder to draw); "regions": the
         region reader alone (its values are the frames' pixels, nothing to probe)."""
         n_frames = self.defaults["vae"]["n_frames"]
-        if kind in ("objects", "regions"):  # a reader of Pong's frames: nothing to fit
+        if kind in READERS:  # a reader of Pong's frames: nothing to fit
             self.reader, self.vae_tag = kind, short_hash(kind, self.start, self.sha)
             self.view = view_name(*(OBJECTS_VIEW if kind == "objects" else REGIONS_VIEW))
             self.vae_record = self.reader_task.submit(self.env, kind, model_path=str(self.root / "models" / self.env / f"{kind}-{self.vae_tag}.pt"))

@@ -10,6 +10,7 @@ from causalcore.search.suspects import UNIFORM_PRIOR_ONLY
 from causalcore.studies.defaults import default_demonstrator, env_suspects
 from causalcore.studies.interventions import EXACT_MAX_VARS, PRIORS
 from causalcore.studies.methods import LATENT_METHODS, MAX_REFIT_CANDIDATES, METHODS, REFIT_METHODS
+from causalcore.studies.stored import READERS
 
 
 def check_study(env: str, methods: list[str], prior: str, start: str = "standard", demonstrator: str | None = None,
@@ -40,7 +41,7 @@ def check_representation(env: str, representation: str) -> None:
     if representation not in REPRESENTATIONS:
         raise ValueError(f"unknown representation {representation!r}; expected one of {', '.join(REPRESENTATIONS)}")
     spec = get_spec(env)
-    if representation in ("objects", "regions") and spec.name != "pong":
+    if representation in READERS and spec.name != "pong":
         raise ValueError(f"the {representation} reader reads Pong's frames; {spec.name} has none (use representation 'vae')")
 
 
@@ -99,7 +100,7 @@ def check_query_answer(env: str, answer: str | None, suspects: tuple[int, ...] |
 def check_latent_study(env: str, methods: list[str], prior: str, representation: str = "vae") -> None:
     """Atari runs over VAE latents: the methods that can, with the uniform prior; over a reader of Pong's frames
     (objects, regions) the expert's graph is known, so its policy (``true-graph``) runs too."""
-    can = LATENT_METHODS + (("true-graph",) if representation in ("objects", "regions") else ())
+    can = LATENT_METHODS + (("true-graph",) if representation in READERS else ())
     other = [m for m in methods if m not in can]
     if other:
         raise ValueError(f"{env}: {', '.join(other)} cannot run over Atari latents; choose from {', '.join(can)}")

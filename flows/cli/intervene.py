@@ -9,6 +9,7 @@ from causalcore.search.discovery import DiscoveryConfig
 from causalcore.search.expert_query import QUERY_ANSWERS
 from causalcore.studies.defaults import answer_rule, per_env_default
 from causalcore.studies.methods import methods_help
+from causalcore.studies.stored import READERS
 from flows.cli.common import (
     DEMONSTRATOR,
     DEMOS,
@@ -125,7 +126,7 @@ def run_intervene(args) -> int:
         raise UsageError(f"{flag} applies to Atari games (pong, enduro, upndown), not {spec.name}")
     if args.representation is not None and not image:
         raise UsageError(f"--representation applies to Atari games (pong, enduro, upndown), not {spec.name}")
-    if args.representation in ("objects", "regions"):
+    if args.representation in READERS:
         if spec.name != "pong":
             raise UsageError(f"--representation {args.representation} reads Pong's frames; {spec.name} has no reader (use --representation vae)")
         if args.latent_dim is not None or args.vae is not None:
