@@ -57,9 +57,14 @@ from causalcore.studies.defaults import (
 )
 from causalcore.studies.final_answers import final_answers, refit_summary
 from causalcore.studies.methods import BY_NAME, DEFAULT_METHODS, METHODS, NO_BUDGET, REFIT_METHODS
-from causalcore.studies.stored import READERS, study_reader, with_frames_levels
+from causalcore.studies.stored import READERS, references_folder, study_reader, with_frames_levels
 from flows.gail import submit_gail
-from flows.intervention_checks import check_representation, check_study, check_suspects
+from flows.intervention_checks import (
+    check_pool_size,
+    check_representation,
+    check_study,
+    check_suspects,
+)
 from flows.shared import (
     artifact_key,
     demos_path,
@@ -108,6 +113,7 @@ def intervention_flow(
     demonstrator: str | None = None,
     suspects: str | None = None,
     query_answer: str | None = None,
+    pool_size: int | None = None,
 ) -> dict:
     """Run the chosen intervention methods on the confounded setting of ``env``; write the table and figures.
 
@@ -120,15 +126,17 @@ def intervention_flow(
     causalcore.data.collection); the expert's labels for queries and DAgger are always its greedy actions.
     ``suspects``: "all" graphs (the thesis's search), "previous-action" or variable indices: the policy trains on and the
     searches choose among their subsets, the rest kept (causalcore.search.suspects). ``query_answer``: expert query's
-    answer rule (``ExpertQueryConfig.answer``). Both default per env.
+    answer rule (``ExpertQueryConfig.answer``). Both default per env. ``pool_size`` (Atari): each seed's demonstrations
+    are the first ``n_demos`` samples of a ``pool_size``-sample draw, as the diagnosis's datasets are the first samples of
+    its largest draw (None: a draw of ``n_demos``; a game is written as it ends, so the two are other games).
     """
     demonstrator = check_study(env, methods, prior, start, demonstrator, representation)
     check_representation(env, representation)
     suspect_vars = check_suspects(env, suspects := suspects or default_suspects(env), prior, query_answer, methods, representation)
     defaults = study_defaults(env, budget, query_answer, suspects, representation)
-    n_demos = n_demos or defaults["n_demos"]
+    check_pool_size(env, n_demos := n_demos or defaults["n_demos"], pool_size)
     run = StudyRun(env, Path(out), str(default_experts_dir(experts)), start, n_eval_episodes, demonstrator, defaults, suspect_vars,
-                   n_vars=len(OBJECTS) if representation == "objects" else None)
+                   n_vars=len(OBJECTS) if representation == "objects" else None, pool_size=pool_size)
 
     # 1. The expert and the random policy: the two ends of the normalized score.
     expert_reward, random_reward = run.score_ends(seeds)
@@ -159,7 +167,7 @@ def intervention_flow(
         env=env, methods=methods, seeds=seeds, budget=budget, n_demos=n_demos, prior=prior, start=start, n_eval_episodes=n_eval_episodes,
         out=str(run.root), gail_steps=gail_steps, gail=gail, discovery=discovery,
         latent_dim=latent_dim if run.image and not run.reader else None, vae=vae, demonstrator=demonstrator, suspects=suspects,
-        query_answer=query_answer, representation=representation_flag(run),
+        query_answer=query_answer, representation=representation_flag(run), pool_size=pool_size,
     )
     refit = refit_summary(df, refits)
     publish(env, curve, levels, reach, target, figures, command, representation, learned, prior, refit)
@@ -211,8 +219,9 @@ class StudyRun:
     """The steps of one intervention study: its tasks (results under ``root``) and the names of their files."""
 
     def __init__(self, env: str, root: Path, experts_path: str, start: str, n_eval_episodes: int, demonstrator: str, defaults: dict,
-                 suspects: tuple[int, ...] | None = None, n_vars: int | None = None):
+                 suspects: tuple[int, ...] | None = None, n_vars: int | None = None, pool_size: int | None = None):
         self.env, self.root, self.experts_path, self.start, self.suspects = env, root, experts_path, start, suspects
+        self.pool_size = pool_size or 0  # each seed's training samples are the first of a draw this long (0: of their own size)
         self.n_eval_episodes, self.demonstrator, self.defaults = n_eval_episodes, demonstrator, defaults
         self.recorded = recorded_tag(demonstrator, env)
         self.image = get_spec(env).state == "image"
@@ -235,9 +244,22 @@ class StudyRun:
         self.vae_record, self.vae_tag, self.view = None, "", None
         self.objects: tuple[int, ...] | None = None  # representation "objects": each value's object (the policy's groups)
         self.reader = ""  # the reader of Pong's frames the study runs over ("objects", "regions"; "" a VAE or the state)
+        self.drawn: dict[tuple, object] = {}  # each demonstration set's future, submitted once (concurrent twins would both draw it)
+
+    def sized(self, n: int, kind: str = "train") -> str:
+        """A file name's size: a training set's ``n``, and the draw it is the first samples of (``pool_size``)."""
+        return f"n{n}-pool{self.pool_size}" if self.pool_size and kind == "train" else f"n{n}"
 
     def demos(self, kind: str, n: int, seed: int, *, demonstrator: bool = True, view: str | None = None):
-        """One demonstration set; ``view`` (Atari): its states also stored in that frame view, in a file of its own."""
+        """One demonstration set; ``view`` (Atari): its states also stored in that frame view, in a file of its own.
+        A training set is drawn ``pool_size`` long where that is set: its tasks read its first ``n`` samples."""
+        n = self.pool_size if kind == "train" and self.pool_size else n
+        key = (kind, n, seed, demonstrator, view)
+        if key not in self.drawn:
+            self.drawn[key] = self.submit_demos(kind, n, seed, demonstrator, view)
+        return self.drawn[key]
+
+    def submit_demos(self, kind: str, n: int, seed: int, demonstrator: bool, view: str | None):
         extra = (self.demonstrator,) if demonstrator else ()
         if view is None:
             path = demos_path(self.root, self.env, self.start, kind, seed, n, self.sha, *extra)
@@ -295,9 +317,10 @@ class StudyRun:
         tag = short_hash(self.bc, self.graph_bc, self.defaults["budget"], self.n_eval_episodes, self.start, self.sha, *self.recorded, *latent)
         out = Seeded(run_tag=tag if disc is None else short_hash(tag, disc))  # runs with another q(G) keep their own files
         for seed in range(n_seeds):
-            pool = out.pools[seed] = self.demos("train", n_demos, seed)
+            # regions: the pool with its max-pooled view, which the region network and its levels read (one draw, not two)
+            pool = out.pools[seed] = self.demos("train", n_demos, seed, **({"view": self.view} if self.reader == "regions" else {}))
             for setting in ("original", "confounded") if self.reader != "regions" else ():  # regions: the CNN's levels on their frames
-                path = root / "references" / env / f"{setting}-n{n_demos}-seed{seed}-{ref_tag}.parquet"
+                path = root / references_folder("", self.pool_size) / env / f"{setting}-{self.sized(n_demos)}-seed{seed}-{ref_tag}.parquet"
                 out.references.append(
                     self.clone_task.submit(env, setting, n_demos, seed, pool, test, bc=self.bc, n_eval_episodes=self.n_eval_episodes, start=self.start,
                                            expert_reward=expert_reward, row_path=str(path), demonstrator=self.demonstrator)
@@ -313,9 +336,9 @@ class StudyRun:
     def latent_pool(self, setting: str, kind: str, n: int, seed: int):
         """A demonstration set encoded by the representation in ``setting`` (a future): its states in the representation's view."""
         viewed = self.demos(kind, n, seed, **({} if self.view is None else {"view": self.view}))
-        path = self.root / "latents" / self.env / f"{kind}-{setting}-n{n}-seed{seed}-{self.vae_tag}.parquet"
+        path = self.root / "latents" / self.env / f"{kind}-{setting}-{self.sized(n, kind)}-seed{seed}-{self.vae_tag}.parquet"
         if kind == "train" and setting == "confounded":  # the graph-conditional policy's pool, under its own name
-            path = self.root / "latents" / self.env / f"train-n{n}-seed{seed}-{self.vae_tag}.parquet"
+            path = self.root / "latents" / self.env / f"train-{self.sized(n)}-seed{seed}-{self.vae_tag}.parquet"
         return self.encode_task.submit(self.env, setting, n, seed, viewed, self.vae_record, str(path))
 
     def latent_references(self, seed: int, n_demos: int, expert_reward: float) -> list:
@@ -326,7 +349,7 @@ class StudyRun:
                 self.env, setting, n_demos, seed, self.latent_pool(setting, "train", n_demos, seed), self.latent_pool(setting, "test", 5000, HELD_OUT_SEED),
                 self.vae_record, bc=self.latent_bc, n_eval_episodes=self.n_eval_episodes, max_steps=self.defaults["budget"].max_steps,
                 expert_reward=expert_reward, demonstrator=self.demonstrator,
-                row_path=str(self.root / "latent_references" / self.env / f"{setting}-n{n_demos}-seed{seed}-{tag}.parquet"),
+                row_path=str(self.root / references_folder(self.reader, self.pool_size) / self.env / f"{setting}-{self.sized(n_demos)}-seed{seed}-{tag}.parquet"),
             )
             for setting in ("original", "confounded")
         ]
@@ -339,15 +362,15 @@ class StudyRun:
         return [
             self.clone_task.submit(self.env, setting, n_demos, seed, pool, test, bc=self.bc, n_eval_episodes=self.n_eval_episodes, start=self.start,
                                    expert_reward=expert_reward, demonstrator=self.demonstrator, imitator_view=self.view,
-                                   row_path=str(self.root / "latent_references" / self.env / f"{setting}-n{n_demos}-seed{seed}-{tag}.parquet"))
+                                   row_path=str(self.root / references_folder(self.reader, self.pool_size) / self.env / f"{setting}-{self.sized(n_demos)}-seed{seed}-{tag}.parquet"))
             for setting in ("original", "confounded")
         ]
 
     def graph_policy(self, seed: int, n_demos: int, pool, disc: DiscoveryConfig | None, out: Seeded, model_tag: str):
         env, models = self.env, self.root / "models" / self.env
         if disc is not None:  # q(G) jointly with the policy, from the demonstrations alone
-            stem = models / f"n{n_demos}-seed{seed}-{out.run_tag}"
-            out.discovery_rows.append(self.root / "discovery" / env / f"n{n_demos}-seed{seed}-{out.run_tag}.parquet")
+            stem = models / f"{self.sized(n_demos)}-seed{seed}-{out.run_tag}"
+            out.discovery_rows.append(self.root / "discovery" / env / f"{self.sized(n_demos)}-seed{seed}-{out.run_tag}.parquet")
             return self.discovery_task.submit(
                 env, n_demos, seed, pool, config=disc, model_path=f"{stem}-disc-policy.pt", discovery_path=f"{stem}-discovery.pt",
                 row_path=str(out.discovery_rows[-1]), demonstrator=self.demonstrator,
@@ -356,14 +379,14 @@ class StudyRun:
             tag = short_hash(self.region_bc, self.start, self.sha, *self.recorded, self.vae_tag)
             return self.region_policy_task.submit(env, n_demos, seed, self.demos("train", n_demos, seed, view=self.view),
                                                   self.demos("test", 5000, HELD_OUT_SEED, view=self.view), bc=self.region_bc,
-                                                  model_path=str(models / f"region-policy-n{n_demos}-seed{seed}-{tag}.pt"))
+                                                  model_path=str(models / f"region-policy-{self.sized(n_demos)}-seed{seed}-{tag}.pt"))
         if self.image:  # the policy over the latents of the confounded frames
             # The same games as ``pool`` (same seeds), their states also in the VAE's view where it has its own;
             # the BC references keep the plain pool, so their files and caches are the same either way.
             latent_pool = self.latent_pool("confounded", "train", n_demos, seed)
             grouped = {} if self.objects is None else {"groups": self.objects}
             return self.policy_task.submit(env, n_demos, seed, latent_pool, bc=self.graph_bc,
-                                           model_path=str(models / f"latent-graph-policy-n{n_demos}-seed{seed}-{model_tag}.pt"), latent=True,
+                                           model_path=str(models / f"latent-graph-policy-{self.sized(n_demos)}-seed{seed}-{model_tag}.pt"), latent=True,
                                            **grouped)
         return self.policy_task.submit(env, n_demos, seed, pool, bc=self.graph_bc, model_path=str(models / f"graph-policy-n{n_demos}-seed{seed}-{model_tag}.pt"))
 
@@ -375,8 +398,8 @@ class StudyRun:
             self.rows_task.submit(
                 env, method, prior, seed, n_demos, seeded.policies[seed], seeded.pools[seed], self.experts_path, self.sha, budget=self.defaults["budget"], bc=self.bc,
                 n_eval_episodes=self.n_eval_episodes, start=self.start,
-                row_path=str(root / "interventions" / env / f"{method}-{prior}-n{n_demos}-seed{seed}-{seeded.run_tag}.parquet"),
-                **({"vae": self.vae_record} if self.image else {}), demonstrator=self.demonstrator,
+                row_path=str(root / "interventions" / env / f"{method}-{prior}-{self.sized(n_demos)}-seed{seed}-{seeded.run_tag}.parquet"),
+                **({"vae": self.vae_record} if self.image else {}), demonstrator=self.demonstrator, pool_size=self.pool_size,
                 **({"suspects": self.suspects} if self.suspects is not None else {}),
                 **({"refits": seeded.candidates[seed][1], "wait_for": seeded.candidates[seed][0]} if BY_NAME[method].needs_refits else {}),
             )
@@ -425,7 +448,7 @@ class StudyRun:
             chosen = [m for m in METHODS if m in methods and BY_NAME[m].budget == spent]
             if chosen:
                 fig = intervention_figure(curve[curve.method.isin(chosen + [m for m in NO_BUDGET if m in methods])], levels, axis, title=self.env, flat=NO_BUDGET)
-                searched = search_tag(suspects_label(self.suspects), answer_rule(self.defaults["budget"]), self.reader)  # other searches keep theirs
+                searched = search_tag(suspects_label(self.suspects), answer_rule(self.defaults["budget"]), self.reader, self.pool_size)  # other searches keep theirs
                 figures.append(save_figure(fig, self.root / "figures" / f"interventions_{self.env}_{axis}_{prior}{searched}.png"))
         return figures
 
@@ -466,7 +489,7 @@ def true_graph_text(share: float) -> str:
 
 
 def reproduce_command(*, env, methods, seeds, budget, n_demos, prior, start, n_eval_episodes, out, gail_steps, gail, discovery,
-                      latent_dim, vae, demonstrator, suspects="all", query_answer=None, representation=None) -> str:
+                      latent_dim, vae, demonstrator, suspects="all", query_answer=None, representation=None, pool_size=None) -> str:
     """The ``ccil intervene`` command of this run, or the flow call where the CLI has no flag for a setting."""
     discovery = dict(discovery or {})
     flags = {"--likelihood-weight": discovery.pop("likelihood_weight", None), "--discovery-variant": discovery.pop("variant", None)}
@@ -478,10 +501,12 @@ def reproduce_command(*, env, methods, seeds, budget, n_demos, prior, start, n_e
                 f"seeds={seeds}, budget={budget!r}, n_demos={n_demos}, prior={prior!r}, start={start!r}, n_eval_episodes={n_eval_episodes}, "
                 f"out={out!r}, gail_steps={gail_steps!r}, gail={gail!r}, discovery={discovery or None!r}, "
                 f"{'' if latent_dim is None else f'latent_dim={latent_dim}, '}vae={vae!r}, demonstrator={demonstrator!r}, suspects={suspects!r}, "
-                f"query_answer={query_answer!r}{'' if representation is None else f', representation={representation!r}'})\"")
+                f"query_answer={query_answer!r}{'' if representation is None else f', representation={representation!r}'}"
+                f"{'' if pool_size is None else f', pool_size={pool_size}'})\"")
     flags.update({"--budget": budget, "--gail-steps": gail_steps, "--latent-dim": latent_dim,
                   "--suspect": suspects_flag(env, suspects, representation or "vae"),
-                  "--query-answer": query_answer_flag(env, query_answer), "--representation": representation})
+                  "--query-answer": query_answer_flag(env, query_answer), "--representation": representation,
+                  "--pool-size": pool_size})
     if list(methods) == ["gail"] and gail_steps is not None:  # GAIL alone takes its steps as --budget
         flags.update({"--budget": gail_steps, "--gail-steps": None})
     extra = "".join(f" {flag} {value}" for flag, value in flags.items() if value is not None)

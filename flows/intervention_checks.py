@@ -32,6 +32,19 @@ def check_study(env: str, methods: list[str], prior: str, start: str = "standard
     return check_demonstrator(demonstrator or default_demonstrator(env), env)
 
 
+def check_pool_size(env: str, n_demos: int, pool_size: int | None) -> None:
+    """``pool_size``: the draw each seed's ``n_demos`` training samples are the first of (the diagnosis's datasets
+    are the first samples of its largest draw), on Atari, where a draw's games depend on its length."""
+    if pool_size is None:
+        return
+    spec = get_spec(env)
+    if spec.state != "image":
+        raise ValueError(f"a pool size applies to Atari games (pong, enduro, upndown), not {spec.name}: their games are written as "
+                         "they end, so a shorter draw holds other games")
+    if pool_size < n_demos:
+        raise ValueError(f"the pool ({pool_size:,} samples) must hold the study's {n_demos:,} demonstrations")
+
+
 # Atari's state variables: a VAE's latents, Pong's objects read off its frames, or its score and digit as regions of them
 REPRESENTATIONS = ("vae", "objects", "regions")
 

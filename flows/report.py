@@ -57,9 +57,10 @@ def print_stored_interventions(root: Path, df, refs) -> None:
     from flows.shared import protocol_text, suspects_text
 
     print_stale(df, "runs of the same seeds")
-    for (name, demonstrator, protocol, n_demos, suspects, answer, representation), part in df.groupby(["env", *STUDY_COLUMNS]):
-        levels = study_levels(root, refs, name, demonstrator, n_demos, protocol, representation)
-        print(f"\n{name} ({demonstrator} demonstrations{protocol_text(protocol)}, {n_demos} samples{suspects_text(suspects, answer)}): "
+    for (name, demonstrator, protocol, n_demos, suspects, answer, representation, pool), part in df.groupby(["env", *STUDY_COLUMNS]):
+        levels = study_levels(root, refs, name, demonstrator, n_demos, protocol, representation, int(pool))
+        drawn = f", the first of {int(pool)}-sample draws" if pool else ""
+        print(f"\n{name} ({demonstrator} demonstrations{protocol_text(protocol)}, {n_demos} samples{drawn}{suspects_text(suspects, answer)}): "
               f"{', '.join(f'{k} {v:.1f}' for k, v in levels.items())}")
         width = max(9, part.prior.str.len().max() + 2)
         print(f"{'method':<18}{'prior':<{width}}{'budget':>8}{'seeds':>6}  {'reward':>16}  true graph")

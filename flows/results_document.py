@@ -27,6 +27,7 @@ from causalcore.studies.stored import (
     RECORDED,
     STUDY_COLUMNS,
     reader_references,
+    references_folder,
     stored_diagnosis,
     stored_interventions,
     stored_refits,
@@ -341,10 +342,11 @@ def interventions_section(doc: Document) -> list[str]:
     refits = stored_refits(doc.root)
     for env in sorted(df.env.unique()):
         lines += [f"### {env}", ""]
-        for (demonstrator, protocol, n_demos, suspects, answer, representation), part in sorted(df[df.env == env].groupby(STUDY_COLUMNS)):
-            levels = study_levels(doc.root, refs, env, demonstrator, n_demos, protocol, representation)
+        for (demonstrator, protocol, n_demos, suspects, answer, representation, pool), part in sorted(df[df.env == env].groupby(STUDY_COLUMNS)):
+            levels = study_levels(doc.root, refs, env, demonstrator, n_demos, protocol, representation, int(pool))
             over = f", over {representation}" if representation else ""
-            lines += [f"#### {demonstrator} demonstrations{protocol_text(protocol)}, {int(n_demos):,} samples{suspects_text(suspects, answer)}{over}", ""]
+            lines += [f"#### {demonstrator} demonstrations{protocol_text(protocol)}, {int(n_demos):,} samples{pool_text(pool)}"
+                      f"{suspects_text(suspects, answer)}{over}", ""]
             lines += doc.code("\n".join(intervention_command(doc, env, p, refs, demonstrator, int(n_demos), prior, name_for_protocol(env, protocol))
                                          for prior, p in sorted(part.groupby("prior"))))
             if levels:
@@ -357,7 +359,7 @@ def interventions_section(doc: Document) -> list[str]:
                       "ran out) is left out.", ""]
             lines += table(["method", "prior", "budget", "seeds", "reward", "true graph"], rows, "llrrrr")
             lines += refit_lines(part, refits[(refits.env == env) & (refits.protocol == protocol) & (refits.n_demos == n_demos)])
-            study = f"{demonstrator}{'_' + protocol if protocol else ''}_n{int(n_demos)}{search_tag(suspects, answer, study_reader(representation))}"
+            study = f"{demonstrator}{'_' + protocol if protocol else ''}_n{int(n_demos)}{search_tag(suspects, answer, study_reader(representation), int(pool))}"
             lines += stored_intervention_figures(doc, env, study, part, levels)
             if discovery is not None:
                 fits = discovery[(discovery.env == env) & (discovery.demonstrator == demonstrator) & (discovery.n_demos == n_demos)]
@@ -367,6 +369,11 @@ def interventions_section(doc: Document) -> list[str]:
         lines += intervention_figures(doc, env, df[df.env == env])
         lines += comparison_lines(doc, env, df[df.env == env])
     return lines + absent_envs("ccil intervene --env {env}", df.env)
+
+
+def pool_text(pool_size: int) -> str:
+    """How a heading names a study on the first samples of longer draws (``ccil intervene --pool-size``)."""
+    return f" (the first of each seed's {int(pool_size):,}-sample draw)" if pool_size else ""
 
 
 # How a heading and its comparison's note name a study over a reader of Pong's frames (``study_reader``).
@@ -388,17 +395,19 @@ def comparison_lines(doc: Document, env: str, rows: pd.DataFrame) -> list[str]:
     from flows.compare import compare_command
 
     searched = rows[rows.query_answer == answer_rule(study_defaults(env)["budget"])]
-    studies = {(label, study_reader(r)) for label, r in zip(searched.suspects, searched.representation, strict=True)}
-    default = (study_suspects_label(env), "")
+    studies = {(label, study_reader(r), int(pool)) for label, r, pool in zip(searched.suspects, searched.representation, searched.pool_size, strict=True)}
+    default = (study_suspects_label(env), "", 0)
     lines = []
-    for label, reader in [default, *sorted(studies - {default})]:
-        suspects = None if (label, reader) == default else (label or "all")
+    for label, reader, pool in [default, *sorted(studies - {default})]:
+        suspects = None if (label, reader) == default[:2] else (label or "all")
         representation = reader or None
         what = "" if suspects is None else (suspects_text(label) or ", searched over every graph") + READER_TEXT.get(reader, "")
+        n_demos = None if not pool else int(searched[searched.pool_size == pool].n_demos.iloc[0])
+        what += f", {n_demos:,} samples{pool_text(pool)}" if pool else ""
         lines += [f"#### Every method in one table{what}", "", "The comparison `ccil compare` writes: each method at its final budget"
                   + READER_LEVELS_TEXT.get(reader, "."), ""]
-        lines += [markdown_table(stored_comparison(env, doc.root, None, suspects, representation or "vae")), ""]
-        lines += doc.code(compare_command(env, doc.shown_root, None, suspects, representation))
+        lines += [markdown_table(stored_comparison(env, doc.root, n_demos, suspects, representation or "vae", pool)), ""]
+        lines += doc.code(compare_command(env, doc.shown_root, n_demos, suspects, representation, pool or None))
     return lines
 
 
@@ -464,8 +473,11 @@ def intervention_command(doc: Document, env: str, rows: pd.DataFrame, refs: pd.D
     stored = set(rows.method)
     methods = [m.name for m in REGISTRY if set(m.written_as) & stored]
     reader = study_reader(rows.representation.iloc[0]) if "representation" in rows else ""
+    pool = int(rows.pool_size.iloc[0]) if "pool_size" in rows else 0
+    if pool and not reader:
+        refs = stored_diagnosis(doc.root, env, folder=references_folder("", pool))
     if reader:
-        refs = reader_references(doc.root, env, reader)
+        refs = reader_references(doc.root, env, reader, pool)
     protocol = rows.protocol.iloc[0]  # one protocol's rows (stored readers fill "" for rows from before protocols)
     ref = refs[(refs.env == env) & (refs.demonstrator == demonstrator) & (refs.n_demos == n_demos) & (refs.protocol == protocol)]
     env = command_env or env
@@ -486,6 +498,7 @@ def intervention_command(doc: Document, env: str, rows: pd.DataFrame, refs: pd.D
         latent_dim=30 if get_spec(env).state == "image" and not reader else None,
         vae=None, demonstrator=demonstrator, suspects=(rows.suspects.iloc[0] if "suspects" in rows else "") or "all",
         query_answer=rows.query_answer.iloc[0] if "query_answer" in rows else None, representation=reader or None,
+        pool_size=pool or None,
     )
     demo = (env == INTERVENTION["env"] and set(methods) == set(INTERVENTION["methods"]) and int(rows.seed.max()) + 1 == INTERVENTION["seeds"]
             and prior == "uniform" and budget is None and n_demos == study_defaults(env)["n_demos"] and len(ref) and ref.start.iloc[0] == "standard"

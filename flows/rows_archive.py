@@ -27,10 +27,11 @@ from causalcore.data.atomic import atomic_path, write_text_atomic
 from causalcore.data.tables import ResultsError, read_parquet
 
 # The folders of row tables that RESULTS.md's readers open (flows/results_document.py, flows/results_recorded.py,
-# causalcore/studies/stored.py and comparison.py), relative to the results root.
+# causalcore/studies/stored.py and comparison.py), relative to the results root; patterns where a study names its own
+# (``references_folder``: the levels of a study on the first samples of longer draws).
 ROW_TABLES = (
-    "confusing_mdp", "diagnosis", "references", "latent_references", "interventions", "refits", "discovery", "mutual_information", "probes",
-    "reliance",
+    "confusing_mdp", "diagnosis", "references", "latent_references", "references_pool[0-9]*", "latent_references_pool[0-9]*",
+    "interventions", "refits", "discovery", "mutual_information", "probes", "reliance",
     "recorded/diagnosis", "recorded/interventions", "recorded/refits",
 )
 MANIFEST = "MANIFEST.json"
@@ -51,8 +52,7 @@ class Copied:
 def row_files(root: Path) -> list[str]:
     """The row tables under ``root``, as sorted paths relative to it (temporaries of atomic writes, dot-files, left out)."""
     found = []
-    for table in ROW_TABLES:
-        folder = root / table
+    for folder in sorted({folder for table in ROW_TABLES for folder in root.glob(table)}):
         if folder.is_dir():
             found += [p.relative_to(root).as_posix() for p in folder.rglob("*.parquet")
                       if p.is_file() and not any(part.startswith(".") for part in p.relative_to(root).parts)]

@@ -53,11 +53,12 @@ def suspects_text(suspects: str, query_answer: str = "argmin") -> str:
     return searched + (f", expert query answering by {query_answer}" if query_answer != "argmin" else "")
 
 
-def search_tag(suspects: str, query_answer: str = "argmin", reader: str = "") -> str:
-    """The part of a file's name that keeps searches over other hypotheses, answered by another rule, or over a reader
-    of Pong's frames (``reader``: "objects", "regions"; ``causalcore.studies.stored.study_reader``), apart."""
+def search_tag(suspects: str, query_answer: str = "argmin", reader: str = "", pool_size: int = 0) -> str:
+    """The part of a file's name that keeps searches over other hypotheses, answered by another rule, over a reader
+    of Pong's frames (``reader``: "objects", "regions"; ``causalcore.studies.stored.study_reader``), or on the first
+    samples of longer draws (``pool_size``, 0 for none), apart."""
     return (("_suspects" + suspects.replace(",", "-") if suspects else "") + ("_" + query_answer if query_answer != "argmin" else "")
-            + (f"_{reader}" if reader else ""))
+            + (f"_{reader}" if reader else "") + (f"_pool{pool_size}" if pool_size else ""))
 
 
 def demos_path(

@@ -15,12 +15,12 @@ from causalcore.studies.comparison import comparison_rows, markdown_table, store
 
 @task(name="compare", task_run_name="compare-{env}", cache_policy=NO_CACHE)
 def build_comparison(env: str, root: str, n_demos: int | None = None, suspects: str | None = None, representation: str = "vae",
-                     name: str | None = None) -> dict:
+                     name: str | None = None, pool_size: int = 0) -> dict:
     """Never cached: the tables it reads grow between runs. Returns the paths and the markdown.
 
-    ``suspects``, ``representation``: which study (``stored_comparison``); ``name``: its files' (default ``env``)."""
+    ``suspects``, ``representation``, ``pool_size``: which study (``stored_comparison``); ``name``: its files' (default ``env``)."""
     root = Path(root)
-    table = stored_comparison(env, root, n_demos, suspects, representation)
+    table = stored_comparison(env, root, n_demos, suspects, representation, pool_size)
     name = name or env
     parquet = write_rows("comparison", comparison_rows(table), root / "comparison" / f"{name}.parquet")
     markdown = markdown_table(table)

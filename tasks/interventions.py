@@ -52,12 +52,14 @@ def intervention_rows(
     demonstrator: str = "greedy",
     suspects: tuple[int, ...] | None = None,
     refits: dict[str, str] | None = None,
+    pool_size: int = 0,
 ) -> list[dict]:
     """One method's rows for one seed, written to ``row_path``. ``expert_sha`` keys the cache.
 
     ``suspects``: the searches choose among these variables' subsets, the others kept (None: every graph).
     ``refits``: each candidate graph's refit (``refit_graph_policy``'s ``.pt``), by bit string, for the methods that act
     with them (``needs_refits``): their paths key the cache, as the pools' do.
+    ``pool_size``: the draw whose first ``n_demos`` samples ``train_path`` holds (0: a draw of ``n_demos``), a column of the rows.
 
     ``policy`` is ``train_graph_policy``'s record, or ``fit_discovery``'s for prior "disc" (its q(G) is the searches' prior).
     ``vae`` (Atari): ``tasks.vae.fit_vae``'s record; the policy acts on its latents, games capped at ``budget.max_steps``.
@@ -92,8 +94,8 @@ def intervention_rows(
     # ``suspects``: the search's hypotheses ("" every graph, else the suspects' indices; causalcore.search.suspects).
     # ``query_answer``: the study's rule for expert query's answer (every method's rows carry it: one study, one rule).
     rows = [{**row, "demonstrator": demonstrator, "protocol": get_spec(env).protocol, "discovery": learned, "representation": seen,
-             "suspects": suspects_label(ctx.suspects), "query_answer": answer_rule(budget)} for row in rows]
+             "suspects": suspects_label(ctx.suspects), "query_answer": answer_rule(budget), "pool_size": pool_size} for row in rows]
     write_rows("interventions", rows, row_path,
                extra={"demonstrator": pa.string(), "protocol": pa.string(), "discovery": pa.string(), "representation": pa.string(),
-                      "suspects": pa.string(), "query_answer": pa.string()})
+                      "suspects": pa.string(), "query_answer": pa.string(), "pool_size": pa.int64()})
     return rows

@@ -212,14 +212,16 @@ def _refit_reward(final: pd.DataFrame, refits: pd.DataFrame) -> dict:
     return dict(refit_reward_mean=mean, refit_reward_se=_nan_to_none(se))
 
 
-def stored_comparison(env: str, root, n_demos: int | None = None, suspects: str | None = None, representation: str = "vae") -> pd.DataFrame:
+def stored_comparison(env: str, root, n_demos: int | None = None, suspects: str | None = None, representation: str = "vae",
+                      pool_size: int = 0) -> pd.DataFrame:
     """``comparison_table`` of the tables stored under ``root``: the newest run of each seed (a rerun with
     another expert or config writes files of its own), under ``env``'s protocol as it is now (rows of an
     earlier default protocol under the same name are left out, not mixed in seed by seed), of one study: the
     searches over ``suspects`` (``ccil intervene --suspect``; default: the environment's) answered by the default
     rule (``--query-answer``), over Atari's ``representation`` (``--representation``: "vae" latents, or a reader,
     "objects" or "regions", whose BC lines are then the reader's own, ``latent_references/``: BC over the objects,
-    the CNN on the max-pooled frames the regions lie on; not the CNN on the area frames)."""
+    the CNN on the max-pooled frames the regions lie on; not the CNN on the area frames), on demonstrations drawn at their
+    own size or, ``pool_size`` (``--pool-size``), the first samples of draws that long (its BC lines its own, no diagnosis's)."""
     from pathlib import Path
 
     from causalcore.data.tables import read_table
@@ -247,16 +249,16 @@ def stored_comparison(env: str, root, n_demos: int | None = None, suspects: str 
     if len(interventions):  # the study's search, as ``ccil intervene --env ENV --suspect ... --representation ...`` runs it
         chosen = ((interventions.suspects == study_suspects_label(env, suspects, representation))
                   & (interventions.query_answer == answer_rule(study_defaults(env)["budget"]))
-                  & (interventions.representation.map(study_reader) == reader))
+                  & (interventions.representation.map(study_reader) == reader) & (interventions.pool_size == pool_size))
         interventions = interventions[chosen].drop(columns=list(SEARCHED))
     levels_view = {"imitator_view": READER_LEVELS_VIEW[reader]} if reader else {}
-    references = current(read_table("diagnosis", root / references_folder(reader), extra={**unrecorded, "imitator_view": ""}, env=env,
+    references = current(read_table("diagnosis", root / references_folder(reader, pool_size), extra={**unrecorded, "imitator_view": ""}, env=env,
                                     latest=("env", "setting", "start", "n_demos", "seed", "protocol", "imitator_view"), **levels_view))
     references = references.drop(columns="imitator_view", errors="ignore")
     diagnosis = current(read_table("diagnosis", root / "diagnosis", extra={**unrecorded, "imitator_view": ""}, env=env, imitator_view="",
                                    latest=("env", "setting", "start", "n_demos", "seed", "protocol")))  # the imitator's own frames, as BC's
     diagnosis = diagnosis.drop(columns="imitator_view", errors="ignore")
-    if reader:  # the reader's BC levels have no diagnosis sweep of their own: the CNN's on the area frames would pass for them
+    if reader or pool_size:  # the study's own BC levels alone: the diagnosis's CNN on the area frames, or its other draws, would pass for them
         diagnosis = diagnosis.iloc[0:0]
     refits = current(stored_refits(root, env))
     return comparison_table(env, interventions, references, diagnosis, n_demos=n_demos, refits=refits)

@@ -24,12 +24,14 @@ RECORDED = {"demonstrator": "greedy", "protocol": ""}
 DIAGNOSIS_STUDY = ["demonstrator", "start", "protocol", "imitator_view"]
 DIAGNOSIS_KEY = ("env", "setting", "n_demos", "seed", *DIAGNOSIS_STUDY)
 INTERVENTIONS_KEY = ("env", "method", "prior", "discovery", "n_demos", "seed", "demonstrator", "protocol", "suspects", "query_answer",
-                     "representation")
+                     "representation", "pool_size")
 # What makes one intervention study of an environment, in the readers' tables and headings: rows differing in any of
 # these never pool (rows from before expert query's answer rule could be chosen answered by the argmin).
 # ``representation``: what an Atari study's variables are ("" the state's own, rows from before it was written).
-STUDY_COLUMNS = ["demonstrator", "protocol", "n_demos", "suspects", "query_answer", "representation"]
-SEARCHED = {"suspects": "", "query_answer": "argmin", "representation": ""}
+# ``pool_size``: the draw whose first ``n_demos`` samples each seed's demonstrations are (0: a draw of ``n_demos``, as
+# every row from before the choice existed).
+STUDY_COLUMNS = ["demonstrator", "protocol", "n_demos", "suspects", "query_answer", "representation", "pool_size"]
+SEARCHED = {"suspects": "", "query_answer": "argmin", "representation": "", "pool_size": 0}
 
 
 def stored_diagnosis(root: str | Path, env: str | None = None, folder: str = "diagnosis") -> pd.DataFrame:
@@ -74,27 +76,34 @@ def study_reader(representation: str) -> str:
 
 
 def study_levels(root: str | Path, refs: pd.DataFrame, env: str, demonstrator: str, n_demos: int, protocol: str = "",
-                 representation: str = "") -> dict[str, float]:
+                 representation: str = "", pool_size: int = 0) -> dict[str, float]:
     """``reference_levels``; over a reader (Pong's objects or regions) its own BC levels (``latent_references``), the
-    CNN's on the imitator's area frames beside."""
+    CNN's on the imitator's area frames beside. ``refs``: the ``references`` rows, of studies drawn at their own size;
+    a study on the first samples of longer draws (``pool_size``) has its own (``references_folder``)."""
+    if pool_size:
+        refs = stored_diagnosis(root, env, folder=references_folder("", pool_size))
     levels = reference_levels(refs, env, demonstrator, n_demos, protocol)
     reader = study_reader(representation)
     if not reader:
         return levels
-    over = reference_levels(reader_references(root, env, reader), env, demonstrator, n_demos, protocol)
+    over = reference_levels(reader_references(root, env, reader, pool_size), env, demonstrator, n_demos, protocol)
     return with_frames_levels(over, levels)
 
 
-def reader_references(root: str | Path, env: str | None, reader: str) -> pd.DataFrame:
-    """The stored BC levels of the studies over ``reader`` ("objects", "regions"): ``latent_references`` rows of its view."""
-    stored = stored_diagnosis(root, env, folder=references_folder(reader))
+def reader_references(root: str | Path, env: str | None, reader: str, pool_size: int = 0) -> pd.DataFrame:
+    """The stored BC levels of the studies over ``reader`` ("objects", "regions"): ``latent_references`` rows of its view
+    (``pool_size``: of the studies on the first samples of draws that long)."""
+    stored = stored_diagnosis(root, env, folder=references_folder(reader, pool_size))
     return stored[stored.imitator_view == READER_LEVELS_VIEW[reader]]
 
 
-def references_folder(reader: str = "") -> str:
+def references_folder(reader: str = "", pool_size: int = 0) -> str:
     """Where a study's BC levels are stored: for a study over a reader (``study_reader``) its own BC levels
-    (``latent_references``, told apart by ``imitator_view``), else BC on the study's own states (``references``)."""
-    return "latent_references" if reader else "references"
+    (``latent_references``, told apart by ``imitator_view``), else BC on the study's own states (``references``).
+    A study on the first samples of longer draws (``pool_size``) keeps its own (``references_pool200000``): the
+    diagnosis rows they are carry no pool size, and the same seed and size drawn another way is another dataset."""
+    base = "latent_references" if reader else "references"
+    return f"{base}_pool{pool_size}" if pool_size else base
 
 
 def with_frames_levels(over: dict[str, float], frames: dict[str, float]) -> dict[str, float]:

@@ -17,6 +17,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--representation", choices=["vae", "objects", "regions"], default=None,
                    help="Atari: the study over these variables, as `ccil intervene --representation` (default: vae); over the objects "
                         "the BC lines are BC over the objects, over the regions the CNN on the max-pooled frames they lie on")
+    p.add_argument("--pool-size", type=positive_int, default=None, metavar="N",
+                   help="Atari: the study on the first --n-demos samples of N-sample draws, as `ccil intervene --pool-size` (default: "
+                        "draws of the study's own size)")
     p.set_defaults(handler=run_compare)
 
 
@@ -26,6 +29,8 @@ def run_compare(args) -> int:
     from flows.compare import compare_flow
 
     spec = get_spec(args.env)
+    if args.pool_size is not None and spec.state != "image":
+        raise UsageError(f"--pool-size applies to Atari games (pong, enduro, upndown), not {spec.name}")
     if args.representation is not None and spec.state != "image":
         raise UsageError(f"--representation applies to Atari games (pong, enduro, upndown), not {spec.name}")
     if args.suspect is not None:
@@ -38,6 +43,7 @@ def run_compare(args) -> int:
     root = results_root_of(args, must_exist=True)
     started = time.perf_counter()
     with prefect_api():
-        result = compare_flow(env=spec.name, out=str(root), n_demos=args.n_demos, suspects=args.suspect, representation=args.representation)
+        result = compare_flow(env=spec.name, out=str(root), n_demos=args.n_demos, suspects=args.suspect, representation=args.representation,
+                              pool_size=args.pool_size)
     print_comparison(result, time.perf_counter() - started)
     return 0

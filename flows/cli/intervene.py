@@ -41,6 +41,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seeds", type=positive_int, default=5)
     p.add_argument("--n-demos", type=positive_int, default=None,
                    help=f"confounded demonstration samples (default: {per_env_default(lambda d: d.n_demos)})")
+    p.add_argument("--pool-size", type=positive_int, default=None, metavar="N",
+                   help="Atari: each seed's --n-demos samples are the first of an N-sample draw, as the diagnosis's datasets are "
+                        "the first samples of its largest size's draw (ccil diagnose --sizes ...,N); default: a draw of --n-demos, "
+                        "which holds other games (a game is written as it ends)")
     p.add_argument("--prior", choices=["uniform", "disc"], default="uniform",
                    help="graph prior of the searches: uniform (unif-intervention) or disc (q(G) learned by variational causal discovery, eq. 4.2)")
     p.add_argument("--likelihood-weight", type=positive_float, default=None,
@@ -124,6 +128,10 @@ def run_intervene(args) -> int:
     if not image and (args.latent_dim is not None or args.vae is not None):
         flag = "--latent-dim" if args.latent_dim is not None else "--vae"
         raise UsageError(f"{flag} applies to Atari games (pong, enduro, upndown), not {spec.name}")
+    if args.pool_size is not None and not image:
+        raise UsageError(f"--pool-size applies to Atari games (pong, enduro, upndown), not {spec.name}")
+    if args.pool_size is not None and args.n_demos is not None and args.pool_size < args.n_demos:
+        raise UsageError(f"--pool-size {args.pool_size} must hold --n-demos {args.n_demos}")
     if args.representation is not None and not image:
         raise UsageError(f"--representation applies to Atari games (pong, enduro, upndown), not {spec.name}")
     if args.representation in READERS:
@@ -150,6 +158,7 @@ def run_intervene(args) -> int:
             gail_steps=gail_steps, demonstrator=args.demonstrator, suspects=args.suspect, query_answer=args.query_answer, **({"latent_dim": args.latent_dim} if image and args.latent_dim else {}),
             **({"discovery": discovery} if discovery else {}), **({"vae": vae} if vae else {}),
             **({"representation": args.representation} if args.representation else {}),
+            **({"pool_size": args.pool_size} if args.pool_size else {}),
         )
     print_intervention_run(result, time.perf_counter() - started)
     return 0

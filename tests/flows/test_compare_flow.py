@@ -78,6 +78,7 @@ def test_each_study_has_its_own_comparison(study_root, capsys):
     "argv, match",
     [
         (["compare", "--env", "mountaincar", "--representation", "objects"], "--representation applies to Atari games"),
+        (["compare", "--env", "hopper", "--pool-size", "8000"], "--pool-size applies to Atari games"),
         (["compare", "--env", "mountaincar", "--suspect", "7"], "7"),
         (["compare", "--env", "pong", "--suspect", "digit"], "hold no named suspect"),
     ],

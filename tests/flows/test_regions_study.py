@@ -73,3 +73,33 @@ def test_a_tiny_pong_study_over_its_regions(tmp_path, tiny_pong_study):
     assert "--eval-episodes 1 " in command and "--n-demos 60 " in command and "--latent-dim" not in command
     assert "#### Every method in one table, searched over every graph, over Pong's score and digit as regions of the frames" in doc
     assert any(line.startswith("ccil compare --env pong") and "--representation regions" in line for line in doc.splitlines())
+
+    # The same study on the first 60 samples of 90-sample draws (--pool-size): one draw per seed, in the max-pooled view
+    # (nothing drawn without it), every file and level its own, the first study's tables untouched.
+    first = stored_comparison("pong", tmp_path, representation="regions").set_index("method")
+    pooled = intervention_flow(env="pong", methods=["dropout", "true-graph"], seeds=1, n_eval_episodes=1, out=str(tmp_path),
+                               experts=str(experts_dir()), representation="regions", pool_size=90)
+    drawn = sorted(p.name for p in (tmp_path / "demos" / "pong").rglob("train-*n90*.parquet"))
+    assert len(drawn) == 1 and drawn[0].endswith("-view32max.parquet")
+    assert len(load_demos(next((tmp_path / "demos" / "pong").rglob(drawn[0])))) == 90
+    assert len(list((tmp_path / "models" / "pong").glob("region-policy-n60-pool90-seed0-*.pt"))) == 1
+    pool_refs = pd.concat([read_parquet(p).to_pandas() for p in (tmp_path / "latent_references_pool90" / "pong").glob("*.parquet")])
+    assert sorted(pool_refs.setting) == ["confounded", "original"] and set(pool_refs.n_demos) == {60}
+    assert pooled["levels"]["BC original"] == pool_refs[pool_refs.setting == "original"].reward.iloc[0]
+    pool_rows = pd.concat([read_parquet(p).to_pandas() for p in (tmp_path / "interventions" / "pong").glob("*-n60-pool90-*.parquet")])
+    assert set(pool_rows.method) == {"dropout", "true-graph"} and set(pool_rows.pool_size) == {90} and set(pool_rows.n_demos) == {60}
+    assert set(rows.pool_size) == {0}
+    table = stored_comparison("pong", tmp_path, representation="regions", pool_size=90).set_index("method")
+    assert table.loc["dropout", "reward_mean"] == pool_rows[pool_rows.method == "dropout"].reward.iloc[0]
+    assert table.loc["BC original", "reward_mean"] == pooled["levels"]["BC original"]
+    assert table.loc["policy execution (unif)", "status"] == "missing"  # this study ran none
+    again = stored_comparison("pong", tmp_path, representation="regions").set_index("method")
+    assert again[["reward_mean", "status"]].equals(first[["reward_mean", "status"]])
+    assert comparison_name("pong", None, "regions", 90) == "pong_regions_pool90"
+
+    assert main(["results", "markdown", "--out", str(tmp_path), "--to", str(tmp_path / "RESULTS.md")]) == 0
+    doc = (tmp_path / "RESULTS.md").read_text()
+    assert "#### greedy demonstrations, 60 samples (the first of each seed's 90-sample draw), over pong-regions of 32x32 max frames" in doc
+    assert f"BC original {pooled['levels']['BC original']:.1f}" in doc
+    assert any(line.startswith("ccil intervene --env pong") and "--pool-size 90" in line and "--n-demos 60 " in line for line in doc.splitlines())
+    assert any(line.startswith("ccil compare --env pong") and "--pool-size 90" in line for line in doc.splitlines())

@@ -16,6 +16,7 @@ from flows.rows_archive import MANIFEST
 ROWS = [  # what RESULTS.md's readers open
     "diagnosis/mountaincar/original-n40-seed0-t.parquet",
     "references/mountaincar/confounded-n40-seed0-t.parquet",
+    "latent_references_pool90/pong/original-n60-pool90-seed0-t.parquet",  # a study on the first samples of longer draws
     "interventions/mountaincar/dropout-uniform-n40-seed0-t.parquet",
     "refits/mountaincar/n40-seed0-110-t.parquet",
     "confusing_mdp/grid.parquet",
@@ -30,6 +31,7 @@ NOT_ROWS = [  # demonstrations, models, figures, the Prefect cache, a temporary 
     ".prefect/0123abcd",
     "diagnosis/mountaincar/.original-n40-seed1-t.parquet.k2j3.parquet",
     "comparison/mountaincar.parquet",
+    "references_pooled/mountaincar/original-n40-seed0-t.parquet",  # no reader's folder: the pattern is references_pool<N>
     "braking.parquet",
 ]
 
