@@ -402,7 +402,8 @@ def comparison_lines(doc: Document, env: str, rows: pd.DataFrame) -> list[str]:
         suspects = None if (label, reader) == default[:2] else (label or "all")
         representation = reader or None
         what = "" if suspects is None else (suspects_text(label) or ", searched over every graph") + READER_TEXT.get(reader, "")
-        n_demos = None if not pool else int(searched[searched.pool_size == pool].n_demos.iloc[0])
+        study = (searched.suspects == label) & (searched.representation.map(study_reader) == reader) & (searched.pool_size == pool)
+        n_demos = int(searched[study].n_demos.max()) if pool else None  # a study on longer draws: named by its size too
         what += f", {n_demos:,} samples{pool_text(pool)}" if pool else ""
         lines += [f"#### Every method in one table{what}", "", "The comparison `ccil compare` writes: each method at its final budget"
                   + READER_LEVELS_TEXT.get(reader, "."), ""]
