@@ -109,7 +109,7 @@ def run_intervene(args) -> int:
     from causalcore.data.experts import verify_expert
     from causalcore.data.paths import experts_dir
     from causalcore.envs.environments import get_spec
-    from causalcore.studies.defaults import default_suspects
+    from causalcore.studies.defaults import default_suspects, study_defaults
     from flows.api_server import prefect_api
     from flows.intervention import intervention_flow
     from flows.intervention_checks import check_study, check_suspects, refit_candidates_fit
@@ -130,8 +130,8 @@ def run_intervene(args) -> int:
         raise UsageError(f"{flag} applies to Atari games (pong, enduro, upndown), not {spec.name}")
     if args.pool_size is not None and not image:
         raise UsageError(f"--pool-size applies to Atari games (pong, enduro, upndown), not {spec.name}")
-    if args.pool_size is not None and args.n_demos is not None and args.pool_size < args.n_demos:
-        raise UsageError(f"--pool-size {args.pool_size} must hold --n-demos {args.n_demos}")
+    if args.pool_size is not None and args.pool_size < (n_demos := args.n_demos or study_defaults(spec.name)["n_demos"]):
+        raise UsageError(f"--pool-size {args.pool_size} must hold --n-demos {n_demos}")
     if args.representation is not None and not image:
         raise UsageError(f"--representation applies to Atari games (pong, enduro, upndown), not {spec.name}")
     if args.representation in READERS:

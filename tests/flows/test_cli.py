@@ -88,6 +88,7 @@ def test_atari_interventions_need_an_expert(one_line_error, tmp_path, env):
         (["--env", "pong", "--suspect", "3"], "VAE latents, which hold no named suspect"),
         (["--env", "mountaincar", "--pool-size", "2000"], "--pool-size applies to Atari games"),
         (["--env", "pong", "--representation", "regions", "--n-demos", "25000", "--pool-size", "20000"], "--pool-size 20000 must hold --n-demos 25000"),
+        (["--env", "pong", "--pool-size", "100"], "--pool-size 100 must hold --n-demos"),  # the study's default size
     ],
 )
 def test_latent_interventions_refuse_what_they_cannot_run(one_line_error, tmp_path, argv, match):
