@@ -61,7 +61,7 @@ def pool(folder: Path, role: str, seed: int, n: int) -> Path:
 
 
 def one_seed(seed: int, size: int, games: int, folder: Path, region_epochs: float | None = None, *, pool_size: int | None = None,
-             with_bc: bool = True) -> list[dict]:
+             with_bc: bool = True, train_graphs: np.ndarray | None = None) -> list[dict]:
     train_path, test_path = pool(folder, "train", seed, pool_size or size), pool(folder, "test", HELD_OUT, N_TEST)
     train = in_view(load_demos(train_path, max_rows=size), train_path, VIEW)
     test = in_view(load_demos(test_path), test_path, VIEW)
@@ -77,8 +77,8 @@ def one_seed(seed: int, size: int, games: int, folder: Path, region_epochs: floa
     start = time.perf_counter()
     regions, graphs = pong_regions(6), region_graphs()
     region_bc = bc if region_epochs is None else replace(bc, epochs=region_epochs)
-    model = train_region_bc(train.obs, train.prev_action[:, 0], train.action, n_actions=6, regions=regions, graphs=graphs, config=region_bc,
-                            seed=seed)
+    model = train_region_bc(train.obs, train.prev_action[:, 0], train.action, n_actions=6, regions=regions,
+                            graphs=graphs if train_graphs is None else train_graphs, config=region_bc, seed=seed)
     trained = time.perf_counter() - start
     for graph in graphs:
         start = time.perf_counter()
@@ -103,9 +103,14 @@ def main() -> None:
                         help="draw each seed's pool this large and train on its first --size samples (the diagnosis's datasets: its largest size)")
     parser.add_argument("--no-bc", action="store_true", help="skip BC (its levels are the diagnosis's rows on the same datasets)")
     parser.add_argument("--region-epochs", type=float, default=None, help="the region network's passes over the data (default: BC's, 30)")
+    parser.add_argument("--train-graphs", default=None, metavar="BITS,...",
+                        help="the graphs the region network trains under, drawn uniformly from this list (repeat one to draw it more "
+                             "often: 11,11,11,01,01,01,10,00 keeps the digit on 3 samples in 4); default: each of the four once")
     args = parser.parse_args()
+    train_graphs = None if args.train_graphs is None else np.array([[float(b) for b in g] for g in args.train_graphs.split(",")], dtype=np.float32)
     rows = [row for seed in (int(s) for s in args.seeds.split(",")) for row in one_seed(seed, args.size, args.games, args.pools, args.region_epochs,
-                                                                                  pool_size=args.pool_size, with_bc=not args.no_bc)]
+                                                                                  pool_size=args.pool_size, with_bc=not args.no_bc,
+                                                                                  train_graphs=train_graphs)]
     df = pd.DataFrame(rows)
     if args.out is not None:
         df.to_parquet(args.out)
