@@ -39,10 +39,10 @@ def check_pool_size(env: str, n_demos: int, pool_size: int | None) -> None:
         return
     spec = get_spec(env)
     if spec.state != "image":
-        raise ValueError(f"a pool size applies to Atari games (pong, enduro, upndown), not {spec.name}: their games are written as "
+        raise ValueError(f"--pool-size applies to Atari games (pong, enduro, upndown), not {spec.name}: their games are written as "
                          "they end, so a shorter draw holds other games")
     if pool_size < n_demos:
-        raise ValueError(f"the pool ({pool_size:,} samples) must hold the study's {n_demos:,} demonstrations")
+        raise ValueError(f"--pool-size {pool_size} must hold --n-demos {n_demos}")
 
 
 # Atari's state variables: a VAE's latents, Pong's objects read off its frames, or its score and digit as regions of them

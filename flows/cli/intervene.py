@@ -112,7 +112,12 @@ def run_intervene(args) -> int:
     from causalcore.studies.defaults import default_suspects, study_defaults
     from flows.api_server import prefect_api
     from flows.intervention import intervention_flow
-    from flows.intervention_checks import check_study, check_suspects, refit_candidates_fit
+    from flows.intervention_checks import (
+        check_pool_size,
+        check_study,
+        check_suspects,
+        refit_candidates_fit,
+    )
     from flows.runners import check_task_runner, make_task_runner
 
     spec = get_spec(args.env)
@@ -128,10 +133,8 @@ def run_intervene(args) -> int:
     if not image and (args.latent_dim is not None or args.vae is not None):
         flag = "--latent-dim" if args.latent_dim is not None else "--vae"
         raise UsageError(f"{flag} applies to Atari games (pong, enduro, upndown), not {spec.name}")
-    if args.pool_size is not None and not image:
-        raise UsageError(f"--pool-size applies to Atari games (pong, enduro, upndown), not {spec.name}")
-    if args.pool_size is not None and args.pool_size < (n_demos := args.n_demos or study_defaults(spec.name)["n_demos"]):
-        raise UsageError(f"--pool-size {args.pool_size} must hold --n-demos {n_demos}")
+    if args.pool_size is not None:  # the flow's own check, with the study's default size where none is given
+        check_pool_size(spec.name, args.n_demos or study_defaults(spec.name)["n_demos"], args.pool_size)
     if args.representation is not None and not image:
         raise UsageError(f"--representation applies to Atari games (pong, enduro, upndown), not {spec.name}")
     if args.representation in READERS:
