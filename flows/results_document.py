@@ -26,8 +26,8 @@ from causalcore.studies.stored import (
     DIAGNOSIS_STUDY,
     RECORDED,
     STUDY_COLUMNS,
+    pooled_references,
     reader_references,
-    references_folder,
     stored_diagnosis,
     stored_interventions,
     stored_refits,
@@ -475,10 +475,7 @@ def intervention_command(doc: Document, env: str, rows: pd.DataFrame, refs: pd.D
     methods = [m.name for m in REGISTRY if set(m.written_as) & stored]
     reader = study_reader(rows.representation.iloc[0]) if "representation" in rows else ""
     pool = int(rows.pool_size.iloc[0]) if "pool_size" in rows else 0
-    if pool and not reader:
-        refs = stored_diagnosis(doc.root, env, folder=references_folder("", pool))
-    if reader:
-        refs = reader_references(doc.root, env, reader, pool)
+    refs = reader_references(doc.root, env, reader, pool) if reader else pooled_references(doc.root, env, refs, pool)
     protocol = rows.protocol.iloc[0]  # one protocol's rows (stored readers fill "" for rows from before protocols)
     ref = refs[(refs.env == env) & (refs.demonstrator == demonstrator) & (refs.n_demos == n_demos) & (refs.protocol == protocol)]
     env = command_env or env

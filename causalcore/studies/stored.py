@@ -80,14 +80,18 @@ def study_levels(root: str | Path, refs: pd.DataFrame, env: str, demonstrator: s
     """``reference_levels``; over a reader (Pong's objects or regions) its own BC levels (``latent_references``), the
     CNN's on the imitator's area frames beside. ``refs``: the ``references`` rows, of studies drawn at their own size;
     a study on the first samples of longer draws (``pool_size``) has its own (``references_folder``)."""
-    if pool_size:
-        refs = stored_diagnosis(root, env, folder=references_folder("", pool_size))
-    levels = reference_levels(refs, env, demonstrator, n_demos, protocol)
+    levels = reference_levels(pooled_references(root, env, refs, pool_size), env, demonstrator, n_demos, protocol)
     reader = study_reader(representation)
     if not reader:
         return levels
     over = reference_levels(reader_references(root, env, reader, pool_size), env, demonstrator, n_demos, protocol)
     return with_frames_levels(over, levels)
+
+
+def pooled_references(root: str | Path, env: str | None, refs: pd.DataFrame, pool_size: int = 0) -> pd.DataFrame:
+    """A study's ``references`` rows: ``refs`` (of the studies drawn at their own size), or for a study on the first
+    samples of longer draws (``pool_size``) the rows of its own folder (``references_folder``)."""
+    return stored_diagnosis(root, env, folder=references_folder("", pool_size)) if pool_size else refs
 
 
 def reader_references(root: str | Path, env: str | None, reader: str, pool_size: int = 0) -> pd.DataFrame:
